@@ -1,0 +1,281 @@
+//! The run-time evaluator of a flat model.
+//!
+//! It evaluates the same IR that [`crate::emit`] turns into Rust, through linear [`Tape`]s, so a
+//! model file that was not compiled in can still be simulated, and the tests can use it as an oracle
+//! for the generated code. It is slower than generated code but allocation-free per call once the
+//! scratch space has grown.
+
+use std::cell::RefCell;
+
+use crate::expr::{ExprId, Var};
+use crate::ir::FlatModel;
+use crate::sparsity::{self, resolve, Structure};
+use crate::table::TableData;
+use crate::tape::Tape;
+
+/// Parameter values of an interpreted model: scalars by parameter index, arrays alongside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamValues {
+    pub scalars: Vec<f64>,
+    /// For an array parameter, its elements; empty for scalars.
+    pub arrays: Vec<Vec<f64>>,
+}
+
+pub struct Interpreted {
+    pub model: FlatModel,
+    pub structure: Structure,
+    tables: Vec<TableData>,
+    scalar_rhs: Tape,
+    loop_rhs: Vec<Tape>,
+    scalar_jac: Tape,
+    loop_jac: Vec<Tape>,
+    outputs: Tape,
+    inits: Tape,
+    loop_inits: Vec<Tape>,
+    scratch: RefCell<(Vec<f64>, Vec<f64>)>,
+}
+
+struct Env<'a> {
+    model: &'a FlatModel,
+    offsets: &'a [usize],
+    t: f64,
+    x: &'a [f64],
+    u: &'a [f64],
+    p: &'a ParamValues,
+    i: usize,
+    n: usize,
+}
+
+impl Env<'_> {
+    fn get(&self, v: Var) -> f64 {
+        match v {
+            Var::Time => self.t,
+            Var::Param(k) => self.p.scalars[k as usize],
+            Var::ParamElem(k, idx) => {
+                let arr = &self.p.arrays[k as usize];
+                if arr.is_empty() {
+                    return f64::NAN;
+                }
+                arr[resolve(idx, self.i, arr.len())]
+            }
+            Var::Input(k) => self.u.get(k as usize).copied().unwrap_or(f64::NAN),
+            Var::State(s) => self.x[self.offsets[s as usize]],
+            Var::StateElem(s, idx) => {
+                let size = self.model.states[s as usize].size.unwrap_or(0);
+                let n = self.model.size_of(&self.p.scalars, size);
+                self.x[self.offsets[s as usize] + resolve(idx, self.i, n)]
+            }
+            Var::LoopIndex => (self.i + 1) as f64,
+            Var::LoopIndexAt(k) => (resolve(crate::expr::Index::Loop(k), self.i, self.n.max(1)) + 1) as f64,
+            Var::Sym(_) => f64::NAN,
+        }
+    }
+}
+
+impl Interpreted {
+    pub fn new(mut model: FlatModel) -> Result<Self, String> {
+        let structure = sparsity::analyse(&mut model)?;
+        let arena = &model.arena;
+        let scalar_rhs = Tape::new(arena, &model.equations.iter().map(|e| e.rhs).collect::<Vec<_>>());
+        let loop_rhs = model.loops.iter().map(|l| Tape::new(arena, &l.equations.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
+        let scalar_jac = Tape::new(arena, &structure.scalar_rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect::<Vec<ExprId>>());
+        let loop_jac = structure
+            .loops
+            .iter()
+            .map(|lr| Tape::new(arena, &lr.rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect::<Vec<_>>()))
+            .collect();
+        let outputs = Tape::new(arena, &model.outputs.iter().map(|o| o.expr).collect::<Vec<_>>());
+        let inits = Tape::new(arena, &model.inits.iter().map(|o| o.rhs).collect::<Vec<_>>());
+        let loop_inits = model.loops.iter().map(|l| Tape::new(arena, &l.inits.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
+        let tables = model.tables.iter().map(|t| t.data.clone()).collect();
+        Ok(Interpreted {
+            model,
+            structure,
+            tables,
+            scalar_rhs,
+            loop_rhs,
+            scalar_jac,
+            loop_jac,
+            outputs,
+            inits,
+            loop_inits,
+            scratch: RefCell::new((Vec::new(), Vec::new())),
+        })
+    }
+
+    pub fn default_params(&self) -> ParamValues {
+        let scalars: Vec<f64> = self.model.params.iter().map(|p| p.default).collect();
+        let arrays = self
+            .model
+            .params
+            .iter()
+            .map(|p| match p.size {
+                Some(s) => vec![p.default; scalars[s as usize].max(0.0) as usize],
+                None => Vec::new(),
+            })
+            .collect();
+        ParamValues { scalars, arrays }
+    }
+
+    /// Sets a parameter by name; `index` is 1-based for an array element, `None` sets all elements.
+    pub fn set_param(&self, pv: &mut ParamValues, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
+        let Some(k) = self.model.params.iter().position(|p| p.name == name) else {
+            return Err(format!("`{}` has no parameter `{}`", self.model.name, name));
+        };
+        let info = &self.model.params[k];
+        match (info.size, index) {
+            (Some(_), None) => pv.arrays[k].iter_mut().for_each(|v| *v = value),
+            (Some(_), Some(i)) => {
+                let len = pv.arrays[k].len();
+                if i < 1 || i > len {
+                    return Err(format!("index {i} of `{name}` is outside 1..{len}"));
+                }
+                pv.arrays[k][i - 1] = value;
+            }
+            (None, Some(_)) => return Err(format!("`{name}` is not an array")),
+            (None, None) => {
+                if info.is_size && !(value >= 1.0 && value.fract() == 0.0 && value <= 1e9) {
+                    return Err(format!("`{name}` is a size and must be a positive integer, not {value}"));
+                }
+                pv.scalars[k] = value;
+                for (j, p) in self.model.params.iter().enumerate() {
+                    if p.size == Some(k as u32) {
+                        pv.arrays[j].resize(value as usize, p.default);
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn validate(&self, pv: &ParamValues) -> Result<(), String> {
+        for (&size, &min) in &self.structure.min_size {
+            let v = pv.scalars[size as usize];
+            if !(v >= min as f64 && v.fract() == 0.0) {
+                return Err(format!("`{}` must be an integer of at least {}, not {}", self.model.params[size as usize].name, min, v));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn layout(&self, pv: &ParamValues) -> (Vec<usize>, usize) {
+        sparsity::layout(&self.model, &pv.scalars)
+    }
+
+    pub fn n_states(&self, pv: &ParamValues) -> usize {
+        self.layout(pv).1
+    }
+
+    fn env<'a>(&'a self, offsets: &'a [usize], t: f64, x: &'a [f64], u: &'a [f64], p: &'a ParamValues) -> Env<'a> {
+        Env { model: &self.model, offsets, t, x, u, p, i: 0, n: 0 }
+    }
+
+    pub fn rhs(&self, t: f64, x: &[f64], u: &[f64], p: &ParamValues, dx: &mut [f64]) {
+        let (offsets, _) = self.layout(p);
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, out) = &mut *scratch;
+        let mut env = self.env(&offsets, t, x, u, p);
+        out.resize(self.model.equations.len(), 0.0);
+        self.scalar_rhs.eval(&mut |v| env.get(v), &self.tables, regs, out);
+        for (eq, v) in self.model.equations.iter().zip(out.iter()) {
+            dx[offsets[eq.state as usize]] = *v;
+        }
+        for (lp, tape) in self.model.loops.iter().zip(&self.loop_rhs) {
+            let n = self.model.size_of(&p.scalars, lp.size);
+            out.resize(lp.equations.len(), 0.0);
+            for i in 0..n {
+                env.i = i;
+                env.n = n;
+                tape.eval(&mut |v| env.get(v), &self.tables, regs, out);
+                for (eq, v) in lp.equations.iter().zip(out.iter()) {
+                    dx[offsets[eq.state as usize] + i] = *v;
+                }
+            }
+        }
+    }
+
+    pub fn jacobian_pattern(&self, p: &ParamValues) -> (Vec<usize>, Vec<usize>) {
+        sparsity::csr(&self.model, &self.structure, &p.scalars)
+    }
+
+    /// The Jacobian's values in the CSR order of [`Self::jacobian_pattern`].
+    pub fn jacobian(&self, t: f64, x: &[f64], u: &[f64], p: &ParamValues, values: &mut [f64]) {
+        let (offsets, _) = self.layout(p);
+        let (row_ptr, col_idx) = self.jacobian_pattern(p);
+        values.iter_mut().for_each(|v| *v = 0.0);
+        let place = |values: &mut [f64], row: usize, col: usize, v: f64| {
+            let cols = &col_idx[row_ptr[row]..row_ptr[row + 1]];
+            if let Ok(k) = cols.binary_search(&col) {
+                values[row_ptr[row] + k] += v;
+            }
+        };
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, out) = &mut *scratch;
+        let mut env = self.env(&offsets, t, x, u, p);
+        let n_entries: usize = self.structure.scalar_rows.iter().map(|r| r.entries.len()).sum();
+        out.resize(n_entries, 0.0);
+        self.scalar_jac.eval(&mut |v| env.get(v), &self.tables, regs, out);
+        let mut k = 0;
+        for r in &self.structure.scalar_rows {
+            let row = offsets[r.state as usize];
+            for (c, _) in &r.entries {
+                let col = sparsity::col_of(&self.model, &p.scalars, &offsets, *c, 0);
+                place(values, row, col, out[k]);
+                k += 1;
+            }
+        }
+        for (lr, tape) in self.structure.loops.iter().zip(&self.loop_jac) {
+            let n = self.model.size_of(&p.scalars, lr.size);
+            let n_entries: usize = lr.rows.iter().map(|r| r.entries.len()).sum();
+            out.resize(n_entries, 0.0);
+            for i in 0..n {
+                env.i = i;
+                env.n = n;
+                tape.eval(&mut |v| env.get(v), &self.tables, regs, out);
+                let mut k = 0;
+                for r in &lr.rows {
+                    let row = offsets[r.state as usize] + i;
+                    for (c, _) in &r.entries {
+                        let col = sparsity::col_of(&self.model, &p.scalars, &offsets, *c, i);
+                        place(values, row, col, out[k]);
+                        k += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    pub fn outputs(&self, t: f64, x: &[f64], u: &[f64], p: &ParamValues, y: &mut [f64]) {
+        let (offsets, _) = self.layout(p);
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, _) = &mut *scratch;
+        let env = self.env(&offsets, t, x, u, p);
+        self.outputs.eval(&mut |v| env.get(v), &self.tables, regs, y);
+    }
+
+    pub fn initial_state(&self, p: &ParamValues, x: &mut [f64]) {
+        let (offsets, _) = self.layout(p);
+        x.iter_mut().for_each(|v| *v = 0.0);
+        let zeros = vec![0.0; x.len()];
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, out) = &mut *scratch;
+        let mut env = self.env(&offsets, 0.0, &zeros, &[], p);
+        out.resize(self.model.inits.len(), 0.0);
+        self.inits.eval(&mut |v| env.get(v), &self.tables, regs, out);
+        for (eq, v) in self.model.inits.iter().zip(out.iter()) {
+            x[offsets[eq.state as usize]] = *v;
+        }
+        for (lp, tape) in self.model.loops.iter().zip(&self.loop_inits) {
+            let n = self.model.size_of(&p.scalars, lp.size);
+            out.resize(lp.inits.len(), 0.0);
+            for i in 0..n {
+                env.i = i;
+                env.n = n;
+                tape.eval(&mut |v| env.get(v), &self.tables, regs, out);
+                for (eq, v) in lp.inits.iter().zip(out.iter()) {
+                    x[offsets[eq.state as usize] + i] = *v;
+                }
+            }
+        }
+    }
+}

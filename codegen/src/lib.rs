@@ -1,0 +1,63 @@
+//! The afc model compiler.
+//!
+//! This crate turns checked model files (from `model-dsl`) into equations and code: the hash-consed
+//! symbolic expression DAG with value-preserving simplification and differentiation ([`expr`],
+//! [`simplify`], [`diff`]), monotone tables ([`table`]), the flattening of composed systems and
+//! Lagrange's equations ([`lower`], [`lagrange`]), the Jacobian's sparsity ([`sparsity`]), the
+//! run-time evaluator that also serves as the test oracle ([`interp`]), and Rust emission with
+//! proc-macro2 and quote ([`emit`]).
+//!
+//! Invariant: nothing here knows about conveyors, drives or scenarios; a model is just states,
+//! inputs, parameters and equations. The crate never reads model text itself: `model-dsl` does.
+
+pub mod diff;
+pub mod display;
+pub mod emit;
+pub mod expr;
+pub mod interp;
+pub mod ir;
+pub mod lagrange;
+pub mod lower;
+pub mod runtime;
+pub mod show;
+pub mod simplify;
+pub mod sparsity;
+pub mod table;
+pub mod tape;
+
+use std::path::Path;
+
+use model_dsl::diagnostic::render_all;
+use model_dsl::source::Program;
+
+/// A compiled model: the flat equations and the Jacobian's structure.
+pub struct Compiled {
+    pub model: ir::FlatModel,
+    pub structure: sparsity::Structure,
+}
+
+/// Checks and lowers a loaded program; on failure, the rendered diagnostics.
+pub fn compile_program(program: &Program) -> Result<Compiled, String> {
+    model_dsl::sema::check(program).map_err(|d| render_all(&d, &program.sources))?;
+    let mut model = lower::lower(program).map_err(|d| render_all(&d, &program.sources))?;
+    let structure = sparsity::analyse(&mut model).map_err(|e| format!("error: {e}\n --> {}\n", model.origin))?;
+    Ok(Compiled { model, structure })
+}
+
+/// Loads, checks and lowers the model file at `path` and the component files it names.
+pub fn compile_file(path: &Path) -> Result<Compiled, String> {
+    let program = model_dsl::source::try_load(path).map_err(|f| f.render())?;
+    compile_program(&program)
+}
+
+/// Like [`compile_file`] for model text that is not on disk, shown as `path`; components are looked
+/// up in `dir`.
+pub fn compile_str(path: &str, text: &str, dir: &Path) -> Result<Compiled, String> {
+    let program = model_dsl::source::try_load_str(path, text, dir).map_err(|f| f.render())?;
+    compile_program(&program)
+}
+
+/// The generated Rust module of a compiled model, formatted.
+pub fn emit(compiled: &Compiled) -> Result<String, String> {
+    emit::emit_module(&compiled.model, &compiled.structure)
+}

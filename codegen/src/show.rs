@@ -1,0 +1,102 @@
+//! The readable form of a flat model: what `afc model show` prints and the snapshot tests hold.
+
+use std::fmt::Write;
+
+use crate::display::display;
+use crate::expr::{Index, Var};
+use crate::ir::{FlatModel, StateKind};
+
+fn index_text(idx: Index, size: &str) -> String {
+    match idx {
+        Index::Loop(0) => "i".into(),
+        Index::Loop(k) if k > 0 => format!("i+{k}"),
+        Index::Loop(k) => format!("i-{}", -k),
+        Index::Const(c) => c.to_string(),
+        Index::End(0) => size.to_string(),
+        Index::End(o) if o > 0 => format!("{size}+{o}"),
+        Index::End(o) => format!("{size}-{}", -o),
+    }
+}
+
+/// The name of a variable as the model file writes it.
+pub fn var_name(model: &FlatModel, v: Var) -> String {
+    match v {
+        Var::Time => "t".into(),
+        Var::Param(p) => model.params[p as usize].name.clone(),
+        Var::ParamElem(p, idx) => {
+            let info = &model.params[p as usize];
+            let size = info.size.map(|s| model.params[s as usize].name.clone()).unwrap_or_default();
+            format!("{}[{}]", info.name, index_text(idx, &size))
+        }
+        Var::Input(i) => model.inputs[i as usize].name.clone(),
+        Var::State(s) => model.states[s as usize].name.clone(),
+        Var::StateElem(s, idx) => {
+            let info = &model.states[s as usize];
+            let size = info.size.map(|s| model.params[s as usize].name.clone()).unwrap_or_default();
+            format!("{}[{}]", info.name, index_text(idx, &size))
+        }
+        Var::LoopIndex => "i".into(),
+        Var::LoopIndexAt(0) => "i".into(),
+        Var::LoopIndexAt(k) => format!("wrap(i{k:+})"),
+        Var::Sym(k) => format!("_s{k}"),
+    }
+}
+
+/// Parameters, inputs, states, outputs and the derived first-order equations.
+pub fn show(model: &FlatModel) -> String {
+    let name = |v: Var| var_name(model, v);
+    let mut s = String::new();
+    let _ = writeln!(s, "model {} ({})", model.name, model.origin);
+    if !model.doc.is_empty() {
+        let _ = writeln!(s, "  {}", model.doc);
+    }
+    let _ = writeln!(s, "\nparameters:");
+    for p in &model.params {
+        let size = p.size.map(|k| format!("[{}]", model.params[k as usize].name)).unwrap_or_default();
+        let _ = writeln!(s, "  {}{}: {} = {:?}  {}", p.name, size, p.unit, p.default, p.doc);
+    }
+    let _ = writeln!(s, "\ninputs:");
+    for i in &model.inputs {
+        let _ = writeln!(s, "  {}: {} = {:?}  {}", i.name, i.unit, i.default, i.doc);
+    }
+    let _ = writeln!(s, "\nstates:");
+    for st in &model.states {
+        let size = st.size.map(|k| format!("[{}]", model.params[k as usize].name)).unwrap_or_default();
+        let kind = match st.kind {
+            StateKind::Plain => "",
+            StateKind::Coord => " (generalized coordinate)",
+            StateKind::Speed => " (generalized speed)",
+        };
+        let _ = writeln!(s, "  {}{}: {}{}  {}", st.name, size, st.unit, kind, st.doc);
+    }
+    if !model.derivation.is_empty() {
+        let _ = writeln!(s, "\nLagrange's equations, M * der(speeds) = f:");
+        for d in &model.derivation {
+            let _ = writeln!(s, "  {d}");
+        }
+    }
+    let _ = writeln!(s, "\nequations:");
+    for eq in &model.equations {
+        let st = &model.states[eq.state as usize];
+        if st.kind == StateKind::Speed && model.derivation.len() > 3 {
+            // With more than one coordinate the solved form is long; the system above says it.
+            let _ = writeln!(s, "  der({}) = (M^-1 f)[{}]", st.name, st.name);
+        } else {
+            let _ = writeln!(s, "  der({}) = {}", st.name, display(&model.arena, eq.rhs, &name));
+        }
+    }
+    for lp in &model.loops {
+        let size = &model.params[lp.size as usize].name;
+        let _ = writeln!(s, "  for i in 1..{}{}:", size, if lp.cyclic { " cyclic" } else { "" });
+        for eq in &lp.equations {
+            let _ = writeln!(s, "    der({}[i]) = {}", model.states[eq.state as usize].name, display(&model.arena, eq.rhs, &name));
+        }
+    }
+    if !model.outputs.is_empty() {
+        let _ = writeln!(s, "\noutputs:");
+        for o in &model.outputs {
+            let _ = writeln!(s, "  {}: {} = {}", o.name, o.unit, display(&model.arena, o.expr, &name));
+        }
+    }
+    s
+}

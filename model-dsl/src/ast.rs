@@ -1,0 +1,279 @@
+//! The syntax tree of a model file.
+//!
+//! Every node carries the byte span of the source text it was lowered from, so that every later
+//! stage (name and unit checks here, Lagrange's equations and emission in `codegen`) can point a
+//! diagnostic at the exact place in the file. The tree is a faithful picture of what was written:
+//! nothing is resolved, substituted or simplified here.
+
+use std::fmt;
+
+/// A half-open byte range `[start, end)` into one source file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Span {
+    pub start: usize,
+    pub end: usize,
+}
+
+impl Span {
+    pub fn new(start: usize, end: usize) -> Self {
+        Span { start, end }
+    }
+
+    /// The smallest span that covers both `self` and `other`.
+    pub fn to(self, other: Span) -> Span {
+        Span { start: self.start.min(other.start), end: self.end.max(other.end) }
+    }
+}
+
+/// A name as written, with its span.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct Ident {
+    pub name: String,
+    pub span: Span,
+}
+
+impl fmt::Display for Ident {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
+/// One parsed model file: exactly one `model` block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct File {
+    pub model: Model,
+}
+
+/// `model NAME "doc" { items }`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    pub name: Ident,
+    pub doc: Option<String>,
+    pub items: Vec<Item>,
+    pub span: Span,
+}
+
+/// A unit expression as written after a colon: `N*m`, `kg*m^2`, `rad/s`, `1`, `pu(T_b)`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum UnitExpr {
+    /// The dimensionless unit `1`.
+    One(Span),
+    /// A named unit such as `N`, `rad`, `ohm`.
+    Named(Ident),
+    Mul(Box<UnitExpr>, Box<UnitExpr>, Span),
+    Div(Box<UnitExpr>, Box<UnitExpr>, Span),
+    /// `u^k` with an integer exponent, possibly negative.
+    Pow(Box<UnitExpr>, i32, Span),
+    /// `pu(BASE)`: a per-unit quantity, dimensionless, measured against the parameter or let `BASE`.
+    PerUnit(Ident, Span),
+}
+
+impl UnitExpr {
+    pub fn span(&self) -> Span {
+        match self {
+            UnitExpr::One(s) => *s,
+            UnitExpr::Named(i) => i.span,
+            UnitExpr::Mul(_, _, s) | UnitExpr::Div(_, _, s) | UnitExpr::Pow(_, _, s) => *s,
+            UnitExpr::PerUnit(_, s) => *s,
+        }
+    }
+}
+
+/// The size of an array declaration: `x[n]` where `n` is a parameter (or an integer literal).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Size {
+    Param(Ident),
+    Literal(i64, Span),
+}
+
+impl Size {
+    pub fn span(&self) -> Span {
+        match self {
+            Size::Param(i) => i.span,
+            Size::Literal(_, s) => *s,
+        }
+    }
+}
+
+/// A declaration's common head: `NAME[size]: unit`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Decl {
+    pub name: Ident,
+    pub size: Option<Size>,
+    pub unit: Option<UnitExpr>,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Item {
+    /// `param NAME[size]: UNIT = EXPR "doc"`; the default is a constant expression.
+    Param { decl: Decl, default: Expr },
+    /// `input NAME: UNIT = EXPR "doc"`; inputs are scalars.
+    Input { decl: Decl, default: Expr },
+    /// `state NAME[size]: UNIT = EXPR "doc"`; the optional value is the initial value.
+    State { decl: Decl, init: Option<Expr> },
+    /// `output NAME: UNIT = EXPR "doc"`.
+    Output { decl: Decl, value: Expr },
+    /// `let NAME: UNIT = EXPR` or, inside a `for` block, `let NAME[i] = EXPR`.
+    Let { target: Target, unit: Option<UnitExpr>, value: Expr, span: Span },
+    /// `der(TARGET) = EXPR`.
+    Der { target: Target, value: Expr, span: Span },
+    /// `init TARGET = EXPR`: the initial value of a state (or coordinate, or speed).
+    Init { target: Target, value: Expr, span: Span },
+    /// `for i in LO..HI [cyclic] { items }`: equations over an index range, inclusive of both ends.
+    For(ForBlock),
+    /// `table NAME(ARG: UNIT) -> UNIT = KIND [(x, y), ...] "doc"`.
+    Table(Table),
+    /// `lagrangian { ... }`.
+    Lagrangian(Lagrangian),
+    /// `component NAME = MODEL_NAME`: an instance of the model in `MODEL_NAME.model` beside this file.
+    Component { name: Ident, model: Ident, span: Span },
+    /// `set COMPONENT.PARAM = EXPR`: override a component parameter's default.
+    Set { target: Path, value: Expr, span: Span },
+    /// `connect EXPR -> COMPONENT.INPUT`: a signal connection.
+    Connect { from: Expr, to: Path, span: Span },
+    /// `rigid A.q, B.q [, C.q ...]`: one shaft; the coordinates become one generalized coordinate.
+    Rigid { coords: Vec<Path>, span: Span },
+}
+
+/// A dotted name `a.b` (a component member) or a plain name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    pub parts: Vec<Ident>,
+    pub span: Span,
+}
+
+/// The left-hand side of `let`, `der` and `init`: a name, possibly indexed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    pub name: Path,
+    pub index: Option<Expr>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForBlock {
+    pub var: Ident,
+    pub lo: Expr,
+    pub hi: Expr,
+    pub cyclic: bool,
+    pub items: Vec<Item>,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interp {
+    /// Piecewise linear.
+    Linear,
+    /// Monotone piecewise cubic Hermite (Fritsch-Carlson): no overshoot, continuous derivative.
+    Pchip,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    pub name: Ident,
+    pub arg: Ident,
+    pub arg_unit: Option<UnitExpr>,
+    pub unit: Option<UnitExpr>,
+    pub interp: Interp,
+    /// The breakpoints as written: each entry is `(x, y)` with constant expressions.
+    pub points: Vec<(Expr, Expr)>,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+/// `coord q -> w: UNIT "doc"`: a generalized coordinate `q` and its generalized speed `w`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coord {
+    pub coord: Ident,
+    pub speed: Ident,
+    pub unit: Option<UnitExpr>,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lagrangian {
+    pub coords: Vec<Coord>,
+    /// Kinetic energy `T`, potential energy `V`, Rayleigh dissipation `D`; each may be given more
+    /// than once and the terms add.
+    pub kinetic: Vec<Expr>,
+    pub potential: Vec<Expr>,
+    pub dissipation: Vec<Expr>,
+    /// `virtual_work = ...` with `delta(EXPR)` marking virtual displacements.
+    pub virtual_work: Vec<Expr>,
+    /// `force q = EXPR`: a generalized force on coordinate `q` directly.
+    pub forces: Vec<(Ident, Expr)>,
+    pub span: Span,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BinOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+    Eq,
+    Ne,
+    And,
+    Or,
+}
+
+impl BinOp {
+    pub fn symbol(self) -> &'static str {
+        match self {
+            BinOp::Add => "+",
+            BinOp::Sub => "-",
+            BinOp::Mul => "*",
+            BinOp::Div => "/",
+            BinOp::Pow => "^",
+            BinOp::Lt => "<",
+            BinOp::Le => "<=",
+            BinOp::Gt => ">",
+            BinOp::Ge => ">=",
+            BinOp::Eq => "==",
+            BinOp::Ne => "!=",
+            BinOp::And => "and",
+            BinOp::Or => "or",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum UnOp {
+    Neg,
+    Not,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ExprKind {
+    Number(f64),
+    /// A name or a dotted component member, e.g. `w_1`, `motor.T_e`, `pi`, `t`.
+    Name(Path),
+    /// `a[index]`.
+    Index(Path, Box<Expr>),
+    /// `f(args)`: a built-in function, a table, or `der`/`delta` where allowed.
+    Call(Ident, Vec<Expr>),
+    Unary(UnOp, Box<Expr>),
+    Binary(BinOp, Box<Expr>, Box<Expr>),
+    /// `if c { a } else if c2 { b } else { c }`, nested in the else branch.
+    If(Box<Expr>, Box<Expr>, Box<Expr>),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Expr {
+    pub kind: ExprKind,
+    pub span: Span,
+}
+
+impl Expr {
+    pub fn new(kind: ExprKind, span: Span) -> Self {
+        Expr { kind, span }
+    }
+}

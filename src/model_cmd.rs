@@ -1,0 +1,188 @@
+//! `afc model ...`: checking, showing, emitting and evaluating model files at run time.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use codegen::interp::{Interpreted, ParamValues};
+
+type CmdResult = Result<ExitCode, String>;
+
+pub fn check(files: &[PathBuf]) -> CmdResult {
+    let mut ok = true;
+    for f in files {
+        match codegen::compile_file(f) {
+            Ok(_) => println!("{}: ok", f.display()),
+            Err(d) => {
+                eprint!("{d}");
+                ok = false;
+            }
+        }
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+pub fn show(file: &Path) -> CmdResult {
+    let c = codegen::compile_file(file)?;
+    print!("{}", codegen::show::show(&c.model));
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn emit(file: &Path) -> CmdResult {
+    let c = codegen::compile_file(file)?;
+    print!("{}", codegen::emit(&c)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A parsed `--set NAME=VALUE` or `--set NAME[K]=VALUE`.
+#[derive(Debug, PartialEq)]
+pub struct Assignment {
+    pub name: String,
+    pub index: Option<usize>,
+    pub value: f64,
+}
+
+pub fn parse_assignment(text: &str) -> Result<Assignment, String> {
+    let (lhs, rhs) = text
+        .split_once('=')
+        .ok_or_else(|| format!("--set `{text}`: expected NAME=VALUE, for example `k=2.6e9` or `x[3]=0.1`"))?;
+    let value: f64 = rhs
+        .trim()
+        .parse()
+        .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
+    let lhs = lhs.trim();
+    let (name, index) = match lhs.split_once('[') {
+        None => (lhs.to_string(), None),
+        Some((name, rest)) => {
+            let k = rest
+                .strip_suffix(']')
+                .and_then(|k| k.trim().parse::<usize>().ok())
+                .ok_or_else(|| format!("--set `{text}`: expected an index like `{name}[3]`"))?;
+            (name.trim().to_string(), Some(k))
+        }
+    };
+    if name.is_empty() {
+        return Err(format!("--set `{text}`: the name is empty"));
+    }
+    Ok(Assignment { name, index, value })
+}
+
+/// A model loaded at run time with a point to evaluate at.
+pub struct Point {
+    pub model: Interpreted,
+    pub params: ParamValues,
+    pub x: Vec<f64>,
+    pub u: Vec<f64>,
+    pub state_names: Vec<String>,
+}
+
+/// Loads a model file and builds the evaluation point: parameters first (sizes decide the layout),
+/// then the initial state, then state and input overrides.
+pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
+    let c = codegen::compile_file(file)?;
+    let model = Interpreted::new(c.model)?;
+    let assignments: Vec<Assignment> = sets.iter().map(|s| parse_assignment(s)).collect::<Result<_, _>>()?;
+    let mut params = model.default_params();
+    let is_param = |n: &str| model.model.params.iter().any(|p| p.name == n);
+    // Sizes before arrays, so that an element of a resized array can be set.
+    for a in assignments.iter().filter(|a| is_param(&a.name)) {
+        let is_size = model.model.params.iter().any(|p| p.name == a.name && p.is_size);
+        if is_size {
+            model.set_param(&mut params, &a.name, a.index, a.value).map_err(|e| format!("--set {}: {e}", a.name))?;
+        }
+    }
+    for a in assignments.iter().filter(|a| is_param(&a.name)) {
+        model.set_param(&mut params, &a.name, a.index, a.value).map_err(|e| format!("--set {}: {e}", a.name))?;
+    }
+    model.validate(&params)?;
+    let (offsets, n) = model.layout(&params);
+    let mut x = vec![0.0; n];
+    model.initial_state(&params, &mut x);
+    let mut u: Vec<f64> = model.model.inputs.iter().map(|i| i.default).collect();
+    let mut state_names = Vec::with_capacity(n);
+    for s in &model.model.states {
+        match s.size {
+            None => state_names.push(s.name.clone()),
+            Some(p) => {
+                for k in 1..=model.model.size_of(&params.scalars, p) {
+                    state_names.push(format!("{}[{k}]", s.name));
+                }
+            }
+        }
+    }
+    for a in assignments.iter().filter(|a| !is_param(&a.name)) {
+        if let Some(k) = model.model.inputs.iter().position(|i| i.name == a.name) {
+            if a.index.is_some() {
+                return Err(format!("--set {}: the input `{}` is not an array", a.name, a.name));
+            }
+            u[k] = a.value;
+        } else if let Some(s) = model.model.states.iter().position(|s| s.name == a.name) {
+            let info = &model.model.states[s];
+            let slot = match (info.size, a.index) {
+                (None, None) => offsets[s],
+                (Some(p), Some(k)) => {
+                    let len = model.model.size_of(&params.scalars, p);
+                    if k < 1 || k > len {
+                        return Err(format!("--set {}[{k}]: the index is outside 1..{len}", a.name));
+                    }
+                    offsets[s] + k - 1
+                }
+                (Some(_), None) => return Err(format!("--set {}: `{}` is an array; give an element like `{}[1]`", a.name, a.name, a.name)),
+                (None, Some(_)) => return Err(format!("--set {}: the state `{}` is not an array", a.name, a.name)),
+            };
+            x[slot] = a.value;
+        } else {
+            return Err(format!(
+                "--set {}: `{}` has no parameter, input or state named `{}`",
+                a.name, model.model.name, a.name
+            ));
+        }
+    }
+    Ok(Point { model, params, x, u, state_names })
+}
+
+pub fn eval(file: &Path, sets: &[String], json: bool, t: f64) -> CmdResult {
+    let p = point(file, sets)?;
+    let n = p.x.len();
+    let mut dx = vec![0.0; n];
+    p.model.rhs(t, &p.x, &p.u, &p.params, &mut dx);
+    let (row_ptr, col_idx) = p.model.jacobian_pattern(&p.params);
+    let mut values = vec![0.0; col_idx.len()];
+    p.model.jacobian(t, &p.x, &p.u, &p.params, &mut values);
+    let mut y = vec![0.0; p.model.model.outputs.len()];
+    p.model.outputs(t, &p.x, &p.u, &p.params, &mut y);
+    let mut rows = Vec::with_capacity(col_idx.len());
+    for r in 0..n {
+        for _ in row_ptr[r]..row_ptr[r + 1] {
+            rows.push(r);
+        }
+    }
+    if json {
+        let mut outputs = serde_json::Map::new();
+        for (o, v) in p.model.model.outputs.iter().zip(&y) {
+            outputs.insert(o.name.clone(), serde_json::json!(v));
+        }
+        let obj = serde_json::json!({
+            "states": p.state_names,
+            "rhs": dx,
+            "jacobian": { "rows": rows, "cols": col_idx, "values": values },
+            "outputs": outputs,
+        });
+        println!("{obj}");
+    } else {
+        println!("{:<24} {:>24} {:>24}", "state", "value", "der");
+        for ((name, x), d) in p.state_names.iter().zip(&p.x).zip(&dx) {
+            println!("{name:<24} {x:>24.16e} {d:>24.16e}");
+        }
+        println!("\njacobian ({} nonzeros):", values.len());
+        for ((r, c), v) in rows.iter().zip(&col_idx).zip(&values) {
+            println!("  d der({}) / d {} = {v:.16e}", p.state_names[*r], p.state_names[*c]);
+        }
+        if !y.is_empty() {
+            println!("\noutputs:");
+            for (o, v) in p.model.model.outputs.iter().zip(&y) {
+                println!("  {:<22} {v:>24.16e} {}", o.name, o.unit);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,151 @@
+//! Checks that hold for every file in `models/`: the generated Jacobian against central finite
+//! differences of the generated right-hand side (an independent check of the symbolic derivatives and
+//! of the sparsity pattern), and the generated code against the run-time interpreter (two
+//! independent evaluators of the same IR) to 1e-12 relative.
+
+mod common;
+
+use common::*;
+
+/// Reduced sizes so that dense finite differences stay cheap.
+fn reduced(name: &str) -> Vec<(&'static str, f64)> {
+    match name {
+        "chain" => vec![("n", 12.0)],
+        _ => vec![],
+    }
+}
+
+/// A random point near the initial state: arrays are perturbed a little relative to their spacing so
+/// that piecewise terms (slack chain links) stay on one side of their switch.
+fn random_point(m: &codegen::interp::Interpreted, p: &codegen::interp::ParamValues, rng: &mut Rng) -> (Vec<f64>, Vec<f64>) {
+    let (offsets, n) = m.layout(p);
+    let mut x = vec![0.0; n];
+    m.initial_state(p, &mut x);
+    for (s, info) in m.model.states.iter().enumerate() {
+        match info.size {
+            None => x[offsets[s]] += rng.range(-0.8, 0.8) * (1.0 + 0.1 * x[offsets[s]].abs()),
+            Some(size) => {
+                let len = m.model.size_of(&p.scalars, size);
+                for k in 0..len {
+                    let v = &mut x[offsets[s] + k];
+                    *v += rng.range(-2e-7, 2e-7);
+                }
+            }
+        }
+    }
+    let u = m.model.inputs.iter().map(|i| i.default + rng.range(-1.0, 1.0) * (0.1 * i.default.abs() + 1.0)).collect();
+    (x, u)
+}
+
+fn generated_with(name: &str, sets: &[(&str, f64)]) -> Box<dyn generated::Model> {
+    let mut g = generated::by_name(name).unwrap_or_else(|| panic!("`{name}` is compiled into `generated`"));
+    for (k, v) in sets {
+        g.set(k, None, *v).expect("parameter exists");
+    }
+    g.validate().expect("valid parameters");
+    g
+}
+
+#[test]
+fn every_model_file_is_compiled_in() {
+    for f in model_files() {
+        let m = interpret(&f);
+        assert!(generated::by_name(&m.model.name).is_some(), "{} is not in generated::NAMES", m.model.name);
+    }
+}
+
+#[test]
+fn generated_jacobian_matches_central_differences() {
+    let mut rng = Rng::new(7);
+    for f in model_files() {
+        let m = interpret(&f);
+        let sets = reduced(&m.model.name);
+        let p = params_with(&m, &sets);
+        let g = generated_with(&m.model.name, &sets);
+        let n = g.n_states();
+        let (row_ptr, col_idx) = g.jacobian_pattern();
+        for trial in 0..3 {
+            let (x, u) = random_point(&m, &p, &mut rng);
+            let t = 0.1 * trial as f64;
+            let mut values = vec![0.0; col_idx.len()];
+            g.jacobian(t, &x, &u, &mut values);
+            let mut dense = vec![0.0; n * n];
+            for r in 0..n {
+                for k in row_ptr[r]..row_ptr[r + 1] {
+                    dense[r * n + col_idx[k]] = values[k];
+                }
+            }
+            let mut f0 = vec![0.0; n];
+            g.rhs(t, &x, &u, &mut f0);
+            let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+            for c in 0..n {
+                let h = 1e-6 * x[c].abs().max(1e-3);
+                let mut xp = x.clone();
+                let mut xm = x.clone();
+                xp[c] += h;
+                xm[c] -= h;
+                g.rhs(t, &xp, &u, &mut fp);
+                g.rhs(t, &xm, &u, &mut fm);
+                for r in 0..n {
+                    let fd = (fp[r] - fm[r]) / (2.0 * h);
+                    let scale = f0[r].abs().max(fd.abs()).max(dense[r * n + c].abs());
+                    let row_scale: f64 = (0..n).map(|k| dense[r * n + k].abs()).fold(0.0, f64::max);
+                    assert!(
+                        close(fd, dense[r * n + c], 1e-5, 1e-7 * row_scale + 1e-9 * scale + 1e-12),
+                        "{}: d der({})/d {}: finite difference {fd:e}, generated {:e}",
+                        m.model.name,
+                        r,
+                        c,
+                        dense[r * n + c]
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn interpreted_and_generated_agree() {
+    let mut rng = Rng::new(11);
+    for f in model_files() {
+        let m = interpret(&f);
+        let sets = reduced(&m.model.name);
+        let p = params_with(&m, &sets);
+        let g = generated_with(&m.model.name, &sets);
+        assert_eq!(m.n_states(&p), g.n_states(), "{}: state count", m.model.name);
+        assert_eq!(m.jacobian_pattern(&p), g.jacobian_pattern(), "{}: Jacobian pattern", m.model.name);
+        let n = g.n_states();
+        let mut xi = vec![0.0; n];
+        let mut xg = vec![0.0; n];
+        m.initial_state(&p, &mut xi);
+        g.initial_state(&mut xg);
+        for k in 0..n {
+            assert!(close(xi[k], xg[k], 1e-12, 1e-300), "{}: initial state {k}: {} vs {}", m.model.name, xi[k], xg[k]);
+        }
+        for _ in 0..5 {
+            let (x, u) = random_point(&m, &p, &mut rng);
+            let t = rng.range(0.0, 2.0);
+            let (mut di, mut dg) = (vec![0.0; n], vec![0.0; n]);
+            m.rhs(t, &x, &u, &p, &mut di);
+            g.rhs(t, &x, &u, &mut dg);
+            for k in 0..n {
+                assert!(close(di[k], dg[k], 1e-12, 1e-12 * di.iter().fold(0.0f64, |a, b| a.max(b.abs()))), "{}: rhs {k}: {} vs {}", m.model.name, di[k], dg[k]);
+            }
+            let nnz = g.jacobian_pattern().1.len();
+            let (mut ji, mut jg) = (vec![0.0; nnz], vec![0.0; nnz]);
+            m.jacobian(t, &x, &u, &p, &mut ji);
+            g.jacobian(t, &x, &u, &mut jg);
+            let jscale = ji.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            for k in 0..nnz {
+                assert!(close(ji[k], jg[k], 1e-12, 1e-14 * jscale), "{}: jacobian entry {k}: {} vs {}", m.model.name, ji[k], jg[k]);
+            }
+            let no = m.model.outputs.len();
+            let (mut yi, mut yg) = (vec![0.0; no], vec![0.0; no]);
+            m.outputs(t, &x, &u, &p, &mut yi);
+            g.eval_outputs(t, &x, &u, &mut yg);
+            for k in 0..no {
+                assert!(close(yi[k], yg[k], 1e-12, 1e-300), "{}: output {k}: {} vs {}", m.model.name, yi[k], yg[k]);
+            }
+        }
+    }
+}

@@ -1,0 +1,59 @@
+//! Snapshots in the style of Gleam and Ruff: each holds the model source, then what the compiler
+//! made of it (the derived first-order equations after Lagrange's equations and flattening, or the
+//! generated Rust). A change in the derivation or the emission shows up as a reviewable diff.
+
+mod common;
+
+use common::*;
+
+fn snapshot_of(file: &str, result: &str) -> String {
+    let source = std::fs::read_to_string(models_dir().join(file)).expect("model file");
+    format!("{source}\n----- result -----\n{result}")
+}
+
+fn show(file: &str) -> String {
+    let c = codegen::compile_file(&std::path::Path::new("models").join(file)).expect("compiles");
+    codegen::show::show(&c.model)
+}
+
+fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
+    // Paths in the output are as the user gives them; tests give them relative to the workspace.
+    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR")).expect("workspace");
+    f()
+}
+
+#[test]
+fn gearbox_derived_equations() {
+    in_workspace(|| insta::assert_snapshot!(snapshot_of("gearbox.model", &show("gearbox.model"))));
+}
+
+#[test]
+fn cst_derived_equations() {
+    in_workspace(|| insta::assert_snapshot!(snapshot_of("cst.model", &show("cst.model"))));
+}
+
+#[test]
+fn chain_derived_equations() {
+    in_workspace(|| insta::assert_snapshot!(snapshot_of("chain.model", &show("chain.model"))));
+}
+
+#[test]
+fn induction_motor_flattened_equations() {
+    in_workspace(|| insta::assert_snapshot!(snapshot_of("induction_motor.model", &show("induction_motor.model"))));
+}
+
+#[test]
+fn gearbox_generated_rust() {
+    in_workspace(|| {
+        let c = codegen::compile_file(std::path::Path::new("models/gearbox.model")).expect("compiles");
+        insta::assert_snapshot!(snapshot_of("gearbox.model", &codegen::emit(&c).expect("emits")));
+    });
+}
+
+#[test]
+fn chain_generated_rust() {
+    in_workspace(|| {
+        let c = codegen::compile_file(std::path::Path::new("models/chain.model")).expect("compiles");
+        insta::assert_snapshot!(snapshot_of("chain.model", &codegen::emit(&c).expect("emits")));
+    });
+}
