@@ -18,6 +18,11 @@ use crate::expr::{float_literal_tokens, Arena, CmpOp, ExprId, Func, Index, Node,
 use crate::ir::FlatModel;
 use crate::sparsity::{Col, Structure};
 
+/// The local slice holding an array state's (`xs`) or an array parameter's (`pa`) elements.
+fn slice_ident(kind: &str, name: &str) -> Ident {
+    format_ident!("{}_{}", kind, rust_ident(name).to_string().trim_start_matches("r#"))
+}
+
 /// A Rust identifier for a model name: dots become `__`, keywords get a raw prefix.
 pub fn rust_ident(name: &str) -> Ident {
     let s: String = name.replace('.', "__");
@@ -125,7 +130,7 @@ impl<'m> Ctx<'m> {
         }
     }
 
-    fn var(&self, v: Var, row: Row) -> TokenStream {
+    fn var(&self, v: Var, row: Row, loop_size: u32) -> TokenStream {
         match v {
             Var::Time => quote!(t),
             Var::Param(p) => {
@@ -134,9 +139,9 @@ impl<'m> Ctx<'m> {
             }
             Var::ParamElem(p, idx) => {
                 let info = &self.model.params[p as usize];
-                let f = rust_ident(&info.name);
+                let f = slice_ident("pa", &info.name);
                 let ix = self.index(idx, info.size.unwrap_or(0), row);
-                quote!(p.#f[#ix])
+                quote!(#f[#ix])
             }
             Var::Input(i) => {
                 let lit = proc_macro2::Literal::usize_unsuffixed(i as usize);
@@ -147,15 +152,14 @@ impl<'m> Ctx<'m> {
                 quote!(x[#lit])
             }
             Var::StateElem(s, idx) => {
-                let size = self.model.states[s as usize].size.unwrap_or(0);
-                let off = &self.offset_locals[&s];
-                let ix = self.index(idx, size, row);
-                quote!(x[#off + #ix])
+                let info = &self.model.states[s as usize];
+                let xs = slice_ident("xs", &info.name);
+                let ix = self.index(idx, info.size.unwrap_or(0), row);
+                quote!(#xs[#ix])
             }
             Var::LoopIndex | Var::LoopIndexAt(_) => {
                 let k = if let Var::LoopIndexAt(k) = v { k } else { 0 };
-                let size = self.model.loops.first().map(|l| l.size).unwrap_or(0);
-                let ix = self.index(Index::Loop(k), size, row);
+                let ix = self.index(Index::Loop(k), loop_size, row);
                 quote!(((#ix + 1) as f64))
             }
             Var::Sym(_) => quote!(compile_error!("internal: a free symbol reached emission")),
@@ -172,6 +176,10 @@ struct Emitter<'a, 'm> {
     row: Row,
     /// Nodes that must be bound to a local wherever they are emitted (values carried to the next row).
     force: HashSet<ExprId>,
+    /// The size parameter and offset range of the loop being emitted.
+    loop_size: u32,
+    kmin: i32,
+    kmax: i32,
 }
 
 fn is_leaf(n: &Node) -> bool {
@@ -180,7 +188,7 @@ fn is_leaf(n: &Node) -> bool {
 
 impl<'a, 'm> Emitter<'a, 'm> {
     fn new(arena: &'a Arena, ctx: &'a Ctx<'m>) -> Self {
-        Emitter { arena, ctx, bound: HashMap::new(), counter: 0, row: Row::None, force: HashSet::new() }
+        Emitter { arena, ctx, bound: HashMap::new(), counter: 0, row: Row::None, force: HashSet::new(), loop_size: 0, kmin: 0, kmax: 0 }
     }
 
     /// Binds every non-leaf node used more than once under `roots` (and not yet bound) to a local,
@@ -210,6 +218,10 @@ impl<'a, 'm> Emitter<'a, 'm> {
             return quote!((#n != 0.0));
         }
         match self.arena.node(e) {
+            Node::Cmp(op, a, b) if self.interior_cmp(*op, *a, *b).is_some() => {
+                let v = self.interior_cmp(*op, *a, *b).unwrap_or(false);
+                quote!(#v)
+            }
             Node::Cmp(op, a, b) => {
                 let (a, b) = (self.expr(*a), self.expr(*b));
                 match op {
@@ -240,13 +252,54 @@ impl<'a, 'm> Emitter<'a, 'm> {
         }
     }
 
+    /// On interior rows the running element number `i + k + 1` lies in `[k - kmin + 1, n - kmax + k]`,
+    /// so a comparison of it with the loop size or a constant may be decided at build time: this is
+    /// what removes the loop-closure test `i == n` from the interior of a cyclic loop.
+    fn interior_cmp(&self, op: CmpOp, a: ExprId, b: ExprId) -> Option<bool> {
+        if !matches!(self.row, Row::Interior) {
+            return None;
+        }
+        let (k, other, op) = match (self.arena.node(a), self.arena.node(b)) {
+            (Node::Var(Var::LoopIndexAt(k)), _) => (*k, b, op),
+            (_, Node::Var(Var::LoopIndexAt(k))) => (*k, a, op.swap()),
+            _ => return None,
+        };
+        let lo = (k - self.kmin + 1) as i64;
+        // The interval as offsets from n (upper) or as constants (lower).
+        match self.arena.node(other) {
+            Node::Var(Var::Param(p)) if *p == self.loop_size => {
+                // v - n lies in [lo - n, -(kmax - k)]; only the upper end is known without n.
+                let gap = (self.kmax - k) as i64;
+                if gap <= 0 {
+                    return None;
+                }
+                Some(match op {
+                    CmpOp::Eq | CmpOp::Gt | CmpOp::Ge => false,
+                    CmpOp::Ne | CmpOp::Lt | CmpOp::Le => true,
+                })
+            }
+            Node::Const(bits) => {
+                let c = f64::from_bits(*bits);
+                if c < lo as f64 {
+                    Some(match op {
+                        CmpOp::Eq | CmpOp::Lt | CmpOp::Le => false,
+                        CmpOp::Ne | CmpOp::Gt | CmpOp::Ge => true,
+                    })
+                } else {
+                    None
+                }
+            }
+            _ => None,
+        }
+    }
+
     fn expr(&self, e: ExprId) -> TokenStream {
         if let Some(n) = self.bound.get(&e) {
             return quote!(#n);
         }
         match self.arena.node(e) {
             Node::Const(bits) => float_literal_tokens(f64::from_bits(*bits)),
-            Node::Var(v) => self.ctx.var(*v, self.row),
+            Node::Var(v) => self.ctx.var(*v, self.row, self.loop_size),
             Node::Add(terms) => {
                 let mut pos = Vec::new();
                 let mut neg = Vec::new();
@@ -519,6 +572,29 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         offset_decls.push(quote!(let n_states = #acc;));
     }
     let prelude = quote! { #(#size_decls)* #(#offset_decls)* let _ = n_states; };
+    // Slices of known length let the optimiser drop bounds checks inside the loops.
+    let param_slices: Vec<TokenStream> = model
+        .params
+        .iter()
+        .filter(|p| p.size.is_some())
+        .map(|p| {
+            let f = rust_ident(&p.name);
+            let pa = slice_ident("pa", &p.name);
+            let n = &size_locals[&p.size.unwrap_or(0)];
+            quote!(let #pa: &[f64] = &p.#f[..#n];)
+        })
+        .collect();
+    let state_slices: Vec<TokenStream> = model
+        .array_states()
+        .map(|(i, s)| {
+            let xs = slice_ident("xs", &s.name);
+            let off = &offset_locals[&i];
+            let n = &size_locals[&s.size.unwrap_or(0)];
+            quote!(let #xs: &[f64] = &x[#off..#off + #n];)
+        })
+        .collect();
+    let reads = quote! { #prelude #(#param_slices)* #(#state_slices)* };
+    let param_reads = quote! { #prelude #(#param_slices)* };
 
     // Parameters.
     let param_fields: Vec<TokenStream> = model
@@ -740,8 +816,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                         .iter()
                         .map(|eq| {
                             let v = em.expr(eq.rhs);
-                            let off = &ctx.offset_locals[&eq.state];
-                            quote!(dx[#off + i] = #v;)
+                            let d = slice_ident("ds", &model.states[eq.state as usize].name);
+                            quote!(#d[i] = #v;)
                         })
                         .collect();
                     quote!(#(#lets)* #(#assigns)*)
@@ -749,7 +825,23 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 loop_tokens(&ctx, &mut em, lr, &roots, body, model, true)
             })
             .collect();
-        quote!(#(#lets)* #(#assigns)* #(#loops)*)
+        // The arrays' derivatives are written through one slice each, split off after the scalars.
+        let nsl = proc_macro2::Literal::usize_unsuffixed(n_scalar);
+        let splits: Vec<TokenStream> = model
+            .array_states()
+            .map(|(_, s)| {
+                let d = slice_ident("ds", &s.name);
+                let n = &ctx.size_locals[&s.size.unwrap_or(0)];
+                quote!(let (#d, dx_rest) = dx_rest.split_at_mut(#n);)
+            })
+            .collect();
+        quote! {
+            #(#lets)* #(#assigns)*
+            let (_, dx_rest) = dx.split_at_mut(#nsl);
+            #(#splits)*
+            let _ = dx_rest;
+            #(#loops)*
+        }
     };
 
     // Jacobian.
@@ -916,6 +1008,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             .map(|lp| {
                 let mut em = Emitter::new(arena, &ctx);
                 em.row = Row::Generic;
+                em.loop_size = lp.size;
                 let n = &ctx.size_locals[&lp.size];
                 let assigns: Vec<TokenStream> = lp
                     .inits
@@ -1013,13 +1106,13 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
             #rhs_doc
             pub fn rhs(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
-                #prelude
+                #reads
                 #rhs_body
             }
 
             #jac_doc
             pub fn jacobian(t: f64, x: &[f64], u: &[f64], p: &Params, values: &mut [f64]) {
-                #prelude
+                #reads
                 #jac_body
             }
 
@@ -1031,7 +1124,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
             /// The outputs at a state.
             pub fn outputs(t: f64, x: &[f64], u: &[f64], p: &Params, y: &mut [f64]) {
-                #prelude
+                #reads
                 #outputs_body
             }
 
@@ -1060,7 +1153,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
             /// The initial state of the model file (states without an initial value start at zero).
             pub fn initial_state(p: &Params, x: &mut [f64]) {
-                #prelude
+                #param_reads
                 for v in x.iter_mut() { *v = 0.0; }
                 let t = 0.0f64;
                 #init_body
@@ -1133,6 +1226,9 @@ fn loop_tokens(
     carry: bool,
 ) -> TokenStream {
     let arena = &model.arena;
+    em.loop_size = lr.size;
+    em.kmin = if lr.cyclic { lr.kmin.min(0) } else { 0 };
+    em.kmax = if lr.cyclic { lr.kmax.max(0) } else { 0 };
     let variant = variant_nodes(arena, roots);
     let hoist = hoist_roots(arena, roots, &variant);
     let forced: HashSet<ExprId> = hoist.iter().copied().collect();
