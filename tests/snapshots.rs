@@ -57,3 +57,44 @@ fn chain_generated_rust() {
         insta::assert_snapshot!(snapshot_of("chain.model", &codegen::emit(&c).expect("emits")));
     });
 }
+
+/// Diagnostics that only the compiler can give, after the checker passed: each snapshot holds the
+/// source, then the rendered diagnostic.
+fn compiler_diagnostic(name: &str, source: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("afc-snap-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(format!("{name}.model"));
+    std::fs::write(&path, source).expect("write");
+    let rendered = match codegen::compile_file(&path) {
+        Ok(_) => "(compiled without a diagnostic)".to_string(),
+        Err(d) => d.replace(&dir.display().to_string(), "<dir>"),
+    };
+    format!("{source}\n----- diagnostic -----\n{rendered}")
+}
+
+#[test]
+fn singular_mass_matrix() {
+    let source = r#"model slack "A coordinate with no inertia" {
+    param J: kg*m^2 = 2 "inertia of the first shaft"
+    input T: N*m = 0 "torque"
+    lagrangian {
+        coord q_1 -> w_1: rad "first shaft"
+        coord q_2 -> w_2: rad "second shaft, which nothing gives inertia"
+        kinetic = 1/2*J*w_1^2
+        virtual_work = T*delta(q_1) - T*delta(q_2)
+    }
+}
+"#;
+    insta::assert_snapshot!(compiler_diagnostic("slack", source));
+}
+
+#[test]
+fn initial_value_from_an_input() {
+    let source = r#"model start "An initial value read from an input" {
+    input u: m = 1 "an input"
+    state x: m = u "a state"
+    der(x) = 0
+}
+"#;
+    insta::assert_snapshot!(compiler_diagnostic("start", source));
+}

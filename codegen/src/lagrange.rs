@@ -162,8 +162,9 @@ pub fn derive(
         if !(pv.abs() > 1e-12 * scale.max(f64::MIN_POSITIVE)) || !pv.is_finite() {
             let coords: Vec<String> = lag.coords.iter().map(|c| names(Var::State(c.q))).collect();
             return Err(err(format!(
-                "the mass matrix of this Lagrangian is singular at the default parameters (coordinates {}): \
-                 the kinetic energy does not determine every generalized acceleration",
+                "the mass matrix of this Lagrangian is singular at the default parameters: the kinetic energy \
+                 does not determine the acceleration of `{}` (coordinates {})",
+                names(Var::State(lag.coords[col].q)),
                 coords.join(", ")
             ))
             .with_label("the kinetic energy of these coordinates")

@@ -700,11 +700,32 @@ impl<'p> Lowerer<'p> {
     }
 
     fn state_of(&self, inst: usize, target: &ast::Target) -> Res<u32> {
-        let name = &target.name.parts[0].name;
-        match self.instances[inst].names.get(name) {
-            Some(Sym::State(s)) if target.name.parts.len() == 1 => Ok(*s),
+        // `init comp.x = ..` sets a component's state from its parent.
+        let (scope, name) = match target.name.parts.as_slice() {
+            [one] => (inst, &one.name),
+            [_, member] => (self.component_of(inst, &target.name)?, &member.name),
+            _ => return Err(self.err(inst, target.span, "expected a state or `component.state`")),
+        };
+        match self.instances[scope].names.get(name) {
+            Some(Sym::State(s)) => Ok(*s),
             _ => Err(self.err(inst, target.span, format!("`{name}` is not a state"))),
         }
+    }
+
+    /// Initial values are evaluated before the run: they may use parameters, not states or inputs.
+    fn check_initial(&self, inst: usize, e: ExprId, span: ast::Span) -> Res<()> {
+        for v in self.arena.free_vars(e) {
+            let what = match v {
+                Var::State(_) | Var::StateElem(..) => "a state",
+                Var::Input(_) => "an input",
+                Var::Time => "the time `t`",
+                _ => continue,
+            };
+            return Err(self
+                .err(inst, span, format!("an initial value may use only parameters, but this one uses {what}"))
+                .with_label("initial values are computed from parameters before the run starts"));
+        }
+        Ok(())
     }
 
     fn lower_item(&mut self, inst: usize, item: &Item, lp: Option<&LoopEnv>) -> Res<()> {
@@ -712,6 +733,7 @@ impl<'p> Lowerer<'p> {
             Item::State { decl, init: Some(init) } if decl.size.is_none() => {
                 let s = self.state_of(inst, &ast::Target { name: ast::Path { parts: vec![decl.name.clone()], span: decl.span }, index: None, span: decl.span })?;
                 let rhs = self.expr(inst, init, None)?;
+                self.check_initial(inst, rhs, init.span)?;
                 self.inits.push(Equation { state: s, rhs, origin: self.origin(inst, decl.span) });
             }
             Item::Der { target, value, span } | Item::Init { target, value, span } => {
@@ -719,6 +741,9 @@ impl<'p> Lowerer<'p> {
                 let s = self.state_of(inst, target)?;
                 let origin = self.origin(inst, *span);
                 let rhs = self.expr(inst, value, lp)?;
+                if !is_der {
+                    self.check_initial(inst, rhs, value.span)?;
+                }
                 let eq = Equation { state: s, rhs, origin };
                 match (lp, is_der) {
                     (None, true) => self.equations.push(eq),
