@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use afc::run::ProgressMode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -18,6 +19,61 @@ enum Command {
     Model {
         #[command(subcommand)]
         command: ModelCommand,
+    },
+    /// Run a scenario (a built-in name or a .toml file) and write its result folder.
+    Run {
+        /// A built-in scenario name (see --list) or a path to a scenario .toml file.
+        #[arg(required_unless_present = "list")]
+        scenario: Option<String>,
+        /// List the built-in scenarios with their descriptions.
+        #[arg(long, conflicts_with_all = ["scenario", "out", "set", "t_end", "method"])]
+        list: bool,
+        /// The result folder (default `results/<scenario name>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`,
+        /// array elements as `x[3]=VALUE`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Override the end time, in seconds.
+        #[arg(long = "t-end", value_name = "T")]
+        t_end: Option<f64>,
+        /// Override the integration method: rk4 or adaptive.
+        #[arg(long, value_name = "rk4|adaptive")]
+        method: Option<String>,
+    },
+    /// Simulate a model file loaded at run time and write a result folder.
+    Simulate {
+        /// The model file.
+        file: PathBuf,
+        /// End time in seconds.
+        #[arg(long = "t-end", value_name = "T")]
+        t_end: f64,
+        /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// An input schedule: `NAME=t0:v0,t1:v1,...` (piecewise linear; equal times make a step) or
+        /// `NAME=VALUE`.
+        #[arg(long = "input", value_name = "NAME=SCHEDULE")]
+        input: Vec<String>,
+        /// The integration method: rk4 (default) or adaptive.
+        #[arg(long, value_name = "rk4|adaptive")]
+        method: Option<String>,
+        /// RK4 step in seconds (default 1e-5).
+        #[arg(long)]
+        step: Option<f64>,
+        /// Relative tolerance of the adaptive method (default 1e-6).
+        #[arg(long)]
+        rtol: Option<f64>,
+        /// Absolute tolerance of the adaptive method (default 1e-8).
+        #[arg(long)]
+        atol: Option<f64>,
+        /// Seconds between recorded samples (default t_end/1000).
+        #[arg(long)]
+        interval: Option<f64>,
+        /// The result folder (default `results/<model name>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
     },
 }
 
@@ -47,6 +103,29 @@ enum ModelCommand {
     },
 }
 
+fn finished(report: afc::run::Report) -> ExitCode {
+    print!("{}", afc::run::describe(&report));
+    ExitCode::SUCCESS
+}
+
+fn list_scenarios() -> Result<ExitCode, String> {
+    let dir = afc::scenario::builtin_dir();
+    let all = afc::scenario::builtin();
+    if all.is_empty() {
+        println!("no built-in scenarios in {}", dir.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("built-in scenarios in {}:", dir.display());
+    let width = all.iter().map(|b| b.name.len()).max().unwrap_or(0);
+    for b in &all {
+        match &b.error {
+            None => println!("  {:<width$}  {}", b.name, afc::run::shorten(&b.description, 100)),
+            Some(e) => println!("  {:<width$}  (does not parse: {})", b.name, e.lines().next().unwrap_or("")),
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -56,6 +135,19 @@ fn main() -> ExitCode {
             ModelCommand::Emit { file } => afc::model_cmd::emit(&file),
             ModelCommand::Eval { file, set, json, t } => afc::model_cmd::eval(&file, &set, json, t),
         },
+        Command::Run { scenario, list, out, set, t_end, method } => {
+            if list {
+                list_scenarios()
+            } else {
+                let overrides = afc::scenario::Overrides { sets: set, t_end, method };
+                let name = scenario.unwrap_or_default();
+                afc::run::run_scenario(&name, overrides, out.as_deref(), ProgressMode::Auto).map(finished)
+            }
+        }
+        Command::Simulate { file, t_end, set, input, method, step, rtol, atol, interval, out } => {
+            let args = afc::run::SimulateArgs { file, t_end, sets: set, inputs: input, method, step, rtol, atol, interval, out };
+            afc::run::simulate(&args, ProgressMode::Auto).map(finished)
+        }
     };
     match result {
         Ok(code) => code,

@@ -58,6 +58,31 @@ fn chain_generated_rust() {
     });
 }
 
+/// A fixture of `codegen/tests/fixtures/` (models with discrete logic that are not part of the
+/// simulator's model set): its source, then `show` or the generated Rust.
+fn fixture_snapshot(file: &str, emit: bool) -> String {
+    let path = std::path::Path::new("codegen/tests/fixtures").join(file);
+    let source = std::fs::read_to_string(&path).expect("fixture file");
+    let c = codegen::compile_file(&path).expect("compiles");
+    let result = if emit { codegen::emit(&c).expect("emits") } else { codegen::show::show(&c.model) };
+    format!("{source}\n----- result -----\n{result}")
+}
+
+#[test]
+fn discrete_demo_events_and_discretes() {
+    in_workspace(|| insta::assert_snapshot!(fixture_snapshot("discrete_demo.model", false)));
+}
+
+#[test]
+fn discrete_demo_generated_rust() {
+    in_workspace(|| insta::assert_snapshot!(fixture_snapshot("discrete_demo.model", true)));
+}
+
+#[test]
+fn trip_system_events_and_discretes() {
+    in_workspace(|| insta::assert_snapshot!(fixture_snapshot("trip_system.model", false)));
+}
+
 /// Diagnostics that only the compiler can give, after the checker passed: each snapshot holds the
 /// source, then the rendered diagnostic.
 fn compiler_diagnostic(name: &str, source: &str) -> String {

@@ -62,6 +62,7 @@ pub fn default_var_name(v: Var) -> String {
         Var::LoopIndexAt(0) => "i".into(),
         Var::LoopIndexAt(k) => format!("(i{k:+})"),
         Var::Sym(k) => format!("s{k}"),
+        Var::Discrete(k) => format!("d{k}"),
     }
 }
 

@@ -8,6 +8,9 @@
 //! rows where a cyclic stencil wraps round: the code's size does not depend on the array sizes.
 //! The output is parsed back with syn and formatted with prettyplease; it is deterministic, and every
 //! generated function names the model file and line it came from.
+//!
+//! Discrete variables are fields of `Params` beside the parameters (so `rhs` reads `p.tripped`),
+//! and the events become `event_values`, `apply_event`, `reset_discretes` and `init_events`.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
@@ -163,6 +166,10 @@ impl<'m> Ctx<'m> {
                 quote!(((#ix + 1) as f64))
             }
             Var::Sym(_) => quote!(compile_error!("internal: a free symbol reached emission")),
+            Var::Discrete(d) => {
+                let f = rust_ident(&self.model.discretes[d as usize].name);
+                quote!(p.#f)
+            }
         }
     }
 }
@@ -375,13 +382,15 @@ impl<'a, 'm> Emitter<'a, 'm> {
                     Func::Sqrt => quote!(#x.sqrt()),
                     Func::Abs => quote!(#x.abs()),
                     Func::Sign => quote!(::codegen::runtime::sign(#x)),
+                    // Variadic after simplification (`max(max(a, b), c)` is `max(a, b, c)`): a
+                    // left fold, as every evaluator computes it.
                     Func::Min => {
-                        let y = &a[1];
-                        quote!(#x.min(#y))
+                        let rest = &a[1..];
+                        quote!(#x #(.min(#rest))*)
                     }
                     Func::Max => {
-                        let y = &a[1];
-                        quote!(#x.max(#y))
+                        let rest = &a[1..];
+                        quote!(#x #(.max(#rest))*)
                     }
                 }
             }
@@ -610,6 +619,67 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             }
         })
         .collect();
+    let discrete_fields: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .map(|d| {
+            let f = rust_ident(&d.name);
+            let doc = doc_attr(&format!("Discrete variable: {} [{}] ({})", d.doc, d.unit, d.origin));
+            quote!(#doc pub #f: f64,)
+        })
+        .collect();
+    let discrete_defaults: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .map(|d| {
+            let f = rust_ident(&d.name);
+            let v = float_literal_tokens(d.init);
+            quote!(#f: #v,)
+        })
+        .collect();
+    let discrete_resets: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .map(|d| {
+            let f = rust_ident(&d.name);
+            let v = float_literal_tokens(d.init);
+            quote!(p.#f = #v;)
+        })
+        .collect();
+    let discrete_set_arms: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .map(|d| {
+            let f = rust_ident(&d.name);
+            let name = &d.name;
+            quote! {
+                #name => {
+                    if index.is_some() { return Err(format!("`{}` is not an array", #name)); }
+                    self.#f = value;
+                    Ok(())
+                }
+            }
+        })
+        .collect();
+    let discrete_get_arms: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .map(|d| {
+            let f = rust_ident(&d.name);
+            let name = &d.name;
+            quote!(#name => if index.is_none() { Some(self.#f) } else { None },)
+        })
+        .collect();
+    let discrete_reads: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .enumerate()
+        .map(|(k, d)| {
+            let f = rust_ident(&d.name);
+            let lit = proc_macro2::Literal::usize_unsuffixed(k);
+            quote!(d[#lit] = p.#f;)
+        })
+        .collect();
     let param_defaults: Vec<TokenStream> = model
         .params
         .iter()
@@ -757,6 +827,18 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             quote!(crate::meta::StateMeta { name: #name, unit: #unit, doc: #doc, size: #size },)
         })
         .collect();
+    let meta_discretes: Vec<TokenStream> = model
+        .discretes
+        .iter()
+        .map(|d| {
+            let (name, unit, doc, hidden) = (&d.name, &d.unit, &d.doc, d.hidden);
+            let init = float_literal_tokens(d.init);
+            quote!(crate::meta::DiscreteMeta { name: #name, unit: #unit, doc: #doc, init: #init, hidden: #hidden },)
+        })
+        .collect();
+    let event_descriptions: Vec<&str> = model.events.iter().map(|e| e.description.as_str()).collect();
+    let n_events = model.events.len();
+    let n_discretes = model.discretes.len();
     let meta_outputs: Vec<TokenStream> = model
         .outputs
         .iter()
@@ -987,6 +1069,100 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         quote!(#(#lets)* #(#assigns)*)
     };
 
+    // Events.
+    let event_values_body = {
+        let mut em = Emitter::new(arena, &ctx);
+        let roots: Vec<ExprId> = model.events.iter().map(|e| e.g).collect();
+        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let assigns: Vec<TokenStream> = model
+            .events
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                let lit = proc_macro2::Literal::usize_unsuffixed(k);
+                let v = em.expr(e.g);
+                let c = format!("@@{}", e.description);
+                quote!(#[doc = #c] { g[#lit] = #v; })
+            })
+            .collect();
+        if model.events.is_empty() {
+            quote!()
+        } else {
+            quote!(#reads #(#lets)* #(#assigns)*)
+        }
+    };
+    // One arm per event: the guard and the new values are computed with `p` borrowed immutably,
+    // then assigned.
+    let apply_arms: Vec<TokenStream> = model
+        .events
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            let mut em = Emitter::new(arena, &ctx);
+            let roots: Vec<ExprId> = e.guard.iter().copied().chain(e.assigns.iter().map(|a| a.1)).collect();
+            let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+            let guard = e.guard.map(|g| {
+                let c = em.cond(g);
+                quote!(if !#c { return; })
+            });
+            let values: Vec<TokenStream> = e.assigns.iter().map(|a| em.expr(a.1)).collect();
+            let stores: Vec<TokenStream> = e
+                .assigns
+                .iter()
+                .enumerate()
+                .map(|(j, (d, _))| {
+                    let f = rust_ident(&model.discretes[*d as usize].name);
+                    let lit = proc_macro2::Literal::usize_unsuffixed(j);
+                    quote!(p.#f = new[#lit];)
+                })
+                .collect();
+            let n = e.assigns.len();
+            let lit = proc_macro2::Literal::usize_unsuffixed(k);
+            let c = format!("@@{}", e.description);
+            quote! {
+                #lit => {
+                    #[doc = #c]
+                    let new: [f64; #n] = {
+                        let p: &Params = &*p;
+                        #reads
+                        #(#lets)*
+                        #guard
+                        [#(#values),*]
+                    };
+                    #(#stores)*
+                }
+            }
+        })
+        .collect();
+    let starts_body = if model.starts.is_empty() {
+        quote!()
+    } else {
+        let mut em = Emitter::new(arena, &ctx);
+        let roots: Vec<ExprId> = model.starts.iter().map(|s| s.1).collect();
+        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let values: Vec<TokenStream> = model.starts.iter().map(|s| em.expr(s.1)).collect();
+        let stores: Vec<TokenStream> = model
+            .starts
+            .iter()
+            .enumerate()
+            .map(|(j, (d, _))| {
+                let f = rust_ident(&model.discretes[*d as usize].name);
+                let lit = proc_macro2::Literal::usize_unsuffixed(j);
+                quote!(p.#f = new[#lit];)
+            })
+            .collect();
+        let n = model.starts.len();
+        quote! {
+            let new: [f64; #n] = {
+                let p: &Params = &*p;
+                #reads
+                #(#lets)*
+                [#(#values),*]
+            };
+            #(#stores)*
+        }
+    };
+
     // Initial state.
     let init_body = {
         let mut em = Emitter::new(arena, &ctx);
@@ -1038,7 +1214,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let input_defaults: Vec<TokenStream> = model.inputs.iter().map(|i| float_literal_tokens(i.default)).collect();
     quote! {
         #mdoc
-        #[allow(non_snake_case, unused_variables, unused_parens, clippy::all)]
+        #[allow(non_snake_case, unused_variables, unused_mut, unused_parens, clippy::all)]
         pub mod #mod_name {
             /// The model's name.
             pub const NAME: &str = #name;
@@ -1056,28 +1232,40 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             pub const OUTPUTS: &[crate::meta::OutputMeta] = &[#(#meta_outputs)*];
             /// Number of outputs.
             pub const N_OUTPUTS: usize = #n_outputs;
+            /// Discrete variables (fields of [`Params`]), in declaration order.
+            pub const DISCRETES: &[crate::meta::DiscreteMeta] = &[#(#meta_discretes)*];
+            /// Number of discrete variables.
+            pub const N_DISCRETES: usize = #n_discretes;
+            /// Number of events (the length of `g` in [`event_values`]).
+            pub const N_EVENTS: usize = #n_events;
+            /// What each event is, in event order.
+            pub const EVENTS: &[&str] = &[#(#event_descriptions),*];
 
             #(#tables)*
 
-            /// The model's parameters, with the defaults of the model file.
+            /// The model's parameters, with the defaults of the model file, and its discrete
+            /// variables, at their initial values.
             #[derive(Clone, Debug, PartialEq)]
-            pub struct Params { #(#param_fields)* }
+            pub struct Params { #(#param_fields)* #(#discrete_fields)* }
 
             impl Default for Params {
-                fn default() -> Self { Params { #(#param_defaults)* } }
+                fn default() -> Self { Params { #(#param_defaults)* #(#discrete_defaults)* } }
             }
 
             impl Params {
-                /// Sets a parameter by name; `index` is 1-based for array elements, `None` sets a whole array.
+                /// Sets a parameter or a discrete variable by name; `index` is 1-based for array
+                /// elements, `None` sets a whole array.
                 pub fn set(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
                     match name {
                         #(#set_arms)*
+                        #(#discrete_set_arms)*
                         _ => Err(format!("`{}` has no parameter `{}`", NAME, name)),
                     }
                 }
-                /// Reads a parameter by name; `index` is 1-based for array elements.
+                /// Reads a parameter or a discrete variable by name; `index` is 1-based for array
+                /// elements.
                 pub fn get(&self, name: &str, index: Option<usize>) -> Option<f64> {
-                    match name { #(#get_arms)* _ => None }
+                    match name { #(#get_arms)* #(#discrete_get_arms)* _ => None }
                 }
                 /// Checks sizes: every size is an integer large enough for the boundary rows.
                 pub fn validate(&self) -> Result<(), String> {
@@ -1128,6 +1316,39 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 #outputs_body
             }
 
+            /// The event functions: event `k` fires when `g[k]` crosses from below zero to zero or
+            /// above (`g.len() == N_EVENTS`).
+            pub fn event_values(t: f64, x: &[f64], u: &[f64], p: &Params, g: &mut [f64]) {
+                #event_values_body
+            }
+
+            /// Applies event `k` at `(t, x, u)`: evaluates every assigned value, then assigns them
+            /// to the discrete variables in `p` (nothing happens when the event's guard is false).
+            /// Panics if `k >= N_EVENTS`.
+            pub fn apply_event(k: usize, t: f64, x: &[f64], u: &[f64], p: &mut Params) {
+                match k {
+                    #(#apply_arms)*
+                    _ => panic!("`{}` has {} events; there is no event {}", NAME, N_EVENTS, k),
+                }
+            }
+
+            /// Sets every discrete variable to its initial value.
+            pub fn reset_discretes(p: &mut Params) {
+                #(#discrete_resets)*
+            }
+
+            /// Starts a run at `(t, x, u)`: resets the discrete variables, then starts the timer of
+            /// every `held(COND, DURATION)` whose condition already holds.
+            pub fn init_events(t: f64, x: &[f64], u: &[f64], p: &mut Params) {
+                reset_discretes(p);
+                #starts_body
+            }
+
+            /// The discrete variables' values in `DISCRETES` order.
+            pub fn discrete_values(p: &Params, d: &mut [f64]) {
+                #(#discrete_reads)*
+            }
+
             /// The model with its parameters, behind the object-safe [`crate::Model`] trait.
             #[derive(Clone, Debug, Default)]
             pub struct Model { pub p: Params }
@@ -1149,6 +1370,14 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) { jacobian_pattern(&self.p) }
                 fn eval_outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) { outputs(t, x, u, &self.p, y) }
                 fn initial_state(&self, x: &mut [f64]) { initial_state(&self.p, x) }
+                fn discretes(&self) -> &'static [crate::meta::DiscreteMeta] { DISCRETES }
+                fn discrete_values(&self, d: &mut [f64]) { discrete_values(&self.p, d) }
+                fn n_events(&self) -> usize { N_EVENTS }
+                fn events(&self) -> &'static [&'static str] { EVENTS }
+                fn event_values(&self, t: f64, x: &[f64], u: &[f64], g: &mut [f64]) { event_values(t, x, u, &self.p, g) }
+                fn apply_event(&mut self, k: usize, t: f64, x: &[f64], u: &[f64]) { apply_event(k, t, x, u, &mut self.p) }
+                fn reset_discretes(&mut self) { reset_discretes(&mut self.p) }
+                fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) { init_events(t, x, u, &mut self.p) }
             }
 
             /// The initial state of the model file (states without an initial value start at zero).

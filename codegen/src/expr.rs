@@ -64,6 +64,8 @@ pub enum Var {
     /// A free symbol for the compiler's own use (placeholders, virtual displacements,
     /// accelerations).
     Sym(u32),
+    /// A discrete variable: constant between events, so a constant for the Jacobian.
+    Discrete(u32),
 }
 
 /// The built-in functions.
@@ -439,6 +441,10 @@ fn hash_var(h: &mut StableHasher, v: Var) {
         }
         Var::Sym(k) => {
             h.write_u8(8);
+            h.write_u32(k);
+        }
+        Var::Discrete(k) => {
+            h.write_u8(9);
             h.write_u32(k);
         }
     }

@@ -4,6 +4,10 @@
 //! model file that was not compiled in can still be simulated, and the tests can use it as an oracle
 //! for the generated code. It is slower than generated code but allocation-free per call once the
 //! scratch space has grown.
+//!
+//! Discrete variables live in [`ParamValues::discretes`] beside the parameters, so the right-hand
+//! side keeps its signature; [`Interpreted::event_values`] and [`Interpreted::apply_event`] are the
+//! event interface a simulator drives (see the generated modules' functions of the same names).
 
 use std::cell::RefCell;
 
@@ -13,12 +17,15 @@ use crate::sparsity::{self, resolve, Structure};
 use crate::table::TableData;
 use crate::tape::Tape;
 
-/// Parameter values of an interpreted model: scalars by parameter index, arrays alongside.
+/// Parameter values of an interpreted model: scalars by parameter index, arrays alongside, and
+/// the current values of the discrete variables.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamValues {
     pub scalars: Vec<f64>,
     /// For an array parameter, its elements; empty for scalars.
     pub arrays: Vec<Vec<f64>>,
+    /// The discrete variables, in the order of `FlatModel::discretes`.
+    pub discretes: Vec<f64>,
 }
 
 pub struct Interpreted {
@@ -32,6 +39,12 @@ pub struct Interpreted {
     outputs: Tape,
     inits: Tape,
     loop_inits: Vec<Tape>,
+    /// Every event function.
+    event_g: Tape,
+    /// Per event: its guard (if any) first, then the assigned values.
+    event_apply: Vec<Tape>,
+    /// The values of the discretes set when a run starts.
+    starts: Tape,
     scratch: RefCell<(Vec<f64>, Vec<f64>)>,
 }
 
@@ -68,6 +81,7 @@ impl Env<'_> {
             Var::LoopIndex => (self.i + 1) as f64,
             Var::LoopIndexAt(k) => (resolve(crate::expr::Index::Loop(k), self.i, self.n.max(1)) + 1) as f64,
             Var::Sym(_) => f64::NAN,
+            Var::Discrete(d) => self.p.discretes.get(d as usize).copied().unwrap_or(f64::NAN),
         }
     }
 }
@@ -88,6 +102,13 @@ impl Interpreted {
         let inits = Tape::new(arena, &model.inits.iter().map(|o| o.rhs).collect::<Vec<_>>());
         let loop_inits = model.loops.iter().map(|l| Tape::new(arena, &l.inits.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
         let tables = model.tables.iter().map(|t| t.data.clone()).collect();
+        let event_g = Tape::new(arena, &model.events.iter().map(|e| e.g).collect::<Vec<_>>());
+        let event_apply = model
+            .events
+            .iter()
+            .map(|e| Tape::new(arena, &e.guard.iter().copied().chain(e.assigns.iter().map(|a| a.1)).collect::<Vec<_>>()))
+            .collect();
+        let starts = Tape::new(arena, &model.starts.iter().map(|s| s.1).collect::<Vec<_>>());
         Ok(Interpreted {
             model,
             structure,
@@ -99,6 +120,9 @@ impl Interpreted {
             outputs,
             inits,
             loop_inits,
+            event_g,
+            event_apply,
+            starts,
             scratch: RefCell::new((Vec::new(), Vec::new())),
         })
     }
@@ -114,11 +138,20 @@ impl Interpreted {
                 None => Vec::new(),
             })
             .collect();
-        ParamValues { scalars, arrays }
+        let discretes = self.model.discretes.iter().map(|d| d.init).collect();
+        ParamValues { scalars, arrays, discretes }
     }
 
-    /// Sets a parameter by name; `index` is 1-based for an array element, `None` sets all elements.
+    /// Sets a parameter or a discrete variable by name; `index` is 1-based for an array element,
+    /// `None` sets all elements.
     pub fn set_param(&self, pv: &mut ParamValues, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
+        if let Some(d) = self.model.discretes.iter().position(|d| d.name == name) {
+            if index.is_some() {
+                return Err(format!("`{name}` is not an array"));
+            }
+            pv.discretes[d] = value;
+            return Ok(());
+        }
         let Some(k) = self.model.params.iter().position(|p| p.name == name) else {
             return Err(format!("`{}` has no parameter `{}`", self.model.name, name));
         };
@@ -146,6 +179,19 @@ impl Interpreted {
             }
         }
         Ok(())
+    }
+
+    /// Reads a parameter or a discrete variable by name; `index` is 1-based for an array element.
+    pub fn get_param(&self, pv: &ParamValues, name: &str, index: Option<usize>) -> Option<f64> {
+        if let Some(d) = self.model.discretes.iter().position(|d| d.name == name) {
+            return if index.is_none() { pv.discretes.get(d).copied() } else { None };
+        }
+        let k = self.model.params.iter().position(|p| p.name == name)?;
+        match (self.model.params[k].size, index) {
+            (None, None) => pv.scalars.get(k).copied(),
+            (Some(_), Some(i)) => i.checked_sub(1).and_then(|i| pv.arrays[k].get(i).copied()),
+            _ => None,
+        }
     }
 
     pub fn validate(&self, pv: &ParamValues) -> Result<(), String> {
@@ -276,6 +322,74 @@ impl Interpreted {
                     x[offsets[eq.state as usize] + i] = *v;
                 }
             }
+        }
+    }
+
+    /// Number of events.
+    pub fn n_events(&self) -> usize {
+        self.model.events.len()
+    }
+
+    /// The events' descriptions, in event order.
+    pub fn events(&self) -> Vec<&str> {
+        self.model.events.iter().map(|e| e.description.as_str()).collect()
+    }
+
+    /// The event functions: event `k` fires when `g[k]` crosses from below zero to zero or above.
+    pub fn event_values(&self, t: f64, x: &[f64], u: &[f64], p: &ParamValues, g: &mut [f64]) {
+        let (offsets, _) = self.layout(p);
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, _) = &mut *scratch;
+        let env = self.env(&offsets, t, x, u, p);
+        self.event_g.eval(&mut |v| env.get(v), &self.tables, regs, g);
+    }
+
+    /// Applies event `k` at `(t, x, u)`: if its guard holds, evaluates every assigned value, then
+    /// assigns them to the discrete variables in `p`.
+    ///
+    /// Panics if there is no event `k`.
+    pub fn apply_event(&self, k: usize, t: f64, x: &[f64], u: &[f64], p: &mut ParamValues) {
+        let event = &self.model.events[k];
+        let (offsets, _) = self.layout(p);
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, out) = &mut *scratch;
+        let guarded = usize::from(event.guard.is_some());
+        out.resize(guarded + event.assigns.len(), 0.0);
+        {
+            let env = self.env(&offsets, t, x, u, p);
+            self.event_apply[k].eval(&mut |v| env.get(v), &self.tables, regs, out);
+        }
+        if guarded == 1 && !crate::expr::truth(out[0]) {
+            return;
+        }
+        for ((d, _), v) in event.assigns.iter().zip(&out[guarded..]) {
+            p.discretes[*d as usize] = *v;
+        }
+    }
+
+    /// Sets every discrete variable to its initial value.
+    pub fn reset_discretes(&self, p: &mut ParamValues) {
+        p.discretes.clear();
+        p.discretes.extend(self.model.discretes.iter().map(|d| d.init));
+    }
+
+    /// Starts a run at `(t, x, u)`: resets the discrete variables, then starts the timer of every
+    /// `held(COND, DURATION)` whose condition already holds.
+    pub fn init_events(&self, t: f64, x: &[f64], u: &[f64], p: &mut ParamValues) {
+        self.reset_discretes(p);
+        if self.model.starts.is_empty() {
+            return;
+        }
+        let (offsets, _) = self.layout(p);
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, out) = &mut *scratch;
+        out.resize(self.model.starts.len(), 0.0);
+        {
+            let env = self.env(&offsets, t, x, u, p);
+            self.starts.eval(&mut |v| env.get(v), &self.tables, regs, out);
+        }
+        for ((d, _), v) in self.model.starts.iter().zip(out.iter()) {
+            p.discretes[*d as usize] = *v;
         }
     }
 }

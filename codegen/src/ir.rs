@@ -4,6 +4,13 @@
 //! over arrays of states indexed by a loop, with the expressions held in one hash-consed
 //! [`Arena`]. Emission ([`crate::emit`]) and interpretation ([`crate::interp`]) both start from here,
 //! which is what makes the interpreter an oracle for the generated code.
+//!
+//! Discrete logic lives beside the equations: [`DiscreteInfo`] variables that are constant between
+//! events (read in expressions as [`crate::expr::Var::Discrete`], constants for the Jacobian), and
+//! [`EventInfo`] events, each an event function `g` that fires when it crosses from below zero to
+//! zero or above, with the assignments it applies. A `when` block with several comparisons joined by
+//! `or` gives one event per comparison; `held(COND, DURATION)` expands into a hidden discrete that
+//! holds the time since which `COND` has held, events that start and stop it, and the timer event.
 
 use crate::expr::{Arena, ExprId};
 use crate::table::TableData;
@@ -76,6 +83,37 @@ pub struct OutputInfo {
     pub origin: Origin,
 }
 
+/// A discrete variable: constant between events, changed only by [`EventInfo`] assignments.
+#[derive(Clone, Debug)]
+pub struct DiscreteInfo {
+    /// Flattened name: `tripped`, `ctrl.tripped`; a `held` timer's hidden variable is
+    /// `held_since.1` (in its component's prefix), a name no model file can write.
+    pub name: String,
+    pub unit: String,
+    pub doc: String,
+    /// The value at the start of a run (`+inf` for a `held` timer that is not running).
+    pub init: f64,
+    /// True for the variables the compiler makes for `held` timers.
+    pub hidden: bool,
+    pub origin: Origin,
+}
+
+/// An event: when `g` crosses from below zero to zero or above, and `guard` (if any) is true, the
+/// assignments are applied, every right-hand side evaluated before any discrete is assigned.
+#[derive(Clone, Debug)]
+pub struct EventInfo {
+    /// The event function, continuous in time between events where the model allows.
+    pub g: ExprId,
+    /// For one comparison of several joined with `or`: the event applies only if none of the
+    /// others holds, so that the block fires when the whole condition becomes true.
+    pub guard: Option<ExprId>,
+    /// (discrete index, new value) in the order written.
+    pub assigns: Vec<(u32, ExprId)>,
+    pub origin: Origin,
+    /// What the event is, for logs: "when w_ref - w_o > dw_crit (models/x.model:41)".
+    pub description: String,
+}
+
 #[derive(Clone, Debug)]
 pub struct TableInfo {
     pub name: String,
@@ -121,6 +159,14 @@ pub struct FlatModel {
     pub derivation: Vec<String>,
     /// The Lagrangian parts, kept for the tests and for analyses (energy, linearisation).
     pub lagrange: Option<LagrangeInfo>,
+    /// Discrete variables: the declared ones in declaration order (the root's, then each
+    /// component's), then the hidden variables of the `held` timers in the order of the events.
+    pub discretes: Vec<DiscreteInfo>,
+    /// Events in the order of the `when` blocks.
+    pub events: Vec<EventInfo>,
+    /// Values some discretes take when a run starts, after they are reset to their initial values:
+    /// a `held` timer whose condition already holds starts at the start time.
+    pub starts: Vec<(u32, ExprId)>,
 }
 
 /// What Lagrange's equations were derived from, and the mass matrix they gave.

@@ -7,8 +7,12 @@
 //! run-time evaluator that also serves as the test oracle ([`interp`]), and Rust emission with
 //! proc-macro2 and quote ([`emit`]).
 //!
+//! Discrete logic (`discrete` variables, `when` events, `held` timers) is lowered into
+//! [`ir::FlatModel::discretes`] and [`ir::FlatModel::events`] beside the equations, and the
+//! interpreter and the emitted code both offer `event_values` and `apply_event` over them.
+//!
 //! Invariant: nothing here knows about conveyors, drives or scenarios; a model is just states,
-//! inputs, parameters and equations. The crate never reads model text itself: `model-dsl` does.
+//! inputs, parameters, discrete variables, events and equations. The crate never reads model text itself: `model-dsl` does.
 
 pub mod diff;
 pub mod display;

@@ -50,6 +50,7 @@ enum Sym {
     Table(u32),
     /// An output: lowered like a scalar let.
     Output(ast::Expr),
+    Discrete(u32),
 }
 
 #[derive(Clone, Debug)]
@@ -104,6 +105,11 @@ struct Lowerer<'p> {
     delta_syms: Vec<u32>,
     lagrangian: lagrange::Lagrangian,
     lagrange_info: Option<LagrangeInfo>,
+    discretes: Vec<DiscreteInfo>,
+    events: Vec<EventInfo>,
+    starts: Vec<(u32, ExprId)>,
+    /// The number of `held` timers lowered so far in each instance, to name their variables.
+    held_count: HashMap<usize, usize>,
 }
 
 fn unit_text(u: &Option<ast::UnitExpr>) -> String {
@@ -176,6 +182,10 @@ impl<'p> Lowerer<'p> {
             delta_syms: Vec::new(),
             lagrangian: lagrange::Lagrangian::default(),
             lagrange_info: None,
+            discretes: Vec::new(),
+            events: Vec::new(),
+            starts: Vec::new(),
+            held_count: HashMap::new(),
         }
     }
 
@@ -204,8 +214,9 @@ impl<'p> Lowerer<'p> {
         self.lower_items()?;
         let lag = std::mem::take(&mut self.lagrangian);
         if !lag.coords.is_empty() {
-            let (states, params, inputs) = (&self.states, &self.params, &self.inputs);
+            let (states, params, inputs, discretes) = (&self.states, &self.params, &self.inputs, &self.discretes);
             let names = |v: Var| match v {
+                Var::Discrete(d) => discretes[d as usize].name.clone(),
                 Var::State(s) => states[s as usize].name.clone(),
                 Var::Param(p) => params[p as usize].name.clone(),
                 Var::Input(i) => inputs[i as usize].name.clone(),
@@ -477,6 +488,19 @@ impl<'p> Lowerer<'p> {
                     }
                     Item::Output { decl, value } => {
                         self.instances[inst].names.insert(decl.name.name.clone(), Sym::Output(value.clone()));
+                    }
+                    Item::Discrete { decl, init } => {
+                        let value = self.const_eval(inst, init)?;
+                        let id = self.discretes.len() as u32;
+                        self.discretes.push(DiscreteInfo {
+                            name: format!("{prefix}{}", decl.name.name),
+                            unit: unit_text(&decl.unit),
+                            doc: decl.doc.clone().unwrap_or_default(),
+                            init: value,
+                            hidden: false,
+                            origin: self.origin(inst, decl.span),
+                        });
+                        self.instances[inst].names.insert(decl.name.name.clone(), Sym::Discrete(id));
                     }
                     _ => {}
                 }
@@ -758,6 +782,7 @@ impl<'p> Lowerer<'p> {
                     }
                 }
             }
+            Item::When(w) if lp.is_none() => self.lower_when(inst, w)?,
             Item::For(f) => {
                 let size = self.loop_size(inst, f)?;
                 self.loops.push(Loop { size, cyclic: f.cyclic, equations: vec![], inits: vec![], origin: self.origin(inst, f.span) });
@@ -801,6 +826,132 @@ impl<'p> Lowerer<'p> {
                 self.lagrangian.file.get_or_insert((self.file_of(inst), lag.span));
             }
             _ => {}
+        }
+        Ok(())
+    }
+
+    /// The source text of a span of an instance's file, with runs of whitespace as one space.
+    fn snippet(&self, inst: usize, span: ast::Span) -> String {
+        let text = self.program.sources.text(self.file_of(inst));
+        text.get(span.start..span.end).unwrap_or("").split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+
+    /// Lowers a `when` block into events (see [`crate::ir`]): one per comparison of the condition,
+    /// and for `held(COND, DURATION)` a hidden discrete with the time since which `COND` has held,
+    /// events that start and stop it, and the timer event `t - since - DURATION`.
+    fn lower_when(&mut self, inst: usize, w: &ast::When) -> Res<()> {
+        let origin = self.origin(inst, w.span);
+        let prefix = self.instances[inst].prefix.clone();
+        let who = if prefix.is_empty() { String::new() } else { format!("{}: ", prefix.trim_end_matches('.')) };
+        let cond = w.trigger.cond();
+        let mut atoms: Vec<&ast::Expr> = Vec::new();
+        fn flatten<'e>(e: &'e ast::Expr, out: &mut Vec<&'e ast::Expr>) {
+            match &e.kind {
+                ExprKind::Binary(BinOp::Or, a, b) => {
+                    flatten(a, out);
+                    flatten(b, out);
+                }
+                _ => out.push(e),
+            }
+        }
+        flatten(cond, &mut atoms);
+        // Each comparison: its event function (>= 0 where it holds), its truth value, its text.
+        let mut parts: Vec<(ExprId, ExprId, String)> = Vec::new();
+        for a in &atoms {
+            let ExprKind::Binary(op, l, r) = &a.kind else {
+                return Err(self.err(inst, a.span, "expected a comparison with `<`, `<=`, `>` or `>=`"));
+            };
+            let (lx, rx) = (self.expr(inst, l, None)?, self.expr(inst, r, None)?);
+            let g = match op {
+                BinOp::Gt | BinOp::Ge => self.arena.sub(lx, rx),
+                BinOp::Lt | BinOp::Le => self.arena.sub(rx, lx),
+                _ => return Err(self.err(inst, a.span, "expected a comparison with `<`, `<=`, `>` or `>=`")),
+            };
+            let truth = self.expr(inst, a, None)?;
+            parts.push((g, truth, self.snippet(inst, a.span)));
+        }
+        let m = parts.len();
+        // With several comparisons, one of them becoming true makes the condition true only if
+        // none of the others already holds.
+        let mut guards = Vec::with_capacity(m);
+        for j in 0..m {
+            let others: Vec<ExprId> = parts.iter().enumerate().filter(|(i, _)| *i != j).map(|(_, p)| p.1).collect();
+            guards.push(match others.split_first() {
+                None => None,
+                Some((&first, rest)) => {
+                    let any = rest.iter().fold(first, |acc, &o| self.arena.or(acc, o));
+                    Some(self.arena.not(any))
+                }
+            });
+        }
+        let mut assigns = Vec::with_capacity(w.assigns.len());
+        for a in &w.assigns {
+            let [target] = a.target.parts.as_slice() else {
+                return Err(self.err(inst, a.target.span, "expected a discrete variable of this model"));
+            };
+            let Some(Sym::Discrete(d)) = self.instances[inst].names.get(&target.name).cloned() else {
+                return Err(self.err(inst, target.span, format!("`{}` is not a discrete variable of this model", target.name)));
+            };
+            let v = self.expr(inst, &a.value, None)?;
+            assigns.push((d, v));
+        }
+        let cond_text = self.snippet(inst, cond.span);
+        match &w.trigger {
+            ast::Trigger::Cond(_) => {
+                for (j, (g, _, text)) in parts.iter().enumerate() {
+                    let description = if m == 1 {
+                        format!("{who}when {cond_text} ({origin})")
+                    } else {
+                        format!("{who}when {cond_text}: {text} ({origin})")
+                    };
+                    self.events.push(EventInfo { g: *g, guard: guards[j], assigns: assigns.clone(), origin: origin.clone(), description });
+                }
+            }
+            ast::Trigger::Held { duration, span, .. } => {
+                let k = {
+                    let c = self.held_count.entry(inst).or_insert(0);
+                    *c += 1;
+                    *c
+                };
+                let held_text = self.snippet(inst, *span);
+                let s = self.discretes.len() as u32;
+                self.discretes.push(DiscreteInfo {
+                    name: format!("{prefix}held_since.{k}"),
+                    unit: "s".into(),
+                    doc: format!("the time since which `{cond_text}` has held, +inf while it does not"),
+                    init: f64::INFINITY,
+                    hidden: true,
+                    origin: origin.clone(),
+                });
+                let since = self.arena.var(Var::Discrete(s));
+                let t = self.arena.var(Var::Time);
+                let inf = self.arena.constant(f64::INFINITY);
+                for (j, (g, _, text)) in parts.iter().enumerate() {
+                    let description = if m == 1 {
+                        format!("{who}{held_text} starts ({origin})")
+                    } else {
+                        format!("{who}{held_text} starts: {text} ({origin})")
+                    };
+                    self.events.push(EventInfo { g: *g, guard: guards[j], assigns: vec![(s, t)], origin: origin.clone(), description });
+                }
+                for (j, (g, _, text)) in parts.iter().enumerate() {
+                    let description = if m == 1 {
+                        format!("{who}{held_text} stops ({origin})")
+                    } else {
+                        format!("{who}{held_text} stops: {text} no longer holds ({origin})")
+                    };
+                    let fall = self.arena.neg(*g);
+                    self.events.push(EventInfo { g: fall, guard: guards[j], assigns: vec![(s, inf)], origin: origin.clone(), description });
+                }
+                let d = self.expr(inst, duration, None)?;
+                let elapsed = self.arena.sub(t, since);
+                let g = self.arena.sub(elapsed, d);
+                let description = format!("{who}when {held_text} ({origin})");
+                self.events.push(EventInfo { g, guard: None, assigns, origin, description });
+                let holds = parts.iter().skip(1).fold(parts[0].1, |acc, p| self.arena.or(acc, p.1));
+                let start = self.arena.select(holds, t, inf);
+                self.starts.push((s, start));
+            }
         }
         Ok(())
     }
@@ -994,6 +1145,12 @@ impl<'p> Lowerer<'p> {
             },
             Sym::Table(_) => Err(self.err(inst, span, format!("the table `{name}` must be called: `{name}(x)`"))),
             Sym::Output(value) => self.let_value(inst, name, &LetRef { value, looped: None }, None, span),
+            Sym::Discrete(d) => {
+                if idx.is_some() {
+                    return Err(self.err(inst, span, format!("the discrete variable `{name}` is not an array")));
+                }
+                Ok(self.arena.var(Var::Discrete(d)))
+            }
             Sym::Let(l) => {
                 let binding = match (&l.looped, idx) {
                     (None, None) => None,
@@ -1103,6 +1260,9 @@ impl<'p> Lowerer<'p> {
             loops: self.loops,
             derivation: self.derivation,
             lagrange: self.lagrange_info,
+            discretes: self.discretes,
+            events: self.events,
+            starts: self.starts,
         }
     }
 }

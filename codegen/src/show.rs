@@ -39,10 +39,12 @@ pub fn var_name(model: &FlatModel, v: Var) -> String {
         Var::LoopIndexAt(0) => "i".into(),
         Var::LoopIndexAt(k) => format!("wrap(i{k:+})"),
         Var::Sym(k) => format!("_s{k}"),
+        Var::Discrete(d) => model.discretes[d as usize].name.clone(),
     }
 }
 
-/// Parameters, inputs, states, outputs and the derived first-order equations.
+/// Parameters, inputs, states, discrete variables, outputs, the derived first-order equations and
+/// the events (the last two sections only when the model has discrete variables).
 pub fn show(model: &FlatModel) -> String {
     let name = |v: Var| var_name(model, v);
     let mut s = String::new();
@@ -68,6 +70,13 @@ pub fn show(model: &FlatModel) -> String {
             StateKind::Speed => " (generalized speed)",
         };
         let _ = writeln!(s, "  {}{}: {}{}  {}", st.name, size, st.unit, kind, st.doc);
+    }
+    if !model.discretes.is_empty() {
+        let _ = writeln!(s, "\ndiscretes:");
+        for d in &model.discretes {
+            let hidden = if d.hidden { "(hidden) " } else { "" };
+            let _ = writeln!(s, "  {}: {} = {:?}  {}{}", d.name, d.unit, d.init, hidden, d.doc);
+        }
     }
     if !model.derivation.is_empty() {
         let _ = writeln!(s, "\nLagrange's equations, M * der(speeds) = f:");
@@ -96,6 +105,25 @@ pub fn show(model: &FlatModel) -> String {
         let _ = writeln!(s, "\noutputs:");
         for o in &model.outputs {
             let _ = writeln!(s, "  {}: {} = {}", o.name, o.unit, display(&model.arena, o.expr, &name));
+        }
+    }
+    if !model.events.is_empty() {
+        let _ = writeln!(s, "\nevents (event k fires when its g crosses from below zero to zero or above):");
+        for (k, e) in model.events.iter().enumerate() {
+            let _ = writeln!(s, "  [{k}] {}", e.description);
+            let _ = writeln!(s, "      g = {}", display(&model.arena, e.g, &name));
+            if let Some(guard) = e.guard {
+                let _ = writeln!(s, "      only if {}", display(&model.arena, guard, &name));
+            }
+            for (d, v) in &e.assigns {
+                let _ = writeln!(s, "      {} = {}", model.discretes[*d as usize].name, display(&model.arena, *v, &name));
+            }
+        }
+    }
+    if !model.starts.is_empty() {
+        let _ = writeln!(s, "\nat the start of a run, after the discretes are reset:");
+        for (d, v) in &model.starts {
+            let _ = writeln!(s, "  {} = {}", model.discretes[*d as usize].name, display(&model.arena, *v, &name));
         }
     }
     s

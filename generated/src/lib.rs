@@ -3,7 +3,9 @@
 //! `build.rs` runs the compiler (`codegen`) over every `models/*.model` file and writes one module
 //! per model into `OUT_DIR`; this file includes them. Each module has a `Params` struct with the
 //! model file's defaults, the state layout, `rhs`, `jacobian` with `jacobian_pattern`, `outputs` and
-//! `initial_state`. Editing a model file and running `cargo build` is all it takes to change them.
+//! `initial_state`, and for discrete logic `DISCRETES`, `EVENTS`, `event_values`, `apply_event`,
+//! `reset_discretes` and `init_events`. Editing a model file and running `cargo build` is all it
+//! takes to change them.
 //!
 //! Invariant: nothing in this crate is written by hand except the metadata types in [`meta`] and the
 //! [`System`] adapter; the equations come only from model files.
@@ -44,6 +46,18 @@ pub mod meta {
         pub unit: &'static str,
         pub doc: &'static str,
     }
+
+    /// A discrete variable: constant between events, changed by the model's `when` blocks.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct DiscreteMeta {
+        pub name: &'static str,
+        pub unit: &'static str,
+        pub doc: &'static str,
+        /// The value at the start of a run (`reset_discretes`); `+inf` for a `held` timer.
+        pub init: f64,
+        /// True for the variables the compiler makes for `held(COND, DURATION)` timers.
+        pub hidden: bool,
+    }
 }
 
 
@@ -67,6 +81,29 @@ pub trait Model: Send + Sync + std::fmt::Debug {
     fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>);
     fn eval_outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]);
     fn initial_state(&self, x: &mut [f64]);
+
+    // Discrete logic. The discrete variables live in the model object beside the parameters;
+    // `set` and `get` accept their names too.
+
+    /// The discrete variables, in the order of [`Model::discrete_values`].
+    fn discretes(&self) -> &'static [meta::DiscreteMeta];
+    /// The current values of the discrete variables (`d.len() == discretes().len()`).
+    fn discrete_values(&self, d: &mut [f64]);
+    /// Number of events.
+    fn n_events(&self) -> usize;
+    /// What each event is, for logs: "when w_ref - w_o > dw_crit (models/x.model:41)".
+    fn events(&self) -> &'static [&'static str];
+    /// The event functions (`g.len() == n_events()`): event `k` fires when `g[k]` crosses from
+    /// below zero to zero or above.
+    fn event_values(&self, t: f64, x: &[f64], u: &[f64], g: &mut [f64]);
+    /// Applies event `k` at the event point: updates the discrete variables. Panics if
+    /// `k >= n_events()`.
+    fn apply_event(&mut self, k: usize, t: f64, x: &[f64], u: &[f64]);
+    /// Sets every discrete variable to its initial value.
+    fn reset_discretes(&mut self);
+    /// Starts a run at `(t, x, u)`: resets the discrete variables, then starts the timer of every
+    /// `held(COND, DURATION)` whose condition already holds. Call it once, after `initial_state`.
+    fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]);
 }
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));

@@ -135,6 +135,56 @@ pub enum Item {
     Connect { from: Expr, to: Path, span: Span },
     /// `rigid A.q, B.q [, C.q ...]`: one shaft; the coordinates become one generalized coordinate.
     Rigid { coords: Vec<Path>, span: Span },
+    /// `discrete NAME: UNIT = EXPR "doc"`: a scalar that is constant between events; the value is
+    /// its initial value, a constant expression.
+    Discrete { decl: Decl, init: Expr },
+    /// `when COND { NAME = EXPR ... }`: assignments to discrete variables applied at an event.
+    When(When),
+}
+
+/// `when COND { NAME = EXPR ... }` or `when held(COND, DURATION) { ... }`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct When {
+    pub trigger: Trigger,
+    /// The assignments in the order written; all right-hand sides are evaluated before any
+    /// discrete variable is assigned.
+    pub assigns: Vec<Assign>,
+    pub span: Span,
+}
+
+/// What makes a `when` block fire.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Trigger {
+    /// `when COND`: fires when the condition becomes true.
+    Cond(Expr),
+    /// `when held(COND, DURATION)`: fires when the condition has held for the duration. `span`
+    /// covers `held(...)`.
+    Held { cond: Expr, duration: Expr, span: Span },
+}
+
+impl Trigger {
+    /// The condition, with or without `held`.
+    pub fn cond(&self) -> &Expr {
+        match self {
+            Trigger::Cond(c) | Trigger::Held { cond: c, .. } => c,
+        }
+    }
+
+    /// The span of the whole trigger as written after `when`.
+    pub fn span(&self) -> Span {
+        match self {
+            Trigger::Cond(c) => c.span,
+            Trigger::Held { span, .. } => *span,
+        }
+    }
+}
+
+/// `NAME = EXPR` in a `when` block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Assign {
+    pub target: Path,
+    pub value: Expr,
+    pub span: Span,
 }
 
 /// A dotted name `a.b` (a component member) or a plain name.

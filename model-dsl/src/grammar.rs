@@ -26,7 +26,7 @@ pub fn parse_rule(file: FileId, text: &str, rule: Rule) -> Result<Pairs<'_, Rule
 }
 
 /// The keywords that begin a top-level item, in the order the draft lists them.
-const ITEM_KEYWORDS: [Rule; 14] = [
+const ITEM_KEYWORDS: [Rule; 16] = [
     Rule::kw_param,
     Rule::kw_input,
     Rule::kw_state,
@@ -41,6 +41,8 @@ const ITEM_KEYWORDS: [Rule; 14] = [
     Rule::kw_set,
     Rule::kw_connect,
     Rule::kw_rigid,
+    Rule::kw_discrete,
+    Rule::kw_when,
 ];
 
 /// The infix operators of expressions; when all of them are expected, an expression could go on.
@@ -97,6 +99,8 @@ pub fn describe(rule: Rule) -> &'static str {
         Rule::kw_linear => "`linear`",
         Rule::kw_pchip => "`pchip`",
         Rule::kw_pu => "`pu`",
+        Rule::kw_discrete => "`discrete`",
+        Rule::kw_when => "`when`",
         Rule::keyword => "a keyword",
         Rule::ident | Rule::path | Rule::let_target | Rule::target => "a name",
         Rule::number => "a number",
@@ -155,6 +159,10 @@ pub fn describe(rule: Rule) -> &'static str {
         Rule::set_item => "a `set` item",
         Rule::connect_item => "a `connect` item",
         Rule::rigid_item => "a `rigid` item",
+        Rule::discrete_item => "a `discrete` item",
+        Rule::when_item => "a `when` block",
+        Rule::when_assign => "an assignment `NAME = EXPR`",
+        Rule::when_member => "an assignment `NAME = EXPR`",
         Rule::size => "an array size",
         Rule::unit | Rule::unit_factor | Rule::unit_name | Rule::unit_only => "a unit",
         Rule::per_unit => "a per-unit unit `pu(BASE)`",

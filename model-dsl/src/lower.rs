@@ -20,8 +20,8 @@ use pest::iterators::{Pair, Pairs};
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 
 use crate::ast::{
-    BinOp, Coord, Decl, Expr, ExprKind, File, ForBlock, Ident, Interp, Item, Lagrangian, Model,
-    Path, Size, Span, Table, Target, UnOp, UnitExpr,
+    Assign, BinOp, Coord, Decl, Expr, ExprKind, File, ForBlock, Ident, Interp, Item, Lagrangian,
+    Model, Path, Size, Span, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::grammar::{parse_rule, unterminated_string, Rule};
@@ -150,6 +150,8 @@ fn is_noise(rule: Rule) -> bool {
             | Rule::kw_if
             | Rule::kw_else
             | Rule::kw_pu
+            | Rule::kw_discrete
+            | Rule::kw_when
     )
 }
 
@@ -366,8 +368,48 @@ impl<'t> Lowerer<'t> {
                 let coords = k.map(|p| self.path(p)).collect();
                 Item::Rigid { coords, span }
             }
+            Rule::discrete_item => {
+                let name = self.ident(k.expect(Rule::ident)?);
+                let unit = Some(self.unit(k.expect(Rule::unit)?)?);
+                let init = self.expr(k.expect(Rule::expr)?)?;
+                let doc = self.opt_doc(&mut k)?;
+                Item::Discrete { decl: Decl { name, size: None, unit, doc, span }, init }
+            }
+            Rule::when_item => {
+                let cond = self.expr(k.expect(Rule::expr)?)?;
+                let trigger = self.trigger(cond)?;
+                let mut assigns = Vec::new();
+                for member in k {
+                    let member_span = span_of(&member);
+                    let mut mk = self.kids(member);
+                    let target = self.path(mk.expect(Rule::path)?);
+                    let value = self.expr(mk.expect(Rule::expr)?)?;
+                    assigns.push(Assign { target, value, span: member_span });
+                }
+                Item::When(When { trigger, assigns, span })
+            }
             other => return Err(internal(self.file, span, &format!("{other:?} is not an item"))),
         })
+    }
+
+    /// The trigger of a `when`: `held(COND, DURATION)` written as the whole condition is a timer;
+    /// anything else is a condition, whose form the checks examine.
+    fn trigger(&self, cond: Expr) -> Res<Trigger> {
+        let span = cond.span;
+        match cond.kind {
+            ExprKind::Call(f, args) if f.name == "held" => {
+                let n = args.len();
+                let mut args = args.into_iter();
+                match (args.next(), args.next(), n) {
+                    (Some(cond), Some(duration), 2) => Ok(Trigger::Held { cond, duration, span }),
+                    _ => Err(self
+                        .error(span, format!("`held` takes 2 arguments but {n} {} given", if n == 1 { "was" } else { "were" }))
+                        .with_label("expected `held(CONDITION, DURATION)`")
+                        .with_note("`when held(x > 3, 0.5) { ... }` fires when `x > 3` has held for 0.5 s")),
+                }
+            }
+            kind => Ok(Trigger::Cond(Expr { kind, span })),
+        }
     }
 
     fn table(&self, mut k: Kids<'_>, span: Span) -> Res<Table> {

@@ -18,15 +18,21 @@ fn models_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
 }
 
-/// Every `.model` file of the repository's models folder, sorted by name.
+/// Every `.model` file of the repository's models folder, then the compiler's test fixtures
+/// (which use discrete logic), each folder sorted by name.
 fn model_files() -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = fs::read_dir(models_dir())
-        .expect("the models folder exists")
-        .map(|entry| entry.expect("a readable folder entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "model"))
-        .collect();
-    files.sort();
-    files
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../codegen/tests/fixtures");
+    let mut all = Vec::new();
+    for dir in [models_dir(), fixtures] {
+        let mut files: Vec<PathBuf> = fs::read_dir(&dir)
+            .expect("the folder exists")
+            .map(|entry| entry.expect("a readable folder entry").path())
+            .filter(|p| p.extension().is_some_and(|e| e == "model"))
+            .collect();
+        files.sort();
+        all.extend(files);
+    }
+    all
 }
 
 fn parse_ok(text: &str) -> File {
@@ -495,6 +501,25 @@ fn check_item_spans(text: &str, item: &Item) {
         Item::Table(t) => {
             item_text(t.span);
         }
+        Item::Discrete { decl, init } => {
+            assert!(item_text(decl.span).starts_with("discrete"));
+            check_expr_spans(text, init);
+            decl.unit.iter().for_each(|u| check_unit_spans(text, u));
+        }
+        Item::When(w) => {
+            let t = item_text(w.span);
+            assert!(t.starts_with("when") && t.ends_with('}'));
+            assert!(t.contains(&text[w.trigger.span().start..w.trigger.span().end]));
+            check_expr_spans(text, w.trigger.cond());
+            if let model_dsl::ast::Trigger::Held { duration, span, .. } = &w.trigger {
+                assert!(item_text(*span).starts_with("held("));
+                check_expr_spans(text, duration);
+            }
+            for a in &w.assigns {
+                assert!(item_text(a.span).starts_with(&a.target.parts[0].name));
+                check_expr_spans(text, &a.value);
+            }
+        }
     }
 }
 
@@ -899,4 +924,18 @@ fn error_missing_member_name() {
         "missing_member_name",
         syntax_error("model m {\n    set motor. = 1\n}\n")
     );
+}
+
+#[test]
+fn held_with_one_argument() {
+    insta::assert_snapshot!(syntax_error(
+        "model m {\n    input I: A = 0\n    discrete k: 1 = 1\n    when held(I > 2) { k = 0.95 }\n}\n"
+    ));
+}
+
+#[test]
+fn when_block_with_a_bad_assignment() {
+    insta::assert_snapshot!(syntax_error(
+        "model m {\n    state x: 1 = 0\n    der(x) = 1\n    discrete d: 1 = 0\n    when x > 1 { d := 1 }\n}\n"
+    ));
 }

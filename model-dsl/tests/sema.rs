@@ -782,3 +782,102 @@ fn words(text: &str) -> Vec<(usize, &str)> {
     }
     out
 }
+
+// ----- Discrete logic -----
+
+#[test]
+fn discrete_logic_checks_clean() {
+    let program = load_text(
+        r#"model m "a trip, a timer and a reset" {
+    param crit: rad/s = 1
+    param tau: s = 0.5
+    input w_ref: rad/s = 0
+    state w: rad/s = 0
+    der(w) = if tripped > 0.5 { 0 } else { (w_ref - w)/tau }
+    discrete tripped: 1 = 0 "latched trip"
+    discrete k: 1 = 1 "modifier"
+    discrete since: s = -1
+    when w_ref - w > crit or w > 2*crit { tripped = 1 }
+    when held(w > crit, 2) { k = 0.95; since = t }
+    when w <= crit { k = 1 }
+    output trip: 1 = tripped
+}"#,
+    );
+    let checked = sema::check(&program).unwrap_or_else(|d| panic!("{}", render_all(&d, &program.sources)));
+    assert_eq!(checked.get("m", "tripped").map(|d| d.kind), Some(Kind::Discrete));
+    assert_eq!(checked.get("m", "since").map(|d| d.unit.dim), Some(Dim::time()));
+}
+
+#[test]
+fn when_assigns_a_non_discrete() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "assigning what is not a discrete variable" {
+    param crit: m = 1
+    state x: m = 0
+    der(x) = 1
+    discrete tripped: 1 = 0 "latched trip"
+    when x > crit { x = 0  crit = 2  tripped = 1  tripped = 2  trpped = 1 }
+}"#
+    ));
+}
+
+#[test]
+fn when_condition_not_a_comparison() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "conditions that are not comparisons" {
+    state x: 1 = 0
+    der(x) = 1
+    discrete d: 1 = 0
+    when x { d = 1 }
+    when x == 2 { d = 2 }
+    when x > 1 and x < 3 { d = 3 }
+    when not (x > 1) { d = 4 }
+    when x > 1 or held(x > 2, 1) { d = 5 }
+    output y: 1 = d + held(x > 1, 1)
+}"#
+    ));
+}
+
+#[test]
+fn when_condition_unit_mismatch() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "a speed compared with a torque, a value in the wrong unit" {
+    param w_crit: rad/s = 1
+    param T_max: N*m = 400
+    input T: N*m = 0
+    state w: rad/s = 0
+    der(w) = 0
+    discrete at: s = -1 "when it happened"
+    when w > T_max or T > w_crit { at = w }
+}"#
+    ));
+}
+
+#[test]
+fn held_with_a_non_time_duration() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "a timer whose duration is a current" {
+    param I_diff: A = 2 "current difference"
+    input I_mg: A = 0
+    input I_tg: A = 0
+    discrete k: 1 = 1
+    when held(I_mg - I_tg > I_diff, I_diff) { k = 0.95 }
+    when held(I_mg > I_tg, 2) { k = I_diff }
+}"#
+    ));
+}
+
+#[test]
+fn discrete_declarations() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "discrete variables that are misused" {
+    input u: 1 = 0
+    state x: m = 0
+    der(x) = 1
+    discrete d: m = u "initial value from an input"
+    discrete e: 1 = 0
+    der(e) = 1
+    param p: 1 = e
+}"#
+    ));
+}

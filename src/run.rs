@@ -1,0 +1,322 @@
+//! Running a prepared scenario: integration with recording and a progress bar, then the result
+//! folder (see [`crate::results`]).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde_json::json;
+
+use crate::integrate::{self, Method, Outcome};
+use crate::plot::{self, Line, Panel};
+use crate::results::{self, Recording};
+use crate::scenario::{Prepared, ScenarioFile, Source};
+
+/// What a finished run reports.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// The result folder.
+    pub out_dir: PathBuf,
+    pub outcome: Outcome,
+    /// Seconds of wall time spent integrating.
+    pub wall_time: f64,
+    pub samples: usize,
+    /// The contents of `summary.json`.
+    pub summary: serde_json::Value,
+}
+
+/// How to show progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressMode {
+    /// A bar on stderr once a run has taken a second, if stderr is a terminal.
+    Auto,
+    Hidden,
+}
+
+/// The default result folder of a scenario: `results/<name>`.
+pub fn default_out_dir(name: &str) -> PathBuf {
+    Path::new("results").join(name)
+}
+
+/// The integrator settings as JSON.
+fn integrator_json(p: &Prepared) -> serde_json::Value {
+    let s = &p.settings;
+    let finite = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
+    let mut v = match &s.method {
+        Method::Rk4 { step } => json!({ "method": "rk4", "step": step }),
+        Method::Adaptive(a) => json!({
+            "method": "adaptive",
+            "rtol": a.rtol,
+            "atol": a.atol,
+            "max_step": finite(a.max_step),
+            "initial_step": a.initial_step,
+        }),
+    };
+    v["event_tol"] = json!(s.event_tol);
+    v["record_interval"] = json!(s.record_interval);
+    v
+}
+
+/// The text of the result's `scenario.toml`: the scenario as given, with a note of any overrides.
+fn scenario_copy(p: &Prepared) -> String {
+    if p.overrides.is_empty() {
+        return p.source.text.clone();
+    }
+    let mut s = format!(
+        "# Run with the command-line overrides {}; the scenario as given follows. summary.json has the values used.\n",
+        p.overrides.to_args().join(" ")
+    );
+    s.push_str(&p.source.text);
+    s
+}
+
+/// The text of a scenario written by a command rather than a file, as TOML.
+pub fn scenario_text(file: &ScenarioFile, note: &str) -> Result<String, String> {
+    let body = toml::to_string(file).map_err(|e| format!("cannot write the scenario as TOML: {e}"))?;
+    Ok(format!("# {note}\n{body}"))
+}
+
+/// The plot panels of a run.
+pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
+    p.plots
+        .iter()
+        .map(|spec| {
+            let lines = spec
+                .signals
+                .iter()
+                .map(|&k| {
+                    let s = &p.signals[k];
+                    let scale = if spec.per_unit { s.base.unwrap_or(1.0) } else { 1.0 };
+                    Line { label: s.name.clone(), points: rec.column(k).into_iter().map(|(t, v)| (t, v / scale)).collect() }
+                })
+                .collect();
+            let unit_of = |k: usize| if spec.per_unit { "pu".to_string() } else { p.signals[k].unit.clone() };
+            let y_label = if spec.signals.len() == 1 {
+                let k = spec.signals[0];
+                let u = unit_of(k);
+                if u.is_empty() {
+                    p.signals[k].name.clone()
+                } else {
+                    format!("{} [{u}]", p.signals[k].name)
+                }
+            } else {
+                let mut units: Vec<String> = spec.signals.iter().map(|&k| unit_of(k)).filter(|u| !u.is_empty()).collect();
+                units.dedup();
+                units.iter().map(|u| format!("[{u}]")).collect::<Vec<_>>().join(", ")
+            };
+            Panel { title: spec.title.clone(), y_label, lines }
+        })
+        .collect()
+}
+
+/// Runs the scenario and writes its result folder to `out` (default `results/<name>`).
+pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, String> {
+    let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
+    let signals = p.signals.clone();
+    let mut rec = Recording::new(signals.len());
+    let mut row = vec![0.0; signals.len()];
+    let mut y = Vec::new();
+    let start = Instant::now();
+    let show = mode == ProgressMode::Auto && std::io::stderr().is_terminal();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let label = p.name.clone();
+    let outcome = {
+        let mut record = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
+            results::sample(&signals, sys, t, x, u, &mut y, &mut row);
+            rec.push(t, &row);
+        };
+        let mut progress = |frac: f64| {
+            if !show {
+                return;
+            }
+            if bar.is_none() && start.elapsed().as_secs_f64() > 1.0 && frac < 0.9 {
+                let mut b = indicatif::ProgressBar::with_draw_target(Some(1000), indicatif::ProgressDrawTarget::hidden())
+                    .with_elapsed(start.elapsed())
+                    .with_position((frac * 1000.0) as u64)
+                    .with_message(label.clone());
+                if let Ok(style) = indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent:>3}% {elapsed} elapsed, eta {eta}") {
+                    b = b.with_style(style.progress_chars("=> "));
+                }
+                b.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+                bar = Some(b);
+            }
+            if let Some(b) = &bar {
+                b.set_position((frac * 1000.0) as u64);
+            }
+        };
+        let r = integrate::integrate(&mut *p.system, &p.inputs, &p.x0, &p.settings, &mut record, &mut progress);
+        if let Some(b) = &bar {
+            b.finish_and_clear();
+        }
+        r.map_err(|e| format!("{}: the simulation failed: {e}", p.source.origin))?
+    };
+    let wall_time = start.elapsed().as_secs_f64();
+
+    let mut sig_json = serde_json::Map::new();
+    for (k, s) in signals.iter().enumerate() {
+        let st = results::stats(&rec, k);
+        sig_json.insert(
+            s.name.clone(),
+            json!({
+                "unit": s.unit,
+                "base": s.base,
+                "min": st.min,
+                "t_min": st.t_min,
+                "max": st.max,
+                "t_max": st.t_max,
+                "final": st.final_value,
+            }),
+        );
+    }
+    let events: Vec<serde_json::Value> =
+        outcome.events.iter().map(|e| json!({ "time": e.time, "event": e.index, "description": e.description })).collect();
+    let summary = json!({
+        "scenario": p.name,
+        "description": p.description,
+        "system": p.system_spec,
+        "system_path": p.system_path.as_ref().map(|x| x.display().to_string()),
+        "model": p.system.name(),
+        "t_end": p.settings.t_end,
+        "integrator": integrator_json(&p),
+        "overrides": p.overrides.to_args(),
+        "wall_time_s": wall_time,
+        "rhs_evals": outcome.stats.rhs_evals,
+        "steps": outcome.stats.steps,
+        "rejected_steps": outcome.stats.rejected,
+        "events_applied": outcome.stats.events,
+        "samples": rec.len(),
+        "signals": sig_json,
+        "events": events,
+    });
+    let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
+    let csv = results::csv(&signals, &rec);
+    let panels = panels(&p, &rec);
+    let copy = scenario_copy(&p);
+    let title = if p.description.is_empty() { p.name.clone() } else { format!("{}: {}", p.name, shorten(&p.description, 90)) };
+    results::write_atomically(&out_dir, |dir| {
+        results::write_file(dir, "signals.csv", &csv)?;
+        results::write_file(dir, "scenario.toml", &copy)?;
+        for (k, panel) in panels.iter().enumerate() {
+            let svg = plot::panel_svg(panel, (900, 420))?;
+            results::write_file(dir, &format!("plots/{:02}_{}.svg", k + 1, results::slug(&panel.title)), &svg)?;
+        }
+        if !panels.is_empty() {
+            let svg = plot::overview_svg(&title, &panels, 1000, 260)?;
+            results::write_file(dir, "plots/overview.svg", &svg)?;
+        }
+        // The summary goes last: a folder with summary.json is a complete result.
+        results::write_file(dir, "summary.json", &summary_text)
+    })?;
+    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
+}
+
+/// The text cut at a word boundary to at most about `max` characters, with an ellipsis if cut.
+pub fn shorten(text: &str, max: usize) -> String {
+    let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    if text.chars().count() <= max {
+        return text;
+    }
+    let mut out = String::new();
+    for word in text.split(' ') {
+        if out.chars().count() + word.chars().count() + 1 > max {
+            break;
+        }
+        if !out.is_empty() {
+            out.push(' ');
+        }
+        out.push_str(word);
+    }
+    if out.is_empty() {
+        out = text.chars().take(max).collect();
+    }
+    out.push_str(" ...");
+    out
+}
+
+/// A few lines for the terminal at the end of a run.
+pub fn describe(report: &Report) -> String {
+    let s = &report.summary;
+    let mut out = format!(
+        "wrote {}\n  {} samples to t = {} s in {:.2} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
+        report.out_dir.display(),
+        report.samples,
+        s["t_end"],
+        report.wall_time,
+        report.outcome.stats.steps,
+        report.outcome.stats.rejected,
+        report.outcome.stats.rhs_evals,
+        report.outcome.stats.events
+    );
+    if let Some(sig) = s["signals"].as_object() {
+        let shown = 8;
+        for (name, v) in sig.iter().take(shown) {
+            let unit = v["unit"].as_str().filter(|u| *u != "1").unwrap_or("");
+            let f = |k: &str| v[k].as_f64().map_or("-".to_string(), results::format_number);
+            out.push_str(&format!("  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n", f("final"), f("min"), f("max"), f("t_max")));
+        }
+        if sig.len() > shown {
+            out.push_str(&format!("  ... and {} more signals in summary.json\n", sig.len() - shown));
+        }
+    }
+    out
+}
+
+/// Loads `afc run`'s scenario, applies the overrides and runs it.
+pub fn run_scenario(name_or_path: &str, overrides: crate::scenario::Overrides, out: Option<&Path>, mode: ProgressMode) -> Result<Report, String> {
+    let path = crate::scenario::find(name_or_path)?;
+    let (file, source) = crate::scenario::load(&path)?;
+    let prepared = crate::scenario::prepare(file, source, overrides)?;
+    execute(prepared, out, mode)
+}
+
+/// The options of `afc simulate`.
+#[derive(Clone, Debug, Default)]
+pub struct SimulateArgs {
+    pub file: PathBuf,
+    pub t_end: f64,
+    pub sets: Vec<String>,
+    /// `NAME=t0:v0,t1:v1,...` or `NAME=VALUE`.
+    pub inputs: Vec<String>,
+    pub method: Option<String>,
+    pub step: Option<f64>,
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
+    pub interval: Option<f64>,
+    pub out: Option<PathBuf>,
+}
+
+/// `afc simulate`: a model file at run time, every input at its default unless given a schedule.
+pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, String> {
+    if !args.file.is_file() {
+        return Err(format!("the model file `{}` does not exist", args.file.display()));
+    }
+    let path = std::fs::canonicalize(&args.file).map_err(|e| format!("{}: {e}", args.file.display()))?;
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".to_string());
+    let mut file = ScenarioFile {
+        name: Some(stem.clone()),
+        description: format!("afc simulate {}", args.file.display()),
+        system: path.display().to_string(),
+        t_end: args.t_end,
+        ..Default::default()
+    };
+    for text in &args.inputs {
+        let (name, sched) =
+            text.split_once('=').ok_or_else(|| format!("--input `{text}`: expected NAME=t0:v0,t1:v1,... or NAME=VALUE"))?;
+        let s = crate::schedule::Schedule::parse_cli(sched).map_err(|e| format!("--input `{text}`: {e}"))?;
+        file.inputs.insert(name.trim().to_string(), crate::scenario::schedule_value(&s));
+    }
+    if let Some(m) = &args.method {
+        file.integrator.method = Some(crate::scenario::MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?);
+    }
+    file.integrator.step = args.step;
+    file.integrator.rtol = args.rtol;
+    file.integrator.atol = args.atol;
+    file.record.interval = args.interval;
+    let source = Source { origin: "afc simulate".to_string(), base_dir: PathBuf::from("."), stem, text: String::new() };
+    let overrides = crate::scenario::Overrides { sets: args.sets.clone(), t_end: None, method: None };
+    let mut prepared = crate::scenario::prepare(file, source, overrides)?;
+    // The result's scenario.toml is the scenario this command amounts to, overrides merged.
+    prepared.source.text = scenario_text(&prepared.effective, "Written by afc simulate; `afc run` on this file repeats the run.")?;
+    prepared.overrides = Default::default();
+    execute(prepared, args.out.as_deref(), mode)
+}

@@ -1,0 +1,828 @@
+//! Scenario files: what to simulate, with which parameters, inputs, integrator and outputs.
+//!
+//! A scenario is a TOML file (format in `docs/scenarios.md`). Loading happens in two stages:
+//! [`parse`] reads the text into a [`ScenarioFile`] and rejects unknown keys and values of the wrong
+//! type; [`prepare`] opens the system and checks every name and number against it, so that a run
+//! never starts with a mistake in its scenario. Every error names the file, the key and the value,
+//! and says why it is wrong.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::integrate::{Adaptive, Method, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP};
+use crate::schedule::{Inputs, Schedule};
+use crate::system::{self, System};
+
+/// The largest number of recorded samples a run may ask for.
+pub const MAX_SAMPLES: f64 = 1e7;
+
+/// A scenario file as written.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Defaults to the file stem.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// A compiled model name, or a path to a `.model` file relative to the scenario file.
+    pub system: String,
+    /// End time in seconds; the run starts at 0.
+    pub t_end: f64,
+    /// Parameter overrides: `"name" = value` or `"name[3]" = value`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub params: BTreeMap<String, f64>,
+    /// Initial values of states, overriding the model's: `"name" = value` or `"x[3]" = value`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub initial: BTreeMap<String, f64>,
+    /// Input schedules: a number or a list of `[time, value]` points.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub inputs: BTreeMap<String, toml::Value>,
+    #[serde(default)]
+    pub integrator: IntegratorFile,
+    #[serde(default)]
+    pub record: RecordFile,
+    /// Per-unit bases of recorded signals, in SI units.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub per_unit: BTreeMap<String, f64>,
+    #[serde(default, rename = "plot", skip_serializing_if = "Vec::is_empty")]
+    pub plots: Vec<PlotFile>,
+}
+
+/// The integration method's name in a scenario file.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum MethodName {
+    #[default]
+    Rk4,
+    Adaptive,
+}
+
+impl MethodName {
+    pub fn parse(text: &str) -> Result<MethodName, String> {
+        match text {
+            "rk4" => Ok(MethodName::Rk4),
+            "adaptive" => Ok(MethodName::Adaptive),
+            _ => Err(format!("the method `{text}` is not known; the methods are `rk4` and `adaptive`")),
+        }
+    }
+}
+
+/// The `[integrator]` table.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<MethodName>,
+    /// RK4 step in seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rtol: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub atol: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_step: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_step: Option<f64>,
+    /// Precision of located event times in seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub event_tol: Option<f64>,
+}
+
+/// The `[record]` table.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RecordFile {
+    /// Seconds between samples; defaults to `t_end / 1000`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval: Option<f64>,
+    /// Outputs to record; every output when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<Vec<String>>,
+    /// States to record too.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub states: Vec<String>,
+    /// Inputs to record too.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub inputs: Vec<String>,
+}
+
+/// One `[[plot]]` panel.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlotFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub title: Option<String>,
+    pub signals: Vec<String>,
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub per_unit: bool,
+}
+
+/// Where a scenario's text came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Source {
+    /// The file as shown in messages.
+    pub origin: String,
+    /// Relative model paths are taken from here.
+    pub base_dir: PathBuf,
+    /// The default scenario name.
+    pub stem: String,
+    /// The text as read, copied into the result folder.
+    pub text: String,
+}
+
+/// Reads and parses a scenario file.
+pub fn load(path: &Path) -> Result<(ScenarioFile, Source), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the scenario file: {e}", path.display()))?;
+    let base_dir = path.parent().map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."));
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".to_string());
+    let source = Source { origin: path.display().to_string(), base_dir, stem, text };
+    let file = parse(&source.text, &source.origin)?;
+    Ok((file, source))
+}
+
+/// Parses scenario text; `origin` names the file in messages.
+pub fn parse(text: &str, origin: &str) -> Result<ScenarioFile, String> {
+    toml::from_str(text).map_err(|e| format!("{origin}: {}", e.to_string().trim_end()))
+}
+
+/// Command-line changes to a scenario.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// `NAME=VALUE` or `NAME[K]=VALUE`: a parameter, an input (held constant) or a state's initial
+    /// value.
+    pub sets: Vec<String>,
+    pub t_end: Option<f64>,
+    pub method: Option<String>,
+}
+
+impl Overrides {
+    pub fn is_empty(&self) -> bool {
+        self.sets.is_empty() && self.t_end.is_none() && self.method.is_none()
+    }
+
+    /// The overrides as command-line arguments, for the record.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        for s in &self.sets {
+            v.push(format!("--set {s}"));
+        }
+        if let Some(t) = self.t_end {
+            v.push(format!("--t-end {t}"));
+        }
+        if let Some(m) = &self.method {
+            v.push(format!("--method {m}"));
+        }
+        v
+    }
+}
+
+/// Where a recorded signal comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignalSource {
+    Output(usize),
+    State(usize),
+    Input(usize),
+}
+
+/// A recorded signal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Signal {
+    pub name: String,
+    pub unit: String,
+    pub source: SignalSource,
+    /// Per-unit base in SI units.
+    pub base: Option<f64>,
+}
+
+/// A plot panel with its signals as indices into [`Prepared::signals`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotSpec {
+    pub title: String,
+    pub signals: Vec<usize>,
+    pub per_unit: bool,
+}
+
+/// A checked scenario with its system, ready to run.
+pub struct Prepared {
+    pub name: String,
+    pub description: String,
+    /// The system as written in the scenario.
+    pub system_spec: String,
+    /// The model file of a system loaded at run time.
+    pub system_path: Option<PathBuf>,
+    pub system: Box<dyn System>,
+    pub inputs: Inputs,
+    pub x0: Vec<f64>,
+    pub settings: Settings,
+    pub signals: Vec<Signal>,
+    pub plots: Vec<PlotSpec>,
+    /// The scenario with the overrides merged in.
+    pub effective: ScenarioFile,
+    pub source: Source,
+    pub overrides: Overrides,
+}
+
+impl Prepared {
+    /// A run of `system` from its initial state without a scenario file: every output recorded,
+    /// one plot panel per output. For tests and for programs that build systems themselves.
+    pub fn new(name: &str, system: Box<dyn System>, inputs: Inputs, settings: Settings) -> Prepared {
+        let mut x0 = vec![0.0; system.n_states()];
+        system.initial_state(&mut x0);
+        let units = system.output_units();
+        let signals: Vec<Signal> = system
+            .output_names()
+            .into_iter()
+            .enumerate()
+            .map(|(k, n)| Signal { name: n, unit: units.get(k).cloned().unwrap_or_default(), source: SignalSource::Output(k), base: None })
+            .collect();
+        let plots = signals.iter().enumerate().map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false }).collect();
+        let effective = ScenarioFile { name: Some(name.to_string()), system: system.name().to_string(), t_end: settings.t_end, ..Default::default() };
+        Prepared {
+            name: name.to_string(),
+            description: String::new(),
+            system_spec: system.name().to_string(),
+            system_path: None,
+            system,
+            inputs,
+            x0,
+            settings,
+            signals,
+            plots,
+            effective,
+            source: Source { origin: name.to_string(), base_dir: PathBuf::from("."), stem: name.to_string(), text: String::new() },
+            overrides: Overrides::default(),
+        }
+    }
+}
+
+/// A list of names for a message, shortened when long.
+pub fn list_names<S: AsRef<str>>(names: &[S]) -> String {
+    if names.is_empty() {
+        return "(none)".to_string();
+    }
+    const MAX: usize = 24;
+    let shown: Vec<&str> = names.iter().take(MAX).map(|s| s.as_ref()).collect();
+    if names.len() > MAX {
+        format!("{}, ... ({} in all)", shown.join(", "), names.len())
+    } else {
+        shown.join(", ")
+    }
+}
+
+/// Splits `name` or `name[k]` into the name and the 1-based index.
+pub fn parse_key(key: &str) -> Result<(String, Option<usize>), String> {
+    let key = key.trim();
+    match key.split_once('[') {
+        None => {
+            if key.is_empty() {
+                Err("the name is empty".to_string())
+            } else {
+                Ok((key.to_string(), None))
+            }
+        }
+        Some((name, rest)) => {
+            let k = rest
+                .strip_suffix(']')
+                .and_then(|k| k.trim().parse::<usize>().ok())
+                .filter(|&k| k >= 1)
+                .ok_or_else(|| format!("`{key}` is not a name or an element like `{}[3]` (indices start at 1)", name.trim()))?;
+            Ok((name.trim().to_string(), Some(k)))
+        }
+    }
+}
+
+fn value_text(v: &toml::Value) -> String {
+    let s = v.to_string();
+    if s.len() > 80 {
+        format!("{}...", &s[..s.char_indices().take_while(|(i, _)| *i < 77).last().map_or(0, |(i, c)| i + c.len_utf8())])
+    } else {
+        s
+    }
+}
+
+fn number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// Turns an `[inputs]` value into a schedule.
+pub fn schedule_of(v: &toml::Value) -> Result<Schedule, String> {
+    const FORM: &str = "expected a number or a list of [time, value] points like [[0.0, 0.0], [20.0, 0.0], [20.0, 77000.0]]";
+    if let Some(x) = number(v) {
+        return Schedule::constant(x);
+    }
+    let toml::Value::Array(items) = v else {
+        return Err(FORM.to_string());
+    };
+    let mut points = Vec::with_capacity(items.len());
+    for (k, item) in items.iter().enumerate() {
+        let pair = match item {
+            toml::Value::Array(p) if p.len() == 2 => (number(&p[0]), number(&p[1])),
+            _ => (None, None),
+        };
+        match pair {
+            (Some(t), Some(x)) => points.push((t, x)),
+            _ => return Err(format!("point {} `{}` is not a [time, value] pair of numbers; {FORM}", k + 1, value_text(item))),
+        }
+    }
+    Schedule::from_points(points)
+}
+
+/// The schedule as a TOML value.
+pub fn schedule_value(s: &Schedule) -> toml::Value {
+    match s {
+        Schedule::Constant(v) => toml::Value::Float(*v),
+        Schedule::Points(p) => toml::Value::Array(
+            p.iter().map(|(t, v)| toml::Value::Array(vec![toml::Value::Float(*t), toml::Value::Float(*v)])).collect(),
+        ),
+    }
+}
+
+fn positive(origin: &str, key: &str, v: f64) -> Result<f64, String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{origin}: {key} = {v}: must be a positive number of seconds"))
+    }
+}
+
+/// Where a `--set NAME=VALUE` goes.
+enum SetTarget {
+    Param,
+    Input,
+    State,
+}
+
+/// Merges the overrides into the scenario, deciding for each `--set` whether it names a parameter,
+/// an input or a state of `sys`. Returns the parameter keys that came from `--set`, with the
+/// argument as given, so that a later error can name the argument rather than the file.
+fn merge_overrides(file: &mut ScenarioFile, ov: &Overrides, sys: &dyn System) -> Result<BTreeMap<String, String>, String> {
+    let mut from_cli = BTreeMap::new();
+    if let Some(t) = ov.t_end {
+        file.t_end = t;
+    }
+    if let Some(m) = &ov.method {
+        file.integrator.method = Some(MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?);
+    }
+    let params: Vec<String> = sys.params().into_iter().map(|p| p.name).collect();
+    let inputs = sys.input_names();
+    let states = sys.state_names();
+    let state_bases: Vec<&str> = states.iter().map(|s| s.split('[').next().unwrap_or(s)).collect();
+    for text in &ov.sets {
+        let (lhs, rhs) = text
+            .split_once('=')
+            .ok_or_else(|| format!("--set `{text}`: expected NAME=VALUE, for example `J=40` or `x[3]=0.1`"))?;
+        let value: f64 = rhs.trim().parse().map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
+        let (name, _) = parse_key(lhs).map_err(|e| format!("--set `{text}`: {e}"))?;
+        let target = if params.contains(&name) {
+            SetTarget::Param
+        } else if inputs.contains(&name) {
+            SetTarget::Input
+        } else if state_bases.contains(&name.as_str()) {
+            SetTarget::State
+        } else if params.is_empty() {
+            // The system does not list its parameters: let set_param decide.
+            SetTarget::Param
+        } else {
+            return Err(format!(
+                "--set `{text}`: `{}` has no parameter, input or state named `{name}`; its parameters are: {}; its inputs are: {}",
+                sys.name(),
+                list_names(&params),
+                list_names(&inputs)
+            ));
+        };
+        let key = lhs.trim().to_string();
+        match target {
+            SetTarget::Param => {
+                from_cli.insert(key.clone(), text.clone());
+                file.params.insert(key, value);
+            }
+            SetTarget::Input => {
+                if key != name {
+                    return Err(format!("--set `{text}`: the input `{name}` is not an array"));
+                }
+                file.inputs.insert(key, toml::Value::Float(value));
+            }
+            SetTarget::State => {
+                file.initial.insert(key, value);
+            }
+        }
+    }
+    Ok(from_cli)
+}
+
+/// Opens the system of a parsed scenario, applies the overrides and checks every name and value.
+/// Nothing is written and nothing is run.
+pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Result<Prepared, String> {
+    let origin = source.origin.clone();
+    let mut file = file;
+    let mut sys = system::open(&file.system, &source.base_dir).map_err(|e| format!("{origin}: system = \"{}\": {e}", file.system))?;
+    let from_cli = merge_overrides(&mut file, &overrides, &*sys)?;
+    let where_param = |key: &str, value: f64| match from_cli.get(key) {
+        Some(text) => format!("--set `{text}`"),
+        None => format!("{origin}: [params] \"{key}\" = {value}"),
+    };
+    let name = file.name.clone().unwrap_or_else(|| source.stem.clone());
+    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+        return Err(format!("{origin}: name = \"{name}\": a scenario name must be non-empty and contain no `/`, since it names the result folder"));
+    }
+    if !(file.t_end.is_finite() && file.t_end > 0.0) {
+        return Err(format!("{origin}: t_end = {}: must be a positive number of seconds", file.t_end));
+    }
+
+    // Parameters: sizes first, so that elements of resized arrays can be set.
+    let descs = sys.params();
+    let param_names: Vec<String> = descs.iter().map(|p| p.name.clone()).collect();
+    let mut sets = Vec::new();
+    for (key, &value) in &file.params {
+        let (pname, index) = parse_key(key).map_err(|e| format!("{}: {e}", where_param(key, value)))?;
+        if !descs.is_empty() && !param_names.contains(&pname) {
+            return Err(format!(
+                "{}: `{}` has no parameter `{pname}`; its parameters are: {}",
+                where_param(key, value),
+                sys.name(),
+                list_names(&param_names)
+            ));
+        }
+        if !value.is_finite() {
+            return Err(format!("{}: the value must be finite", where_param(key, value)));
+        }
+        let is_size = descs.iter().any(|p| p.name == pname && p.is_size);
+        sets.push((is_size, key.clone(), pname, index, value));
+    }
+    sets.sort_by_key(|s| !s.0);
+    for (_, key, pname, index, value) in &sets {
+        if let Err(e) = sys.set_param(pname, *index, *value) {
+            let also = if from_cli.contains_key(key) {
+                format!("; its inputs are: {}; its states are: {}", list_names(&sys.input_names()), list_names(&sys.state_names()))
+            } else {
+                String::new()
+            };
+            return Err(format!("{}: {e}{also}", where_param(key, *value)));
+        }
+    }
+    sys.validate().map_err(|e| format!("{origin}: [params]: the parameters are inconsistent: {e}"))?;
+
+    // Inputs: every input at its default unless the scenario gives a schedule.
+    let input_names = sys.input_names();
+    let mut schedules: Vec<Schedule> = sys.input_defaults().into_iter().map(Schedule::Constant).collect();
+    for (key, v) in &file.inputs {
+        let Some(k) = input_names.iter().position(|n| n == key) else {
+            return Err(format!(
+                "{origin}: [inputs] {key} = {}: `{}` has no input `{key}`; its inputs are: {}",
+                value_text(v),
+                sys.name(),
+                list_names(&input_names)
+            ));
+        };
+        schedules[k] = schedule_of(v).map_err(|e| format!("{origin}: [inputs] {key} = {}: {e}", value_text(v)))?;
+    }
+    let inputs = Inputs::new(schedules);
+
+    // The initial state, with overrides.
+    let n = sys.n_states();
+    let state_names = sys.state_names();
+    let mut x0 = vec![0.0; n];
+    sys.initial_state(&mut x0);
+    for (key, &value) in &file.initial {
+        let k = state_names.iter().position(|s| s == key.trim()).ok_or_else(|| {
+            let hint = if state_names.iter().any(|s| s.starts_with(&format!("{}[", key.trim()))) {
+                format!("`{key}` is an array; give an element like `{key}[1]`")
+            } else {
+                format!("`{}` has no state `{key}`; its states are: {}", sys.name(), list_names(&state_names))
+            };
+            format!("{origin}: [initial] \"{key}\" = {value}: {hint}")
+        })?;
+        if !value.is_finite() {
+            return Err(format!("{origin}: [initial] \"{key}\" = {value}: the value must be finite"));
+        }
+        x0[k] = value;
+    }
+
+    // The integrator.
+    let ig = &file.integrator;
+    for (key, v) in [("step", ig.step), ("max_step", ig.max_step), ("initial_step", ig.initial_step), ("event_tol", ig.event_tol)] {
+        if let Some(v) = v {
+            positive(&origin, &format!("[integrator] {key}"), v)?;
+        }
+    }
+    if let Some(r) = ig.rtol {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!("{origin}: [integrator] rtol = {r}: must be a positive number"));
+        }
+    }
+    if let Some(a) = ig.atol {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(format!("{origin}: [integrator] atol = {a}: must be zero or a positive number"));
+        }
+    }
+    let method = match ig.method.unwrap_or_default() {
+        MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
+        MethodName::Adaptive => {
+            let d = Adaptive::default();
+            Method::Adaptive(Adaptive {
+                rtol: ig.rtol.unwrap_or(d.rtol),
+                atol: ig.atol.unwrap_or(d.atol),
+                max_step: ig.max_step.unwrap_or(d.max_step),
+                initial_step: ig.initial_step,
+            })
+        }
+    };
+    if let Method::Rk4 { step } = method {
+        if step > file.t_end {
+            return Err(format!("{origin}: [integrator] step = {step}: the step is longer than t_end = {}", file.t_end));
+        }
+        if file.t_end / step > 1e10 {
+            return Err(format!("{origin}: [integrator] step = {step}: t_end / step = {:e} steps is too many", file.t_end / step));
+        }
+    }
+    let interval = match file.record.interval {
+        Some(v) => positive(&origin, "[record] interval", v)?,
+        None => file.t_end / 1000.0,
+    };
+    if file.t_end / interval > MAX_SAMPLES {
+        return Err(format!(
+            "{origin}: [record] interval = {interval}: that records {:e} samples, more than {MAX_SAMPLES:e}; choose a longer interval",
+            file.t_end / interval
+        ));
+    }
+    let settings = Settings {
+        method,
+        t_start: 0.0,
+        t_end: file.t_end,
+        record_interval: interval,
+        event_tol: ig.event_tol.unwrap_or(DEFAULT_EVENT_TOL),
+    };
+    settings.check().map_err(|e| format!("{origin}: {e}"))?;
+
+    // Recorded signals.
+    let out_names = sys.output_names();
+    let out_units = sys.output_units();
+    let state_units = sys.state_units();
+    let input_units = sys.input_units();
+    let mut signals: Vec<Signal> = Vec::new();
+    let add = |signals: &mut Vec<Signal>, key: &str, s: Signal| -> Result<(), String> {
+        if signals.iter().any(|o| o.name == s.name) {
+            return Err(format!("{origin}: [record] {key}: `{}` is recorded twice", s.name));
+        }
+        signals.push(s);
+        Ok(())
+    };
+    match &file.record.outputs {
+        None => {
+            for (k, name) in out_names.iter().enumerate() {
+                let unit = out_units.get(k).cloned().unwrap_or_default();
+                add(&mut signals, "outputs", Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None })?;
+            }
+        }
+        Some(list) => {
+            for name in list {
+                let k = out_names.iter().position(|o| o == name).ok_or_else(|| {
+                    format!(
+                        "{origin}: [record] outputs = [.. \"{name}\" ..]: `{}` has no output `{name}`; its outputs are: {}",
+                        sys.name(),
+                        list_names(&out_names)
+                    )
+                })?;
+                let unit = out_units.get(k).cloned().unwrap_or_default();
+                add(&mut signals, "outputs", Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None })?;
+            }
+        }
+    }
+    for name in &file.record.states {
+        let k = state_names.iter().position(|o| o == name).ok_or_else(|| {
+            format!(
+                "{origin}: [record] states = [.. \"{name}\" ..]: `{}` has no state `{name}`; its states are: {}",
+                sys.name(),
+                list_names(&state_names)
+            )
+        })?;
+        let unit = state_units.get(k).cloned().unwrap_or_default();
+        add(&mut signals, "states", Signal { name: name.clone(), unit, source: SignalSource::State(k), base: None })?;
+    }
+    for name in &file.record.inputs {
+        let k = input_names.iter().position(|o| o == name).ok_or_else(|| {
+            format!(
+                "{origin}: [record] inputs = [.. \"{name}\" ..]: `{}` has no input `{name}`; its inputs are: {}",
+                sys.name(),
+                list_names(&input_names)
+            )
+        })?;
+        let unit = input_units.get(k).cloned().unwrap_or_default();
+        add(&mut signals, "inputs", Signal { name: name.clone(), unit, source: SignalSource::Input(k), base: None })?;
+    }
+    let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
+    for (key, &base) in &file.per_unit {
+        let Some(s) = signals.iter_mut().find(|s| &s.name == key) else {
+            return Err(format!(
+                "{origin}: [per_unit] {key} = {base}: `{key}` is not a recorded signal; the recorded signals are: {}",
+                list_names(&recorded)
+            ));
+        };
+        if !(base.is_finite() && base != 0.0) {
+            return Err(format!("{origin}: [per_unit] {key} = {base}: a base must be a finite, non-zero number"));
+        }
+        s.base = Some(base);
+    }
+
+    // Plot panels.
+    let mut plots = Vec::new();
+    if file.plots.is_empty() {
+        for (k, s) in signals.iter().enumerate() {
+            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false });
+        }
+    }
+    for (p, panel) in file.plots.iter().enumerate() {
+        let what = format!("[[plot]] #{}{}", p + 1, panel.title.as_ref().map(|t| format!(" \"{t}\"")).unwrap_or_default());
+        if panel.signals.is_empty() {
+            return Err(format!("{origin}: {what}: signals = []: a panel needs at least one signal"));
+        }
+        let mut idx = Vec::new();
+        for name in &panel.signals {
+            let k = signals.iter().position(|s| &s.name == name).ok_or_else(|| {
+                format!(
+                    "{origin}: {what}: signals = [.. \"{name}\" ..]: `{name}` is not a recorded signal; the recorded signals are: {}",
+                    list_names(&recorded)
+                )
+            })?;
+            if panel.per_unit && signals[k].base.is_none() {
+                return Err(format!(
+                    "{origin}: {what}: per_unit = true, but `{name}` has no base; give it one in [per_unit]"
+                ));
+            }
+            idx.push(k);
+        }
+        let title = panel.title.clone().unwrap_or_else(|| panel.signals.join(", "));
+        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
+    }
+
+    let system_path = if system::is_model_path(&file.system) {
+        let p = Path::new(&file.system);
+        let p = if p.is_absolute() { p.to_path_buf() } else { source.base_dir.join(p) };
+        Some(std::fs::canonicalize(&p).unwrap_or(p))
+    } else {
+        None
+    };
+    Ok(Prepared {
+        name,
+        description: file.description.clone(),
+        system_spec: file.system.clone(),
+        system_path,
+        system: sys,
+        inputs,
+        x0,
+        settings,
+        signals,
+        plots,
+        effective: file,
+        source,
+        overrides,
+    })
+}
+
+/// The folder of the built-in scenarios: `scenarios/` of the workspace this binary was built from,
+/// or `./scenarios` when that is gone.
+pub fn builtin_dir() -> PathBuf {
+    let baked = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    if baked.is_dir() {
+        baked
+    } else {
+        PathBuf::from("scenarios")
+    }
+}
+
+/// The scenario file for `name_or_path`: a path when it ends in `.toml` or contains `/`, otherwise
+/// `NAME.toml` in the built-in folder.
+pub fn find(name_or_path: &str) -> Result<PathBuf, String> {
+    if name_or_path.ends_with(".toml") || name_or_path.contains('/') || name_or_path.contains('\\') {
+        let p = PathBuf::from(name_or_path);
+        if p.is_file() {
+            return Ok(p);
+        }
+        return Err(format!("the scenario file `{name_or_path}` does not exist"));
+    }
+    let dir = builtin_dir();
+    let p = dir.join(format!("{name_or_path}.toml"));
+    if p.is_file() {
+        return Ok(p);
+    }
+    let names: Vec<String> = builtin().into_iter().map(|b| b.name).collect();
+    Err(format!(
+        "there is no built-in scenario `{name_or_path}` in {}; the built-in scenarios are: {} (or give a path to a .toml file)",
+        dir.display(),
+        list_names(&names)
+    ))
+}
+
+/// A built-in scenario for `afc run --list`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Builtin {
+    /// The file stem, which `afc run NAME` takes.
+    pub name: String,
+    pub description: String,
+    pub path: PathBuf,
+    /// Set when the file does not parse.
+    pub error: Option<String>,
+}
+
+/// The scenarios in [`builtin_dir`], sorted by name.
+pub fn builtin() -> Vec<Builtin> {
+    let dir = builtin_dir();
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect())
+        .unwrap_or_default();
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|path| {
+            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            match load(&path) {
+                Ok((f, _)) => Builtin { name, description: f.description, path, error: None },
+                Err(e) => Builtin { name, description: String::new(), path, error: Some(e) },
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_documented_example() {
+        let text = r#"
+name = "fc_bench_startup"
+description = "start-up"
+system = "fc_bench"
+t_end = 30.0
+[params]
+"gb.eta_gb" = 0.95
+"m[3]" = 2
+[inputs]
+V = 3300
+T_load = [[0.0, 0.0], [20.0, 0.0], [20.0, 77000.0]]
+[integrator]
+method = "rk4"
+step = 1e-5
+[record]
+interval = 1e-3
+outputs = ["T_e", "i_s"]
+[per_unit]
+T_e = 5122.0
+[[plot]]
+title = "Motor torque"
+signals = ["T_e"]
+per_unit = true
+"#;
+        let f = parse(text, "x.toml").unwrap();
+        assert_eq!(f.system, "fc_bench");
+        assert_eq!(f.params["m[3]"], 2.0);
+        assert_eq!(schedule_of(&f.inputs["V"]).unwrap(), Schedule::Constant(3300.0));
+        assert_eq!(
+            schedule_of(&f.inputs["T_load"]).unwrap(),
+            Schedule::Points(vec![(0.0, 0.0), (20.0, 0.0), (20.0, 77000.0)])
+        );
+        assert_eq!(f.integrator.method, Some(MethodName::Rk4));
+        assert_eq!(f.plots.len(), 1);
+        assert!(f.plots[0].per_unit);
+        // The file survives a round trip through the serializer.
+        let again = parse(&toml::to_string(&f).unwrap(), "y.toml").unwrap();
+        assert_eq!(again, f);
+    }
+
+    #[test]
+    fn unknown_keys_are_named_with_the_valid_ones() {
+        let e = parse("system = \"a\"\nt_end = 1\nt_stop = 2\n", "s.toml").unwrap_err();
+        assert!(e.starts_with("s.toml: "), "{e}");
+        assert!(e.contains("t_stop") && e.contains("t_end") && e.contains("integrator"), "{e}");
+        let e = parse("system = \"a\"\nt_end = 1\n[integrator]\nmethd = \"rk4\"\n", "s.toml").unwrap_err();
+        assert!(e.contains("methd") && e.contains("method"), "{e}");
+        let e = parse("system = \"a\"\nt_end = 1\n[integrator]\nmethod = \"euler\"\n", "s.toml").unwrap_err();
+        assert!(e.contains("euler") && e.contains("rk4") && e.contains("adaptive"), "{e}");
+    }
+
+    #[test]
+    fn bad_schedules_say_why() {
+        let v: toml::Value = toml::from_str::<toml::Table>("a = [[0, 1], [2]]").unwrap()["a"].clone();
+        assert!(schedule_of(&v).unwrap_err().contains("point 2 `[2]`"));
+        let v: toml::Value = toml::from_str::<toml::Table>("a = [[1, 1], [0, 2]]").unwrap()["a"].clone();
+        assert!(schedule_of(&v).unwrap_err().contains("must not decrease"));
+        let v: toml::Value = toml::from_str::<toml::Table>("a = \"x\"").unwrap()["a"].clone();
+        assert!(schedule_of(&v).unwrap_err().contains("expected a number"));
+    }
+
+    #[test]
+    fn keys_with_indices() {
+        assert_eq!(parse_key("x[3]").unwrap(), ("x".to_string(), Some(3)));
+        assert_eq!(parse_key("gb.eta").unwrap(), ("gb.eta".to_string(), None));
+        assert!(parse_key("x[0]").is_err());
+        assert!(parse_key("x[a]").is_err());
+    }
+}

@@ -1,0 +1,437 @@
+//! The integrators against analytic solutions: exponential decay (RK4's fourth order, the adaptive
+//! method's tolerance), a harmonic oscillator (energy drift), a schedule-driven integral (exact for
+//! piecewise-linear inputs) and events located on a falling body and on a relay with hysteresis.
+//!
+//! The models without events are tiny model files written to a temporary folder and loaded through
+//! the interpreter, as a user's file would be; the models with events are hand-written `System`s,
+//! since the model language cannot express events yet.
+
+use std::path::Path;
+
+use afc::integrate::{integrate, Adaptive, Method, Outcome, Settings};
+use afc::schedule::{Inputs, Schedule};
+use afc::system::{self, System};
+
+const DECAY: &str = r#"
+model decay "exponential decay" {
+    param a: 1/s = 2 "rate"
+    param x0: 1 = 1 "initial value"
+    state x: 1 = x0 "value"
+    der(x) = -a*x
+    output y: 1 = x "the value"
+}
+"#;
+
+const OSC: &str = r#"
+model osc "harmonic oscillator" {
+    param w0: rad/s = 2*pi "natural frequency"
+    state q: m = 1 "position"
+    state v: m/s = 0 "speed"
+    der(q) = v
+    der(v) = -w0^2*q
+    output E: m^2/s^2 = 1/2*v^2 + 1/2*w0^2*q^2 "energy per unit mass"
+}
+"#;
+
+const INTEG: &str = r#"
+model integ "integral of the input" {
+    input u: 1 = 0 "integrand"
+    state y: s = 0 "integral"
+    der(y) = u
+    output y_out: s = y "integral"
+}
+"#;
+
+/// Writes `text` as `dir/name.model` and loads it through the interpreter.
+fn load(dir: &Path, name: &str, text: &str) -> Box<dyn System> {
+    let path = dir.join(format!("{name}.model"));
+    std::fs::write(&path, text).unwrap();
+    system::open(path.to_str().unwrap(), dir).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Runs `sys` from its initial state and returns the outcome and the recorded `(t, x)` samples.
+fn run(sys: &mut dyn System, inputs: &Inputs, settings: &Settings) -> (Outcome, Vec<(f64, Vec<f64>)>) {
+    let mut x0 = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x0);
+    let mut samples = Vec::new();
+    let mut fractions = Vec::new();
+    let out = integrate(
+        sys,
+        inputs,
+        &x0,
+        settings,
+        &mut |_s: &dyn System, t: f64, x: &[f64], _u: &[f64]| samples.push((t, x.to_vec())),
+        &mut |f: f64| fractions.push(f),
+    )
+    .unwrap();
+    assert!(fractions.windows(2).all(|w| w[0] <= w[1]), "progress is monotone");
+    assert_eq!(fractions.last(), Some(&1.0), "progress ends at 1");
+    (out, samples)
+}
+
+fn rk4(step: f64, t_end: f64, interval: f64) -> Settings {
+    Settings::new(Method::Rk4 { step }, t_end, interval)
+}
+
+fn adaptive(rtol: f64, atol: f64, t_end: f64, interval: f64) -> Settings {
+    Settings::new(Method::Adaptive(Adaptive { rtol, atol, ..Adaptive::default() }), t_end, interval)
+}
+
+#[test]
+fn rk4_decay_is_fourth_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "decay", DECAY);
+    let exact = (-2.0f64).exp();
+    let mut errors = Vec::new();
+    for h in [0.1, 0.05, 0.025] {
+        let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &rk4(h, 1.0, 0.5));
+        assert_eq!(out.stats.steps, (1.0 / h).round() as u64);
+        assert_eq!(out.stats.rhs_evals, 4 * out.stats.steps);
+        errors.push((out.x[0] - exact).abs());
+    }
+    for w in errors.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!((3.8..4.2).contains(&order), "observed order {order} from errors {errors:?}");
+    }
+    // The thesis' step is accurate to round-off on this problem.
+    let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &rk4(1e-4, 1.0, 0.01));
+    assert!((out.x[0] - exact).abs() < 1e-13);
+    assert_eq!(samples.len(), 101);
+    for (t, x) in &samples {
+        assert!((x[0] - (-2.0 * t).exp()).abs() < 1e-13, "t = {t}");
+    }
+}
+
+#[test]
+fn rk4_records_between_steps_by_hermite_interpolation() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "decay", DECAY);
+    let (_, samples) = run(&mut *sys, &Inputs::constants(&[]), &rk4(1e-3, 1.0, 0.0123));
+    // 0, 0.0123, ..., 0.9963 and the end time.
+    assert_eq!(samples.len(), 83);
+    assert_eq!(samples.last().unwrap().0, 1.0);
+    for (t, x) in &samples {
+        assert!((x[0] - (-2.0 * t).exp()).abs() < 1e-9, "t = {t}: {} vs {}", x[0], (-2.0 * t).exp());
+    }
+}
+
+#[test]
+fn adaptive_decay_meets_its_tolerance() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "decay", DECAY);
+    sys.set_param("a", None, 5.0).unwrap();
+    for rtol in [1e-4, 1e-7, 1e-10] {
+        let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &adaptive(rtol, 1e-14, 2.0, 0.01));
+        let worst = samples.iter().map(|(t, x)| ((x[0] - (-5.0 * t).exp()) / (-5.0 * t).exp()).abs()).fold(0.0, f64::max);
+        // The global error of a well-conditioned decay stays within a small multiple of rtol.
+        assert!(worst < 10.0 * rtol, "rtol {rtol}: worst relative error {worst}");
+        assert!(out.stats.steps < 2000, "rtol {rtol}: {} steps", out.stats.steps);
+        assert_eq!(samples.len(), 201);
+        // FSAL: six evaluations per step attempt, plus the start and the initial-step estimate.
+        assert_eq!(out.stats.rhs_evals, 6 * (out.stats.steps + out.stats.rejected) + 2);
+    }
+}
+
+#[test]
+fn adaptive_respects_max_step_and_initial_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "decay", DECAY);
+    let s = Settings::new(
+        Method::Adaptive(Adaptive { rtol: 1e-3, atol: 1e-6, max_step: 0.01, initial_step: Some(1e-4) }),
+        1.0,
+        0.5,
+    );
+    let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &s);
+    assert!(out.stats.steps >= 100, "{} steps", out.stats.steps);
+    assert_eq!(out.t, 1.0);
+}
+
+#[test]
+fn harmonic_oscillator_keeps_its_energy() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "osc", OSC);
+    let w0 = 2.0 * std::f64::consts::PI;
+    let e0 = 0.5 * w0 * w0;
+    for (settings, drift_bound, phase_bound) in [(rk4(1e-3, 10.0, 0.01), 1e-9, 1e-7), (adaptive(1e-9, 1e-12, 10.0, 0.01), 1e-7, 1e-6)] {
+        let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &settings);
+        let mut worst = 0.0f64;
+        for (t, x) in &samples {
+            let e = 0.5 * x[1] * x[1] + 0.5 * w0 * w0 * x[0] * x[0];
+            worst = worst.max(((e - e0) / e0).abs());
+            assert!((x[0] - (w0 * t).cos()).abs() < phase_bound, "{:?} t = {t}", settings.method);
+        }
+        assert!(worst < drift_bound, "{:?}: energy drift {worst}", settings.method);
+        assert!((out.x[0] - 1.0).abs() < phase_bound);
+    }
+}
+
+#[test]
+fn step_and_ramp_inputs_integrate_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "integ", INTEG);
+    // A step from 0 to 2 at t = 1, then a ramp down to -1 between 2 and 2.5.
+    let u = Schedule::from_points(vec![(1.0, 0.0), (1.0, 2.0), (2.0, 2.0), (2.5, -1.0)]).unwrap();
+    let exact = |t: f64| u.integral(0.0, t);
+    let inputs = Inputs::new(vec![u.clone()]);
+    for settings in [rk4(1e-3, 3.0, 0.05), rk4(0.25, 3.0, 0.25), adaptive(1e-6, 1e-9, 3.0, 0.05)] {
+        let (out, samples) = run(&mut *sys, &inputs, &settings);
+        assert!((out.x[0] - exact(3.0)).abs() < 1e-12, "{:?}: {} vs {}", settings.method, out.x[0], exact(3.0));
+        for (t, x) in &samples {
+            assert!((x[0] - exact(*t)).abs() < 1e-12, "{:?} t = {t}: {} vs {}", settings.method, x[0], exact(*t));
+        }
+    }
+    assert!((exact(3.0) - (2.0 + 0.5 * 0.5 * (2.0 - 1.0) - 0.5)).abs() < 1e-15);
+}
+
+#[test]
+fn a_step_off_the_rk4_grid_is_sampled_at_stage_times() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "integ", INTEG);
+    let inputs = Inputs::new(vec![Schedule::from_points(vec![(0.5, 0.0), (0.5, 1.0)]).unwrap()]);
+    // RK4 does not stop at breakpoints: a step at t = 0.5 inside a step of 0.3 costs an error of at
+    // most one step times the jump; the adaptive method stops there and is exact.
+    let (out, _) = run(&mut *sys, &inputs, &rk4(0.3, 1.2, 0.3));
+    assert!((out.x[0] - 0.7).abs() <= 0.3, "{}", out.x[0]);
+    let (out, _) = run(&mut *sys, &inputs, &adaptive(1e-8, 1e-10, 1.2, 0.3));
+    assert!((out.x[0] - 0.7).abs() < 1e-12, "{}", out.x[0]);
+}
+
+/// A body falling from `h0` under gravity `g`, which stops when it lands: the event `g = -x`
+/// crosses zero at `sqrt(2 h0 / g)`.
+struct Falling {
+    g: f64,
+    h0: f64,
+    landed: bool,
+}
+
+impl System for Falling {
+    fn name(&self) -> &str {
+        "falling"
+    }
+    fn n_states(&self) -> usize {
+        2
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "v".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_defaults(&self) -> Vec<f64> {
+        vec![]
+    }
+    fn output_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn output_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
+        Err(format!("no parameter {name}"))
+    }
+    fn validate(&self) -> Result<(), String> {
+        Ok(())
+    }
+    fn initial_state(&self, x: &mut [f64]) {
+        x[0] = self.h0;
+        x[1] = 0.0;
+    }
+    fn rhs(&self, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+        if self.landed {
+            dx[0] = 0.0;
+            dx[1] = 0.0;
+        } else {
+            dx[0] = x[1];
+            dx[1] = -self.g;
+        }
+    }
+    fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
+        (vec![0, 1, 1], vec![1])
+    }
+    fn jacobian(&self, _t: f64, _x: &[f64], _u: &[f64], values: &mut [f64]) {
+        values[0] = if self.landed { 0.0 } else { 1.0 };
+    }
+    fn outputs(&self, _t: f64, _x: &[f64], _u: &[f64], _y: &mut [f64]) {}
+    fn n_events(&self) -> usize {
+        1
+    }
+    fn event_values(&self, _t: f64, x: &[f64], _u: &[f64], g: &mut [f64]) {
+        g[0] = -x[0];
+    }
+    fn apply_event(&mut self, _k: usize, _t: f64, _x: &[f64], _u: &[f64]) -> String {
+        self.landed = true;
+        "landed".into()
+    }
+}
+
+#[test]
+fn falling_body_lands_at_the_analytic_time() {
+    let t_star = (2.0f64 * 10.0 / 9.81).sqrt();
+    for settings in [rk4(1e-5, 3.0, 0.01), rk4(1e-3, 3.0, 0.01), rk4(0.1, 3.0, 0.1), adaptive(1e-6, 1e-9, 3.0, 0.01)] {
+        let mut sys = Falling { g: 9.81, h0: 10.0, landed: false };
+        let (out, samples) = run(&mut sys, &Inputs::constants(&[]), &settings);
+        assert_eq!(out.events.len(), 1, "{:?}", settings.method);
+        let e = &out.events[0];
+        assert!((e.time - t_star).abs() < 1e-8, "{:?}: landed at {} instead of {t_star}", settings.method, e.time);
+        assert_eq!(e.description, "landed");
+        assert_eq!(out.stats.events, 1);
+        // It stays on the ground, and the samples before landing are on the parabola.
+        assert!(out.x[0].abs() < 1e-7 && (out.x[1] + 9.81 * t_star).abs() < 1e-6, "{:?}: {:?}", settings.method, out.x);
+        for (t, x) in samples.iter().filter(|(t, _)| *t < t_star) {
+            assert!((x[0] - (10.0 - 0.5 * 9.81 * t * t)).abs() < 1e-9, "{:?} t = {t}", settings.method);
+        }
+        // The RK4 grid is kept after the event: samples are still at multiples of the interval.
+        assert_eq!(samples.len(), (3.0 / settings.record_interval).round() as usize + 1);
+    }
+}
+
+/// A relay with hysteresis: `x` rises at 1/s while on and falls at 1/s while off; it switches off at
+/// `x = 1` and on at `x = -1`. Starting on at 0, it switches at t = 1, 3, 5, 7, ...
+struct Relay {
+    on: bool,
+}
+
+impl System for Relay {
+    fn name(&self) -> &str {
+        "relay"
+    }
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_defaults(&self) -> Vec<f64> {
+        vec![]
+    }
+    fn output_names(&self) -> Vec<String> {
+        vec!["on".into()]
+    }
+    fn output_units(&self) -> Vec<String> {
+        vec!["1".into()]
+    }
+    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
+        Err(format!("no parameter {name}"))
+    }
+    fn validate(&self) -> Result<(), String> {
+        Ok(())
+    }
+    fn initial_state(&self, x: &mut [f64]) {
+        x[0] = 0.0;
+    }
+    fn rhs(&self, _t: f64, _x: &[f64], _u: &[f64], dx: &mut [f64]) {
+        dx[0] = if self.on { 1.0 } else { -1.0 };
+    }
+    fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
+        (vec![0, 0], vec![])
+    }
+    fn jacobian(&self, _t: f64, _x: &[f64], _u: &[f64], _values: &mut [f64]) {}
+    fn outputs(&self, _t: f64, _x: &[f64], _u: &[f64], y: &mut [f64]) {
+        y[0] = if self.on { 1.0 } else { 0.0 };
+    }
+    fn n_events(&self) -> usize {
+        2
+    }
+    fn event_values(&self, _t: f64, x: &[f64], _u: &[f64], g: &mut [f64]) {
+        // Each switching condition is armed only in the state it leaves.
+        g[0] = if self.on { x[0] - 1.0 } else { -1.0 };
+        g[1] = if self.on { -1.0 } else { -1.0 - x[0] };
+    }
+    fn apply_event(&mut self, k: usize, _t: f64, _x: &[f64], _u: &[f64]) -> String {
+        self.on = k == 1;
+        if self.on { "on".into() } else { "off".into() }
+    }
+}
+
+#[test]
+fn relay_switches_repeatedly_at_the_right_times() {
+    for settings in [rk4(1e-3, 8.0, 0.01), rk4(0.3, 8.0, 0.3), adaptive(1e-6, 1e-9, 8.0, 0.01)] {
+        let mut sys = Relay { on: true };
+        let (out, samples) = run(&mut sys, &Inputs::constants(&[]), &settings);
+        let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
+        let what: Vec<&str> = out.events.iter().map(|e| e.description.as_str()).collect();
+        assert_eq!(what, ["off", "on", "off", "on"], "{:?}: {times:?}", settings.method);
+        for (t, want) in times.iter().zip([1.0, 3.0, 5.0, 7.0]) {
+            assert!((t - want).abs() < 1e-8, "{:?}: {times:?}", settings.method);
+        }
+        // A triangle wave between -1 and 1.
+        for (t, x) in &samples {
+            let tri = if *t <= 1.0 { *t } else { (((t - 1.0) % 4.0) - 2.0).abs() - 1.0 };
+            assert!((x[0] - tri).abs() < 1e-7, "{:?} t = {t}: {} vs {tri}", settings.method, x[0]);
+        }
+        assert!((out.x[0] - 0.0).abs() < 1e-7, "{:?}: ends at {}", settings.method, out.x[0]);
+    }
+}
+
+#[test]
+fn bad_settings_are_errors_not_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "decay", DECAY);
+    let x0 = [1.0];
+    let mut rec = |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {};
+    let mut prog = |_: f64| {};
+    let bad = [rk4(0.0, 1.0, 0.1), rk4(1e-3, -1.0, 0.1), rk4(1e-3, 1.0, 0.0), adaptive(0.0, 1e-6, 1.0, 0.1), adaptive(1e-6, -1.0, 1.0, 0.1)];
+    for s in bad {
+        let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &s, &mut rec, &mut prog).unwrap_err();
+        assert!(!e.is_empty());
+    }
+    let e = integrate(&mut *sys, &Inputs::constants(&[1.0]), &x0, &rk4(1e-3, 1.0, 0.1), &mut rec, &mut prog).unwrap_err();
+    assert!(e.contains("inputs"), "{e}");
+    // A diverging solution stops with the state and the time named.
+    sys.set_param("a", None, -1e6).unwrap();
+    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &rk4(1e-2, 10.0, 0.1), &mut rec, &mut prog).unwrap_err();
+    assert!(e.contains("state `x`") && e.contains("t = "), "{e}");
+}
+
+#[test]
+fn events_reach_the_result_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let prepared = afc::scenario::Prepared::new("relay", Box::new(Relay { on: true }), Inputs::constants(&[]), rk4(1e-3, 8.0, 0.4));
+    let out = dir.path().join("relay");
+    let report = afc::run::execute(prepared, Some(&out), afc::run::ProgressMode::Hidden).unwrap();
+    assert_eq!(report.outcome.stats.events, 4);
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let events = s["events"].as_array().unwrap();
+    assert_eq!(events.len(), 4);
+    for (e, (t, what, k)) in events.iter().zip([(1.0, "off", 0), (3.0, "on", 1), (5.0, "off", 0), (7.0, "on", 1)]) {
+        assert!((e["time"].as_f64().unwrap() - t).abs() < 1e-8, "{e}");
+        assert_eq!(e["description"], what);
+        assert_eq!(e["event"], k);
+    }
+    assert_eq!(s["events_applied"], 4);
+    let csv = std::fs::read_to_string(out.join("signals.csv")).unwrap();
+    let on: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
+    // Samples every 0.4 s, never at a switching time: on until 1, off until 3, on until 5, off until
+    // 7, then on.
+    let want: Vec<&str> = [("1", 3), ("0", 5), ("1", 5), ("0", 5), ("1", 3)].iter().flat_map(|(v, n)| std::iter::repeat_n(*v, *n)).collect();
+    assert_eq!(on, want);
+}
+
+/// Every compiled model of modest size, from its initial state with its default inputs for a short
+/// time: RK4 at the thesis' step and the adaptive method at a tight tolerance are two independent
+/// integrations of the same equations and must agree.
+#[test]
+fn rk4_and_adaptive_agree_on_the_compiled_models() {
+    for &name in generated::NAMES {
+        let mut sys = system::open(name, Path::new(".")).unwrap();
+        if sys.n_states() > 50 {
+            continue;
+        }
+        let inputs = Inputs::constants(&sys.input_defaults());
+        let (a, _) = run(&mut *sys, &inputs, &rk4(1e-5, 0.05, 0.01));
+        let (b, _) = run(&mut *sys, &inputs, &adaptive(1e-10, 1e-12, 0.05, 0.01));
+        let names = sys.state_names();
+        for ((xa, xb), state) in a.x.iter().zip(&b.x).zip(&names) {
+            assert!((xa - xb).abs() < 1e-6 * (1.0 + xa.abs()), "{name}: state {state}: rk4 {xa} vs adaptive {xb}");
+        }
+    }
+}
