@@ -82,7 +82,8 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
     let model = Interpreted::new(c.model)?;
     let assignments: Vec<Assignment> = sets.iter().map(|s| parse_assignment(s)).collect::<Result<_, _>>()?;
     let mut params = model.default_params();
-    let is_param = |n: &str| model.model.params.iter().any(|p| p.name == n);
+    // Discrete variables are set like parameters: their values live with the parameters.
+    let is_param = |n: &str| model.model.params.iter().any(|p| p.name == n) || model.model.discretes.iter().any(|d| d.name == n);
     // Sizes before arrays, so that an element of a resized array can be set.
     for a in assignments.iter().filter(|a| is_param(&a.name)) {
         let is_size = model.model.params.iter().any(|p| p.name == a.name && p.is_size);
@@ -132,7 +133,7 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
             x[slot] = a.value;
         } else {
             return Err(format!(
-                "--set {}: `{}` has no parameter, input or state named `{}`",
+                "--set {}: `{}` has no parameter, discrete variable, input or state named `{}`",
                 a.name, model.model.name, a.name
             ));
         }

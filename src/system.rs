@@ -162,6 +162,14 @@ impl System for Compiled {
                 size: p.size.map(str::to_string),
                 is_size: all.iter().any(|q| q.size == Some(p.name)),
             })
+            .chain(self.0.discretes().iter().filter(|d| !d.hidden).map(|d| ParamDesc {
+                // Discrete variables are settable like parameters: their value at the start.
+                name: d.name.to_string(),
+                unit: d.unit.to_string(),
+                default: d.init,
+                size: None,
+                is_size: false,
+            }))
             .collect()
     }
     fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
@@ -184,6 +192,19 @@ impl System for Compiled {
     }
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.0.eval_outputs(t, x, u, y)
+    }
+    fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
+        self.0.init_events(t, x, u)
+    }
+    fn n_events(&self) -> usize {
+        self.0.n_events()
+    }
+    fn event_values(&self, t: f64, x: &[f64], u: &[f64], g: &mut [f64]) {
+        self.0.event_values(t, x, u, g)
+    }
+    fn apply_event(&mut self, k: usize, t: f64, x: &[f64], u: &[f64]) -> String {
+        self.0.apply_event(k, t, x, u);
+        self.0.events().get(k).map(|e| e.to_string()).unwrap_or_default()
     }
 }
 
@@ -261,6 +282,13 @@ impl System for Loaded {
                 size: p.size.and_then(|s| ps.get(s as usize)).map(|s| s.name.clone()),
                 is_size: p.is_size,
             })
+            .chain(self.model.model.discretes.iter().filter(|d| !d.hidden).map(|d| ParamDesc {
+                name: d.name.clone(),
+                unit: d.unit.clone(),
+                default: d.init,
+                size: None,
+                is_size: false,
+            }))
             .collect()
     }
     fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
@@ -283,6 +311,19 @@ impl System for Loaded {
     }
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.model.outputs(t, x, u, &self.params, y)
+    }
+    fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
+        self.model.init_events(t, x, u, &mut self.params)
+    }
+    fn n_events(&self) -> usize {
+        self.model.n_events()
+    }
+    fn event_values(&self, t: f64, x: &[f64], u: &[f64], g: &mut [f64]) {
+        self.model.event_values(t, x, u, &self.params, g)
+    }
+    fn apply_event(&mut self, k: usize, t: f64, x: &[f64], u: &[f64]) -> String {
+        self.model.apply_event(k, t, x, u, &mut self.params);
+        self.model.events().get(k).map(|e| e.to_string()).unwrap_or_default()
     }
 }
 
