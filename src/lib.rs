@@ -10,6 +10,7 @@
 
 pub mod integrate;
 pub mod model_cmd;
+pub mod motor_curve;
 pub mod plot;
 pub mod results;
 pub mod run;

@@ -15,6 +15,21 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The torque-speed curve of a motor model, settled at each speed, against the equivalent circuit.
+    MotorCurve {
+        /// A compiled motor model with the rotor speed as an input, or a path to a .model file.
+        #[arg(long, default_value = "induction_motor_em")]
+        model: String,
+        /// Number of speeds from standstill to synchronous speed.
+        #[arg(long, default_value_t = 40)]
+        points: usize,
+        /// Simulated time to settle at each speed, in seconds.
+        #[arg(long, default_value_t = 30.0)]
+        settle: f64,
+        /// The result folder (default `results/motor_curve`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Work with model files: check, show the derived equations, emit Rust, evaluate.
     Model {
         #[command(subcommand)]
@@ -144,6 +159,10 @@ fn main() -> ExitCode {
                 afc::run::run_scenario(&name, overrides, out.as_deref(), ProgressMode::Auto).map(finished)
             }
         }
+        Command::MotorCurve { model, points, settle, out } => afc::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
+            print!("{r}");
+            ExitCode::SUCCESS
+        }),
         Command::Simulate { file, t_end, set, input, method, step, rtol, atol, interval, out } => {
             let args = afc::run::SimulateArgs { file, t_end, sets: set, inputs: input, method, step, rtol, atol, interval, out };
             afc::run::simulate(&args, ProgressMode::Auto).map(finished)

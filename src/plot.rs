@@ -109,26 +109,26 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("cannot draw the plot: {e:?}")
 }
 
-/// Draws one panel into `area`; `x_desc` labels the time axis (only the bottom panel of a stack).
+/// Draws one panel into `area`; `x_desc` labels the x axis (only the bottom panel of a stack).
 fn draw_panel(
     area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
     panel: &Panel,
     t_range: (f64, f64),
     y_range: (f64, f64),
-    x_desc: bool,
+    x_desc: Option<&str>,
 ) -> Result<(), String> {
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
         .margin(10)
-        .x_label_area_size(if x_desc { 40 } else { 25 })
+        .x_label_area_size(if x_desc.is_some() { 40 } else { 25 })
         .y_label_area_size(80)
         .build_cartesian_2d(t_range.0..t_range.1, y_range.0..y_range.1)
         .map_err(err)?;
     let fmt = |v: &f64| format_tick(*v);
     let mut mesh = chart.configure_mesh();
     mesh.y_desc(panel.y_label.as_str()).x_label_formatter(&fmt).y_label_formatter(&fmt).light_line_style(RGBColor(235, 235, 235));
-    if x_desc {
-        mesh.x_desc("time [s]");
+    if let Some(x) = x_desc {
+        mesh.x_desc(x);
     }
     mesh.draw().map_err(err)?;
     for (k, line) in panel.lines.iter().enumerate() {
@@ -167,6 +167,19 @@ pub fn format_tick(v: f64) -> String {
     }
 }
 
+/// The SVG of one panel whose x axis is not time: `x_label` names it, with its unit.
+pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<String, String> {
+    let (x, ys) = ranges(&[panel]);
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw_panel(&root, panel, x, ys[0], Some(x_label))?;
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
+
 /// The SVG of one panel.
 pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, String> {
     let (t, ys) = ranges(&[panel]);
@@ -174,7 +187,7 @@ pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, String> {
     {
         let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        draw_panel(&root, panel, t, ys[0], true)?;
+        draw_panel(&root, panel, t, ys[0], Some("time [s]"))?;
         root.present().map_err(err)?;
     }
     Ok(buf)
@@ -193,7 +206,7 @@ pub fn overview_svg(title: &str, panels: &[Panel], width: u32, panel_height: u32
         let body = root.titled(title, ("sans-serif", 22)).map_err(err)?;
         let areas = body.split_evenly((n, 1));
         for (k, (area, panel)) in areas.iter().zip(panels).enumerate() {
-            draw_panel(area, panel, t, ys[k], k + 1 == panels.len())?;
+            draw_panel(area, panel, t, ys[k], (k + 1 == panels.len()).then_some("time [s]"))?;
         }
         root.present().map_err(err)?;
     }

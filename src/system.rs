@@ -62,6 +62,11 @@ pub trait System {
     /// and starts any timer whose condition already holds. The integrators call it once per run,
     /// before the first event values are taken.
     fn init_events(&mut self, _t: f64, _x: &[f64], _u: &[f64]) {}
+    /// The current value of a parameter or discrete variable; `index` is 1-based for array elements.
+    fn get_param(&self, _name: &str, _index: Option<usize>) -> Option<f64> {
+        None
+    }
+
     /// Number of event functions.
     fn n_events(&self) -> usize {
         0
@@ -196,6 +201,9 @@ impl System for Compiled {
     fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
         self.0.init_events(t, x, u)
     }
+    fn get_param(&self, name: &str, index: Option<usize>) -> Option<f64> {
+        self.0.get(name, index)
+    }
     fn n_events(&self) -> usize {
         self.0.n_events()
     }
@@ -314,6 +322,9 @@ impl System for Loaded {
     }
     fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
         self.model.init_events(t, x, u, &mut self.params)
+    }
+    fn get_param(&self, name: &str, index: Option<usize>) -> Option<f64> {
+        self.model.get_param(&self.params, name, index)
     }
     fn n_events(&self) -> usize {
         self.model.n_events()

@@ -109,3 +109,24 @@ fn locked_rotor_is_near_the_datasheet() {
     assert!(close(t, 5203.0, 0.1, 0.0), "locked-rotor torque {t}");
     assert!(close(i, 1111.0, 0.1, 0.0), "locked-rotor current {i}");
 }
+
+/// `afc motor-curve` settles the dynamic model at each speed and writes the curve with the
+/// equivalent circuit beside it: the two agree to 1e-4 at every point (same independent check as
+/// above, through the command line).
+#[test]
+fn motor_curve_command_writes_the_curve() {
+    let out = std::env::temp_dir().join(format!("afc-motor-curve-{}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .args(["motor-curve", "--points", "4", "--out"])
+        .arg(&out)
+        .status()
+        .expect("afc runs");
+    assert!(status.success());
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+    let worst = summary["largest_relative_difference_dynamic_vs_circuit"].as_f64().expect("number");
+    assert!(worst < 1e-4, "dynamic vs circuit {worst}");
+    let csv = std::fs::read_to_string(out.join("curve.csv")).expect("csv");
+    assert_eq!(csv.lines().count(), 5, "header and four speeds");
+    assert!(out.join("plots/torque_speed.svg").exists());
+    std::fs::remove_dir_all(&out).ok();
+}

@@ -1,0 +1,218 @@
+//! `afc motor-curve`: the torque-speed curve of an induction motor model (thesis Fig. 3.3 / C.1).
+//!
+//! The dynamic model (by default the compiled `induction_motor_em`, whose rotor speed is an input) is
+//! held at each rotor speed and integrated from rest in the synchronously rotating frame, where the
+//! steady state is an equilibrium, until its transients have died away; its settled torque and RMS
+//! current are plotted against the steady-state equivalent circuit computed here from the same
+//! parameters (stator branch, magnetising branch, rotor branch `R_r/s`). The two are independent
+//! routes to the same curve, so their agreement checks the per-unit model.
+
+use std::path::{Path, PathBuf};
+
+use crate::integrate::{integrate, Method, Settings};
+use crate::results::write_atomically;
+use crate::schedule::{Inputs, Schedule};
+use crate::system::{open, System};
+
+/// One point of the curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Point {
+    /// Mechanical rotor speed, rad/s.
+    pub speed: f64,
+    pub slip: f64,
+    /// Settled dynamic model: torque (N m) and RMS stator current (A).
+    pub torque: f64,
+    pub current: f64,
+    /// Equivalent circuit at the same slip.
+    pub torque_ec: f64,
+    pub current_ec: f64,
+}
+
+/// The motor's equivalent-circuit data, read from the model's parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct Circuit {
+    pub r_s: f64,
+    pub x_ls: f64,
+    pub r_r: f64,
+    pub x_lr: f64,
+    pub x_m: f64,
+    pub v_rated: f64,
+    pub f_rated: f64,
+    pub poles: f64,
+}
+
+impl Circuit {
+    fn read(sys: &dyn System) -> Result<Circuit, String> {
+        let get = |n: &str| sys.get_param(n, None).ok_or_else(|| format!("the motor model has no parameter `{n}`"));
+        Ok(Circuit {
+            r_s: get("R_s")?,
+            x_ls: get("X_ls")?,
+            r_r: get("R_r")?,
+            x_lr: get("X_lr")?,
+            x_m: get("X_m")?,
+            v_rated: get("V_rated")?,
+            f_rated: get("f_rated")?,
+            poles: get("P")?,
+        })
+    }
+
+    /// Torque (N m) and RMS stator current (A) at slip `s` and rated voltage and frequency.
+    pub fn at(&self, s: f64) -> (f64, f64) {
+        let c = |re: f64, im: f64| (re, im);
+        let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+        let div = |a: (f64, f64), b: (f64, f64)| {
+            let d = b.0 * b.0 + b.1 * b.1;
+            ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
+        };
+        let add = |a: (f64, f64), b: (f64, f64)| (a.0 + b.0, a.1 + b.1);
+        let abs = |a: (f64, f64)| a.0.hypot(a.1);
+        let v = self.v_rated / 3f64.sqrt();
+        let w_sync = 2.0 * std::f64::consts::PI * self.f_rated * 2.0 / self.poles;
+        let z_m = c(0.0, self.x_m);
+        let z_r = c(self.r_r / s, self.x_lr);
+        let z = add(c(self.r_s, self.x_ls), div(mul(z_m, z_r), add(z_m, z_r)));
+        let i_s = div(c(v, 0.0), z);
+        let i_r = div(mul(i_s, z_m), add(z_m, z_r));
+        (3.0 * abs(i_r).powi(2) * self.r_r / s / w_sync, abs(i_s))
+    }
+}
+
+/// The settled dynamic model at slip `slip`.
+fn settle(sys: &mut dyn System, circuit: &Circuit, slip: f64, settle_time: f64) -> Result<(f64, f64), String> {
+    let w_e = 2.0 * std::f64::consts::PI * circuit.f_rated;
+    sys.set_param("w", None, w_e)?;
+    let names = sys.input_names();
+    let defaults = sys.input_defaults();
+    let mut schedules = Vec::with_capacity(names.len());
+    for (n, d) in names.iter().zip(&defaults) {
+        let v = match n.as_str() {
+            "w_r" => (1.0 - slip) * w_e,
+            "V" => circuit.v_rated,
+            "f" => circuit.f_rated,
+            _ => *d,
+        };
+        schedules.push(Schedule::constant(v)?);
+    }
+    if !names.iter().any(|n| n == "w_r") {
+        return Err(format!("`{}` has no input `w_r` (the electrical rotor speed)", sys.name()));
+    }
+    let inputs = Inputs::new(schedules);
+    let mut x0 = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x0);
+    // The steady state is an equilibrium in this frame, which RK4 reproduces exactly at any stable
+    // step; 4e-4 s resolves the 50 Hz transient comfortably.
+    let settings = Settings::new(Method::Rk4 { step: 4e-4 }, settle_time, settle_time);
+    let outs = sys.output_names();
+    let kt = outs.iter().position(|o| o == "T_e").ok_or("the motor model has no output `T_e`")?;
+    let ki = outs.iter().position(|o| o == "i_s").ok_or("the motor model has no output `i_s`")?;
+    let mut y = vec![0.0; outs.len()];
+    let mut last = (f64::NAN, f64::NAN);
+    integrate(
+        sys,
+        &inputs,
+        &x0,
+        &settings,
+        &mut |s, t, x, u| {
+            s.outputs(t, x, u, &mut y);
+            last = (y[kt], y[ki]);
+        },
+        &mut |_| {},
+    )?;
+    Ok(last)
+}
+
+/// The curve at `n` speeds from standstill to just below synchronous speed.
+pub fn curve(system: &str, n: usize, settle_time: f64) -> Result<Vec<Point>, String> {
+    if n < 2 {
+        return Err(format!("--points must be at least 2, not {n}"));
+    }
+    let mut sys = open(system, Path::new("."))?;
+    let circuit = Circuit::read(sys.as_ref())?;
+    let w_sync = 2.0 * std::f64::consts::PI * circuit.f_rated * 2.0 / circuit.poles;
+    let mut points = Vec::with_capacity(n);
+    for k in 0..n {
+        // Denser near synchronous speed, where the curve turns.
+        let a = k as f64 / (n - 1) as f64;
+        let slip = 1.0 - (1.0 - 0.002) * (1.0 - (1.0 - a).powi(2));
+        let (torque, current) = settle(sys.as_mut(), &circuit, slip, settle_time)?;
+        let (torque_ec, current_ec) = circuit.at(slip);
+        points.push(Point { speed: (1.0 - slip) * w_sync, slip, torque, current, torque_ec, current_ec });
+    }
+    Ok(points)
+}
+
+/// Runs `afc motor-curve` and writes `results/motor_curve/` (or `out`): `curve.csv`, `summary.json`
+/// and the plots.
+pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Result<String, String> {
+    let points = curve(system, n, settle_time)?;
+    let dest: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("results/motor_curve"));
+    let mut csv = String::from("speed [rad/s],speed [rpm],slip,T_e dynamic [N*m],T_e circuit [N*m],i_s dynamic [A],i_s circuit [A]\n");
+    let rpm = 60.0 / (2.0 * std::f64::consts::PI);
+    let mut worst: f64 = 0.0;
+    for p in &points {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            p.speed,
+            p.speed * rpm,
+            p.slip,
+            p.torque,
+            p.torque_ec,
+            p.current,
+            p.current_ec
+        ));
+        worst = worst.max(((p.torque - p.torque_ec) / p.torque_ec).abs()).max(((p.current - p.current_ec) / p.current_ec).abs());
+    }
+    let pull_out = points.iter().cloned().fold(None::<Point>, |best, p| match best {
+        Some(b) if b.torque_ec >= p.torque_ec => Some(b),
+        _ => Some(p),
+    });
+    let locked = points.first().copied();
+    let summary = serde_json::json!({
+        "system": system,
+        "points": points.len(),
+        "settle_time_s": settle_time,
+        "largest_relative_difference_dynamic_vs_circuit": worst,
+        "locked_rotor": locked.map(|p| serde_json::json!({"torque_N_m": p.torque_ec, "current_A": p.current_ec})),
+        "pull_out": pull_out.map(|p| serde_json::json!({"torque_N_m": p.torque_ec, "speed_rpm": p.speed * rpm})),
+        "datasheet": {
+            "note": "Tables C.2 and C.3 of the thesis; MODEL.md says the Table 6.2 ohm values do not reproduce the full-load slip",
+            "locked_rotor_torque_N_m": 5203.0, "locked_rotor_current_A": 1111.0,
+            "pull_out_torque_N_m": 14187.0, "pull_out_speed_rpm": 1455.0,
+            "full_load_torque_N_m": 5122.0, "full_load_speed_rpm": 1491.0, "full_load_current_A": 162.3
+        }
+    });
+    let line = |label: &str, f: &dyn Fn(&Point) -> f64| crate::plot::Line {
+        label: label.to_string(),
+        points: points.iter().map(|p| (p.speed * rpm, f(p))).collect(),
+    };
+    let torque = crate::plot::Panel {
+        title: "Torque-speed curve: settled dynamic model and equivalent circuit".into(),
+        y_label: "T_e [N*m]".into(),
+        lines: vec![line("dynamic model", &|p| p.torque), line("equivalent circuit", &|p| p.torque_ec)],
+    };
+    let current = crate::plot::Panel {
+        title: "Stator current".into(),
+        y_label: "i_s [A]".into(),
+        lines: vec![line("dynamic model", &|p| p.current), line("equivalent circuit", &|p| p.current_ec)],
+    };
+    let torque_svg = crate::plot::xy_panel_svg(&torque, (900, 500), "rotor speed [rpm]")?;
+    let current_svg = crate::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;
+    let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    write_atomically(&dest, |dir| {
+        let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).map_err(|e| format!("cannot write {name}: {e}"));
+        w("curve.csv", &csv)?;
+        w("summary.json", &summary_text)?;
+        std::fs::create_dir_all(dir.join("plots")).map_err(|e| e.to_string())?;
+        w("plots/torque_speed.svg", &torque_svg)?;
+        w("plots/current_speed.svg", &current_svg)
+    })?;
+    let mut report = format!("wrote {}\n", dest.display());
+    if let Some(p) = pull_out {
+        report.push_str(&format!("  pull-out torque {:.0} N m at {:.0} rpm (datasheet 14187 N m at 1455 rpm)\n", p.torque_ec, p.speed * rpm));
+    }
+    if let Some(p) = locked {
+        report.push_str(&format!("  locked rotor {:.0} N m, {:.0} A (datasheet 5203 N m, 1111 A)\n", p.torque_ec, p.current_ec));
+    }
+    report.push_str(&format!("  settled dynamic model vs equivalent circuit: largest relative difference {worst:.1e}\n"));
+    Ok(report)
+}
