@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod events;
+
 use std::path::{Path, PathBuf};
 
 use codegen::interp::{Interpreted, ParamValues};
