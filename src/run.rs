@@ -258,6 +258,15 @@ pub fn describe(report: &Report) -> String {
             out.push_str(&format!("  ... and {} more signals in summary.json\n", sig.len() - shown));
         }
     }
+    // Events are what an engineer looks for first (a trip, the slip leaving its range): list them.
+    let events = &report.outcome.events;
+    let shown = 10;
+    for e in events.iter().take(shown) {
+        out.push_str(&format!("  event at t = {} s: {}\n", results::format_number(e.time), e.description));
+    }
+    if events.len() > shown {
+        out.push_str(&format!("  ... and {} more events in summary.json\n", events.len() - shown));
+    }
     out
 }
 

@@ -42,7 +42,11 @@ pub fn random_discretes(m: &Interpreted, t: f64, rng: &mut Rng) -> Vec<f64> {
 /// the outputs, which read the discretes.
 pub fn check_events_agree(m: &Interpreted, p0: &ParamValues, gen: &mut dyn Model, rng: &mut Rng) {
     let name = m.model.name.clone();
-    assert_eq!(m.events(), gen.events().to_vec(), "{name}: event descriptions");
+    // The interpreted model was loaded by absolute path, the compiled one by workspace-relative path.
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/");
+    let interpreted: Vec<String> = m.events().iter().map(|e| e.replace(root, "")).collect();
+    let compiled: Vec<String> = gen.events().iter().map(|e| e.replace(root, "")).collect();
+    assert_eq!(interpreted, compiled, "{name}: event descriptions");
     assert_eq!(m.n_events(), gen.n_events());
     let metas: Vec<(String, String, f64, bool)> = m.model.discretes.iter().map(|d| (d.name.clone(), d.unit.clone(), d.init, d.hidden)).collect();
     let gmetas: Vec<(String, String, f64, bool)> = gen.discretes().iter().map(|d| (d.name.to_string(), d.unit.to_string(), d.init, d.hidden)).collect();
