@@ -57,10 +57,29 @@ impl Differentiator {
         arena.topo_into(&[e], &mut seen, &mut order, &|id| memo.contains_key(&id));
         let zero = arena.constant(0.0);
         for id in order {
-            let d = rule(arena, memo, id, wrt, zero);
-            memo.insert(id, d);
+            let d = match *arena.node(id) {
+                Node::Var(Var::Sum(k)) => self.sum_rule(arena, k, wrt),
+                _ => rule(arena, self.memos.entry(wrt).or_default(), id, wrt, zero),
+            };
+            self.memos.entry(wrt).or_default().insert(id, d);
         }
-        memo.get(&e).copied().unwrap_or(zero)
+        self.memos.get(&wrt).and_then(|m| m.get(&e)).copied().unwrap_or(zero)
+    }
+
+    /// The derivative of reduction `k`: the reduction of the body's derivative. A variable bound to
+    /// a running index means something else inside the body than outside, so the derivative with
+    /// respect to one is 0 here; the Jacobian's analysis handles array elements read by sums
+    /// itself ([`crate::sparsity`]).
+    fn sum_rule(&mut self, arena: &mut Arena, k: u32, wrt: Var) -> ExprId {
+        if wrt == Var::Sum(k) {
+            return arena.constant(1.0);
+        }
+        if crate::expr::is_loop_relative(wrt) {
+            return arena.constant(0.0);
+        }
+        let info = arena.sum_info(k);
+        let db = self.diff(arena, info.body, wrt);
+        arena.sum(info.size, info.cyclic, db)
     }
 }
 
@@ -207,7 +226,7 @@ fn func_rule(arena: &mut Arena, d: &dyn Fn(ExprId) -> ExprId, id: ExprId, f: Fun
             arena.mul(h, inv)
         }
         Func::Abs => arena.sign(u),
-        Func::Sign => return zero,
+        Func::Sign | Func::Floor => return zero,
         Func::Atan2 | Func::Min | Func::Max => return zero,
     };
     arena.mul(outer, du)

@@ -63,6 +63,7 @@ pub fn default_var_name(v: Var) -> String {
         Var::LoopIndexAt(k) => format!("(i{k:+})"),
         Var::Sym(k) => format!("s{k}"),
         Var::Discrete(k) => format!("d{k}"),
+        Var::Sum(k) => format!("sum{k}"),
     }
 }
 

@@ -166,6 +166,10 @@ impl<'m> Ctx<'m> {
                 quote!(((#ix + 1) as f64))
             }
             Var::Sym(_) => quote!(compile_error!("internal: a free symbol reached emission")),
+            Var::Sum(k) => {
+                let id = format_ident!("sum{}", k as usize);
+                quote!(#id)
+            }
             Var::Discrete(d) => {
                 let f = rust_ident(&self.model.discretes[d as usize].name);
                 quote!(p.#f)
@@ -382,6 +386,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
                     Func::Sqrt => quote!(#x.sqrt()),
                     Func::Abs => quote!(#x.abs()),
                     Func::Sign => quote!(::codegen::runtime::sign(#x)),
+                    Func::Floor => quote!(#x.floor()),
                     // Variadic after simplification (`max(max(a, b), c)` is `max(a, b, c)`): a
                     // left fold, as every evaluator computes it.
                     Func::Min => {
@@ -521,6 +526,83 @@ fn peeled(kmin: i32, kmax: i32) -> Vec<Row> {
         rows.push(Row::End(j as i64));
     }
     rows
+}
+
+/// A loop over the elements `i` (0-based) of a range of size `size`, in increasing order, running
+/// the statement `stmt` makes at each: the invariant parts of `roots` hoisted before it, shared
+/// parts bound per element, and the elements where a cyclic offset wraps peeled off as in
+/// [`loop_tokens`]. No allocation: only locals and the slices of the arrays.
+///
+/// Offsets wrap whether or not the sum was written `cyclic`: a sum that is not reads offsets only
+/// through lets defined in a cyclic loop, where the wrap is what the let means.
+fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn Fn(&Emitter) -> TokenStream) -> TokenStream {
+    let mut acc = (0, 0);
+    for &r in roots {
+        crate::sparsity::loop_offsets(arena, r, &mut acc);
+    }
+    let (kmin, kmax) = (acc.0.min(0), acc.1.max(0));
+    let mut em = Emitter::new(arena, ctx);
+    em.loop_size = size;
+    em.kmin = kmin;
+    em.kmax = kmax;
+    let variant = variant_nodes(arena, roots);
+    let hoist = hoist_roots(arena, roots, &variant);
+    let forced: HashSet<ExprId> = hoist.iter().copied().collect();
+    em.row = Row::None;
+    let hoisted = em.bind_shared(&hoist, &|e| !variant.contains(&e), &forced);
+    let outer = em.bound.clone();
+    let n = &ctx.size_locals[&size];
+    let mut starts = Vec::new();
+    let mut ends = Vec::new();
+    for row in peeled(kmin, kmax) {
+        em.bound = outer.clone();
+        em.row = row;
+        let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
+        let st = stmt(&em);
+        match row {
+            Row::Start(j) => {
+                let l = proc_macro2::Literal::usize_unsuffixed(j as usize);
+                starts.push(quote!({ let i = #l; let _ = i; #(#lets)* #st }));
+            }
+            Row::End(j) => {
+                let l = proc_macro2::Literal::usize_unsuffixed(j as usize + 1);
+                ends.push(quote!({ let i = #n - #l; let _ = i; #(#lets)* #st }));
+            }
+            _ => {}
+        }
+    }
+    em.bound = outer;
+    em.row = Row::Interior;
+    let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
+    let st = stmt(&em);
+    let lo = proc_macro2::Literal::usize_unsuffixed((-kmin) as usize);
+    let hi = proc_macro2::Literal::usize_unsuffixed(kmax as usize);
+    quote! {
+        #(#hoisted)*
+        #(#starts)*
+        for i in #lo..(#n - #hi) { #(#lets)* #st }
+        #(#ends)*
+    }
+}
+
+/// The locals `sumK` of every sum that `roots` need, in evaluation order: each a loop accumulating
+/// its body in increasing element order (as the interpreter does), computed once per call, before
+/// any loop that uses it.
+fn sum_defs(ctx: &Ctx, model: &FlatModel, roots: &[ExprId]) -> TokenStream {
+    let arena = &model.arena;
+    let mut out = Vec::new();
+    for k in arena.sums_needed(roots) {
+        let info = arena.sum_info(k);
+        let name = format_ident!("sum{}", k as usize);
+        let body = info.body;
+        let lp = elem_loop(ctx, arena, info.size, &[body], &|em: &Emitter| {
+            let v = em.expr(body);
+            quote!(acc += #v;)
+        });
+        let doc = format!("@@{}", crate::show::var_name(model, Var::Sum(k)));
+        out.push(quote!(#[doc = #doc] let #name: f64 = { let mut acc = 0.0f64; #lp acc };));
+    }
+    quote!(#(#out)*)
 }
 
 /// The generated module of one model, as formatted Rust source.
@@ -874,6 +956,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let rhs_body = {
         let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.equations.iter().map(|e| e.rhs).collect();
+        let all: Vec<ExprId> = roots.iter().copied().chain(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs))).collect();
+        let sums = sum_defs(&ctx, model, &all);
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
         let assigns: Vec<TokenStream> = model
             .equations
@@ -918,6 +1002,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             })
             .collect();
         quote! {
+            #sums
             #(#lets)* #(#assigns)*
             let (_, dx_rest) = dx.split_at_mut(#nsl);
             #(#splits)*
@@ -930,23 +1015,55 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let mut nnz_scalar = 0usize;
     let jac_body = {
         let mut em = Emitter::new(arena, &ctx);
-        let roots: Vec<ExprId> = st.scalar_rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect();
+        let all: Vec<ExprId> = st
+            .scalar_rows
+            .iter()
+            .chain(st.loops.iter().flat_map(|l| l.rows.iter()))
+            .flat_map(|r| r.entries.iter().map(|e| e.1))
+            .collect();
+        let sums = sum_defs(&ctx, model, &all);
+        // Dense entries (a scalar row reading an array through a sum) are loops of their own.
+        let roots: Vec<ExprId> =
+            st.scalar_rows.iter().flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1)).collect();
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
         let mut assigns = Vec::new();
+        // The position of the next value: a constant plus the sizes of the dense blocks before it.
+        let mut dense: Vec<TokenStream> = Vec::new();
+        let position = |k: usize, dense: &[TokenStream]| {
+            let lit = proc_macro2::Literal::usize_unsuffixed(k);
+            if dense.is_empty() {
+                quote!(#lit)
+            } else {
+                quote!((#lit #(+ #dense)*))
+            }
+        };
         for r in &st.scalar_rows {
-            for (_, d) in &r.entries {
-                let lit = proc_macro2::Literal::usize_unsuffixed(nnz_scalar);
-                let v = em.expr(*d);
-                assigns.push(quote!(values[#lit] = #v;));
-                nnz_scalar += 1;
+            for (c, d) in &r.entries {
+                let pos = position(nnz_scalar, &dense);
+                match *c {
+                    Col::Range(a) => {
+                        let size = model.states[a as usize].size.unwrap_or(0);
+                        let d = *d;
+                        let lp = elem_loop(&ctx, arena, size, &[d], &|em: &Emitter| {
+                            let v = em.expr(d);
+                            quote!(values[#pos + i] = #v;)
+                        });
+                        let c = format!("@@d der({}) / d {}[i]", model.states[r.state as usize].name, model.states[a as usize].name);
+                        assigns.push(quote!(#[doc = #c] { #lp }));
+                        let n = &ctx.size_locals[&size];
+                        dense.push(quote!(#n));
+                    }
+                    _ => {
+                        let v = em.expr(*d);
+                        assigns.push(quote!(values[#pos] = #v;));
+                        nnz_scalar += 1;
+                    }
+                }
             }
         }
         // Array rows: base of each array state's rows.
         let mut bases = Vec::new();
-        let mut acc = {
-            let lit = proc_macro2::Literal::usize_unsuffixed(nnz_scalar);
-            quote!(#lit)
-        };
+        let mut acc = position(nnz_scalar, &dense);
         let mut per_state_k: BTreeMap<u32, usize> = BTreeMap::new();
         for lr in &st.loops {
             for r in &lr.rows {
@@ -984,7 +1101,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 loop_tokens(&ctx, &mut em, lr, &roots, body, model, false)
             })
             .collect();
-        quote!(#(#lets)* #(#assigns)* #(#bases)* let _ = #acc; #(#loops)*)
+        quote!(#sums #(#lets)* #(#assigns)* #(#bases)* let _ = #acc; #(#loops)*)
     };
 
     // Pattern.
@@ -998,16 +1115,21 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 .map(|(c, _)| match *c {
                     Col::Scalar(s) => {
                         let l = proc_macro2::Literal::usize_unsuffixed(s as usize);
-                        quote!(#l)
+                        quote!(col_idx.push(#l);)
                     }
                     Col::Elem(a, idx) => {
                         let off = &ctx.offset_locals[&a];
                         let ix = ctx.index(idx, model.states[a as usize].size.unwrap_or(0), Row::None);
-                        quote!(#off + #ix)
+                        quote!(col_idx.push(#off + #ix);)
+                    }
+                    Col::Range(a) => {
+                        let off = &ctx.offset_locals[&a];
+                        let n = &ctx.size_locals[&model.states[a as usize].size.unwrap_or(0)];
+                        quote!(for i in 0..#n { col_idx.push(#off + i); })
                     }
                 })
                 .collect();
-            scalar_rows.push(quote!( #(col_idx.push(#cols);)* row_ptr.push(col_idx.len()); ));
+            scalar_rows.push(quote!( #(#cols)* row_ptr.push(col_idx.len()); ));
         }
         let mut array_rows = Vec::new();
         for (i, _s) in model.array_states() {
@@ -1055,6 +1177,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let outputs_body = {
         let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
+        let sums = sum_defs(&ctx, model, &roots);
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
         let assigns: Vec<TokenStream> = model
             .outputs
@@ -1066,13 +1189,14 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 quote!(y[#lit] = #v;)
             })
             .collect();
-        quote!(#(#lets)* #(#assigns)*)
+        quote!(#sums #(#lets)* #(#assigns)*)
     };
 
     // Events.
     let event_values_body = {
         let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.events.iter().map(|e| e.g).collect();
+        let sums = sum_defs(&ctx, model, &roots);
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
         let assigns: Vec<TokenStream> = model
             .events
@@ -1088,7 +1212,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         if model.events.is_empty() {
             quote!()
         } else {
-            quote!(#reads #(#lets)* #(#assigns)*)
+            quote!(#reads #sums #(#lets)* #(#assigns)*)
         }
     };
     // One arm per event: the guard and the new values are computed with `p` borrowed immutably,
@@ -1100,6 +1224,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         .map(|(k, e)| {
             let mut em = Emitter::new(arena, &ctx);
             let roots: Vec<ExprId> = e.guard.iter().copied().chain(e.assigns.iter().map(|a| a.1)).collect();
+            let sums = sum_defs(&ctx, model, &roots);
             let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
             let guard = e.guard.map(|g| {
                 let c = em.cond(g);
@@ -1125,6 +1250,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                     let new: [f64; #n] = {
                         let p: &Params = &*p;
                         #reads
+                        #sums
                         #(#lets)*
                         #guard
                         [#(#values),*]
@@ -1139,6 +1265,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     } else {
         let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.starts.iter().map(|s| s.1).collect();
+        let sums = sum_defs(&ctx, model, &roots);
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
         let values: Vec<TokenStream> = model.starts.iter().map(|s| em.expr(s.1)).collect();
         let stores: Vec<TokenStream> = model
@@ -1156,6 +1283,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             let new: [f64; #n] = {
                 let p: &Params = &*p;
                 #reads
+                #sums
                 #(#lets)*
                 [#(#values),*]
             };
@@ -1167,6 +1295,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let init_body = {
         let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.inits.iter().map(|o| o.rhs).collect();
+        let all: Vec<ExprId> = roots.iter().copied().chain(model.loops.iter().flat_map(|l| l.inits.iter().map(|e| e.rhs))).collect();
+        let sums = sum_defs(&ctx, model, &all);
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
         let assigns: Vec<TokenStream> = model
             .inits
@@ -1198,7 +1328,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 quote!(for i in 0..#n { #(#assigns)* })
             })
             .collect();
-        quote!(#(#lets)* #(#assigns)* #(#loops)*)
+        quote!(#sums #(#lets)* #(#assigns)* #(#loops)*)
     };
 
     let n_outputs = model.outputs.len();
@@ -1407,6 +1537,8 @@ fn row_order(row: Row, entries: &[(Col, ExprId)]) -> Vec<usize> {
             }
             Col::Elem(a, Index::Const(c)) => (a, 0, c - 1),
             Col::Elem(a, Index::End(o)) => (a, 1, o - 1),
+            // Dense blocks occur only in scalar rows.
+            Col::Range(a) => (a, 0, 0),
         })
         .collect();
     let mut idx: Vec<usize> = (0..entries.len()).collect();
@@ -1435,6 +1567,7 @@ fn row_pattern(ctx: &Ctx, model: &FlatModel, r: &crate::sparsity::Row, row: Row)
                     let ix = ctx.index(idx, model.states[a as usize].size.unwrap_or(0), row);
                     quote!(#off + #ix)
                 }
+                Col::Range(_) => quote!(compile_error!("internal: a dense block in a stencil row")),
             };
             (pos, t)
         })

@@ -66,6 +66,28 @@ pub enum Var {
     Sym(u32),
     /// A discrete variable: constant between events, so a constant for the Jacobian.
     Discrete(u32),
+    /// The value of reduction `k` of the arena ([`Arena::sum_info`]): the sum of its body over
+    /// every element of its range. It is a leaf for every traversal: the body is an expression in
+    /// loop-relative terms of its own, evaluated by the reduction, never in the context of the
+    /// expression that reads the sum (so a sum is loop-invariant wherever it is used).
+    Sum(u32),
+}
+
+/// A reduction `sum(i in 1..size, body)`: `body` reads arrays relative to its own running index
+/// (`Index::Loop(k)`, `LoopIndexAt(k)`), wrapping modulo the size when `cyclic`.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+pub struct SumInfo {
+    pub size: u32,
+    pub cyclic: bool,
+    pub body: ExprId,
+}
+
+/// True for the variables that are relative to the running index of a loop or a reduction.
+pub fn is_loop_relative(v: Var) -> bool {
+    matches!(
+        v,
+        Var::StateElem(_, Index::Loop(_)) | Var::ParamElem(_, Index::Loop(_)) | Var::LoopIndex | Var::LoopIndexAt(_)
+    )
 }
 
 /// The built-in functions.
@@ -93,11 +115,13 @@ pub enum Func {
     Min,
     /// Variadic (one or more operands), ignores NaN operands like `f64::max`.
     Max,
+    /// The largest integer not above the operand; derivative 0.
+    Floor,
 }
 
 impl Func {
     /// Every function, in declaration order.
-    pub const ALL: [Func; 18] = [
+    pub const ALL: [Func; 19] = [
         Func::Sin,
         Func::Cos,
         Func::Tan,
@@ -116,6 +140,7 @@ impl Func {
         Func::Sign,
         Func::Min,
         Func::Max,
+        Func::Floor,
     ];
 
     /// The name of the function in the model language.
@@ -139,6 +164,7 @@ impl Func {
             Func::Sign => "sign",
             Func::Min => "min",
             Func::Max => "max",
+            Func::Floor => "floor",
         }
     }
 
@@ -447,6 +473,10 @@ fn hash_var(h: &mut StableHasher, v: Var) {
             h.write_u8(9);
             h.write_u32(k);
         }
+        Var::Sum(k) => {
+            h.write_u8(10);
+            h.write_u32(k);
+        }
     }
 }
 
@@ -464,6 +494,9 @@ pub struct Arena {
     nodes: Vec<Node>,
     keys: Vec<SortKey>,
     map: HashMap<Node, ExprId>,
+    /// The reductions read by [`Var::Sum`], each stored once.
+    sums: Vec<SumInfo>,
+    sum_map: HashMap<SumInfo, u32>,
 }
 
 impl std::fmt::Debug for Arena {
@@ -523,6 +556,52 @@ impl Arena {
     /// The node of a variable.
     pub fn var(&mut self, v: Var) -> ExprId {
         self.intern(Node::Var(v))
+    }
+
+    /// The sum of `body` over `i in 1..size` (a [`Var::Sum`] leaf); 0 for a body that is 0.
+    pub fn sum(&mut self, size: u32, cyclic: bool, body: ExprId) -> ExprId {
+        if self.is_const(body, 0.0) {
+            return self.zero();
+        }
+        let info = SumInfo { size, cyclic, body };
+        let k = match self.sum_map.get(&info) {
+            Some(&k) => k,
+            None => {
+                let k = u32::try_from(self.sums.len()).expect("more than 2^32 sums");
+                self.sums.push(info);
+                self.sum_map.insert(info, k);
+                k
+            }
+        };
+        self.var(Var::Sum(k))
+    }
+
+    /// The reduction behind `Var::Sum(k)`.
+    pub fn sum_info(&self, k: u32) -> SumInfo {
+        self.sums[k as usize]
+    }
+
+    /// The number of reductions stored.
+    pub fn n_sums(&self) -> usize {
+        self.sums.len()
+    }
+
+    /// Every reduction that evaluating `roots` needs, directly or through the bodies of other
+    /// reductions, in increasing order: a body only reads reductions made before it, so this is
+    /// an evaluation order.
+    pub fn sums_needed(&self, roots: &[ExprId]) -> Vec<u32> {
+        let mut found: BTreeSet<u32> = BTreeSet::new();
+        let mut stack: Vec<ExprId> = roots.to_vec();
+        while let Some(e) = stack.pop() {
+            for v in self.free_vars(e) {
+                if let Var::Sum(k) = v {
+                    if found.insert(k) {
+                        stack.push(self.sums[k as usize].body);
+                    }
+                }
+            }
+        }
+        found.into_iter().collect()
     }
 
     /// Stores a node as it is (no simplification) and returns its id. The caller guarantees the
@@ -757,7 +836,29 @@ impl Arena {
         for id in order {
             let new = match self.node(id) {
                 Node::Const(_) => id,
-                &Node::Var(v) => f(self, v).unwrap_or(id),
+                &Node::Var(v) => match f(self, v) {
+                    Some(r) => r,
+                    None => match v {
+                        // The body of a reduction is rewritten too, except for what is bound to
+                        // the reduction's own running index.
+                        Var::Sum(k) => {
+                            let info = self.sums[k as usize];
+                            let body = self.substitute_many(&[info.body], &mut |a: &mut Arena, v: Var| {
+                                if is_loop_relative(v) {
+                                    None
+                                } else {
+                                    f(a, v)
+                                }
+                            })[0];
+                            if body == info.body {
+                                id
+                            } else {
+                                self.sum(info.size, info.cyclic, body)
+                            }
+                        }
+                        _ => id,
+                    },
+                },
                 node => {
                     kids.clear();
                     let mut changed = false;
@@ -888,6 +989,7 @@ pub fn apply_func1(f: Func, x: f64) -> f64 {
         Func::Abs => x.abs(),
         Func::Sign => sign_f64(x),
         Func::Min | Func::Max => x,
+        Func::Floor => x.floor(),
     }
 }
 

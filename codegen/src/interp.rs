@@ -13,7 +13,7 @@ use std::cell::RefCell;
 
 use crate::expr::{ExprId, Var};
 use crate::ir::FlatModel;
-use crate::sparsity::{self, resolve, Structure};
+use crate::sparsity::{self, resolve, Col, Structure};
 use crate::table::TableData;
 use crate::tape::Tape;
 
@@ -46,6 +46,19 @@ pub struct Interpreted {
     /// The values of the discretes set when a run starts.
     starts: Tape,
     scratch: RefCell<(Vec<f64>, Vec<f64>)>,
+    /// The body of every sum of the arena, by sum id.
+    sum_tapes: Vec<Tape>,
+    /// The sums each group of tapes needs, in evaluation order.
+    sums_rhs: Vec<u32>,
+    sums_jac: Vec<u32>,
+    sums_outputs: Vec<u32>,
+    sums_inits: Vec<u32>,
+    sums_events: Vec<u32>,
+    /// The dense scalar-row entries (`Col::Range`): row state, array state, and the tape of each
+    /// one's value relative to the running element.
+    range_jac: Vec<(u32, u32, Tape)>,
+    /// The values of the sums, by sum id.
+    sum_values: RefCell<Vec<f64>>,
 }
 
 struct Env<'a> {
@@ -57,6 +70,7 @@ struct Env<'a> {
     p: &'a ParamValues,
     i: usize,
     n: usize,
+    sums: &'a [f64],
 }
 
 impl Env<'_> {
@@ -82,6 +96,7 @@ impl Env<'_> {
             Var::LoopIndexAt(k) => (resolve(crate::expr::Index::Loop(k), self.i, self.n.max(1)) + 1) as f64,
             Var::Sym(_) => f64::NAN,
             Var::Discrete(d) => self.p.discretes.get(d as usize).copied().unwrap_or(f64::NAN),
+            Var::Sum(k) => self.sums.get(k as usize).copied().unwrap_or(f64::NAN),
         }
     }
 }
@@ -92,7 +107,33 @@ impl Interpreted {
         let arena = &model.arena;
         let scalar_rhs = Tape::new(arena, &model.equations.iter().map(|e| e.rhs).collect::<Vec<_>>());
         let loop_rhs = model.loops.iter().map(|l| Tape::new(arena, &l.equations.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
-        let scalar_jac = Tape::new(arena, &structure.scalar_rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect::<Vec<ExprId>>());
+        let scalar_jac = Tape::new(
+            arena,
+            &structure.scalar_rows.iter().flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1)).collect::<Vec<ExprId>>(),
+        );
+        let range_jac: Vec<(u32, u32, Tape)> = structure
+            .scalar_rows
+            .iter()
+            .flat_map(|r| {
+                r.entries.iter().filter_map(move |e| match e.0 {
+                    Col::Range(a) => Some((r.state, a, e.1)),
+                    _ => None,
+                })
+            })
+            .map(|(s, a, e)| (s, a, Tape::new(arena, &[e])))
+            .collect();
+        let sum_tapes = (0..arena.n_sums() as u32).map(|k| Tape::new(arena, &[arena.sum_info(k).body])).collect();
+        let all = |roots: Vec<ExprId>| arena.sums_needed(&roots);
+        let sums_rhs = all(model.equations.iter().chain(model.loops.iter().flat_map(|l| l.equations.iter())).map(|e| e.rhs).collect());
+        let sums_jac = all(structure.scalar_rows.iter().chain(structure.loops.iter().flat_map(|l| l.rows.iter())).flat_map(|r| r.entries.iter().map(|e| e.1)).collect());
+        let sums_outputs = all(model.outputs.iter().map(|o| o.expr).collect());
+        let sums_inits = all(model.inits.iter().chain(model.loops.iter().flat_map(|l| l.inits.iter())).map(|e| e.rhs).collect());
+        let sums_events = all(model
+            .events
+            .iter()
+            .flat_map(|e| std::iter::once(e.g).chain(e.guard).chain(e.assigns.iter().map(|a| a.1)))
+            .chain(model.starts.iter().map(|s| s.1))
+            .collect());
         let loop_jac = structure
             .loops
             .iter()
@@ -124,6 +165,14 @@ impl Interpreted {
             event_apply,
             starts,
             scratch: RefCell::new((Vec::new(), Vec::new())),
+            sum_tapes,
+            sums_rhs,
+            sums_jac,
+            sums_outputs,
+            sums_inits,
+            sums_events,
+            range_jac,
+            sum_values: RefCell::new(Vec::new()),
         })
     }
 
@@ -212,15 +261,42 @@ impl Interpreted {
         self.layout(pv).1
     }
 
-    fn env<'a>(&'a self, offsets: &'a [usize], t: f64, x: &'a [f64], u: &'a [f64], p: &'a ParamValues) -> Env<'a> {
-        Env { model: &self.model, offsets, t, x, u, p, i: 0, n: 0 }
+    fn env<'a>(&'a self, offsets: &'a [usize], t: f64, x: &'a [f64], u: &'a [f64], p: &'a ParamValues, sums: &'a [f64]) -> Env<'a> {
+        Env { model: &self.model, offsets, t, x, u, p, i: 0, n: 0, sums }
+    }
+
+    /// Evaluates the sums `needed` (in that order) into `sums`, each as a loop over its range in
+    /// increasing element order, as the generated code does.
+    #[allow(clippy::too_many_arguments)]
+    fn eval_sums(&self, needed: &[u32], offsets: &[usize], t: f64, x: &[f64], u: &[f64], p: &ParamValues, regs: &mut Vec<f64>, sums: &mut Vec<f64>) {
+        if sums.len() < self.sum_tapes.len() {
+            sums.resize(self.sum_tapes.len(), f64::NAN);
+        }
+        for &k in needed {
+            let info = self.model.arena.sum_info(k);
+            let n = self.model.size_of(&p.scalars, info.size);
+            let mut acc = 0.0;
+            {
+                let mut env = self.env(offsets, t, x, u, p, sums);
+                env.n = n;
+                let mut out = [0.0];
+                for i in 0..n {
+                    env.i = i;
+                    self.sum_tapes[k as usize].eval(&mut |v| env.get(v), &self.tables, regs, &mut out);
+                    acc += out[0];
+                }
+            }
+            sums[k as usize] = acc;
+        }
     }
 
     pub fn rhs(&self, t: f64, x: &[f64], u: &[f64], p: &ParamValues, dx: &mut [f64]) {
         let (offsets, _) = self.layout(p);
         let mut scratch = self.scratch.borrow_mut();
         let (regs, out) = &mut *scratch;
-        let mut env = self.env(&offsets, t, x, u, p);
+        let mut sums = self.sum_values.borrow_mut();
+        self.eval_sums(&self.sums_rhs, &offsets, t, x, u, p, regs, &mut sums);
+        let mut env = self.env(&offsets, t, x, u, p, &sums);
         out.resize(self.model.equations.len(), 0.0);
         self.scalar_rhs.eval(&mut |v| env.get(v), &self.tables, regs, out);
         for (eq, v) in self.model.equations.iter().zip(out.iter()) {
@@ -257,7 +333,9 @@ impl Interpreted {
         };
         let mut scratch = self.scratch.borrow_mut();
         let (regs, out) = &mut *scratch;
-        let mut env = self.env(&offsets, t, x, u, p);
+        let mut sums = self.sum_values.borrow_mut();
+        self.eval_sums(&self.sums_jac, &offsets, t, x, u, p, regs, &mut sums);
+        let mut env = self.env(&offsets, t, x, u, p, &sums);
         let n_entries: usize = self.structure.scalar_rows.iter().map(|r| r.entries.len()).sum();
         out.resize(n_entries, 0.0);
         self.scalar_jac.eval(&mut |v| env.get(v), &self.tables, regs, out);
@@ -265,9 +343,24 @@ impl Interpreted {
         for r in &self.structure.scalar_rows {
             let row = offsets[r.state as usize];
             for (c, _) in &r.entries {
+                if let Col::Range(_) = c {
+                    continue;
+                }
                 let col = sparsity::col_of(&self.model, &p.scalars, &offsets, *c, 0);
                 place(values, row, col, out[k]);
                 k += 1;
+            }
+        }
+        // Dense entries of scalar rows that read arrays through sums: one value per element.
+        for (state, a, tape) in &self.range_jac {
+            let row = offsets[*state as usize];
+            let n = self.model.size_of(&p.scalars, self.model.states[*a as usize].size.unwrap_or(0));
+            let mut one = [0.0];
+            env.n = n;
+            for i in 0..n {
+                env.i = i;
+                tape.eval(&mut |v| env.get(v), &self.tables, regs, &mut one);
+                place(values, row, offsets[*a as usize] + i, one[0]);
             }
         }
         for (lr, tape) in self.structure.loops.iter().zip(&self.loop_jac) {
@@ -295,7 +388,9 @@ impl Interpreted {
         let (offsets, _) = self.layout(p);
         let mut scratch = self.scratch.borrow_mut();
         let (regs, _) = &mut *scratch;
-        let env = self.env(&offsets, t, x, u, p);
+        let mut sums = self.sum_values.borrow_mut();
+        self.eval_sums(&self.sums_outputs, &offsets, t, x, u, p, regs, &mut sums);
+        let env = self.env(&offsets, t, x, u, p, &sums);
         self.outputs.eval(&mut |v| env.get(v), &self.tables, regs, y);
     }
 
@@ -305,7 +400,9 @@ impl Interpreted {
         let zeros = vec![0.0; x.len()];
         let mut scratch = self.scratch.borrow_mut();
         let (regs, out) = &mut *scratch;
-        let mut env = self.env(&offsets, 0.0, &zeros, &[], p);
+        let mut sums = self.sum_values.borrow_mut();
+        self.eval_sums(&self.sums_inits, &offsets, 0.0, &zeros, &[], p, regs, &mut sums);
+        let mut env = self.env(&offsets, 0.0, &zeros, &[], p, &sums);
         out.resize(self.model.inits.len(), 0.0);
         self.inits.eval(&mut |v| env.get(v), &self.tables, regs, out);
         for (eq, v) in self.model.inits.iter().zip(out.iter()) {
@@ -340,7 +437,9 @@ impl Interpreted {
         let (offsets, _) = self.layout(p);
         let mut scratch = self.scratch.borrow_mut();
         let (regs, _) = &mut *scratch;
-        let env = self.env(&offsets, t, x, u, p);
+        let mut sums = self.sum_values.borrow_mut();
+        self.eval_sums(&self.sums_events, &offsets, t, x, u, p, regs, &mut sums);
+        let env = self.env(&offsets, t, x, u, p, &sums);
         self.event_g.eval(&mut |v| env.get(v), &self.tables, regs, g);
     }
 
@@ -356,7 +455,9 @@ impl Interpreted {
         let guarded = usize::from(event.guard.is_some());
         out.resize(guarded + event.assigns.len(), 0.0);
         {
-            let env = self.env(&offsets, t, x, u, p);
+            let mut sums = self.sum_values.borrow_mut();
+            self.eval_sums(&self.sums_events, &offsets, t, x, u, p, regs, &mut sums);
+            let env = self.env(&offsets, t, x, u, p, &sums);
             self.event_apply[k].eval(&mut |v| env.get(v), &self.tables, regs, out);
         }
         if guarded == 1 && !crate::expr::truth(out[0]) {
@@ -385,7 +486,9 @@ impl Interpreted {
         let (regs, out) = &mut *scratch;
         out.resize(self.model.starts.len(), 0.0);
         {
-            let env = self.env(&offsets, t, x, u, p);
+            let mut sums = self.sum_values.borrow_mut();
+            self.eval_sums(&self.sums_events, &offsets, t, x, u, p, regs, &mut sums);
+            let env = self.env(&offsets, t, x, u, p, &sums);
             self.starts.eval(&mut |v| env.get(v), &self.tables, regs, out);
         }
         for ((d, _), v) in self.model.starts.iter().zip(out.iter()) {

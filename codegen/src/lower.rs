@@ -738,7 +738,9 @@ impl<'p> Lowerer<'p> {
 
     /// Initial values are evaluated before the run: they may use parameters, not states or inputs.
     fn check_initial(&self, inst: usize, e: ExprId, span: ast::Span) -> Res<()> {
-        for v in self.arena.free_vars(e) {
+        let mut roots = vec![e];
+        roots.extend(self.arena.sums_needed(&[e]).into_iter().map(|k| self.arena.sum_info(k).body));
+        for v in self.arena.free_vars_many(&roots) {
             let what = match v {
                 Var::State(_) | Var::StateElem(..) => "a state",
                 Var::Input(_) => "an input",
@@ -1008,6 +1010,15 @@ impl<'p> Lowerer<'p> {
                 self.arena.select(c, x, y)
             }
             ExprKind::Call(f, args) => self.call(inst, f, args, lp, e.span)?,
+            ExprKind::Sum(sum) => {
+                if lp.is_some() {
+                    return Err(self.err(inst, e.span, "a `sum` cannot be nested inside a `for` loop or another `sum`"));
+                }
+                let size = self.loop_size(inst, &sum.range)?;
+                let env = LoopEnv { var: sum.range.var.name.clone(), size, cyclic: sum.range.cyclic, binding: Binding::Loop(0) };
+                let body = self.expr(inst, &sum.body, Some(&env))?;
+                self.arena.sum(size, sum.range.cyclic, body)
+            }
         })
     }
 
@@ -1061,6 +1072,18 @@ impl<'p> Lowerer<'p> {
             "sqrt" => Func::Sqrt,
             "abs" => Func::Abs,
             "sign" => Func::Sign,
+            "floor" => Func::Floor,
+            "mod" => {
+                // mod(x, y) = x - y*floor(x/y): in [0, y) for y > 0, derivative 1 in x almost
+                // everywhere and -floor(x/y) in y.
+                if xs.len() != 2 {
+                    return Err(self.err(inst, span, "`mod` takes two arguments: mod(x, y)"));
+                }
+                let q = self.arena.div(xs[0], xs[1]);
+                let fl = self.arena.func(Func::Floor, vec![q]);
+                let yf = self.arena.mul(xs[1], fl);
+                return Ok(self.arena.sub(xs[0], yf));
+            }
             "min" | "max" => {
                 let func = if f.name == "min" { Func::Min } else { Func::Max };
                 let mut acc = xs[0];

@@ -40,6 +40,12 @@ pub fn var_name(model: &FlatModel, v: Var) -> String {
         Var::LoopIndexAt(k) => format!("wrap(i{k:+})"),
         Var::Sym(k) => format!("_s{k}"),
         Var::Discrete(d) => model.discretes[d as usize].name.clone(),
+        Var::Sum(k) => {
+            let info = model.arena.sum_info(k);
+            let body = crate::display::display(&model.arena, info.body, &|v| var_name(model, v));
+            let cyclic = if info.cyclic { " cyclic" } else { "" };
+            format!("sum(i in 1..{}{cyclic}, {body})", model.params[info.size as usize].name)
+        }
     }
 }
 

@@ -7,7 +7,7 @@
 //! row are in increasing column order (CSR with sorted columns): for the rows that a cyclic stencil
 //! wraps round, that order differs from the stencil order and is worked out per boundary row.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use crate::diff::Differentiator;
 use crate::expr::{Arena, ExprId, Index, Var};
@@ -18,6 +18,10 @@ use crate::ir::FlatModel;
 pub enum Col {
     Scalar(u32),
     Elem(u32, Index),
+    /// Every element of array state `a`, in a scalar row that reads the array through a sum: a
+    /// dense block of entries whose value is an expression relative to a running index `i` over
+    /// the array, evaluated at each element (column `a[i]`).
+    Range(u32),
 }
 
 /// One row (or one stencil of rows): entries in their static order, with their derivatives.
@@ -56,6 +60,127 @@ fn state_vars(arena: &Arena, e: ExprId) -> Vec<Var> {
     arena.free_vars(e).into_iter().filter(|v| matches!(v, Var::State(_) | Var::StateElem(..))).collect()
 }
 
+/// The scalar states read by `e`, including those read inside the bodies of the sums it needs.
+fn scalar_state_vars(arena: &Arena, e: ExprId) -> BTreeSet<Var> {
+    let mut roots = vec![e];
+    roots.extend(arena.sums_needed(&[e]).into_iter().map(|k| arena.sum_info(k).body));
+    arena.free_vars_many(&roots).into_iter().filter(|v| matches!(v, Var::State(_))).collect()
+}
+
+/// The array states read inside the bodies of the sums `e` needs, with the indices they are read at.
+fn summed_arrays(arena: &Arena, e: ExprId) -> BTreeMap<u32, BTreeSet<Index>> {
+    let mut out: BTreeMap<u32, BTreeSet<Index>> = BTreeMap::new();
+    for k in arena.sums_needed(&[e]) {
+        for v in arena.free_vars(arena.sum_info(k).body) {
+            if let Var::StateElem(a, idx) = v {
+                out.entry(a).or_default().insert(idx);
+            }
+        }
+    }
+    out
+}
+
+/// `e` with every index relative to the running index moved by `k`: the value at element `i` of
+/// the result is the value of `e` at element `i + k`.
+pub fn shift(arena: &mut Arena, e: ExprId, k: i32) -> ExprId {
+    if k == 0 {
+        return e;
+    }
+    arena.substitute(e, &mut |a: &mut Arena, v: Var| match v {
+        Var::StateElem(s, Index::Loop(o)) => Some(a.var(Var::StateElem(s, Index::Loop(o + k)))),
+        Var::ParamElem(p, Index::Loop(o)) => Some(a.var(Var::ParamElem(p, Index::Loop(o + k)))),
+        Var::LoopIndexAt(o) => Some(a.var(Var::LoopIndexAt(o + k))),
+        Var::LoopIndex => Some(a.var(Var::LoopIndexAt(k))),
+        _ => None,
+    })
+}
+
+/// The derivative of the scalar expression `f` with respect to element `i` of array state `a`, as
+/// an expression relative to a running index `i` over the array: the sums' bodies contribute their
+/// derivative at every offset they read (shifted so that it is taken at the element that reads
+/// `a[i]`), and the fixed elements `f` reads directly contribute where `i` is that element.
+fn range_derivative(model: &mut FlatModel, f: ExprId, a: u32, dif: &mut Differentiator) -> Result<ExprId, StructureError> {
+    let size = model.states[a as usize].size.unwrap_or(0);
+    let arena = &mut model.arena;
+    let mut terms = Vec::new();
+    // Fixed elements, read directly or inside a sum's body: the derivative of a sum with respect
+    // to a fixed element is the sum of its body's derivatives.
+    let mut fixed: BTreeSet<Index> = BTreeSet::new();
+    for v in arena.free_vars(f) {
+        if let Var::StateElem(b, idx) = v {
+            if b == a {
+                fixed.insert(idx);
+            }
+        }
+    }
+    let sums = arena.sums_needed(&[f]);
+    for &k in &sums {
+        let body = arena.sum_info(k).body;
+        for v in arena.free_vars(body) {
+            if let Var::StateElem(b, idx) = v {
+                if b == a && !matches!(idx, Index::Loop(_)) {
+                    fixed.insert(idx);
+                }
+            }
+        }
+        for j in arena.sums_needed(&[body]) {
+            if arena.free_vars(arena.sum_info(j).body).iter().any(|v| matches!(v, Var::StateElem(..))) {
+                return Err("a sum whose body uses another sum over array states is not supported in the Jacobian yet".into());
+            }
+        }
+    }
+    let here = arena.var(Var::LoopIndexAt(0));
+    for idx in fixed {
+        let d = dif.diff(arena, f, Var::StateElem(a, idx));
+        if arena.is_const(d, 0.0) {
+            continue;
+        }
+        let at = match idx {
+            Index::Const(c) => arena.constant(c as f64),
+            Index::End(o) => {
+                let n = arena.var(Var::Param(size));
+                let o = arena.constant(o as f64);
+                arena.add(n, o)
+            }
+            Index::Loop(_) => continue,
+        };
+        let c = arena.cmp(crate::expr::CmpOp::Eq, here, at);
+        let zero = arena.zero();
+        terms.push(arena.select(c, d, zero));
+    }
+    // Elements read relative to a sum's running index.
+    for &k in &sums {
+        let info = arena.sum_info(k);
+        let offsets: Vec<i32> = arena
+            .free_vars(info.body)
+            .into_iter()
+            .filter_map(|v| match v {
+                Var::StateElem(b, Index::Loop(o)) if b == a => Some(o),
+                _ => None,
+            })
+            .collect();
+        if offsets.is_empty() {
+            continue;
+        }
+        if info.size != size {
+            return Err("a sum reads an array of another size than its range".into());
+        }
+        let outer = dif.diff(arena, f, Var::Sum(k));
+        if arena.is_const(outer, 0.0) {
+            continue;
+        }
+        for o in offsets {
+            let db = dif.diff(arena, info.body, Var::StateElem(a, Index::Loop(o)));
+            if arena.is_const(db, 0.0) {
+                continue;
+            }
+            let at = shift(arena, db, -o);
+            terms.push(arena.mul(outer, at));
+        }
+    }
+    Ok(arena.add_all(terms))
+}
+
 /// The static order key of a column in a scalar row or an interior stencil row.
 fn key(c: &Col) -> (u32, u8, i64) {
     match *c {
@@ -63,6 +188,7 @@ fn key(c: &Col) -> (u32, u8, i64) {
         Col::Elem(a, Index::Const(k)) => (a, 1, k),
         Col::Elem(a, Index::Loop(k)) => (a, 2, k as i64),
         Col::Elem(a, Index::End(o)) => (a, 3, o),
+        Col::Range(a) => (a, 1, 0),
     }
 }
 
@@ -85,10 +211,20 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
     let mut scalar_rows: Vec<Row> = (0..n_scalar as u32).map(|s| Row { state: s, entries: vec![] }).collect();
     let equations = model.equations.clone();
     for eq in &equations {
-        let vars = state_vars(&model.arena, eq.rhs);
+        let summed = summed_arrays(&model.arena, eq.rhs);
+        let mut vars: BTreeSet<Var> = state_vars(&model.arena, eq.rhs).into_iter().collect();
+        vars.extend(scalar_state_vars(&model.arena, eq.rhs));
         let mut entries = Vec::new();
+        let mut dif = Differentiator::default();
+        for (&a, _) in &summed {
+            let d = range_derivative(model, eq.rhs, a, &mut dif).map_err(|e| format!("the equation of `{}`: {e}", model.states[eq.state as usize].name))?;
+            if !model.arena.is_const(d, 0.0) {
+                entries.push((Col::Range(a), d));
+            }
+        }
         for v in vars {
             let col = match v {
+                Var::StateElem(a, _) if summed.contains_key(&a) => continue,
                 Var::State(s) => Col::Scalar(s),
                 Var::StateElem(a, idx) => {
                     if let Index::Loop(_) = idx {
@@ -106,7 +242,7 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
                 }
                 _ => continue,
             };
-            let d = crate::diff::diff(&mut model.arena, eq.rhs, v);
+            let d = dif.diff(&mut model.arena, eq.rhs, v);
             if model.arena.as_const(d) == Some(0.0) {
                 continue;
             }
@@ -144,7 +280,14 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
         }
         let mut rows = Vec::new();
         for eq in &lp.equations {
-            let vars = state_vars(&model.arena, eq.rhs);
+            if !summed_arrays(&model.arena, eq.rhs).is_empty() {
+                return Err(format!(
+                    "the indexed equation of `{}` reads a sum over array states; its Jacobian rows would be dense, which is not supported yet",
+                    model.states[eq.state as usize].name
+                ));
+            }
+            let mut vars: BTreeSet<Var> = state_vars(&model.arena, eq.rhs).into_iter().collect();
+            vars.extend(scalar_state_vars(&model.arena, eq.rhs));
             let mut entries = Vec::new();
             let mut dif = Differentiator::default();
             for v in vars {
@@ -174,6 +317,26 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
         let e = min_size.entry(lp.size).or_insert(1);
         *e = (*e).max(need);
         loops.push(LoopRows { lp: li, size: lp.size, cyclic: lp.cyclic, rows, kmin: acc.0, kmax: acc.1 });
+    }
+    // Sums and dense rows are emitted like loops, with peeled boundary elements where their offsets
+    // wrap: those must not overlap either.
+    let mut spans: Vec<(u32, ExprId)> = (0..model.arena.n_sums() as u32)
+        .map(|k| model.arena.sum_info(k))
+        .map(|info| (info.size, info.body))
+        .collect();
+    for r in &scalar_rows {
+        for (c, d) in &r.entries {
+            if let Col::Range(a) = c {
+                spans.push((model.states[*a as usize].size.unwrap_or(0), *d));
+            }
+        }
+    }
+    for (size, e) in spans {
+        let mut acc = (0, 0);
+        loop_offsets(&model.arena, e, &mut acc);
+        let need = (acc.1 - acc.0 + 1).max(1) as usize;
+        let m = min_size.entry(size).or_insert(1);
+        *m = (*m).max(need);
     }
     Ok(Structure { scalar_rows, loops, min_size })
 }
@@ -209,7 +372,13 @@ pub fn csr(model: &FlatModel, st: &Structure, params: &[f64]) -> (Vec<usize>, Ve
     for r in &st.scalar_rows {
         let row = offsets[r.state as usize];
         for (c, _) in &r.entries {
-            rows[row].push(col_of(model, params, &offsets, *c, 0));
+            match *c {
+                Col::Range(a) => {
+                    let n = model.size_of(params, model.states[a as usize].size.unwrap_or(0));
+                    rows[row].extend((0..n).map(|i| offsets[a as usize] + i));
+                }
+                _ => rows[row].push(col_of(model, params, &offsets, *c, 0)),
+            }
         }
     }
     for lr in &st.loops {
@@ -241,5 +410,6 @@ pub fn col_of(model: &FlatModel, params: &[f64], offsets: &[usize], c: Col, i: u
             let n = model.size_of(params, model.states[a as usize].size.unwrap_or(0));
             offsets[a as usize] + resolve(idx, i, n)
         }
+        Col::Range(a) => offsets[a as usize] + i,
     }
 }

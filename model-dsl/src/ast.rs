@@ -314,6 +314,17 @@ pub enum ExprKind {
     Binary(BinOp, Box<Expr>, Box<Expr>),
     /// `if c { a } else if c2 { b } else { c }`, nested in the else branch.
     If(Box<Expr>, Box<Expr>, Box<Expr>),
+    /// `sum(i in 1..n, body)`: the sum of `body` over the range, with the range held as a `for`
+    /// block without items so that the checks of loops apply to the body unchanged.
+    Sum(Box<SumExpr>),
+}
+
+/// A reduction `sum(VAR in LO..HI cyclic, BODY)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SumExpr {
+    /// The index variable, the range and `cyclic`; `items` is always empty.
+    pub range: ForBlock,
+    pub body: Expr,
 }
 
 #[derive(Clone, Debug, PartialEq)]

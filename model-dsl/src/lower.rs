@@ -21,7 +21,7 @@ use pest::pratt_parser::{Assoc, Op, PrattParser};
 
 use crate::ast::{
     Assign, BinOp, Coord, Decl, Expr, ExprKind, File, ForBlock, Ident, Interp, Item, Lagrangian,
-    Model, Path, Size, Span, Table, Target, Trigger, UnOp, UnitExpr, When,
+    Model, Path, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::grammar::{parse_rule, unterminated_string, Rule};
@@ -150,6 +150,7 @@ fn is_noise(rule: Rule) -> bool {
             | Rule::kw_if
             | Rule::kw_else
             | Rule::kw_pu
+            | Rule::kw_sum
             | Rule::kw_discrete
             | Rule::kw_when
     )
@@ -692,6 +693,7 @@ impl<'t> Lowerer<'t> {
                 Ok(Lowered { outer: span, comparison: false, ..inner })
             }
             Rule::if_expr => self.if_expr(pair),
+            Rule::sum_expr => self.sum_expr(pair),
             Rule::der_call => {
                 let mut inner = pair.into_inner();
                 let kw = inner.next().ok_or_else(|| internal(self.file, span, "empty der"))?;
@@ -723,6 +725,22 @@ impl<'t> Lowerer<'t> {
             };
             let depth = 1 + cond.depth.max(then.depth).max(other.depth);
             let kind = ExprKind::If(Box::new(cond.expr), Box::new(then.expr), Box::new(other.expr));
+            self.node(kind, span, depth)
+        })
+    }
+
+    fn sum_expr(&self, pair: Pair<'_, Rule>) -> Res<Lowered> {
+        let span = span_of(&pair);
+        let cyclic = pair.clone().into_inner().any(|p| p.as_rule() == Rule::kw_cyclic);
+        self.nested(span, 1, || {
+            let mut k = self.kids(pair);
+            let var = self.ident(k.expect(Rule::ident)?);
+            let lo = self.lowered(k.expect(Rule::expr)?)?;
+            let hi = self.lowered(k.expect(Rule::expr)?)?;
+            let body = self.lowered(k.expect(Rule::expr)?)?;
+            let depth = 1 + lo.depth.max(hi.depth).max(body.depth);
+            let range = ForBlock { var, lo: lo.expr, hi: hi.expr, cyclic, items: Vec::new(), span };
+            let kind = ExprKind::Sum(Box::new(SumExpr { range, body: body.expr }));
             self.node(kind, span, depth)
         })
     }

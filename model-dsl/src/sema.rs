@@ -19,7 +19,7 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 
 use crate::ast::{
-    BinOp, Expr, ExprKind, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span, Table,
+    BinOp, Expr, ExprKind, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span, SumExpr, Table,
     Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
@@ -154,7 +154,7 @@ pub fn check(program: &Program) -> Result<Checked, Vec<Diagnostic>> {
 }
 
 /// The built-in functions and the number of arguments each takes.
-const FUNCTIONS: [(&str, Arity); 21] = [
+const FUNCTIONS: [(&str, Arity); 23] = [
     ("sin", Arity::Exactly(1)),
     ("cos", Arity::Exactly(1)),
     ("tan", Arity::Exactly(1)),
@@ -175,6 +175,8 @@ const FUNCTIONS: [(&str, Arity); 21] = [
     ("min", Arity::AtLeast(2)),
     ("max", Arity::AtLeast(2)),
     ("sat", Arity::Exactly(3)),
+    ("floor", Arity::Exactly(1)),
+    ("mod", Arity::Exactly(2)),
     ("delta", Arity::Exactly(1)),
 ];
 
@@ -1147,7 +1149,7 @@ impl<'a> Checker<'a> {
     /// indices are allowed for `init` outside loops. Returns whether the target is fine.
     fn check_element_target(
         &mut self,
-        target: &Target,
+        target: &'a Target,
         name: &Ident,
         sym: &Sym,
         lp: Option<&'a ForBlock>,
@@ -1351,10 +1353,20 @@ impl<'a> Checker<'a> {
     }
 
     fn check_for(&mut self, f: &'a ForBlock) {
+        self.check_range(f, false);
+        for item in &f.items {
+            self.check_item(item, Some(f));
+        }
+    }
+
+    /// Checks the range and the index variable of a `for` loop or of a `sum`.
+    fn check_range(&mut self, f: &ForBlock, is_sum: bool) {
+        let what = if is_sum { "`sum`" } else { "`for` loop" };
+        let whose = if is_sum { "sum" } else { "loop" };
         match &f.lo.kind {
             ExprKind::Number(x) if *x == 1.0 => {}
             _ => {
-                self.error(f.lo.span, "a `for` loop must start at 1", "expected `1`");
+                self.error(f.lo.span, format!("a {what} must start at 1"), "expected `1`");
                 self.note("arrays are 1-based; a loop runs over a whole array, `for i in 1..n`");
             }
         }
@@ -1366,7 +1378,7 @@ impl<'a> Checker<'a> {
                     Some(kind) => {
                         self.error(
                             name.span,
-                            format!("the loop ends at `{}`, which is not an array size", name.name),
+                            format!("the {whose} ends at `{}`, which is not an array size", name.name),
                             "expected a parameter used as an array size",
                         );
                         self.note(format!(
@@ -1382,7 +1394,7 @@ impl<'a> Checker<'a> {
             _ => {
                 self.error(
                     f.hi.span,
-                    "a `for` loop must end at an array size",
+                    format!("a {what} must end at an array size"),
                     "expected a parameter used as an array size",
                 );
                 self.note("a loop runs over an array, as `n` in `state x[n]` and `for i in 1..n`");
@@ -1406,9 +1418,6 @@ impl<'a> Checker<'a> {
                 ),
                 "expected a name of its own",
             );
-        }
-        for item in &f.items {
-            self.check_item(item, Some(f));
         }
     }
 
@@ -1920,7 +1929,7 @@ impl<'a> Checker<'a> {
 
     // Expressions get a unit, or an error.
 
-    fn eval(&mut self, e: &Expr, cx: Cx<'a>) -> Val {
+    fn eval(&mut self, e: &'a Expr, cx: Cx<'a>) -> Val {
         match &e.kind {
             ExprKind::Number(x) => Val::number(*x),
             ExprKind::Name(path) => self.eval_name(path, None, cx),
@@ -1958,7 +1967,33 @@ impl<'a> Checker<'a> {
                 });
                 Val::of(dim)
             }
+            ExprKind::Sum(sum) => self.eval_sum(sum, e.span, cx),
         }
+    }
+
+    /// A reduction `sum(i in 1..n, body)`: the range as for a loop, the body checked with the index
+    /// rules of a loop over it, and the unit of the body.
+    fn eval_sum(&mut self, sum: &'a SumExpr, span: Span, cx: Cx<'a>) -> Val {
+        if let Some(outer) = cx.lp {
+            let inner = if outer.items.is_empty() { "another `sum`" } else { "a `for` loop" };
+            self.error(
+                span,
+                format!("a `sum` cannot be nested inside {inner}"),
+                format!("nested inside {inner}"),
+            );
+            self.note("a sum is a scalar: define it with a `let` outside the loop and use that name here");
+            return Val::unknown();
+        }
+        if cx.rule != Rule::Any {
+            self.not_constant(span, cx.rule, "a `sum`");
+            return Val::unknown();
+        }
+        self.check_range(&sum.range, true);
+        let v = self.eval(&sum.body, Cx { lp: Some(&sum.range), ..cx });
+        if !self.need_number(v, sum.body.span) {
+            return Val::unknown();
+        }
+        Val::of(v.dim)
     }
 
     /// Reports a condition used as a number; returns whether `v` is a number.
@@ -2009,7 +2044,7 @@ impl<'a> Checker<'a> {
         None
     }
 
-    fn eval_binary(&mut self, op: BinOp, a: &Expr, b: &Expr, cx: Cx<'a>) -> Val {
+    fn eval_binary(&mut self, op: BinOp, a: &'a Expr, b: &'a Expr, cx: Cx<'a>) -> Val {
         let va = self.eval(a, cx);
         let vb = self.eval(b, cx);
         match op {
@@ -2123,7 +2158,7 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn eval_call(&mut self, f: &Ident, args: &[Expr], span: Span, cx: Cx<'a>) -> Val {
+    fn eval_call(&mut self, f: &Ident, args: &'a [Expr], span: Span, cx: Cx<'a>) -> Val {
         if f.name == "held" && !self.syms.contains_key("held") {
             for a in args {
                 self.eval(a, cx);
@@ -2284,6 +2319,23 @@ impl<'a> Checker<'a> {
                 Val { dim: v.dim, konst: v.konst.map(f64::abs), boolean: false }
             }
             "sign" => Val::of(Some(Dim::ONE)),
+            "floor" => {
+                if let (Some(v), Some(a)) = (vals.first(), args.first()) {
+                    self.expect_unit(*v, Dim::ONE, a.span, false, |found| {
+                        format!("`floor` needs a dimensionless argument, but this one is {found}")
+                    });
+                }
+                Val { dim: Some(Dim::ONE), konst: vals.first().and_then(|v| v.konst).map(f64::floor), boolean: false }
+            }
+            "mod" => {
+                let (Some(x), Some(y), Some(ya)) = (vals.first(), vals.get(1), args.get(1)) else {
+                    return Val::unknown();
+                };
+                let dim = self.same_dims(*x, *y, ya.span, |l, r| {
+                    format!("the arguments of `mod` must have the same unit: the first is {l}, the second {r}")
+                });
+                Val::of(dim)
+            }
             "min" | "max" | "sat" => {
                 let mut acc = vals.first().copied().unwrap_or_else(Val::unknown);
                 for (v, a) in vals.iter().zip(args).skip(1) {
@@ -2331,7 +2383,7 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn eval_name(&mut self, path: &Path, index: Option<&Expr>, cx: Cx<'a>) -> Val {
+    fn eval_name(&mut self, path: &Path, index: Option<&'a Expr>, cx: Cx<'a>) -> Val {
         let (id, member) = match path.parts.as_slice() {
             [id] => (id, None),
             [comp, member] => (comp, Some(member)),
@@ -2462,7 +2514,7 @@ impl<'a> Checker<'a> {
         comp: &Ident,
         member: &Ident,
         span: Span,
-        index: Option<&Expr>,
+        index: Option<&'a Expr>,
         cx: Cx<'a>,
     ) -> Val {
         let Some(sym) = self.member(comp, member) else { return Val::unknown() };
@@ -2577,7 +2629,7 @@ impl<'a> Checker<'a> {
 
     /// Checks an index of the array `name` of the given size. `foreign` marks a component's array,
     /// whose size parameters belong to another model.
-    fn check_index(&mut self, name: &str, size: &SizeRef, idx: &Expr, cx: Cx<'a>, foreign: bool) {
+    fn check_index(&mut self, name: &str, size: &SizeRef, idx: &'a Expr, cx: Cx<'a>, foreign: bool) {
         match self.classify_index(idx, cx) {
             IndexForm::Loop(k) => {
                 let Some(f) = cx.lp else { return };
@@ -2878,6 +2930,10 @@ fn collect_refs<'e>(
             collect_refs(c, lp, out);
             collect_refs(a, lp, out);
             collect_refs(b, lp, out);
+        }
+        ExprKind::Sum(sum) => {
+            collect_refs(&sum.range.hi, lp, out);
+            collect_refs(&sum.body, Some(&sum.range), out);
         }
     }
 }

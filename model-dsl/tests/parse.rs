@@ -69,6 +69,14 @@ fn sexp(e: &Expr) -> String {
         ExprKind::Unary(UnOp::Not, x) => format!("(not {})", sexp(x)),
         ExprKind::Binary(op, a, b) => format!("({} {} {})", op.symbol(), sexp(a), sexp(b)),
         ExprKind::If(c, a, b) => format!("(if {} {} {})", sexp(c), sexp(a), sexp(b)),
+        ExprKind::Sum(s) => format!(
+            "(sum {} {} {}{} {})",
+            s.range.var.name,
+            sexp(&s.range.lo),
+            sexp(&s.range.hi),
+            if s.range.cyclic { " cyclic" } else { "" },
+            sexp(&s.body)
+        ),
     }
 }
 
@@ -419,6 +427,10 @@ fn check_expr_spans(text: &str, e: &Expr) {
         ExprKind::If(c, a, b) => {
             assert!(s.starts_with("if") && s.ends_with('}'), "{s}");
             [c, a, b].iter().for_each(|x| check_expr_spans(text, x));
+        }
+        ExprKind::Sum(sum) => {
+            assert!(s.starts_with("sum") && s.ends_with(')'), "{s}");
+            [&sum.range.lo, &sum.range.hi, &sum.body].iter().for_each(|x| check_expr_spans(text, x));
         }
     }
 }
@@ -938,4 +950,16 @@ fn when_block_with_a_bad_assignment() {
     insta::assert_snapshot!(syntax_error(
         "model m {\n    state x: 1 = 0\n    der(x) = 1\n    discrete d: 1 = 0\n    when x > 1 { d := 1 }\n}\n"
     ));
+}
+
+#[test]
+fn sums_parse() {
+    assert_eq!(sexp(&expr("sum(i in 1..n, F_t[i])")), "(sum i 1 n F_t[i])");
+    assert_eq!(sexp(&expr("PCD/2*sum(i in 1..n cyclic, x[i+1] - x[i])/eta")), "(/ (* (/ PCD 2) (sum i 1 n cyclic (- x[(+ i 1)] x[i]))) eta)");
+    assert_eq!(sexp(&expr("sum(j in 1..n, j)^2")), "(^ (sum j 1 n j) 2)");
+    // `sum` is not reserved: without `in` after the first name it is a call or a name.
+    assert_eq!(sexp(&expr("sum(a, b) + sum")), "(+ sum(a, b) sum)");
+    for text in ["sum(i in 1..n, F_t[i])", "1 + sum(k in 1..m cyclic, a[k-1]*b[k])"] {
+        check_expr_spans(text, &expr(text));
+    }
 }

@@ -881,3 +881,93 @@ fn discrete_declarations() {
 }"#
     ));
 }
+
+// ----- Reductions: `sum`, and the functions `floor` and `mod` -----
+
+/// A model that must check clean.
+fn checks_clean(source: &str) {
+    let program = load_text(source);
+    if let Err(diags) = sema::check(&program) {
+        panic!("the model should check clean:\n{}", render_all(&diags, &program.sources));
+    }
+}
+
+#[test]
+fn sums_check_clean() {
+    checks_clean(
+        r#"model m "sums" {
+    param n: 1 = 4
+    param PCD: m = 0.5
+    param eta_sp: 1 = 0.9
+    param L: m = 3
+    param l: m = 1
+    param sum_w: 1 = 1 "a parameter may still be called `sum`"
+    param kk: N/m = 10
+    state theta: rad = 0
+    state w: rad/s = 0
+    state x[n]: m
+    state v[n]: m/s
+    for i in 1..n cyclic {
+        let F_t[i]: N = kk*(x[i+1] - x[i])
+        let X[i]: m = mod((i - 1)*l + x[i], L)
+        der(x[i]) = v[i]
+        der(v[i]) = F_t[i]/(1*kg_per)
+    }
+    param kg_per: kg = 1
+    let T_sp: N*m = (PCD/2)*sum(i in 1..n, F_t[i])/eta_sp
+    der(theta) = w
+    der(w) = -T_sp/(1*J)
+    param J: kg*m^2 = 2
+    output p: kg*m/s = sum(j in 1..n, kg_per*v[j])
+    output s: m = sum(i in 1..n cyclic, x[i+1] - x[i-1])
+    output k: 1 = sum(i in 1..n, i)*sum_w
+    output laps: 1 = floor(theta/(2*pi))
+}"#,
+    );
+}
+
+#[test]
+fn nested_sum() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "a sum in a sum and in a loop" {
+    param n: 1 = 4
+    param a[n]: m = 1
+    state x[n]: m
+    for i in 1..n {
+        der(x[i]) = sum(j in 1..n, a[j])/(1*s_p)
+    }
+    param s_p: s = 1
+    output total: m = sum(i in 1..n, sum(j in 1..n, a[j]))
+}"#
+    ));
+}
+
+#[test]
+fn sum_with_a_bad_range() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "bad ranges" {
+    param n: 1 = 4
+    param k: 1 = 2
+    param a[n]: m = 1
+    output s0: m = sum(i in 0..n, a[i])
+    output s1: m = sum(i in 1..k, a[i])
+    output s2: m = sum(i in 1..n, a[i+1])
+    output s3: m = sum(pi in 1..n, a[1])
+}"#
+    ));
+}
+
+#[test]
+fn floor_and_mod_units() {
+    insta::assert_snapshot!(snapshot_of(
+        r#"model m "floor and mod" {
+    param L: m = 3
+    param T: s = 1
+    state x: m = 0
+    der(x) = L/T
+    output a: 1 = floor(x)
+    output b: m = mod(x, T)
+    output c: m = mod(x)
+}"#
+    ));
+}
