@@ -9,12 +9,31 @@ use afc::run::{run_scenario, ProgressMode, Report};
 use afc::scenario::Overrides;
 
 fn run(name: &str) -> Report {
+    run_with_csv(name).0
+}
+
+/// The run's report and its `signals.csv`.
+fn run_with_csv(name: &str) -> (Report, String) {
     let out: PathBuf = std::env::temp_dir().join(format!("afc-scenario-{name}-{}", std::process::id()));
     let overrides = Overrides { method: Some("adaptive".into()), ..Overrides::default() };
     let report = run_scenario(name, overrides, Some(&out), ProgressMode::Hidden).unwrap_or_else(|e| panic!("{name}: {e}"));
-    assert!(out.join("summary.json").exists() && out.join("signals.csv").exists() && out.join("plots/overview.svg").exists());
+    assert!(out.join("summary.json").exists() && out.join("plots/overview.svg").exists());
+    let csv = std::fs::read_to_string(out.join("signals.csv")).expect("signals.csv");
     std::fs::remove_dir_all(&out).ok();
-    report
+    (report, csv)
+}
+
+/// The (time, value) samples of one CSV column.
+fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
+    let mut lines = csv.lines();
+    let names: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let k = names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
+    lines
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+            (f[0], f[k])
+        })
+        .collect()
 }
 
 fn stat(r: &Report, signal: &str, key: &str) -> f64 {
@@ -73,4 +92,65 @@ fn fc_ramp_passes_the_coupling_maximum() {
     assert!(t_fc_final < 0.95 * t_fc_max, "coupling torque falls past its maximum: {t_fc_final} of {t_fc_max}");
     assert!(t_e_final < t_e_max, "motor torque falls after the maximum");
     assert!(stat(&r, "T_fc", "t_max") > 20.0, "the maximum comes during the ramp");
+}
+
+/// The CST start-up follows the reference ramp to 5.2 rad/s at the sprocket with the motor near
+/// no-load, and nothing trips.
+#[test]
+fn cst_startup_tracks_the_reference() {
+    let r = run("cst_bench_startup");
+    let w_s = stat(&r, "w_s", "final");
+    assert!((w_s - 5.2).abs() < 0.05, "sprocket speed after start-up {w_s}");
+    assert!(stat(&r, "tripped", "max") == 0.0 && r.outcome.events.is_empty());
+    assert!(stat(&r, "T_e", "final") < 0.1 * 5122.0, "unloaded motor torque");
+}
+
+/// The small step is recovered by the controller (proportional, then integral action): no trip,
+/// the sprocket back within 0.05 rad/s of the reference (the motor's own slip at that load limits it
+/// to w_m/30 with the ring held).
+#[test]
+fn cst_small_step_recovers_without_a_trip() {
+    let (r, csv) = run_with_csv("cst_bench_small_step");
+    assert!(r.outcome.events.is_empty(), "{:?}", r.outcome.events);
+    let w_s = stat(&r, "w_s", "final");
+    assert!((w_s - 5.2).abs() < 0.05, "sprocket speed after the step {w_s}");
+    let after: Vec<(f64, f64)> = column(&csv, "w_s [rad/s]").into_iter().filter(|(t, _)| *t >= 30.0).collect();
+    let (t_min, w_min) = after.iter().cloned().fold((0.0, f64::MAX), |a, b| if b.1 < a.1 { b } else { a });
+    assert!(w_min > 5.2 - 1.0, "the speed error stays below the critical 1 rad/s: {w_min}");
+    // Proportional then integral action: the dip is early, and the speed later recovers past the
+    // proportional level.
+    assert!(t_min < 30.5, "the largest dip comes in the proportional response, at {t_min} s");
+    let late = after.iter().filter(|(t, _)| *t > 33.0).map(|p| p.1).fold(f64::MAX, f64::min);
+    assert!(5.2 - late < 0.3 * (5.2 - w_min), "integral action recovers the speed: {late} vs dip {w_min}");
+}
+
+/// The large step saturates the clutch, the speed error passes 1 rad/s, the safety switch trips and
+/// releases the ring, and the motor goes back to its no-load torque (MODEL.md §5).
+#[test]
+fn cst_large_step_trips_and_unloads_the_motor() {
+    let r = run("cst_bench_large_step");
+    let e = r.outcome.events.first().expect("the safety switch trips");
+    assert!(e.description.contains("dw_crit"), "{}", e.description);
+    assert!(e.time > 30.0 && e.time < 30.5, "trip at {}", e.time);
+    assert_eq!(stat(&r, "tripped", "final"), 1.0);
+    assert!(stat(&r, "T_e", "final") < 0.1 * 5122.0, "motor torque after the trip");
+}
+
+/// Under the ramp the saturated clutch holds the motor current near twice full-load current
+/// (2 * 162.3 A) until the trip.
+#[test]
+fn cst_ramp_holds_twice_full_load_current_then_trips() {
+    let (r, csv) = run_with_csv("cst_bench_ramp");
+    let e = r.outcome.events.first().expect("the ramp ends in a trip");
+    let t_trip = e.time;
+    assert!(t_trip > 35.0 && t_trip < 41.0, "trip at {t_trip}");
+    // The last 0.3 s before the trip: the clutch slips at its saturated torque.
+    let plateau: Vec<f64> = column(&csv, "i_s [A]").into_iter().filter(|(t, _)| *t > t_trip - 0.3 && *t < t_trip).map(|(_, i)| i).collect();
+    assert!(!plateau.is_empty());
+    for i in plateau {
+        assert!((i - 2.0 * 162.3).abs() < 0.03 * 2.0 * 162.3, "current {i} A before the trip, not near 2 * 162.3 A");
+    }
+    // Before the ramp and after the start-up the current never exceeds that band.
+    let before: f64 = column(&csv, "i_s [A]").into_iter().filter(|(t, _)| *t > 26.0 && *t < t_trip - 0.3).map(|(_, i)| i).fold(0.0, f64::max);
+    assert!(before < 1.03 * 2.0 * 162.3, "current {before} A above the saturation band before the trip");
 }
