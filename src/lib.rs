@@ -8,8 +8,10 @@
 //! Invariant: the simulator never parses model text itself; loading a model file goes through
 //! `model-dsl` and `codegen`.
 
+pub mod identify;
 pub mod integrate;
 pub mod model_cmd;
+pub mod modes;
 pub mod motor_curve;
 pub mod plot;
 pub mod results;

@@ -30,6 +30,32 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Natural frequencies of the chain from an eigen-analysis of the linearised model (Table 7.2).
+    Modes {
+        /// A compiled model name or a path to a .model file.
+        #[arg(long, default_value = "chain")]
+        model: String,
+        /// Override a parameter or a state's initial value: `NAME=VALUE`, e.g. `n=20` or `x[3]=0.1`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Number of lowest modes to print.
+        #[arg(long, default_value_t = 21)]
+        count: usize,
+        /// Loop length L in m for the continuous-string estimate (default 2*263 + 2*1.02).
+        #[arg(long = "loop-length", value_name = "L")]
+        loop_length: Option<f64>,
+        /// The result folder (default `results/modes`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Friction coefficients from the no-load, recirculation and coal-load tests (thesis Appendix B).
+    Identify {
+        /// The test data, e.g. data/identify_thesis.toml.
+        file: PathBuf,
+        /// The result folder (default `results/identify`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Work with model files: check, show the derived equations, emit Rust, evaluate.
     Model {
         #[command(subcommand)]
@@ -160,6 +186,17 @@ fn main() -> ExitCode {
             }
         }
         Command::MotorCurve { model, points, settle, out } => afc::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
+            print!("{r}");
+            ExitCode::SUCCESS
+        }),
+        Command::Modes { model, set, count, loop_length, out } => {
+            let opts = afc::modes::ModesOptions { model, sets: set, loop_length, base_dir: PathBuf::from(".") };
+            afc::modes::run(&opts, count, out.as_deref()).map(|r| {
+                print!("{r}");
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Identify { file, out } => afc::identify::run(&file, out.as_deref()).map(|r| {
             print!("{r}");
             ExitCode::SUCCESS
         }),

@@ -2,9 +2,8 @@
 //! interpreter and through generated Rust.
 //!
 //! The models are fixtures in `codegen/tests/fixtures/` (not in `models/`, so that they are not part
-//! of the simulator's model set). Their generated modules are checked in beside them and included
-//! here, so this file compiles the same code that `generated/build.rs` would emit for them; the first
-//! test fails (and rewrites them) when they are out of date with the compiler.
+//! of the simulator's model set); generated/build.rs compiles them into `generated::fixtures` when
+//! the tests build `generated` with its `fixtures` feature.
 //!
 //! A tiny fixed-step RK4 integrator with event location by bisection drives both evaluators: the
 //! latched trip of `discrete_demo` fires at t = 2 and its timer at t = 3.5, and the drives of
@@ -17,16 +16,11 @@ use common::*;
 
 use codegen::interp::{Interpreted, ParamValues};
 
-// The generated modules refer to `crate::meta` and `crate::Model`, as they do inside `generated`.
-use generated::{meta, Model};
+// The fixtures are compiled into `generated::fixtures` by generated/build.rs, like models/.
+use generated::fixtures::{discrete_demo, trip_system};
+use generated::Model;
 
-include!("../codegen/tests/fixtures/discrete_demo.rs");
-include!("../codegen/tests/fixtures/trip_system.rs");
-
-const FIXTURES: [(&str, &str); 2] = [
-    ("discrete_demo", include_str!("../codegen/tests/fixtures/discrete_demo.rs")),
-    ("trip_system", include_str!("../codegen/tests/fixtures/trip_system.rs")),
-];
+const FIXTURES: [&str; 2] = ["discrete_demo", "trip_system"];
 
 fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
     // Paths in the generated code are as the compiler was given them: relative to the workspace.
@@ -51,27 +45,6 @@ fn generated_fixture(name: &str) -> Box<dyn Model> {
         "trip_system" => Box::new(trip_system::Model::default()),
         _ => panic!("no fixture `{name}`"),
     }
-}
-
-#[test]
-fn fixtures_are_up_to_date() {
-    in_workspace(|| {
-        let mut stale = Vec::new();
-        for (name, included) in FIXTURES {
-            let c = codegen::compile_file(&fixture_path(name)).unwrap_or_else(|e| panic!("{name} does not compile:\n{e}"));
-            let code = codegen::emit(&c).expect("emits");
-            if code != included {
-                let out = fixture_path(name).with_extension("rs");
-                std::fs::write(&out, &code).expect("write the fixture");
-                stale.push(out.display().to_string());
-            }
-        }
-        assert!(
-            stale.is_empty(),
-            "{} did not match the compiler's output and have been rewritten; review and run the tests again",
-            stale.join(", ")
-        );
-    });
 }
 
 // ----- A small simulator -----
@@ -384,7 +357,7 @@ fn drives_trip_together_and_share_load() {
 #[test]
 fn interpreted_and_generated_events_agree() {
     let mut rng = Rng::new(23);
-    for (name, _) in FIXTURES {
+    for name in FIXTURES {
         let m = interpreted(name);
         let mut gen = generated_fixture(name);
         check_events_agree(&m, &m.default_params(), &mut *gen, &mut rng);

@@ -1,7 +1,7 @@
 //! Reductions over arrays (`sum(i in 1..n, ...)`) and the functions `floor` and `mod`, end to end:
 //! the fixture `codegen/tests/fixtures/sum_demo.model` (a sprocket driven through the tangential
-//! forces of a closed chain) through the interpreter and through its generated Rust, which is
-//! checked in beside it and included here, as `tests/discrete.rs` does for its fixtures.
+//! forces of a closed chain) through the interpreter and through its generated Rust, which
+//! generated/build.rs compiles into `generated::fixtures` (snapshot below).
 //!
 //! The generated code is compared with the interpreter (1e-12), its Jacobian (with the dense rows of
 //! the scalar equations that read the arrays through sums) with central differences, the sum of a
@@ -16,12 +16,10 @@ use common::*;
 
 use codegen::interp::{Interpreted, ParamValues};
 
-// The generated module refers to `crate::meta` and `crate::Model`, as it does inside `generated`.
-use generated::{meta, Model};
+// The fixture is compiled into `generated::fixtures` by generated/build.rs, like models/.
+use generated::fixtures::sum_demo;
+use generated::Model;
 
-include!("../codegen/tests/fixtures/sum_demo.rs");
-
-const FIXTURE: &str = include_str!("../codegen/tests/fixtures/sum_demo.rs");
 const FIXTURE_MODEL: &str = "codegen/tests/fixtures/sum_demo.model";
 
 // ----- Counting allocations of this thread only (the tests run in parallel) -----
@@ -111,19 +109,11 @@ fn away_from_jumps(m: &Interpreted, x: &mut [f64]) {
 // ----- Tests -----
 
 #[test]
-fn fixture_is_up_to_date() {
-    let code = codegen::emit(&compiled()).expect("emits");
-    if code != FIXTURE {
-        in_workspace(|| std::fs::write("codegen/tests/fixtures/sum_demo.rs", &code).expect("write the fixture"));
-        panic!("codegen/tests/fixtures/sum_demo.rs did not match the compiler's output and has been rewritten; review and run the tests again");
-    }
-}
-
-#[test]
 fn sum_demo_generated_rust() {
     let source = in_workspace(|| std::fs::read_to_string(FIXTURE_MODEL).expect("model file"));
     let shown = codegen::show::show(&compiled().model);
-    insta::assert_snapshot!(format!("{source}\n----- derived -----\n{shown}\n----- generated -----\n{FIXTURE}"));
+    let code = codegen::emit(&compiled()).expect("emits");
+    insta::assert_snapshot!(format!("{source}\n----- derived -----\n{shown}\n----- generated -----\n{code}"));
 }
 
 #[test]
@@ -275,7 +265,8 @@ fn sums_floor_and_mod_values() {
 fn loop_invariant_sums_are_computed_once() {
     // In `rhs`, every sum is a local computed before the loops that read it (the chain's equations
     // read `M_load`, a sum over a parameter array), never inside them.
-    let rhs = FIXTURE.split("pub fn rhs(").nth(1).and_then(|s| s.split("pub fn jacobian(").next()).expect("rhs");
+    let code = codegen::emit(&compiled()).expect("emits");
+    let rhs = code.split("pub fn rhs(").nth(1).and_then(|s| s.split("pub fn jacobian(").next()).expect("rhs");
     let first_loop = rhs.find("// Loop over").expect("a loop");
     let defs: Vec<usize> = rhs.match_indices("let sum").map(|(i, _)| i).collect();
     assert!(!defs.is_empty());

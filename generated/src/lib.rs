@@ -107,3 +107,12 @@ pub trait Model: Send + Sync + std::fmt::Debug {
 }
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));
+
+/// The compiler's test models from `codegen/tests/fixtures/` (models with discrete logic and sums
+/// that are not part of the product), compiled like `models/` when the `fixtures` feature is on.
+#[cfg(feature = "fixtures")]
+pub mod fixtures {
+    use crate::Model;
+
+    include!(concat!(env!("OUT_DIR"), "/fixtures.rs"));
+}
