@@ -14,6 +14,7 @@ pub mod model_cmd;
 pub mod modes;
 pub mod motor_curve;
 pub mod plot;
+pub mod psd;
 pub mod results;
 pub mod run;
 pub mod scenario;

@@ -56,6 +56,35 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Power spectral density of a recorded signal (Welch), with the polygon and chain frequencies marked.
+    Psd {
+        /// A result folder of `afc run` or `afc simulate` (it holds signals.csv).
+        result_dir: PathBuf,
+        /// The signal (its SI column), or a full column name such as `w_m [pu]`.
+        #[arg(long, default_value = "w_m")]
+        signal: String,
+        /// Start of the time window in s (default: the middle of the run).
+        #[arg(long, value_name = "T0")]
+        from: Option<f64>,
+        /// End of the time window in s (default: the end of the run).
+        #[arg(long, value_name = "T1")]
+        to: Option<f64>,
+        /// Welch segment length in s (default: a quarter of the window, seven half-overlapping segments).
+        #[arg(long, value_name = "SECONDS")]
+        segment: Option<f64>,
+        /// Also mark the chain natural frequencies of the model (the eigen-analysis of `afc modes`).
+        #[arg(long = "mark-modes")]
+        mark_modes: bool,
+        /// The polygon frequency marker in Hz (Table 7.2).
+        #[arg(long, value_name = "HZ", default_value_t = afc::modes::THESIS_POLYGON_HZ)]
+        polygon: f64,
+        /// Upper frequency of the plot and of the peak search, in Hz.
+        #[arg(long = "max-freq", value_name = "HZ", default_value_t = afc::psd::DEFAULT_MAX_FREQ_HZ)]
+        max_freq: f64,
+        /// The output folder (default `RESULT_DIR/psd_<signal>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Work with model files: check, show the derived equations, emit Rust, evaluate.
     Model {
         #[command(subcommand)]
@@ -192,6 +221,13 @@ fn main() -> ExitCode {
         Command::Modes { model, set, count, loop_length, out } => {
             let opts = afc::modes::ModesOptions { model, sets: set, loop_length, base_dir: PathBuf::from(".") };
             afc::modes::run(&opts, count, out.as_deref()).map(|r| {
+                print!("{r}");
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Psd { result_dir, signal, from, to, segment, mark_modes, polygon, max_freq, out } => {
+            let opts = afc::psd::PsdOptions { result_dir, signal, from, to, segment, mark_modes, polygon_hz: polygon, max_freq, out };
+            afc::psd::run(&opts).map(|r| {
                 print!("{r}");
                 ExitCode::SUCCESS
             })

@@ -180,6 +180,82 @@ pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<St
     Ok(buf)
 }
 
+/// The SVG of a profile along a position axis: the panel's lines against position over
+/// `[0, length]`, with a dashed vertical line and a label at each mark (race boundaries,
+/// sprockets). `x_label` names the axis, with its unit.
+pub fn profile_svg(panel: &Panel, size: (u32, u32), x_label: &str, length: f64, marks: &[(f64, String)]) -> Result<String, String> {
+    let (_, ys) = ranges(&[panel]);
+    let y_range = ys[0];
+    let x_range = (0.0, if length > 0.0 && length.is_finite() { length } else { 1.0 });
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+            .map_err(err)?;
+        let fmt = |v: &f64| format_tick(*v);
+        chart
+            .configure_mesh()
+            .y_desc(panel.y_label.as_str())
+            .x_desc(x_label)
+            .x_label_formatter(&fmt)
+            .y_label_formatter(&fmt)
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        let grey = RGBColor(110, 110, 110);
+        for (m, label) in marks {
+            // A dashed line: short segments from the bottom to the top of the axes.
+            let n = 40;
+            let dy = (y_range.1 - y_range.0) / n as f64;
+            for k in (0..n).step_by(2) {
+                let a = y_range.0 + k as f64 * dy;
+                chart.draw_series(std::iter::once(PathElement::new(vec![(*m, a), (*m, a + dy)], grey.stroke_width(1)))).map_err(err)?;
+            }
+            let y = y_range.1 - 0.04 * (y_range.1 - y_range.0);
+            chart
+                .draw_series(std::iter::once(Text::new(label.clone(), (*m, y), ("sans-serif", 13).into_font().color(&grey))))
+                .map_err(err)?;
+        }
+        for (k, line) in panel.lines.iter().enumerate() {
+            let color = COLORS[k % COLORS.len()];
+            // Empty bins break the line rather than being bridged.
+            let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for &p in &line.points {
+                if p.0.is_finite() && p.1.is_finite() {
+                    if let Some(r) = runs.last_mut() {
+                        r.push(p);
+                    }
+                } else if runs.last().is_some_and(|r| !r.is_empty()) {
+                    runs.push(Vec::new());
+                }
+            }
+            for (j, run) in runs.into_iter().filter(|r| !r.is_empty()).enumerate() {
+                let series = chart.draw_series(LineSeries::new(run, color.stroke_width(2))).map_err(err)?;
+                if j == 0 {
+                    series.label(line.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                }
+            }
+        }
+        if panel.lines.len() > 1 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::LowerRight)
+                .draw()
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
+
 /// The SVG of one panel.
 pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, String> {
     let (t, ys) = ranges(&[panel]);

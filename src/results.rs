@@ -7,6 +7,8 @@
 //! - `summary.json`: the scenario, the system, the integrator settings, the work counters, per signal
 //!   the minimum, the maximum, their times and the final value, and the event log;
 //! - `plots/*.svg`: one file per plot panel and `plots/overview.svg` with all panels stacked;
+//! - for each `[[profile]]`, `profiles/NAME.csv` (per position bin the largest and smallest value
+//!   of an indexed output over the run, see [`Profile`]) and `plots/profile_NAME.svg`;
 //! - `scenario.toml`: the scenario as given.
 //!
 //! The folder is written atomically: everything goes into a temporary sibling folder, which is then
@@ -16,7 +18,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::scenario::{Signal, SignalSource};
+use crate::scenario::{ProfileSpec, Signal, SignalSource};
 use crate::system::System;
 
 /// Recorded samples, row by row.
@@ -102,6 +104,153 @@ pub fn stats(rec: &Recording, k: usize) -> SignalStats {
         s.final_value = rec.value(r, k);
     }
     s
+}
+
+/// The extremes of one `[[profile]]` over a run: per position bin, the largest and smallest value
+/// of any element whose position fell into the bin at a recorded sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    pub spec: ProfileSpec,
+    /// Per bin; `-inf` / `+inf` while no element has been seen in the bin.
+    pub max: Vec<f64>,
+    pub min: Vec<f64>,
+    /// Per bin, how many element values went into it.
+    pub hits: Vec<u64>,
+    /// The overall largest value: (value, position, time, 1-based element).
+    pub top: Option<(f64, f64, f64, usize)>,
+    /// The overall smallest value, likewise.
+    pub bottom: Option<(f64, f64, f64, usize)>,
+    /// Recorded samples used (at or after `from`).
+    pub samples: u64,
+    /// Element values left out because the position was outside `[0, length)` or a value was not
+    /// finite.
+    pub skipped: u64,
+    values: Vec<f64>,
+    positions: Vec<f64>,
+}
+
+impl Profile {
+    pub fn new(spec: &ProfileSpec) -> Profile {
+        Profile {
+            spec: spec.clone(),
+            max: vec![f64::NEG_INFINITY; spec.bins],
+            min: vec![f64::INFINITY; spec.bins],
+            hits: vec![0; spec.bins],
+            top: None,
+            bottom: None,
+            samples: 0,
+            skipped: 0,
+            values: vec![0.0; spec.size],
+            positions: vec![0.0; spec.size],
+        }
+    }
+
+    /// The bin of a position, `None` outside `[0, length)`.
+    pub fn bin_of(&self, x: f64) -> Option<usize> {
+        if !(x >= 0.0 && x < self.spec.length) {
+            return None;
+        }
+        Some(((x / self.spec.length * self.spec.bins as f64) as usize).min(self.spec.bins - 1))
+    }
+
+    /// The start and end position of bin `b`.
+    pub fn bin_range(&self, b: usize) -> (f64, f64) {
+        let w = self.spec.length / self.spec.bins as f64;
+        (b as f64 * w, if b + 1 == self.spec.bins { self.spec.length } else { (b + 1) as f64 * w })
+    }
+
+    /// Takes one recorded sample: evaluates both indexed outputs and folds every element in.
+    pub fn sample(&mut self, sys: &dyn System, t: f64, x: &[f64], u: &[f64]) {
+        if t < self.spec.from {
+            return;
+        }
+        sys.array_output(self.spec.value, t, x, u, &mut self.values);
+        sys.array_output(self.spec.position, t, x, u, &mut self.positions);
+        self.samples += 1;
+        for e in 0..self.spec.size {
+            let (v, pos) = (self.values[e], self.positions[e]);
+            let Some(b) = self.bin_of(pos).filter(|_| v.is_finite()) else {
+                self.skipped += 1;
+                continue;
+            };
+            self.hits[b] += 1;
+            if v > self.max[b] {
+                self.max[b] = v;
+            }
+            if v < self.min[b] {
+                self.min[b] = v;
+            }
+            if self.top.is_none_or(|(m, ..)| v > m) {
+                self.top = Some((v, pos, t, e + 1));
+            }
+            if self.bottom.is_none_or(|(m, ..)| v < m) {
+                self.bottom = Some((v, pos, t, e + 1));
+            }
+        }
+    }
+
+    /// The text of `profiles/NAME.csv`: one row per bin with its position range, the largest and
+    /// smallest value seen in it (empty for a bin no element reached), the same in per unit when
+    /// the profile has a base, and the number of element values that fell into it.
+    pub fn csv(&self) -> String {
+        let s = &self.spec;
+        let unit = |name: &str, u: &str| if u.is_empty() { name.to_string() } else { format!("{name} [{u}]") };
+        let mut out = String::new();
+        out.push_str(&csv_field(&unit("x_start", &s.position_unit)));
+        out.push(',');
+        out.push_str(&csv_field(&unit("x_end", &s.position_unit)));
+        out.push(',');
+        out.push_str(&csv_field(&unit(&format!("{} max", s.value_name), &s.value_unit)));
+        out.push(',');
+        out.push_str(&csv_field(&unit(&format!("{} min", s.value_name), &s.value_unit)));
+        if s.base.is_some() {
+            let _ = write!(out, ",{},{}", csv_field(&format!("{} max [pu]", s.value_name)), csv_field(&format!("{} min [pu]", s.value_name)));
+        }
+        out.push_str(",hits\n");
+        let cell = |v: f64| if v.is_finite() { format_number(v) } else { String::new() };
+        for b in 0..s.bins {
+            let (a, z) = self.bin_range(b);
+            let _ = write!(out, "{},{},{},{}", format_number(a), format_number(z), cell(self.max[b]), cell(self.min[b]));
+            if let Some(base) = s.base {
+                let _ = write!(out, ",{},{}", cell(self.max[b] / base), cell(self.min[b] / base));
+            }
+            let _ = writeln!(out, ",{}", self.hits[b]);
+        }
+        out
+    }
+
+    /// The `profiles` entry of `summary.json`.
+    pub fn summary(&self) -> serde_json::Value {
+        let s = &self.spec;
+        let extreme = |e: Option<(f64, f64, f64, usize)>| match e {
+            Some((v, x, t, k)) => serde_json::json!({
+                "value": v,
+                "pu": s.base.map(|b| v / b),
+                "position": x,
+                "time": t,
+                "element": k,
+            }),
+            None => serde_json::Value::Null,
+        };
+        serde_json::json!({
+            "value": s.value_name,
+            "position": s.position_name,
+            "unit": s.value_unit,
+            "position_unit": s.position_unit,
+            "base": s.base,
+            "length": s.length,
+            "bins": s.bins,
+            "from": s.from,
+            "elements": s.size,
+            "samples": self.samples,
+            "skipped": self.skipped,
+            "empty_bins": self.hits.iter().filter(|&&h| h == 0).count(),
+            "max": extreme(self.top),
+            "min": extreme(self.bottom),
+            "csv": format!("profiles/{}.csv", s.name),
+            "plot": format!("plots/profile_{}.svg", s.name),
+        })
+    }
 }
 
 /// A number for the CSV file: the shortest text that reads back to the same value, in scientific

@@ -114,6 +114,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
     let signals = p.signals.clone();
     let mut rec = Recording::new(signals.len());
+    let mut profiles: Vec<results::Profile> = p.profiles.iter().map(results::Profile::new).collect();
     let mut row = vec![0.0; signals.len()];
     let mut y = Vec::new();
     let start = Instant::now();
@@ -124,6 +125,9 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         let mut record = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
             results::sample(&signals, sys, t, x, u, &mut y, &mut row);
             rec.push(t, &row);
+            for prof in profiles.iter_mut() {
+                prof.sample(sys, t, x, u);
+            }
         };
         let mut progress = |frac: f64| {
             if !show {
@@ -188,6 +192,15 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         "signals": sig_json,
         "events": events,
     });
+    let mut summary = summary;
+    if !profiles.is_empty() {
+        let map: serde_json::Map<String, serde_json::Value> = profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
+        summary["profiles"] = serde_json::Value::Object(map);
+    }
+    let profile_files: Vec<(String, String, String)> = profiles
+        .iter()
+        .map(|pr| -> Result<(String, String, String), String> { Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?)) })
+        .collect::<Result<_, _>>()?;
     let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
     let csv = results::csv(&signals, &rec);
     let panels = panels(&p, &rec);
@@ -204,10 +217,32 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             let svg = plot::overview_svg(&title, &panels, 1000, 260)?;
             results::write_file(dir, "plots/overview.svg", &svg)?;
         }
+        for (name, csv, svg) in &profile_files {
+            results::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
+            results::write_file(dir, &format!("plots/profile_{name}.svg"), svg)?;
+        }
         // The summary goes last: a folder with summary.json is a complete result.
         results::write_file(dir, "summary.json", &summary_text)
     })?;
     Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
+}
+
+/// The SVG of a profile: the largest value in each bin (per unit when the profile has a base)
+/// against the bin's middle position, with the marks.
+pub fn profile_plot(pr: &results::Profile) -> Result<String, String> {
+    let s = &pr.spec;
+    let scale = s.base.unwrap_or(1.0);
+    let points: Vec<(f64, f64)> = (0..s.bins)
+        .map(|b| {
+            let (a, z) = pr.bin_range(b);
+            (0.5 * (a + z), if pr.max[b].is_finite() { pr.max[b] / scale } else { f64::NAN })
+        })
+        .collect();
+    let unit = if s.base.is_some() { "pu".to_string() } else { s.value_unit.clone() };
+    let y_label = if unit.is_empty() { format!("largest {}", s.value_name) } else { format!("largest {} [{unit}]", s.value_name) };
+    let panel = Panel { title: s.title.clone(), y_label, lines: vec![Line { label: format!("{} max", s.value_name), points }] };
+    let x_label = if s.position_unit.is_empty() { s.position_name.clone() } else { format!("{} [{}]", s.position_name, s.position_unit) };
+    plot::profile_svg(&panel, (1000, 420), &x_label, s.length, &s.marks)
 }
 
 /// The text cut at a word boundary to at most about `max` characters, with an ellipsis if cut.

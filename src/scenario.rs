@@ -49,6 +49,41 @@ pub struct ScenarioFile {
     pub per_unit: BTreeMap<String, f64>,
     #[serde(default, rename = "plot", skip_serializing_if = "Vec::is_empty")]
     pub plots: Vec<PlotFile>,
+    /// Profiles along the chain: per position bin, the extremes of an indexed output over the run.
+    #[serde(default, rename = "profile", skip_serializing_if = "Vec::is_empty")]
+    pub profiles: Vec<ProfileFile>,
+}
+
+/// One `[[profile]]` table: the largest and smallest value of an indexed output seen at each
+/// position, with the positions given by another indexed output of the same size.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ProfileFile {
+    /// The file name of the result (`profiles/NAME.csv`); defaults to `value`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub title: Option<String>,
+    /// The indexed output whose extremes are kept, e.g. `"T_link"`.
+    pub value: String,
+    /// The indexed output giving each element's position, e.g. `"X_link"`.
+    pub position: String,
+    /// Positions range over `[0, length)`, in the position output's unit.
+    pub length: f64,
+    /// Number of equal bins over `[0, length)`.
+    pub bins: u64,
+    /// Per-unit base of the value (e.g. the proof load), in its SI unit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<f64>,
+    /// Samples before this time (s) are not used, to skip the start-up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<f64>,
+    /// Positions marked with vertical lines in the plot (race boundaries, sprockets).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub marks: Vec<f64>,
+    /// One label per mark; defaults to the positions.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mark_labels: Vec<String>,
 }
 
 /// The integration method's name in a scenario file.
@@ -206,6 +241,32 @@ pub struct PlotSpec {
     pub per_unit: bool,
 }
 
+/// The largest number of bins a profile may have.
+pub const MAX_BINS: u64 = 10_000_000;
+
+/// A checked `[[profile]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProfileSpec {
+    /// The file name stem of its results.
+    pub name: String,
+    pub title: String,
+    /// The indexed outputs of the value and of the positions, by index into the system's.
+    pub value: usize,
+    pub position: usize,
+    pub value_name: String,
+    pub position_name: String,
+    pub value_unit: String,
+    pub position_unit: String,
+    /// The number of elements of both outputs.
+    pub size: usize,
+    pub length: f64,
+    pub bins: usize,
+    pub base: Option<f64>,
+    pub from: f64,
+    /// (position, label) of each mark.
+    pub marks: Vec<(f64, String)>,
+}
+
 /// A checked scenario with its system, ready to run.
 pub struct Prepared {
     pub name: String,
@@ -220,6 +281,7 @@ pub struct Prepared {
     pub settings: Settings,
     pub signals: Vec<Signal>,
     pub plots: Vec<PlotSpec>,
+    pub profiles: Vec<ProfileSpec>,
     /// The scenario with the overrides merged in.
     pub effective: ScenarioFile,
     pub source: Source,
@@ -252,6 +314,7 @@ impl Prepared {
             settings,
             signals,
             plots,
+            profiles: Vec::new(),
             effective,
             source: Source { origin: name.to_string(), base_dir: PathBuf::from("."), stem: name.to_string(), text: String::new() },
             overrides: Overrides::default(),
@@ -663,6 +726,8 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
     }
 
+    let profiles = check_profiles(&file, &origin, &*sys)?;
+
     let system_path = if system::is_model_path(&file.system) {
         let p = Path::new(&file.system);
         let p = if p.is_absolute() { p.to_path_buf() } else { source.base_dir.join(p) };
@@ -681,10 +746,105 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         settings,
         signals,
         plots,
+        profiles,
         effective: file,
         source,
         overrides,
     })
+}
+
+/// Checks the `[[profile]]` tables against the system's indexed outputs.
+fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System) -> Result<Vec<ProfileSpec>, String> {
+    let names = sys.array_output_names();
+    let units = sys.array_output_units();
+    let sizes = sys.array_output_sizes();
+    let mut out: Vec<ProfileSpec> = Vec::new();
+    for (p, pf) in file.profiles.iter().enumerate() {
+        let name = pf.name.clone().unwrap_or_else(|| pf.value.clone());
+        let what = format!("{origin}: [[profile]] #{} \"{name}\"", p + 1);
+        let find = |key: &str, v: &str| -> Result<usize, String> {
+            names.iter().position(|n| n == v).ok_or_else(|| {
+                let scalar = if sys.output_names().iter().any(|o| o == v) {
+                    format!(" (`{v}` is a scalar output; a profile needs an indexed output, `output {v}[i]` in a loop)")
+                } else {
+                    String::new()
+                };
+                format!(
+                    "{what}: {key} = \"{v}\": `{}` has no indexed output `{v}`{scalar}; its indexed outputs are: {}",
+                    sys.name(),
+                    list_names(&names)
+                )
+            })
+        };
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')) || name.starts_with('.') {
+            return Err(format!("{what}: name = \"{name}\": a profile name is a file name of letters, digits, `_`, `-` and `.`"));
+        }
+        if out.iter().any(|o| o.name == name) {
+            return Err(format!("{what}: name = \"{name}\": two profiles have this name; give one a `name`"));
+        }
+        let value = find("value", &pf.value)?;
+        let position = find("position", &pf.position)?;
+        if sizes[value] != sizes[position] {
+            return Err(format!(
+                "{what}: position = \"{}\": it has {} elements, but value = \"{}\" has {}; they must be indexed alike",
+                pf.position, sizes[position], pf.value, sizes[value]
+            ));
+        }
+        if !(pf.length.is_finite() && pf.length > 0.0) {
+            return Err(format!("{what}: length = {}: must be a positive number (positions range over [0, length))", pf.length));
+        }
+        if pf.bins < 1 || pf.bins > MAX_BINS {
+            return Err(format!("{what}: bins = {}: must be a whole number from 1 to {MAX_BINS}", pf.bins));
+        }
+        if let Some(b) = pf.base {
+            if !(b.is_finite() && b != 0.0) {
+                return Err(format!("{what}: base = {b}: a base must be a finite, non-zero number"));
+            }
+        }
+        let from = pf.from.unwrap_or(0.0);
+        if !(from.is_finite() && from >= 0.0) {
+            return Err(format!("{what}: from = {from}: must be a time of zero or more seconds"));
+        }
+        if from > file.t_end {
+            return Err(format!("{what}: from = {from}: the run ends at t_end = {}, so nothing would be recorded", file.t_end));
+        }
+        for &m in &pf.marks {
+            if !(m.is_finite() && (0.0..=pf.length).contains(&m)) {
+                return Err(format!("{what}: marks = [.. {m} ..]: a mark must be a position in [0, length = {}]", pf.length));
+            }
+        }
+        if !pf.mark_labels.is_empty() && pf.mark_labels.len() != pf.marks.len() {
+            return Err(format!(
+                "{what}: mark_labels: {} labels for {} marks; give one label per mark or none",
+                pf.mark_labels.len(),
+                pf.marks.len()
+            ));
+        }
+        let marks = pf
+            .marks
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| (m, pf.mark_labels.get(k).cloned().unwrap_or_else(|| crate::plot::format_tick(m))))
+            .collect();
+        let title = pf.title.clone().unwrap_or_else(|| format!("largest {} along {}", pf.value, pf.position));
+        out.push(ProfileSpec {
+            name,
+            title,
+            value,
+            position,
+            value_name: pf.value.clone(),
+            position_name: pf.position.clone(),
+            value_unit: units.get(value).cloned().unwrap_or_default(),
+            position_unit: units.get(position).cloned().unwrap_or_default(),
+            size: sizes[value],
+            length: pf.length,
+            bins: pf.bins as usize,
+            base: pf.base,
+            from,
+            marks,
+        });
+    }
+    Ok(out)
 }
 
 /// The folder of the built-in scenarios: `scenarios/` of the workspace this binary was built from,

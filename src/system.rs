@@ -67,6 +67,25 @@ pub trait System {
         None
     }
 
+    /// The indexed outputs (`output NAME[i]` inside a model loop), one array of values each. The
+    /// defaults describe a system without any.
+    fn array_output_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+    /// One unit per indexed output, in the order of [`System::array_output_names`].
+    fn array_output_units(&self) -> Vec<String> {
+        Vec::new()
+    }
+    /// The number of elements of each indexed output at the current parameters.
+    fn array_output_sizes(&self) -> Vec<usize> {
+        Vec::new()
+    }
+    /// Writes every element of indexed output `k` into `y[..array_output_sizes()[k]]`. Panics if
+    /// there is no indexed output `k` or `y` is too short.
+    fn array_output(&self, k: usize, _t: f64, _x: &[f64], _u: &[f64], _y: &mut [f64]) {
+        panic!("`{}` has no indexed output {k}", self.name())
+    }
+
     /// Number of event functions.
     fn n_events(&self) -> usize {
         0
@@ -198,6 +217,18 @@ impl System for Compiled {
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.0.eval_outputs(t, x, u, y)
     }
+    fn array_output_names(&self) -> Vec<String> {
+        self.0.array_outputs().iter().map(|o| o.name.to_string()).collect()
+    }
+    fn array_output_units(&self) -> Vec<String> {
+        self.0.array_outputs().iter().map(|o| o.unit.to_string()).collect()
+    }
+    fn array_output_sizes(&self) -> Vec<usize> {
+        (0..self.0.array_outputs().len()).map(|k| self.0.array_output_len(k)).collect()
+    }
+    fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
+        self.0.eval_array_output(k, t, x, u, y)
+    }
     fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
         self.0.init_events(t, x, u)
     }
@@ -319,6 +350,18 @@ impl System for Loaded {
     }
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.model.outputs(t, x, u, &self.params, y)
+    }
+    fn array_output_names(&self) -> Vec<String> {
+        self.model.model.array_outputs.iter().map(|o| o.name.clone()).collect()
+    }
+    fn array_output_units(&self) -> Vec<String> {
+        self.model.model.array_outputs.iter().map(|o| o.unit.clone()).collect()
+    }
+    fn array_output_sizes(&self) -> Vec<usize> {
+        (0..self.model.model.array_outputs.len()).map(|k| self.model.array_output_len(k, &self.params)).collect()
+    }
+    fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
+        self.model.array_output(k, t, x, u, &self.params, y)
     }
     fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
         self.model.init_events(t, x, u, &mut self.params)

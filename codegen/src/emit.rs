@@ -930,6 +930,17 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         })
         .collect();
 
+    let meta_array_outputs: Vec<TokenStream> = model
+        .array_outputs
+        .iter()
+        .map(|o| {
+            let (name, unit, doc) = (&o.name, &o.unit, &o.doc);
+            let size = &model.params[o.size as usize].name;
+            quote!(crate::meta::ArrayOutputMeta { name: #name, unit: #unit, doc: #doc, size: #size },)
+        })
+        .collect();
+    let n_array_outputs = model.array_outputs.len();
+
     // Tables.
     let tables: Vec<TokenStream> = model
         .tables
@@ -1192,6 +1203,42 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         quote!(#sums #(#lets)* #(#assigns)*)
     };
 
+    // Indexed outputs: one arm per output, a loop over its elements like a sum's.
+    let array_output_arms: Vec<TokenStream> = model
+        .array_outputs
+        .iter()
+        .enumerate()
+        .map(|(k, o)| {
+            let expr = o.expr;
+            let sums = sum_defs(&ctx, model, &[expr]);
+            let n = &ctx.size_locals[&o.size];
+            let lp = elem_loop(&ctx, arena, o.size, &[expr], &|em: &Emitter| {
+                let v = em.expr(expr);
+                quote!(y[i] = #v;)
+            });
+            let lit = proc_macro2::Literal::usize_unsuffixed(k);
+            let c = format!("@@{}[i] ({})", o.name, o.origin);
+            quote! {
+                #lit => {
+                    #[doc = #c]
+                    let y = &mut y[..#n];
+                    #sums
+                    #lp
+                }
+            }
+        })
+        .collect();
+    let array_output_lens: Vec<TokenStream> = model
+        .array_outputs
+        .iter()
+        .enumerate()
+        .map(|(k, o)| {
+            let lit = proc_macro2::Literal::usize_unsuffixed(k);
+            let f = rust_ident(&model.params[o.size as usize].name);
+            quote!(#lit => p.#f as usize,)
+        })
+        .collect();
+
     // Events.
     let event_values_body = {
         let mut em = Emitter::new(arena, &ctx);
@@ -1362,6 +1409,11 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             pub const OUTPUTS: &[crate::meta::OutputMeta] = &[#(#meta_outputs)*];
             /// Number of outputs.
             pub const N_OUTPUTS: usize = #n_outputs;
+            /// Indexed outputs (`output NAME[i]` in a loop), in declaration order; each has as many
+            /// elements as its size parameter.
+            pub const ARRAY_OUTPUTS: &[crate::meta::ArrayOutputMeta] = &[#(#meta_array_outputs)*];
+            /// Number of indexed outputs.
+            pub const N_ARRAY_OUTPUTS: usize = #n_array_outputs;
             /// Discrete variables (fields of [`Params`]), in declaration order.
             pub const DISCRETES: &[crate::meta::DiscreteMeta] = &[#(#meta_discretes)*];
             /// Number of discrete variables.
@@ -1446,6 +1498,26 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 #outputs_body
             }
 
+            /// The number of elements of indexed output `k` at these parameters. Panics if
+            /// `k >= N_ARRAY_OUTPUTS`.
+            pub fn array_output_len(k: usize, p: &Params) -> usize {
+                match k {
+                    #(#array_output_lens)*
+                    _ => panic!("`{}` has {} indexed outputs; there is no output {}", NAME, N_ARRAY_OUTPUTS, k),
+                }
+            }
+
+            /// Writes every element of indexed output `k` (`ARRAY_OUTPUTS[k]`) into
+            /// `y[..array_output_len(k, p)]`, element `i` (0-based) at `y[i]`. Panics if
+            /// `k >= N_ARRAY_OUTPUTS` or `y` is too short.
+            pub fn array_output(k: usize, t: f64, x: &[f64], u: &[f64], p: &Params, y: &mut [f64]) {
+                #reads
+                match k {
+                    #(#array_output_arms)*
+                    _ => panic!("`{}` has {} indexed outputs; there is no output {}", NAME, N_ARRAY_OUTPUTS, k),
+                }
+            }
+
             /// The event functions: event `k` fires when `g[k]` crosses from below zero to zero or
             /// above (`g.len() == N_EVENTS`).
             pub fn event_values(t: f64, x: &[f64], u: &[f64], p: &Params, g: &mut [f64]) {
@@ -1499,6 +1571,9 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 fn jacobian(&self, t: f64, x: &[f64], u: &[f64], values: &mut [f64]) { jacobian(t, x, u, &self.p, values) }
                 fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) { jacobian_pattern(&self.p) }
                 fn eval_outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) { outputs(t, x, u, &self.p, y) }
+                fn array_outputs(&self) -> &'static [crate::meta::ArrayOutputMeta] { ARRAY_OUTPUTS }
+                fn array_output_len(&self, k: usize) -> usize { array_output_len(k, &self.p) }
+                fn eval_array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) { array_output(k, t, x, u, &self.p, y) }
                 fn initial_state(&self, x: &mut [f64]) { initial_state(&self.p, x) }
                 fn discretes(&self) -> &'static [crate::meta::DiscreteMeta] { DISCRETES }
                 fn discrete_values(&self, d: &mut [f64]) { discrete_values(&self.p, d) }

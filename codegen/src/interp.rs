@@ -37,6 +37,8 @@ pub struct Interpreted {
     scalar_jac: Tape,
     loop_jac: Vec<Tape>,
     outputs: Tape,
+    /// One tape per indexed output, relative to the running element.
+    array_outputs: Vec<Tape>,
     inits: Tape,
     loop_inits: Vec<Tape>,
     /// Every event function.
@@ -52,6 +54,8 @@ pub struct Interpreted {
     sums_rhs: Vec<u32>,
     sums_jac: Vec<u32>,
     sums_outputs: Vec<u32>,
+    /// The sums each indexed output needs.
+    sums_array_outputs: Vec<Vec<u32>>,
     sums_inits: Vec<u32>,
     sums_events: Vec<u32>,
     /// The dense scalar-row entries (`Col::Range`): row state, array state, and the tape of each
@@ -127,6 +131,7 @@ impl Interpreted {
         let sums_rhs = all(model.equations.iter().chain(model.loops.iter().flat_map(|l| l.equations.iter())).map(|e| e.rhs).collect());
         let sums_jac = all(structure.scalar_rows.iter().chain(structure.loops.iter().flat_map(|l| l.rows.iter())).flat_map(|r| r.entries.iter().map(|e| e.1)).collect());
         let sums_outputs = all(model.outputs.iter().map(|o| o.expr).collect());
+        let sums_array_outputs = model.array_outputs.iter().map(|o| arena.sums_needed(&[o.expr])).collect();
         let sums_inits = all(model.inits.iter().chain(model.loops.iter().flat_map(|l| l.inits.iter())).map(|e| e.rhs).collect());
         let sums_events = all(model
             .events
@@ -140,6 +145,7 @@ impl Interpreted {
             .map(|lr| Tape::new(arena, &lr.rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect::<Vec<_>>()))
             .collect();
         let outputs = Tape::new(arena, &model.outputs.iter().map(|o| o.expr).collect::<Vec<_>>());
+        let array_outputs = model.array_outputs.iter().map(|o| Tape::new(arena, &[o.expr])).collect();
         let inits = Tape::new(arena, &model.inits.iter().map(|o| o.rhs).collect::<Vec<_>>());
         let loop_inits = model.loops.iter().map(|l| Tape::new(arena, &l.inits.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
         let tables = model.tables.iter().map(|t| t.data.clone()).collect();
@@ -159,6 +165,7 @@ impl Interpreted {
             scalar_jac,
             loop_jac,
             outputs,
+            array_outputs,
             inits,
             loop_inits,
             event_g,
@@ -169,6 +176,7 @@ impl Interpreted {
             sums_rhs,
             sums_jac,
             sums_outputs,
+            sums_array_outputs,
             sums_inits,
             sums_events,
             range_jac,
@@ -392,6 +400,33 @@ impl Interpreted {
         self.eval_sums(&self.sums_outputs, &offsets, t, x, u, p, regs, &mut sums);
         let env = self.env(&offsets, t, x, u, p, &sums);
         self.outputs.eval(&mut |v| env.get(v), &self.tables, regs, y);
+    }
+
+    /// The number of elements of indexed output `k` at these parameters (its size parameter).
+    /// Panics if there is no indexed output `k`.
+    pub fn array_output_len(&self, k: usize, p: &ParamValues) -> usize {
+        self.model.size_of(&p.scalars, self.model.array_outputs[k].size)
+    }
+
+    /// Writes every element of indexed output `k` into `y[..array_output_len(k, p)]`, element `i`
+    /// (0-based) at `y[i]`, in increasing element order as the generated code does. Panics if
+    /// there is no indexed output `k` or `y` is too short.
+    pub fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], p: &ParamValues, y: &mut [f64]) {
+        let n = self.array_output_len(k, p);
+        assert!(y.len() >= n, "indexed output `{}` has {n} elements, but `y` has room for {}", self.model.array_outputs[k].name, y.len());
+        let (offsets, _) = self.layout(p);
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, _) = &mut *scratch;
+        let mut sums = self.sum_values.borrow_mut();
+        self.eval_sums(&self.sums_array_outputs[k], &offsets, t, x, u, p, regs, &mut sums);
+        let mut env = self.env(&offsets, t, x, u, p, &sums);
+        env.n = n;
+        let mut one = [0.0];
+        for (i, yi) in y.iter_mut().take(n).enumerate() {
+            env.i = i;
+            self.array_outputs[k].eval(&mut |v| env.get(v), &self.tables, regs, &mut one);
+            *yi = one[0];
+        }
     }
 
     pub fn initial_state(&self, p: &ParamValues, x: &mut [f64]) {

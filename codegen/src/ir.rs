@@ -83,6 +83,21 @@ pub struct OutputInfo {
     pub origin: Origin,
 }
 
+/// An indexed output `output NAME[i]: UNIT = EXPR` of a `for i in 1..size` loop: one value per
+/// element, `expr` relative to the running element as a loop equation's right-hand side is.
+#[derive(Clone, Debug)]
+pub struct ArrayOutputInfo {
+    pub name: String,
+    pub unit: String,
+    pub doc: String,
+    /// The index of the size parameter of the loop.
+    pub size: u32,
+    /// Whether the loop was written `cyclic` (offsets in `expr` wrap modulo the size).
+    pub cyclic: bool,
+    pub expr: ExprId,
+    pub origin: Origin,
+}
+
 /// A discrete variable: constant between events, changed only by [`EventInfo`] assignments.
 #[derive(Clone, Debug)]
 pub struct DiscreteInfo {
@@ -152,6 +167,8 @@ pub struct FlatModel {
     /// Scalar states first, in declaration order, then arrays: this is also the state layout.
     pub states: Vec<StateInfo>,
     pub outputs: Vec<OutputInfo>,
+    /// The top-level model's indexed outputs, in declaration order.
+    pub array_outputs: Vec<ArrayOutputInfo>,
     pub equations: Vec<Equation>,
     pub inits: Vec<Equation>,
     pub loops: Vec<Loop>,

@@ -95,6 +95,7 @@ struct Lowerer<'p> {
     states: Vec<StateInfo>,
     tables: Vec<TableInfo>,
     outputs: Vec<OutputInfo>,
+    array_outputs: Vec<ArrayOutputInfo>,
     equations: Vec<Equation>,
     inits: Vec<Equation>,
     loops: Vec<Loop>,
@@ -173,6 +174,7 @@ impl<'p> Lowerer<'p> {
             states: Vec::new(),
             tables: Vec::new(),
             outputs: Vec::new(),
+            array_outputs: Vec::new(),
             equations: Vec::new(),
             inits: Vec::new(),
             loops: Vec::new(),
@@ -486,7 +488,7 @@ impl<'p> Lowerer<'p> {
                         let name = target.name.parts[0].name.clone();
                         self.instances[inst].names.insert(name, Sym::Let(LetRef { value: value.clone(), looped: None }));
                     }
-                    Item::Output { decl, value } => {
+                    Item::Output { decl, value, .. } => {
                         self.instances[inst].names.insert(decl.name.name.clone(), Sym::Output(value.clone()));
                     }
                     Item::Discrete { decl, init } => {
@@ -709,7 +711,25 @@ impl<'p> Lowerer<'p> {
         // Root outputs.
         let m = self.model_of(0);
         for item in &m.items {
-            if let Item::Output { decl, value } = item {
+            if let Item::For(f) = item {
+                let size = self.loop_size(0, f)?;
+                let env = LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
+                for it in &f.items {
+                    if let Item::Output { decl, value, .. } = it {
+                        let expr = self.expr(0, value, Some(&env))?;
+                        self.array_outputs.push(ArrayOutputInfo {
+                            name: decl.name.name.clone(),
+                            unit: unit_text(&decl.unit),
+                            doc: decl.doc.clone().unwrap_or_default(),
+                            size,
+                            cyclic: f.cyclic,
+                            expr,
+                            origin: self.origin(0, decl.span),
+                        });
+                    }
+                }
+            }
+            if let Item::Output { decl, value, .. } = item {
                 let expr = self.expr(0, value, None)?;
                 self.outputs.push(OutputInfo {
                     name: decl.name.name.clone(),
@@ -1278,6 +1298,7 @@ impl<'p> Lowerer<'p> {
             inputs: self.inputs,
             states: self.states,
             outputs: self.outputs,
+            array_outputs: self.array_outputs,
             equations: self.equations,
             inits: self.inits,
             loops: self.loops,

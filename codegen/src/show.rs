@@ -113,6 +113,15 @@ pub fn show(model: &FlatModel) -> String {
             let _ = writeln!(s, "  {}: {} = {}", o.name, o.unit, display(&model.arena, o.expr, &name));
         }
     }
+    if !model.array_outputs.is_empty() {
+        let _ = writeln!(s, "\nindexed outputs:");
+        for o in &model.array_outputs {
+            let size = &model.params[o.size as usize].name;
+            let cyclic = if o.cyclic { " cyclic" } else { "" };
+            let _ = writeln!(s, "  for i in 1..{size}{cyclic}:");
+            let _ = writeln!(s, "    {}[i]: {} = {}  {}", o.name, o.unit, display(&model.arena, o.expr, &name), o.doc);
+        }
+    }
     if !model.events.is_empty() {
         let _ = writeln!(s, "\nevents (event k fires when its g crosses from below zero to zero or above):");
         for (k, e) in model.events.iter().enumerate() {

@@ -324,6 +324,8 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
         .map(|k| model.arena.sum_info(k))
         .map(|info| (info.size, info.body))
         .collect();
+    // Indexed outputs too.
+    spans.extend(model.array_outputs.iter().map(|o| (o.size, o.expr)));
     for r in &scalar_rows {
         for (c, d) in &r.entries {
             if let Col::Range(a) = c {

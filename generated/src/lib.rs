@@ -47,6 +47,17 @@ pub mod meta {
         pub doc: &'static str,
     }
 
+    /// An indexed output, `output NAME[i]: UNIT = EXPR "doc"` in a `for i in 1..SIZE` loop: one
+    /// value per element, as many elements as the size parameter `size`.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct ArrayOutputMeta {
+        pub name: &'static str,
+        pub unit: &'static str,
+        pub doc: &'static str,
+        /// The size parameter giving the number of elements.
+        pub size: &'static str,
+    }
+
     /// A discrete variable: constant between events, changed by the model's `when` blocks.
     #[derive(Clone, Copy, Debug, PartialEq)]
     pub struct DiscreteMeta {
@@ -81,6 +92,17 @@ pub trait Model: Send + Sync + std::fmt::Debug {
     fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>);
     fn eval_outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]);
     fn initial_state(&self, x: &mut [f64]);
+
+    // Indexed outputs.
+
+    /// The indexed outputs (`output NAME[i]` inside a loop), in declaration order.
+    fn array_outputs(&self) -> &'static [meta::ArrayOutputMeta];
+    /// The number of elements of indexed output `k` at the current parameters (the value of its
+    /// size parameter). Panics if `k >= array_outputs().len()`.
+    fn array_output_len(&self, k: usize) -> usize;
+    /// Writes every element of indexed output `k` into `y[..array_output_len(k)]` (element `i`,
+    /// 0-based, at `y[i]`); no allocation. Panics if `k` is out of range or `y` is too short.
+    fn eval_array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]);
 
     // Discrete logic. The discrete variables live in the model object beside the parameters;
     // `set` and `get` accept their names too.

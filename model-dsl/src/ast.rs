@@ -113,8 +113,9 @@ pub enum Item {
     Input { decl: Decl, default: Expr },
     /// `state NAME[size]: UNIT = EXPR "doc"`; the optional value is the initial value.
     State { decl: Decl, init: Option<Expr> },
-    /// `output NAME: UNIT = EXPR "doc"`.
-    Output { decl: Decl, value: Expr },
+    /// `output NAME: UNIT = EXPR "doc"`, or, inside a `for i` block, the indexed output
+    /// `output NAME[i]: UNIT = EXPR "doc"` with one value per element; `index` is the written index.
+    Output { decl: Decl, index: Option<Expr>, value: Expr },
     /// `let NAME: UNIT = EXPR` or, inside a `for` block, `let NAME[i] = EXPR`.
     Let { target: Target, unit: Option<UnitExpr>, value: Expr, span: Span },
     /// `der(TARGET) = EXPR`.

@@ -179,7 +179,7 @@ pub fn describe(rule: Rule) -> &'static str {
         // Silent rules never appear in errors, but the enum has them.
         Rule::ident_char => "a letter, digit or `_`",
         Rule::item => "an item",
-        Rule::for_member => "`let`, `der` or `init`",
+        Rule::for_member => "`let`, `der`, `init` or `output`",
         Rule::lagrangian_member => "a `lagrangian` entry",
         Rule::unit_atom => "a unit",
         Rule::prefix_op => "`-` or `not`",

@@ -320,10 +320,11 @@ impl<'t> Lowerer<'t> {
             }
             Rule::output_item => {
                 let name = self.ident(k.expect(Rule::ident)?);
+                let index = k.opt(Rule::index_arg).map(|p| self.index(p)).transpose()?;
                 let unit = Some(self.unit(k.expect(Rule::unit)?)?);
                 let value = self.expr(k.expect(Rule::expr)?)?;
                 let doc = self.opt_doc(&mut k)?;
-                Item::Output { decl: Decl { name, size: None, unit, doc, span }, value }
+                Item::Output { decl: Decl { name, size: None, unit, doc, span }, index, value }
             }
             Rule::let_item => {
                 let target = self.let_target(k.expect(Rule::let_target)?)?;

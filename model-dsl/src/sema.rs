@@ -1031,6 +1031,52 @@ impl<'a> Checker<'a> {
         if node.kind == Kind::Let {
             self.check_let_target(node);
         }
+        if node.kind == Kind::Output {
+            self.check_output_target(node);
+        }
+    }
+
+    /// Checks how an output is indexed: `output NAME[i]` by the loop variable inside a `for` block,
+    /// a plain `output NAME` outside loops.
+    fn check_output_target(&mut self, node: &DefNode<'a>) {
+        let model = self.model;
+        let Some(index) = find_output_index(&model.items, node.name_span) else { return };
+        match (node.lp, index) {
+            (None, Some(idx)) => {
+                self.error(
+                    idx.span,
+                    format!("`{}` is an indexed output outside a `for` block", node.name),
+                    "expected no index here",
+                );
+                self.note(format!(
+                    "an indexed output, `output {}[i]: UNIT = ...`, is defined inside `for i in 1..n {{ ... }}`, one value per element",
+                    node.name
+                ));
+            }
+            (Some(f), None) => {
+                let var = &f.var.name;
+                self.error(
+                    node.name_span,
+                    format!(
+                        "an output inside a `for` block must be indexed by the loop variable `{var}`"
+                    ),
+                    format!("expected `{}[{var}]`", node.name),
+                );
+                self.note("a scalar output is declared outside loops; use a `sum` there to reduce an array");
+            }
+            (Some(f), Some(idx)) => {
+                let is_var = matches!(&idx.kind, ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == f.var.name);
+                if !is_var {
+                    let var = &f.var.name;
+                    self.error(
+                        idx.span,
+                        format!("an output inside a `for` block defines element `{var}`"),
+                        format!("expected `{}[{var}]`", node.name),
+                    );
+                }
+            }
+            (None, None) => {}
+        }
     }
 
     /// Checks how a let is indexed: by the loop variable inside a `for` block, not at all outside.
@@ -2467,6 +2513,18 @@ impl<'a> Checker<'a> {
                 }
             }
         }
+        if sym.kind == Kind::Output && sym.size.is_some() {
+            self.error(
+                path.span,
+                format!("`{}` is an indexed output; it cannot be used in an expression", id.name),
+                "an indexed output is only recorded",
+            );
+            self.note(format!(
+                "define the value as an indexed let, `let {}_v[i] = ...`, and use it both here and in the output",
+                id.name
+            ));
+            return Val::unknown();
+        }
         if sym.kind == Kind::Table {
             self.error(
                 path.span,
@@ -2521,6 +2579,11 @@ impl<'a> Checker<'a> {
         let shown = format!("{}.{}", comp.name, member.name);
         if cx.rule != Rule::Any {
             self.not_constant(span, cx.rule, &format!("`{shown}`"));
+            return Val::unknown();
+        }
+        if sym.kind == Kind::Output && sym.size.is_some() {
+            self.error(span, format!("`{shown}` is an indexed output of a component"), "expected a value");
+            self.note("an indexed output is only recorded; give the component a scalar output, e.g. a `sum`");
             return Val::unknown();
         }
         if sym.kind == Kind::Table {
@@ -2804,9 +2867,11 @@ fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out: &mut Vec<
                 has_init: init.is_some(),
                 ..plain(&decl.name, Kind::State, decl.unit.as_ref(), decl.size.as_ref())
             }),
-            Item::Output { decl, .. } => {
-                out.push(plain(&decl.name, Kind::Output, decl.unit.as_ref(), decl.size.as_ref()))
-            }
+            Item::Output { decl, index, .. } => out.push(Pending {
+                lp,
+                indexed: index.is_some() && lp.is_some(),
+                ..plain(&decl.name, Kind::Output, decl.unit.as_ref(), decl.size.as_ref())
+            }),
             Item::Let { target, unit, .. } => {
                 if let Some(name) = target.name.parts.first() {
                     out.push(Pending {
@@ -2867,13 +2932,13 @@ fn collect_defs<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out: &mut Vec<D
                     });
                 }
             }
-            Item::Output { decl, value } => out.push(DefNode {
+            Item::Output { decl, index, value } => out.push(DefNode {
                 name: decl.name.name.clone(),
                 kind: Kind::Output,
                 name_span: decl.name.span,
                 value,
                 lp,
-                indexed: false,
+                indexed: index.is_some() && lp.is_some(),
                 primary: false,
                 declared: decl.unit.as_ref(),
             }),
@@ -2890,6 +2955,15 @@ fn find_let_target(items: &[Item], span: Span) -> Option<&Target> {
             Some(target)
         }
         Item::For(f) => find_let_target(&f.items, span),
+        _ => None,
+    })
+}
+
+/// The written index of the output whose name is at `span`: `Some(None)` for a plain output.
+fn find_output_index(items: &[Item], span: Span) -> Option<Option<&Expr>> {
+    items.iter().find_map(|item| match item {
+        Item::Output { decl, index, .. } if decl.name.span == span => Some(index.as_ref()),
+        Item::For(f) => find_output_index(&f.items, span),
         _ => None,
     })
 }

@@ -462,7 +462,7 @@ fn check_item_spans(text: &str, item: &Item) {
     match item {
         Item::Param { decl, default: e }
         | Item::Input { decl, default: e }
-        | Item::Output { decl, value: e } => {
+        | Item::Output { decl, value: e, .. } => {
             let t = item_text(decl.span);
             assert!(t.contains(&text[e.span.start..e.span.end]));
             check_expr_spans(text, e);
@@ -892,10 +892,10 @@ fn error_if_without_else() {
 }
 
 #[test]
-fn error_output_in_for_block() {
+fn error_param_in_for_block() {
     insta::assert_snapshot!(
-        "output_in_for_block",
-        syntax_error("model m {\n    for i in 1..3 {\n        output y: m = x[i]\n    }\n}\n")
+        "param_in_for_block",
+        syntax_error("model m {\n    for i in 1..3 {\n        param y: m = 1\n    }\n}\n")
     );
 }
 
