@@ -37,17 +37,57 @@ fn state_index(m: &Interpreted, name: &str) -> usize {
 
 fn eval_at(m: &Interpreted, e: codegen::expr::ExprId, p: &ParamValues, x: &[f64], u: &[f64]) -> f64 {
     let tables: Vec<_> = m.model.tables.iter().map(|t| t.data.clone()).collect();
+    let (offsets, _) = m.layout(p);
+    value_at(m, e, p, x, u, &offsets, &tables, None)
+}
+
+/// Evaluates `e` with array elements resolved at element `row` (0-based) of a reduction, and
+/// reductions (`Var::Sum`, as in the drives loaded by a chain's tooth forces) summed element by
+/// element: an evaluator independent of the interpreter's tapes.
+#[allow(clippy::too_many_arguments)]
+fn value_at(
+    m: &Interpreted,
+    e: codegen::expr::ExprId,
+    p: &ParamValues,
+    x: &[f64],
+    u: &[f64],
+    offsets: &[usize],
+    tables: &[codegen::table::TableData],
+    row: Option<(usize, usize)>,
+) -> f64 {
+    use codegen::sparsity::resolve;
+    let arena = &m.model.arena;
     eval(
-        &m.model.arena,
+        arena,
         e,
         &mut |v| match v {
             Var::Param(k) => p.scalars[k as usize],
-            Var::State(s) => x[s as usize],
+            Var::ParamElem(k, idx) => {
+                let (i, _) = row.unwrap_or((0, 0));
+                let arr = &p.arrays[k as usize];
+                arr[resolve(idx, i, arr.len())]
+            }
+            Var::State(s) => x[offsets[s as usize]],
+            Var::StateElem(s, idx) => {
+                let (i, _) = row.unwrap_or((0, 0));
+                let n = m.model.size_of(&p.scalars, m.model.states[s as usize].size.unwrap_or(0));
+                x[offsets[s as usize] + resolve(idx, i, n)]
+            }
+            Var::LoopIndexAt(k) => {
+                let (i, n) = row.unwrap_or((0, 1));
+                (resolve(codegen::expr::Index::Loop(k), i, n) + 1) as f64
+            }
+            Var::Discrete(k) => p.discretes[k as usize],
             Var::Input(k) => u[k as usize],
             Var::Time => 0.0,
+            Var::Sum(k) => {
+                let info = arena.sum_info(k).clone();
+                let n = m.model.size_of(&p.scalars, info.size);
+                (0..n).map(|i| value_at(m, info.body, p, x, u, offsets, tables, Some((i, n)))).sum()
+            }
             _ => f64::NAN,
         },
-        &tables,
+        tables,
     )
 }
 

@@ -13,8 +13,16 @@ use common::*;
 fn reduced(name: &str) -> Vec<(&'static str, f64)> {
     match name {
         "chain" => vec![("n", 12.0)],
+        "chain_sprocket" => vec![("n", 40.0)],
+        "afc_fluid_coupling" => vec![("chain.n", 40.0)],
         _ => vec![],
     }
+}
+
+/// A generator of its own for each model, so that adding a model file does not move the random
+/// points of the others.
+fn rng_for(seed: u64, name: &str) -> Rng {
+    Rng::new(name.bytes().fold(seed, |h, b| h.wrapping_mul(131).wrapping_add(b as u64)))
 }
 
 /// A random point near the initial state: arrays are perturbed a little relative to their spacing so
@@ -58,9 +66,9 @@ fn every_model_file_is_compiled_in() {
 
 #[test]
 fn generated_jacobian_matches_central_differences() {
-    let mut rng = Rng::new(7);
     for f in model_files() {
         let m = interpret(&f);
+        let mut rng = rng_for(7, &m.model.name);
         let sets = reduced(&m.model.name);
         let p = params_with(&m, &sets);
         let g = generated_with(&m.model.name, &sets);
@@ -92,8 +100,10 @@ fn generated_jacobian_matches_central_differences() {
                     let fd = (fp[r] - fm[r]) / (2.0 * h);
                     let scale = f0[r].abs().max(fd.abs()).max(dense[r * n + c].abs());
                     let row_scale: f64 = (0..n).map(|k| dense[r * n + k].abs()).fold(0.0, f64::max);
+                    // Rounding in the differences: a few ulps of the function values over 2h.
+                    let rounding = 16.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs() + f0[r].abs()) / (2.0 * h);
                     assert!(
-                        close(fd, dense[r * n + c], 1e-5, 1e-7 * row_scale + 1e-9 * scale + 1e-12),
+                        close(fd, dense[r * n + c], 1e-5, 1e-7 * row_scale + 1e-9 * scale + rounding + 1e-12),
                         "{}: d der({})/d {}: finite difference {fd:e}, generated {:e}",
                         m.model.name,
                         r,
@@ -108,9 +118,9 @@ fn generated_jacobian_matches_central_differences() {
 
 #[test]
 fn interpreted_and_generated_agree() {
-    let mut rng = Rng::new(11);
     for f in model_files() {
         let m = interpret(&f);
+        let mut rng = rng_for(11, &m.model.name);
         let sets = reduced(&m.model.name);
         let p = params_with(&m, &sets);
         let g = generated_with(&m.model.name, &sets);

@@ -24,7 +24,11 @@ fn both(name: &str, sets: &[(&str, f64)]) -> (Box<dyn System>, Box<dyn System>) 
 #[test]
 fn compiled_and_loaded_agree_on_every_model() {
     for &name in generated::NAMES {
-        let sets: &[(&str, f64)] = if name == "chain" { &[("n", 3.0)] } else { &[] };
+        let sets: &[(&str, f64)] = match name {
+            "chain" | "chain_sprocket" => &[("n", 3.0)],
+            "afc_fluid_coupling" => &[("chain.n", 3.0)],
+            _ => &[],
+        };
         let (c, l) = both(name, sets);
         assert_eq!(c.name(), l.name());
         assert_eq!(c.n_states(), l.n_states(), "{name}");
@@ -50,8 +54,10 @@ fn compiled_and_loaded_agree_on_every_model() {
         let (mut dc, mut dl) = (vec![0.0; n], vec![0.0; n]);
         c.rhs(0.1, &x, &u, &mut dc);
         l.rhs(0.1, &x, &u, &mut dl);
+        // Relative to the largest derivative: chain accelerations are differences of large tensions.
+        let scale = 1.0 + dc.iter().fold(0.0f64, |a, b| a.max(b.abs()));
         for k in 0..n {
-            assert!((dc[k] - dl[k]).abs() <= 1e-12 * (1.0 + dc[k].abs()), "{name}: der {k}: {} vs {}", dc[k], dl[k]);
+            assert!((dc[k] - dl[k]).abs() <= 1e-12 * scale, "{name}: der {k}: {} vs {}", dc[k], dl[k]);
         }
         let m = c.output_names().len();
         let (mut yc, mut yl) = (vec![0.0; m], vec![0.0; m]);

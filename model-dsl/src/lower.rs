@@ -35,7 +35,7 @@ const MAX_DEPTH: usize = 500;
 /// prefix operators and `^` that the Pratt parser recurses on.
 const MAX_NESTING: usize = 200;
 
-/// The precedence table of docs/language-draft.md, lowest first. Comparisons are declared
+/// The precedence table of docs/language.md, lowest first. Comparisons are declared
 /// left-associative here, and a comparison whose left operand is itself an unparenthesized
 /// comparison is reported as an error, which makes them non-associative.
 static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {

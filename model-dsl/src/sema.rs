@@ -3,7 +3,7 @@
 //! This module owns [`check`], which takes a loaded [`Program`] and either returns the resolved
 //! declarations of every model ([`Checked`]: each declared name with its kind, unit and array size)
 //! or every problem it found as a [`Diagnostic`], sorted by file and position. The rules are those
-//! of docs/language-draft.md; the unit algebra itself is in [`crate::units`].
+//! of docs/language.md; the unit algebra itself is in [`crate::units`].
 //!
 //! Models are checked in the program's dependency order, so that when a model names a component its
 //! declarations (with the units of its lets already inferred) are known. Each model is checked in
