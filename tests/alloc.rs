@@ -1,25 +1,8 @@
 //! The generated `rhs` and `jacobian` allocate nothing: a counting global allocator watches every
 //! compiled model's calls at its default parameters (the chain at its full 1730 elements).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+mod alloc_count;
+use alloc_count::allocations;
 
 #[test]
 fn rhs_and_jacobian_do_not_allocate() {
@@ -32,12 +15,12 @@ fn rhs_and_jacobian_do_not_allocate() {
         let mut dx = vec![0.0; n];
         let nnz = m.jacobian_pattern().1.len();
         let mut values = vec![0.0; nnz];
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         for _ in 0..3 {
             m.rhs(0.1, &x, &u, &mut dx);
             m.jacobian(0.1, &x, &u, &mut values);
         }
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        let after = allocations();
         assert_eq!(after, before, "`{name}`: rhs or jacobian allocated {} times", after - before);
     }
 }

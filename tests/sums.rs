@@ -9,8 +9,6 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
 use common::*;
 
@@ -22,30 +20,9 @@ use generated::Model;
 
 const FIXTURE_MODEL: &str = "codegen/tests/fixtures/sum_demo.model";
 
-// ----- Counting allocations of this thread only (the tests run in parallel) -----
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(|c| c.get())
-}
+// Counting allocations of this thread only (the tests run in parallel).
+mod alloc_count;
+use alloc_count::allocations;
 
 // ----- Helpers -----
 
