@@ -154,7 +154,8 @@ fn draw_panel(
 
 /// A tick label: plain decimals for ordinary magnitudes, scientific notation otherwise.
 pub fn format_tick(v: f64) -> String {
-    if v == 0.0 {
+    // A tick at zero can arrive as -5.6e-17 from the tick arithmetic: show it as zero.
+    if v.abs() < 1e-15 {
         return "0".to_string();
     }
     let a = v.abs();
