@@ -588,6 +588,16 @@ fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn F
 /// The locals `sumK` of every sum that `roots` need, in evaluation order: each a loop accumulating
 /// its body in increasing element order (as the interpreter does), computed once per call, before
 /// any loop that uses it.
+/// An emitter for straight-line code, with its preamble: the sums that `sum_roots` read, then the
+/// subexpressions shared under `roots` bound to locals once. The roots themselves are emitted with
+/// the returned emitter after the preamble.
+fn preamble<'a, 'm>(ctx: &'a Ctx<'m>, model: &'a FlatModel, sum_roots: &[ExprId], roots: &[ExprId]) -> (Emitter<'a, 'm>, TokenStream) {
+    let mut em = Emitter::new(&model.arena, ctx);
+    let sums = sum_defs(ctx, model, sum_roots);
+    let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
+    (em, quote!(#sums #(#lets)*))
+}
+
 fn sum_defs(ctx: &Ctx, model: &FlatModel, roots: &[ExprId]) -> TokenStream {
     let arena = &model.arena;
     let mut out = Vec::new();
@@ -965,11 +975,9 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
     // rhs.
     let rhs_body = {
-        let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.equations.iter().map(|e| e.rhs).collect();
         let all: Vec<ExprId> = roots.iter().copied().chain(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs))).collect();
-        let sums = sum_defs(&ctx, model, &all);
-        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let (mut em, pre) = preamble(&ctx, model, &all, &roots);
         let assigns: Vec<TokenStream> = model
             .equations
             .iter()
@@ -1013,8 +1021,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             })
             .collect();
         quote! {
-            #sums
-            #(#lets)* #(#assigns)*
+            #pre #(#assigns)*
             let (_, dx_rest) = dx.split_at_mut(#nsl);
             #(#splits)*
             let _ = dx_rest;
@@ -1025,18 +1032,16 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // Jacobian.
     let mut nnz_scalar = 0usize;
     let jac_body = {
-        let mut em = Emitter::new(arena, &ctx);
         let all: Vec<ExprId> = st
             .scalar_rows
             .iter()
             .chain(st.loops.iter().flat_map(|l| l.rows.iter()))
             .flat_map(|r| r.entries.iter().map(|e| e.1))
             .collect();
-        let sums = sum_defs(&ctx, model, &all);
         // Dense entries (a scalar row reading an array through a sum) are loops of their own.
         let roots: Vec<ExprId> =
             st.scalar_rows.iter().flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1)).collect();
-        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let (mut em, pre) = preamble(&ctx, model, &all, &roots);
         let mut assigns = Vec::new();
         // The position of the next value: a constant plus the sizes of the dense blocks before it.
         let mut dense: Vec<TokenStream> = Vec::new();
@@ -1112,7 +1117,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 loop_tokens(&ctx, &mut em, lr, &roots, body, model, false)
             })
             .collect();
-        quote!(#sums #(#lets)* #(#assigns)* #(#bases)* let _ = #acc; #(#loops)*)
+        quote!(#pre #(#assigns)* #(#bases)* let _ = #acc; #(#loops)*)
     };
 
     // Pattern.
@@ -1186,10 +1191,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
     // Outputs.
     let outputs_body = {
-        let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
-        let sums = sum_defs(&ctx, model, &roots);
-        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let (em, pre) = preamble(&ctx, model, &roots, &roots);
         let assigns: Vec<TokenStream> = model
             .outputs
             .iter()
@@ -1200,7 +1203,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 quote!(y[#lit] = #v;)
             })
             .collect();
-        quote!(#sums #(#lets)* #(#assigns)*)
+        quote!(#pre #(#assigns)*)
     };
 
     // Indexed outputs: one arm per output, a loop over its elements like a sum's.
@@ -1241,10 +1244,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
     // Events.
     let event_values_body = {
-        let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.events.iter().map(|e| e.g).collect();
-        let sums = sum_defs(&ctx, model, &roots);
-        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let (em, pre) = preamble(&ctx, model, &roots, &roots);
         let assigns: Vec<TokenStream> = model
             .events
             .iter()
@@ -1259,7 +1260,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         if model.events.is_empty() {
             quote!()
         } else {
-            quote!(#reads #sums #(#lets)* #(#assigns)*)
+            quote!(#reads #pre #(#assigns)*)
         }
     };
     // One arm per event: the guard and the new values are computed with `p` borrowed immutably,
@@ -1269,10 +1270,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         .iter()
         .enumerate()
         .map(|(k, e)| {
-            let mut em = Emitter::new(arena, &ctx);
             let roots: Vec<ExprId> = e.guard.iter().copied().chain(e.assigns.iter().map(|a| a.1)).collect();
-            let sums = sum_defs(&ctx, model, &roots);
-            let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+            let (em, pre) = preamble(&ctx, model, &roots, &roots);
             let guard = e.guard.map(|g| {
                 let c = em.cond(g);
                 quote!(if !#c { return; })
@@ -1297,8 +1296,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                     let new: [f64; #n] = {
                         let p: &Params = &*p;
                         #reads
-                        #sums
-                        #(#lets)*
+                        #pre
                         #guard
                         [#(#values),*]
                     };
@@ -1310,10 +1308,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let starts_body = if model.starts.is_empty() {
         quote!()
     } else {
-        let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.starts.iter().map(|s| s.1).collect();
-        let sums = sum_defs(&ctx, model, &roots);
-        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let (em, pre) = preamble(&ctx, model, &roots, &roots);
         let values: Vec<TokenStream> = model.starts.iter().map(|s| em.expr(s.1)).collect();
         let stores: Vec<TokenStream> = model
             .starts
@@ -1330,8 +1326,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             let new: [f64; #n] = {
                 let p: &Params = &*p;
                 #reads
-                #sums
-                #(#lets)*
+                #pre
                 [#(#values),*]
             };
             #(#stores)*
@@ -1340,11 +1335,9 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 
     // Initial state.
     let init_body = {
-        let mut em = Emitter::new(arena, &ctx);
         let roots: Vec<ExprId> = model.inits.iter().map(|o| o.rhs).collect();
         let all: Vec<ExprId> = roots.iter().copied().chain(model.loops.iter().flat_map(|l| l.inits.iter().map(|e| e.rhs))).collect();
-        let sums = sum_defs(&ctx, model, &all);
-        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let (em, pre) = preamble(&ctx, model, &all, &roots);
         let assigns: Vec<TokenStream> = model
             .inits
             .iter()
@@ -1375,7 +1368,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 quote!(for i in 0..#n { #(#assigns)* })
             })
             .collect();
-        quote!(#sums #(#lets)* #(#assigns)* #(#loops)*)
+        quote!(#pre #(#assigns)* #(#loops)*)
     };
 
     let n_outputs = model.outputs.len();
