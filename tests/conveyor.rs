@@ -147,7 +147,7 @@ fn chain_at_rest_keeps_its_pretension() {
             let dt = 1e-5;
             let mut xs = x.clone();
             for k in 0..2000 {
-                rk4(m.as_ref(), k as f64 * dt, &mut xs, &u, dt);
+                xs = rk4_step(m.as_ref(), k as f64 * dt, &xs, &|_| u.clone(), dt);
             }
             for j in 0..xs.len() {
                 assert!((xs[j] - x[j]).abs() < 1e-12, "state {j} moved: {} -> {}", x[j], xs[j]);
@@ -156,26 +156,6 @@ fn chain_at_rest_keeps_its_pretension() {
     }
 }
 
-fn rk4(m: &dyn Model, t: f64, x: &mut [f64], u: &[f64], dt: f64) {
-    let n = x.len();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    m.rhs(t, x, u, &mut k1);
-    for i in 0..n {
-        tmp[i] = x[i] + 0.5 * dt * k1[i];
-    }
-    m.rhs(t + 0.5 * dt, &tmp, u, &mut k2);
-    for i in 0..n {
-        tmp[i] = x[i] + 0.5 * dt * k2[i];
-    }
-    m.rhs(t + 0.5 * dt, &tmp, u, &mut k3);
-    for i in 0..n {
-        tmp[i] = x[i] + dt * k3[i];
-    }
-    m.rhs(t + dt, &tmp, u, &mut k4);
-    for i in 0..n {
-        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    }
-}
 
 /// (b) The sprocket torques are (PCD/2)*sum(F_t)/eta_sp with the tooth forces computed here from the
 /// state; each element's acceleration is (T_i - T_{i-1} + F_t + gravity - friction)/m, all computed here.

@@ -35,33 +35,6 @@ const K_T: f64 = 8500.0;
 const U_MAX: f64 = 27.5;
 const B_CL: f64 = 4e6;
 
-fn model(name: &str) -> Box<dyn Model> {
-    generated::by_name(name).unwrap_or_else(|| panic!("`{name}` is compiled into `generated`"))
-}
-
-fn state(m: &dyn Model, name: &str) -> usize {
-    m.states().iter().position(|s| s.name == name).unwrap_or_else(|| panic!("{}: no state {name}", m.name()))
-}
-
-fn input(m: &dyn Model, name: &str) -> usize {
-    m.inputs().iter().position(|s| s.name == name).unwrap_or_else(|| panic!("{}: no input {name}", m.name()))
-}
-
-fn outputs(m: &dyn Model, t: f64, x: &[f64], u: &[f64]) -> impl Fn(&str) -> f64 {
-    let mut y = vec![0.0; m.outputs().len()];
-    m.eval_outputs(t, x, u, &mut y);
-    let names: Vec<&'static str> = m.outputs().iter().map(|o| o.name).collect();
-    move |name: &str| y[names.iter().position(|n| *n == name).unwrap_or_else(|| panic!("no output {name}"))]
-}
-
-/// Inputs by name, the rest at their defaults.
-fn inputs(m: &dyn Model, set: &[(&str, f64)]) -> Vec<f64> {
-    let mut u: Vec<f64> = m.inputs().iter().map(|i| i.default).collect();
-    for (name, v) in set {
-        u[input(m, name)] = *v;
-    }
-    u
-}
 
 /// The chain share of the bench (fc_bench's arithmetic): 1/3 of 183 kg/m over 2*263 + 2*1.02 m at PCD/2.
 fn j_chain() -> f64 {
@@ -83,20 +56,6 @@ fn b_c() -> f64 {
     (1.0 - ETA) * T_FL / W_FL
 }
 
-/// One classical RK4 step with inputs evaluated at the stage times.
-fn rk4(m: &dyn Model, t: f64, x: &[f64], u: &dyn Fn(f64) -> Vec<f64>, h: f64) -> Vec<f64> {
-    let n = x.len();
-    let mut k = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-    m.rhs(t, x, &u(t), &mut k[0]);
-    let at = |k: &[f64], c: f64| -> Vec<f64> { x.iter().zip(k).map(|(a, b)| a + c * b).collect() };
-    let x1 = at(&k[0], h / 2.0);
-    m.rhs(t + h / 2.0, &x1, &u(t + h / 2.0), &mut k[1]);
-    let x2 = at(&k[1], h / 2.0);
-    m.rhs(t + h / 2.0, &x2, &u(t + h / 2.0), &mut k[2]);
-    let x3 = at(&k[2], h);
-    m.rhs(t + h, &x3, &u(t + h), &mut k[3]);
-    (0..n).map(|i| x[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i])).collect()
-}
 
 /// An applied event: its index and time.
 #[derive(Clone, Debug)]
@@ -133,7 +92,7 @@ fn simulate(
     observe(m, t, x);
     while t < t_end - 1e-12 {
         let step = h.min(t_end - t);
-        let x1 = rk4(m, t, x, u, step);
+        let x1 = rk4_step(m, t, x, u, step);
         let g1 = g_at(m, t + step, &x1);
         if !crossed(&g0, &g1) {
             t += step;
@@ -145,7 +104,7 @@ fn simulate(
         let (mut lo, mut hi) = (0.0, step);
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
-            let xm = rk4(m, t, x, u, mid);
+            let xm = rk4_step(m, t, x, u, mid);
             if crossed(&g0, &g_at(m, t + mid, &xm)) {
                 hi = mid;
             } else {
@@ -153,7 +112,7 @@ fn simulate(
             }
         }
         let te = t + hi;
-        let xe = rk4(m, t, x, u, hi);
+        let xe = rk4_step(m, t, x, u, hi);
         let mut before = g0.clone();
         let mut now = g_at(m, te, &xe);
         for _ in 0..10 {

@@ -22,55 +22,7 @@ const T_PU: f64 = T_FL * N * ETA_GB;
 /// Table C.4: slip, torque at design fill and speed.
 const TABLE_C4: [(f64, f64); 4] = [(0.0, 0.0), (0.078, 5122.0), (0.75, 12930.0), (1.0, 11400.0)];
 
-fn model(name: &str) -> Box<dyn Model> {
-    generated::by_name(name).unwrap_or_else(|| panic!("`{name}` is compiled into `generated`"))
-}
 
-fn state(m: &dyn Model, name: &str) -> usize {
-    m.states().iter().position(|s| s.name == name).unwrap_or_else(|| panic!("{}: no state {name}", m.name()))
-}
-
-fn input(m: &dyn Model, name: &str) -> usize {
-    m.inputs().iter().position(|s| s.name == name).unwrap_or_else(|| panic!("{}: no input {name}", m.name()))
-}
-
-fn outputs(m: &dyn Model, t: f64, x: &[f64], u: &[f64]) -> impl Fn(&str) -> f64 {
-    let mut y = vec![0.0; m.outputs().len()];
-    m.eval_outputs(t, x, u, &mut y);
-    let names: Vec<&'static str> = m.outputs().iter().map(|o| o.name).collect();
-    move |name: &str| y[names.iter().position(|n| *n == name).unwrap_or_else(|| panic!("no output {name}"))]
-}
-
-/// Inputs by name, the rest at their defaults.
-fn inputs(m: &dyn Model, set: &[(&str, f64)]) -> Vec<f64> {
-    let mut u: Vec<f64> = m.inputs().iter().map(|i| i.default).collect();
-    for (name, v) in set {
-        u[input(m, name)] = *v;
-    }
-    u
-}
-
-/// One classical RK4 step with inputs that depend on time.
-fn rk4_step(m: &dyn Model, t: f64, x: &mut [f64], u: &dyn Fn(f64) -> Vec<f64>, dt: f64) {
-    let n = x.len();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    m.rhs(t, x, &u(t), &mut k1);
-    for i in 0..n {
-        tmp[i] = x[i] + 0.5 * dt * k1[i];
-    }
-    m.rhs(t + 0.5 * dt, &tmp, &u(t + 0.5 * dt), &mut k2);
-    for i in 0..n {
-        tmp[i] = x[i] + 0.5 * dt * k2[i];
-    }
-    m.rhs(t + 0.5 * dt, &tmp, &u(t + 0.5 * dt), &mut k3);
-    for i in 0..n {
-        tmp[i] = x[i] + dt * k3[i];
-    }
-    m.rhs(t + dt, &tmp, &u(t + dt), &mut k4);
-    for i in 0..n {
-        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    }
-}
 
 /// The bench started at speed (motor near synchronous speed, turbine just below it, fluxes zero: a
 /// direct-on-line switch-on at speed), fill 1 and no load, run for `t_end`. Returns the state.
@@ -83,7 +35,7 @@ fn settled_bench(m: &dyn Model, t_end: f64) -> Vec<f64> {
     let dt = 1e-4;
     let steps = (t_end / dt).round() as usize;
     for k in 0..steps {
-        rk4_step(m, k as f64 * dt, &mut x, &|_| u.clone(), dt);
+        x = rk4_step(m, k as f64 * dt, &x, &|_| u.clone(), dt);
     }
     x
 }
@@ -218,7 +170,7 @@ fn ramp_passes_the_coupling_maximum_and_the_motor_torque_falls_after_it() {
             (t_stall, te_stall) = (t, t_e);
             break;
         }
-        rk4_step(m.as_ref(), t, &mut x, &u, dt);
+        x = rk4_step(m.as_ref(), t, &x, &u, dt);
     }
     let t_po = pull_out_torque();
     println!(
@@ -340,7 +292,7 @@ fn torque_limiter_slips_at_its_slip_torque() {
             if k == 29_999 {
                 (at_03, slip_03) = (y("T_tl"), y("w_slip"));
             }
-            rk4_step(m.as_ref(), t, &mut x, &u, dt);
+            x = rk4_step(m.as_ref(), t, &x, &u, dt);
         }
         let t = steps as f64 * dt;
         let y = outputs(m.as_ref(), t, &x, &u(t));

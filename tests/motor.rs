@@ -43,29 +43,11 @@ fn equivalent_circuit(s: f64) -> (f64, f64, f64) {
     (torque, i_s.abs(), power)
 }
 
-fn rk4(m: &dyn Model, x: &mut [f64], u: &[f64], t_end: f64, dt: f64) {
-    let n = x.len();
-    let (mut k1, mut k2, mut k3, mut k4) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut tmp = vec![0.0; n];
+/// Fixed-step RK4 from t = 0 to `t_end` with constant inputs.
+fn rk4(m: &dyn Model, x: &mut Vec<f64>, u: &[f64], t_end: f64, dt: f64) {
     let steps = (t_end / dt).round() as usize;
     for step in 0..steps {
-        let t = step as f64 * dt;
-        m.rhs(t, x, u, &mut k1);
-        for i in 0..n {
-            tmp[i] = x[i] + 0.5 * dt * k1[i];
-        }
-        m.rhs(t + 0.5 * dt, &tmp, u, &mut k2);
-        for i in 0..n {
-            tmp[i] = x[i] + 0.5 * dt * k2[i];
-        }
-        m.rhs(t + 0.5 * dt, &tmp, u, &mut k3);
-        for i in 0..n {
-            tmp[i] = x[i] + dt * k3[i];
-        }
-        m.rhs(t + dt, &tmp, u, &mut k4);
-        for i in 0..n {
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        *x = rk4_step(m, step as f64 * dt, x, &|_| u.to_vec(), dt);
     }
 }
 

@@ -64,3 +64,55 @@ pub fn params_with(m: &Interpreted, sets: &[(&str, f64)]) -> ParamValues {
 pub fn close(a: f64, b: f64, rel: f64, abs: f64) -> bool {
     (a - b).abs() <= rel * a.abs().max(b.abs()) + abs
 }
+
+/// A compiled model by name.
+pub fn model(name: &str) -> Box<dyn generated::Model> {
+    generated::by_name(name).unwrap_or_else(|| panic!("`{name}` is compiled into `generated`"))
+}
+
+/// The index of a compiled model's state.
+pub fn state(m: &dyn generated::Model, name: &str) -> usize {
+    m.states().iter().position(|s| s.name == name).unwrap_or_else(|| panic!("{}: no state {name}", m.name()))
+}
+
+/// The index of a compiled model's input.
+pub fn input(m: &dyn generated::Model, name: &str) -> usize {
+    m.inputs().iter().position(|s| s.name == name).unwrap_or_else(|| panic!("{}: no input {name}", m.name()))
+}
+
+/// The outputs at a point, looked up by name.
+pub fn outputs(m: &dyn generated::Model, t: f64, x: &[f64], u: &[f64]) -> impl Fn(&str) -> f64 {
+    let mut y = vec![0.0; m.outputs().len()];
+    m.eval_outputs(t, x, u, &mut y);
+    let names: Vec<&'static str> = m.outputs().iter().map(|o| o.name).collect();
+    move |name: &str| y[names.iter().position(|n| *n == name).unwrap_or_else(|| panic!("no output {name}"))]
+}
+
+/// Inputs by name, the rest at their defaults.
+pub fn inputs(m: &dyn generated::Model, set: &[(&str, f64)]) -> Vec<f64> {
+    let mut u: Vec<f64> = m.inputs().iter().map(|i| i.default).collect();
+    for (name, v) in set {
+        u[input(m, name)] = *v;
+    }
+    u
+}
+
+/// One classical RK4 step of a compiled model, with the inputs evaluated at the stage times.
+pub fn rk4_step(m: &dyn generated::Model, t: f64, x: &[f64], u: &dyn Fn(f64) -> Vec<f64>, h: f64) -> Vec<f64> {
+    let n = x.len();
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    m.rhs(t, x, &u(t), &mut k1);
+    for i in 0..n {
+        tmp[i] = x[i] + 0.5 * h * k1[i];
+    }
+    m.rhs(t + 0.5 * h, &tmp, &u(t + 0.5 * h), &mut k2);
+    for i in 0..n {
+        tmp[i] = x[i] + 0.5 * h * k2[i];
+    }
+    m.rhs(t + 0.5 * h, &tmp, &u(t + 0.5 * h), &mut k3);
+    for i in 0..n {
+        tmp[i] = x[i] + h * k3[i];
+    }
+    m.rhs(t + h, &tmp, &u(t + h), &mut k4);
+    (0..n).map(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])).collect()
+}
