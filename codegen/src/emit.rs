@@ -588,6 +588,18 @@ fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn F
 /// The locals `sumK` of every sum that `roots` need, in evaluation order: each a loop accumulating
 /// its body in increasing element order (as the interpreter does), computed once per call, before
 /// any loop that uses it.
+/// `p.d = new[j];` for the `j`-th discrete variable `d` assigned from the array `new`.
+fn discrete_stores(model: &FlatModel, discretes: impl Iterator<Item = u32>) -> Vec<TokenStream> {
+    discretes
+        .enumerate()
+        .map(|(j, d)| {
+            let f = rust_ident(&model.discretes[d as usize].name);
+            let lit = proc_macro2::Literal::usize_unsuffixed(j);
+            quote!(p.#f = new[#lit];)
+        })
+        .collect()
+}
+
 /// An emitter for straight-line code, with its preamble: the sums that `sum_roots` read, then the
 /// subexpressions shared under `roots` bound to locals once. The roots themselves are emitted with
 /// the returned emitter after the preamble.
@@ -1277,16 +1289,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                 quote!(if !#c { return; })
             });
             let values: Vec<TokenStream> = e.assigns.iter().map(|a| em.expr(a.1)).collect();
-            let stores: Vec<TokenStream> = e
-                .assigns
-                .iter()
-                .enumerate()
-                .map(|(j, (d, _))| {
-                    let f = rust_ident(&model.discretes[*d as usize].name);
-                    let lit = proc_macro2::Literal::usize_unsuffixed(j);
-                    quote!(p.#f = new[#lit];)
-                })
-                .collect();
+            let stores = discrete_stores(model, e.assigns.iter().map(|a| a.0));
             let n = e.assigns.len();
             let lit = proc_macro2::Literal::usize_unsuffixed(k);
             let c = format!("@@{}", e.description);
@@ -1311,16 +1314,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         let roots: Vec<ExprId> = model.starts.iter().map(|s| s.1).collect();
         let (em, pre) = preamble(&ctx, model, &roots, &roots);
         let values: Vec<TokenStream> = model.starts.iter().map(|s| em.expr(s.1)).collect();
-        let stores: Vec<TokenStream> = model
-            .starts
-            .iter()
-            .enumerate()
-            .map(|(j, (d, _))| {
-                let f = rust_ident(&model.discretes[*d as usize].name);
-                let lit = proc_macro2::Literal::usize_unsuffixed(j);
-                quote!(p.#f = new[#lit];)
-            })
-            .collect();
+        let stores = discrete_stores(model, model.starts.iter().map(|a| a.0));
         let n = model.starts.len();
         quote! {
             let new: [f64; #n] = {
