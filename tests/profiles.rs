@@ -176,6 +176,39 @@ fn system_adapters_list_and_evaluate_indexed_outputs() {
 }
 
 #[test]
+fn indexed_outputs_of_a_component_reach_the_system_under_its_path() {
+    // The composed fixture drives profile_demo as component `ring`: its indexed outputs are listed as
+    // `ring.T_link` ... and, evaluated at a state of the composed model, equal the component's own
+    // model evaluated at the same state (the composition adds no state), compiled and interpreted.
+    use afc::system::{Compiled, Loaded, System};
+    use generated::fixtures::profile_system;
+    let path = "codegen/tests/fixtures/profile_system.model";
+    let loaded = in_workspace(|| Loaded::open(std::path::Path::new(path)).expect("loads"));
+    let composed = Compiled(Box::new(profile_system::Model::default()));
+    let alone = Compiled(Box::new(profile_demo::Model::default()));
+    for sys in [&loaded as &dyn System, &composed as &dyn System] {
+        assert_eq!(sys.array_output_names(), ["ring.T_link", "ring.X_link", "ring.dT", "ring.v_rel"]);
+        assert_eq!(sys.array_output_units(), ["N", "m", "N", "m/s"]);
+        assert_eq!(sys.array_output_sizes(), [8, 8, 8, 8]);
+    }
+    let mut rng = Rng::new(17);
+    let mut x = vec![0.0; alone.n_states()];
+    alone.initial_state(&mut x);
+    for xi in x.iter_mut() {
+        *xi += 1e-3 * rng.range(-1.0, 1.0);
+    }
+    for k in 0..4 {
+        let (mut a, mut b, mut c) = (vec![0.0; 8], vec![0.0; 8], vec![0.0; 8]);
+        loaded.array_output(k, 0.0, &x, &[3.0], &mut a);
+        composed.array_output(k, 0.0, &x, &[3.0], &mut b);
+        alone.array_output(k, 0.0, &x, &[3.0], &mut c);
+        for i in 0..8 {
+            assert!(close(a[i], c[i], 1e-12, 1e-15) && close(b[i], c[i], 1e-12, 1e-15), "output {k}[{}]: {} {} vs {}", i + 1, a[i], b[i], c[i]);
+        }
+    }
+}
+
+#[test]
 fn indexed_output_outside_a_loop() {
     let source = r#"model m "an indexed output outside a loop" {
     param n: 1 = 4 "number of elements"

@@ -708,27 +708,35 @@ impl<'p> Lowerer<'p> {
                 self.lower_item(inst, item, None)?;
             }
         }
-        // Root outputs.
-        let m = self.model_of(0);
-        for item in &m.items {
-            if let Item::For(f) = item {
-                let size = self.loop_size(0, f)?;
+        // Indexed outputs of every instance, named by their path (`chain.T_link`): a composed model
+        // cannot index a component's array from outside, so a component's profiles reach the
+        // simulator this way.
+        for inst in 0..self.instances.len() {
+            let m = self.model_of(inst);
+            let prefix = self.instances[inst].prefix.clone();
+            for item in &m.items {
+                let Item::For(f) = item else { continue };
+                let size = self.loop_size(inst, f)?;
                 let env = LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
                 for it in &f.items {
                     if let Item::Output { decl, value, .. } = it {
-                        let expr = self.expr(0, value, Some(&env))?;
+                        let expr = self.expr(inst, value, Some(&env))?;
                         self.array_outputs.push(ArrayOutputInfo {
-                            name: decl.name.name.clone(),
+                            name: format!("{prefix}{}", decl.name.name),
                             unit: unit_text(&decl.unit),
                             doc: decl.doc.clone().unwrap_or_default(),
                             size,
                             cyclic: f.cyclic,
                             expr,
-                            origin: self.origin(0, decl.span),
+                            origin: self.origin(inst, decl.span),
                         });
                     }
                 }
             }
+        }
+        // Root outputs.
+        let m = self.model_of(0);
+        for item in &m.items {
             if let Item::Output { decl, value, .. } = item {
                 let expr = self.expr(0, value, None)?;
                 self.outputs.push(OutputInfo {
