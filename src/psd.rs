@@ -506,19 +506,32 @@ impl Psd {
     }
 }
 
-/// Reads, windows, checks and analyses; no files are written.
+/// Reads `signals.csv` of the result folder, windows, checks and analyses; no files are written.
 pub fn analyse(opts: &PsdOptions) -> Result<Psd, String> {
+    check_options(opts)?;
+    let csv_path = opts.result_dir.join("signals.csv");
+    if !csv_path.is_file() {
+        return Err(format!("`{}` does not exist: RESULT_DIR must be an afc result folder (from `afc run` or `afc simulate`)", csv_path.display()));
+    }
+    let series = read_signal(&csv_path, &opts.signal)?;
+    analyse_series(opts, series)
+}
+
+/// Checks the frequencies of the options (the messages name the command-line flags, which the
+/// scenario's `[[psd]]` keys mirror).
+pub fn check_options(opts: &PsdOptions) -> Result<(), String> {
     if !(opts.max_freq > 0.0 && opts.max_freq.is_finite()) {
         return Err(format!("--max-freq {}: must be a positive frequency in Hz", opts.max_freq));
     }
     if !(opts.polygon_hz > 0.0 && opts.polygon_hz.is_finite()) {
         return Err(format!("--polygon {}: must be a positive frequency in Hz", opts.polygon_hz));
     }
-    let csv_path = opts.result_dir.join("signals.csv");
-    if !csv_path.is_file() {
-        return Err(format!("`{}` does not exist: RESULT_DIR must be an afc result folder (from `afc run` or `afc simulate`)", csv_path.display()));
-    }
-    let series = read_signal(&csv_path, &opts.signal)?;
+    Ok(())
+}
+
+/// Windows, checks and analyses a series already in memory (a run's recording); no files are written.
+pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> {
+    check_options(opts)?;
     let window = select_window(&series, opts.from, opts.to)?;
     let x = &series.values[window.first_row - 1..window.last_row];
     let mean = x.iter().sum::<f64>() / x.len() as f64;
@@ -654,16 +667,42 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
 /// and `plots/psd.svg`.
 pub fn run(opts: &PsdOptions) -> Result<String, String> {
     let psd = analyse(opts)?;
-    let dest = opts.out.clone().unwrap_or_else(|| opts.result_dir.join(format!("psd_{}", crate::results::slug(&opts.signal))));
-    let summary = serde_json::to_string_pretty(&psd.summary()).map_err(|e| e.to_string())?;
-    let csv = psd.csv();
-    let svg = psd_svg(&psd, (1000, 560))?;
-    write_atomically(&dest, |dir| {
-        crate::results::write_file(dir, "psd.csv", &csv)?;
-        crate::results::write_file(dir, "summary.json", &summary)?;
-        crate::results::write_file(dir, "plots/psd.svg", &svg)
-    })?;
+    let dest = opts.out.clone().unwrap_or_else(|| opts.result_dir.join(default_folder(&opts.signal)));
+    let files = psd.files()?;
+    write_atomically(&dest, |dir| files.write(dir))?;
     let mut report = psd.report();
     report.push_str(&format!("wrote {}\n", dest.display()));
     Ok(report)
+}
+
+/// The folder name of a signal's PSD inside a result folder: `psd_<signal>`.
+pub fn default_folder(signal: &str) -> String {
+    format!("psd_{}", crate::results::slug(signal))
+}
+
+/// The rendered files of one PSD: `psd.csv`, `summary.json` and `plots/psd.svg`.
+pub struct PsdFiles {
+    pub csv: String,
+    pub summary: String,
+    pub svg: String,
+}
+
+impl PsdFiles {
+    /// Writes the three files under `dir` (a folder being written atomically).
+    pub fn write(&self, dir: &Path) -> Result<(), String> {
+        crate::results::write_file(dir, "psd.csv", &self.csv)?;
+        crate::results::write_file(dir, "summary.json", &self.summary)?;
+        crate::results::write_file(dir, "plots/psd.svg", &self.svg)
+    }
+}
+
+impl Psd {
+    /// Renders the files of this PSD.
+    pub fn files(&self) -> Result<PsdFiles, String> {
+        Ok(PsdFiles {
+            csv: self.csv(),
+            summary: serde_json::to_string_pretty(&self.summary()).map_err(|e| e.to_string())?,
+            svg: psd_svg(self, (1000, 560))?,
+        })
+    }
 }

@@ -201,6 +201,29 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         .iter()
         .map(|pr| -> Result<(String, String, String), String> { Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?)) })
         .collect::<Result<_, _>>()?;
+    // Spectra of recorded signals ([[psd]]), from the recording in memory, into `psd_<signal>/`.
+    let mut psd_files: Vec<(String, crate::psd::PsdFiles)> = Vec::new();
+    let mut psd_json = serde_json::Map::new();
+    for spec in &p.psds {
+        let s = &signals[spec.signal];
+        let series = crate::psd::Series {
+            column: format!("{} [{}]", s.name, s.unit),
+            unit: s.unit.clone(),
+            times: rec.times.clone(),
+            values: (0..rec.len()).map(|row| rec.value(row, spec.signal)).collect(),
+        };
+        let mut options = spec.options.clone();
+        options.result_dir = out_dir.clone();
+        let psd = crate::psd::analyse_series(&options, series).map_err(|e| format!("{}: [[psd]] \"{}\": {e}", p.source.origin, s.name))?;
+        let folder = crate::psd::default_folder(&s.name);
+        let mut entry = psd.summary();
+        entry["folder"] = json!(folder);
+        psd_json.insert(s.name.clone(), entry);
+        psd_files.push((folder, psd.files()?));
+    }
+    if !psd_json.is_empty() {
+        summary["psd"] = serde_json::Value::Object(psd_json);
+    }
     let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
     let csv = results::csv(&signals, &rec);
     let panels = panels(&p, &rec);
@@ -220,6 +243,9 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         for (name, csv, svg) in &profile_files {
             results::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
             results::write_file(dir, &format!("plots/profile_{name}.svg"), svg)?;
+        }
+        for (folder, files) in &psd_files {
+            files.write(&dir.join(folder))?;
         }
         // The summary goes last: a folder with summary.json is a complete result.
         results::write_file(dir, "summary.json", &summary_text)

@@ -52,6 +52,44 @@ pub struct ScenarioFile {
     /// Profiles along the chain: per position bin, the extremes of an indexed output over the run.
     #[serde(default, rename = "profile", skip_serializing_if = "Vec::is_empty")]
     pub profiles: Vec<ProfileFile>,
+    /// Power spectral densities of recorded signals, written with the results (as `afc psd`).
+    #[serde(default, rename = "psd", skip_serializing_if = "Vec::is_empty")]
+    pub psds: Vec<PsdFile>,
+}
+
+/// One `[[psd]]` table: the power spectral density of a recorded signal by Welch's method, with the
+/// polygon frequency and the chain's natural frequencies marked; the keys are those of `afc psd`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PsdFile {
+    /// A recorded signal, e.g. `"w_m_MG"`.
+    pub signal: String,
+    /// The time window in seconds; by default the last half of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to: Option<f64>,
+    /// The Welch segment length in seconds; by default a quarter of the window.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment: Option<f64>,
+    /// Also mark the chain natural frequencies of the model's eigen-analysis (as `afc modes`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mark_modes: bool,
+    /// The polygon frequency marker in Hz; by default the thesis' 5.4 Hz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polygon: Option<f64>,
+    /// The upper frequency of the plot and the peak search in Hz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_freq: Option<f64>,
+}
+
+/// A checked `[[psd]]`: the recorded signal and the options of the analysis (whose result folder
+/// is set when the run writes its results).
+#[derive(Clone, Debug)]
+pub struct PsdSpec {
+    /// The index of the signal among the recorded ones.
+    pub signal: usize,
+    pub options: crate::psd::PsdOptions,
 }
 
 /// One `[[profile]]` table: the largest and smallest value of an indexed output seen at each
@@ -282,6 +320,7 @@ pub struct Prepared {
     pub signals: Vec<Signal>,
     pub plots: Vec<PlotSpec>,
     pub profiles: Vec<ProfileSpec>,
+    pub psds: Vec<PsdSpec>,
     /// The scenario with the overrides merged in.
     pub effective: ScenarioFile,
     pub source: Source,
@@ -315,6 +354,7 @@ impl Prepared {
             signals,
             plots,
             profiles: Vec::new(),
+            psds: Vec::new(),
             effective,
             source: Source { origin: name.to_string(), base_dir: PathBuf::from("."), stem: name.to_string(), text: String::new() },
             overrides: Overrides::default(),
@@ -727,6 +767,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     }
 
     let profiles = check_profiles(&file, &origin, &*sys)?;
+    let psds = check_psds(&file, &origin, &signals, &recorded)?;
 
     let system_path = if system::is_model_path(&file.system) {
         let p = Path::new(&file.system);
@@ -747,10 +788,57 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         signals,
         plots,
         profiles,
+        psds,
         effective: file,
         source,
         overrides,
     })
+}
+
+/// Checks the `[[psd]]` tables against the recorded signals and the run's time span.
+fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &[String]) -> Result<Vec<PsdSpec>, String> {
+    let mut out: Vec<PsdSpec> = Vec::new();
+    for (p, pf) in file.psds.iter().enumerate() {
+        let what = format!("{origin}: [[psd]] #{} \"{}\"", p + 1, pf.signal);
+        let signal = signals.iter().position(|s| s.name == pf.signal).ok_or_else(|| {
+            format!("{what}: signal = \"{}\": not a recorded signal; the recorded signals are: {}", pf.signal, list_names(recorded))
+        })?;
+        if out.iter().any(|o| o.signal == signal) {
+            return Err(format!("{what}: signal = \"{}\": two [[psd]] tables analyse this signal; their results would share a folder", pf.signal));
+        }
+        for (key, v) in [("from", pf.from), ("to", pf.to)] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (0.0..=file.t_end).contains(&v)) {
+                    return Err(format!("{what}: {key} = {v}: must be a time in s from 0 to t_end = {}", file.t_end));
+                }
+            }
+        }
+        if let (Some(a), Some(b)) = (pf.from, pf.to) {
+            if a >= b {
+                return Err(format!("{what}: from = {a}, to = {b}: the window must end after it starts"));
+            }
+        }
+        for (key, v) in [("segment", pf.segment), ("polygon", pf.polygon), ("max_freq", pf.max_freq)] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!("{what}: {key} = {v}: must be a positive number"));
+                }
+            }
+        }
+        let mut options = crate::psd::PsdOptions::new(PathBuf::new(), &pf.signal);
+        options.from = pf.from;
+        options.to = pf.to;
+        options.segment = pf.segment;
+        options.mark_modes = pf.mark_modes;
+        if let Some(v) = pf.polygon {
+            options.polygon_hz = v;
+        }
+        if let Some(v) = pf.max_freq {
+            options.max_freq = v;
+        }
+        out.push(PsdSpec { signal, options });
+    }
+    Ok(out)
 }
 
 /// Checks the `[[profile]]` tables against the system's indexed outputs.

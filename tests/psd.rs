@@ -208,3 +208,54 @@ fn the_command_on_a_real_run() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("psd").arg(dir.path()).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
 }
+
+#[test]
+fn a_scenario_psd_table_writes_the_spectrum_with_the_results() {
+    // `[[psd]]` in a scenario analyses the recording in memory; the result must equal `afc psd` on
+    // the signals.csv the same run wrote (the CSV holds every digit), and bad keys are refused
+    // before the run with the key named.
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(afc::scenario::builtin_dir().join("fc_bench_small_step.toml")).unwrap();
+    let scenario = dir.path().join("with_psd.toml");
+    let text = format!("{base}\n[[psd]]\nsignal = \"w_m\"\nfrom = 20.5\nsegment = 1.0\npolygon = 5.0\n");
+    std::fs::write(&scenario, text).unwrap();
+    let run = dir.path().join("run");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("run").arg(&scenario).args(["--method", "adaptive", "--out"]).arg(&run).output().unwrap();
+    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    for f in ["psd.csv", "summary.json", "plots/psd.svg"] {
+        assert!(run.join("psd_w_m").join(f).is_file(), "psd_w_m/{f} missing");
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["psd"]["w_m"]["folder"], "psd_w_m");
+    assert_eq!(summary["psd"]["w_m"]["markers"]["polygon_Hz"], 5.0);
+    assert_eq!(summary["psd"]["w_m"]["window"]["from_s"], 20.5);
+    let again = dir.path().join("again");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .arg("psd")
+        .arg(&run)
+        .args(["--signal", "w_m", "--from", "20.5", "--segment", "1", "--polygon", "5", "--out"])
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(run.join("psd_w_m/psd.csv")).unwrap(),
+        std::fs::read_to_string(again.join("psd.csv")).unwrap(),
+        "the scenario's PSD differs from afc psd on the written signals"
+    );
+
+    for (table, expect) in [
+        ("signal = \"nope\"", "[[psd]] #1 \"nope\": signal = \"nope\": not a recorded signal"),
+        ("signal = \"w_m\"\nfrom = 99.0", "from = 99: must be a time in s from 0 to t_end"),
+        ("signal = \"w_m\"\nfrom = 10.0\nto = 5.0", "the window must end after it starts"),
+        ("signal = \"w_m\"\nsegment = -1.0", "segment = -1: must be a positive number"),
+        ("signal = \"w_m\"\nbins = 3", "unknown field `bins`"),
+    ] {
+        std::fs::write(&scenario, format!("{base}\n[[psd]]\n{table}\n")).unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("run").arg(&scenario).args(["--out"]).arg(dir.path().join("bad")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{table}: {err}");
+        assert!(err.contains(expect), "{table}: expected `{expect}` in:\n{err}");
+        assert!(!dir.path().join("bad").exists(), "{table}: a result folder was written");
+    }
+}
