@@ -112,6 +112,17 @@ enum Command {
         #[arg(long, value_name = "rk4|adaptive")]
         method: Option<String>,
     },
+    /// Run a sensitivity sweep: one scenario with parameters changed, the runs in parallel.
+    Sweep {
+        /// The sweep file, e.g. sweeps/table_7_3.toml.
+        file: PathBuf,
+        /// Runs at once (default: the file's `jobs`, else every core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The result folder (default `results/<sweep name>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Simulate a model file loaded at run time and write a result folder.
     Simulate {
         /// The model file.
@@ -214,6 +225,10 @@ fn main() -> ExitCode {
                 afc::run::run_scenario(&name, overrides, out.as_deref(), ProgressMode::Auto).map(finished)
             }
         }
+        Command::Sweep { file, jobs, out } => afc::sweep::run(&file, out.as_deref(), jobs).map(|r| {
+            print!("{}", afc::sweep::describe(&r));
+            ExitCode::SUCCESS
+        }),
         Command::MotorCurve { model, points, settle, out } => afc::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
             print!("{r}");
             ExitCode::SUCCESS

@@ -1,0 +1,281 @@
+//! `afc sweep`: a sensitivity study, many runs of one scenario with parameters changed, in parallel.
+//!
+//! A sweep file names a scenario and, per parameter, the values to try (thesis Table 7.3: tooth
+//! stiffness and damping, chain stiffness and damping, turbine inertia, CST time constant). `mode =
+//! "grid"` runs every combination (three parameters at three values: 27 runs), `mode = "each"` varies
+//! one parameter at a time with the others at the scenario's values. The runs are independent, so
+//! they go to a rayon pool, one run per core (`jobs`). Each run is an ordinary result folder under
+//! `runs/`; `sweep.csv` has one row per run with its parameter values and, per metric signal, its
+//! largest value, when it occurred, and its final value; `summary.json` adds the wall times.
+//! The whole sweep folder is written atomically, like a single run's.
+//!
+//! Every combination is prepared (checked) before any run starts, so a bad name or value stops the
+//! sweep at once with the message of the run that would have failed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Deserialize;
+use serde_json::json;
+
+use crate::results;
+use crate::run::{self, ProgressMode};
+use crate::scenario::{self, Overrides};
+
+/// A sweep file as written.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    /// Defaults to the file stem.
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub description: String,
+    /// A built-in scenario name or a scenario file path relative to the sweep file.
+    pub scenario: String,
+    /// `grid` (every combination) or `each` (one parameter at a time).
+    #[serde(default)]
+    pub mode: Mode,
+    /// Per parameter (or input held constant), the values to run.
+    pub values: BTreeMap<String, Vec<f64>>,
+    /// Recorded signals summarised per run in sweep.csv (largest value, its time, final value).
+    pub metrics: Vec<String>,
+    /// Fixed overrides for every run, as `afc run --set`.
+    #[serde(default)]
+    pub set: Vec<String>,
+    #[serde(default)]
+    pub t_end: Option<f64>,
+    #[serde(default)]
+    pub method: Option<String>,
+    /// Runs at once; 0 (the default) uses every core.
+    #[serde(default)]
+    pub jobs: usize,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    #[default]
+    Grid,
+    Each,
+}
+
+/// One run of a sweep: the parameter values it changes, in the sweep file's (sorted) key order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSpec {
+    pub values: Vec<(String, f64)>,
+}
+
+/// The runs a sweep file asks for, in a deterministic order (the last key varies fastest).
+pub fn runs_of(file: &SweepFile) -> Vec<RunSpec> {
+    let keys: Vec<(&String, &Vec<f64>)> = file.values.iter().collect();
+    match file.mode {
+        Mode::Grid => {
+            let mut out = vec![RunSpec { values: Vec::new() }];
+            for (name, vals) in &keys {
+                let mut next = Vec::with_capacity(out.len() * vals.len());
+                for r in &out {
+                    for v in vals.iter() {
+                        let mut values = r.values.clone();
+                        values.push(((*name).clone(), *v));
+                        next.push(RunSpec { values });
+                    }
+                }
+                out = next;
+            }
+            out
+        }
+        Mode::Each => keys.iter().flat_map(|(name, vals)| vals.iter().map(move |v| RunSpec { values: vec![((*name).clone(), *v)] })).collect(),
+    }
+}
+
+fn format_value(v: f64) -> String {
+    format!("{v:?}")
+}
+
+/// Reads and checks a sweep file.
+pub fn load(path: &Path) -> Result<SweepFile, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the sweep file: {e}", path.display()))?;
+    let file: SweepFile = toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    let origin = path.display();
+    if file.values.is_empty() {
+        return Err(format!("{origin}: [values] is empty: name at least one parameter and its values"));
+    }
+    for (name, vals) in &file.values {
+        if vals.is_empty() {
+            return Err(format!("{origin}: [values] \"{name}\" = []: give at least one value"));
+        }
+        if let Some(v) = vals.iter().find(|v| !v.is_finite()) {
+            return Err(format!("{origin}: [values] \"{name}\": {v} is not a finite number"));
+        }
+        if file.set.iter().any(|s| s.split('=').next().map(str::trim) == Some(name.as_str())) {
+            return Err(format!("{origin}: [values] \"{name}\" is also fixed in `set`; name it in one place"));
+        }
+    }
+    if file.metrics.is_empty() {
+        return Err(format!("{origin}: metrics = []: name at least one recorded signal"));
+    }
+    Ok(file)
+}
+
+/// A finished sweep.
+pub struct SweepReport {
+    pub out_dir: PathBuf,
+    pub runs: usize,
+    pub jobs: usize,
+    /// Wall time of the whole sweep and the sum of the runs' own wall times, s.
+    pub wall_time: f64,
+    pub run_wall_sum: f64,
+    pub csv: String,
+}
+
+/// Runs a sweep file and writes `out` (default `results/<sweep name>`).
+pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<SweepReport, String> {
+    let file = load(path)?;
+    let origin = path.display().to_string();
+    let base_dir = path.parent().filter(|p| !p.as_os_str().is_empty()).map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let scenario_path = {
+        let p = base_dir.join(&file.scenario);
+        if file.scenario.ends_with(".toml") && p.is_file() {
+            p
+        } else {
+            scenario::find(&file.scenario).map_err(|e| format!("{origin}: scenario = \"{}\": {e}", file.scenario))?
+        }
+    };
+    let name = file.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into()));
+    let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| run::default_out_dir(&name));
+    let specs = runs_of(&file);
+    let overrides_of = |r: &RunSpec| Overrides {
+        sets: file.set.iter().cloned().chain(r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v)))).collect(),
+        t_end: file.t_end,
+        method: file.method.clone(),
+    };
+
+    // Check every run before any starts: names, values and metrics.
+    for (k, r) in specs.iter().enumerate() {
+        let (sf, source) = scenario::load(&scenario_path)?;
+        let prepared = scenario::prepare(sf, source, overrides_of(r)).map_err(|e| format!("{origin}: run {} ({}): {e}", k + 1, describe_run(r)))?;
+        if k == 0 {
+            for m in &file.metrics {
+                if !prepared.signals.iter().any(|s| &s.name == m) {
+                    let recorded: Vec<&str> = prepared.signals.iter().map(|s| s.name.as_str()).collect();
+                    return Err(format!(
+                        "{origin}: metrics: `{m}` is not recorded by scenario `{}`; its recorded signals are: {}",
+                        file.scenario,
+                        scenario::list_names(&recorded)
+                    ));
+                }
+            }
+        }
+    }
+
+    let jobs = jobs.or(Some(file.jobs).filter(|j| *j > 0)).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
+    let start = Instant::now();
+    let done = AtomicUsize::new(0);
+    let total = specs.len();
+    let mut rows: Vec<(RunSpec, serde_json::Value)> = Vec::new();
+    results::write_atomically(&out_dir, |dir| {
+        let outcomes: Vec<Result<serde_json::Value, String>> = pool.install(|| {
+            specs
+                .par_iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    let run_dir = dir.join("runs").join(format!("{:03}", k + 1));
+                    let report = run::run_scenario(&scenario_path.display().to_string(), overrides_of(r), Some(&run_dir), ProgressMode::Hidden)
+                        .map_err(|e| format!("run {} ({}): {e}", k + 1, describe_run(r)))?;
+                    let n = done.fetch_add(1, Ordering::SeqCst) + 1;
+                    eprintln!("  [{n}/{total}] run {:03} ({}) in {:.2} s", k + 1, describe_run(r), report.wall_time);
+                    let mut s = report.summary;
+                    s["wall_time_s"] = json!(report.wall_time);
+                    Ok(s)
+                })
+                .collect()
+        });
+        for (r, o) in specs.iter().zip(outcomes) {
+            rows.push((r.clone(), o?));
+        }
+        let csv = table(&file, &rows);
+        results::write_file(dir, "sweep.csv", &csv)?;
+        let wall = start.elapsed().as_secs_f64();
+        let run_sum: f64 = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
+        let summary = json!({
+            "sweep": name,
+            "description": file.description,
+            "scenario": file.scenario,
+            "mode": match file.mode { Mode::Grid => "grid", Mode::Each => "each" },
+            "set": file.set,
+            "t_end": file.t_end,
+            "method": file.method,
+            "jobs": jobs,
+            "runs": rows.len(),
+            "wall_time_s": wall,
+            "run_wall_time_sum_s": run_sum,
+            "parallel_speedup": if wall > 0.0 { run_sum / wall } else { 0.0 },
+            "table": rows.iter().enumerate().map(|(k, (r, s))| json!({
+                "run": format!("{:03}", k + 1),
+                "values": r.values.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+                "wall_time_s": s["wall_time_s"],
+                "metrics": file.metrics.iter().map(|m| (m.clone(), s["signals"][m].clone())).collect::<serde_json::Map<_, _>>(),
+            })).collect::<Vec<_>>(),
+        });
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
+        results::write_file(dir, "summary.json", &text)
+    })?;
+    let wall_time = start.elapsed().as_secs_f64();
+    let run_wall_sum = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
+    Ok(SweepReport { out_dir, runs: rows.len(), jobs, wall_time, run_wall_sum, csv: table(&file, &rows) })
+}
+
+fn describe_run(r: &RunSpec) -> String {
+    r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))).collect::<Vec<_>>().join(", ")
+}
+
+/// `sweep.csv`: one row per run.
+fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
+    let mut header: Vec<String> = vec!["run".into()];
+    header.extend(file.values.keys().cloned());
+    for m in &file.metrics {
+        let unit = rows.first().and_then(|(_, s)| s["signals"][m]["unit"].as_str().map(str::to_string)).unwrap_or_default();
+        for what in ["max", "t_max", "min", "final"] {
+            let u = if what == "t_max" { "s".to_string() } else { unit.clone() };
+            header.push(format!("{m} {what} [{u}]"));
+        }
+    }
+    header.push("wall_time [s]".into());
+    let mut out = header.iter().map(|h| results::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
+    for (k, (r, s)) in rows.iter().enumerate() {
+        let mut f: Vec<String> = vec![format!("{:03}", k + 1)];
+        for key in file.values.keys() {
+            // A key the mode does not vary in this run (mode = "each") is at the scenario's value: empty.
+            f.push(r.values.iter().find(|(n, _)| n == key).map(|(_, v)| format_value(*v)).unwrap_or_default());
+        }
+        for m in &file.metrics {
+            for what in ["max", "t_max", "min", "final"] {
+                f.push(s["signals"][m][what].as_f64().map(format_value).unwrap_or_default());
+            }
+        }
+        f.push(s["wall_time_s"].as_f64().map(|v| format!("{v:.3}")).unwrap_or_default());
+        out.push_str(&f.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// What the command prints.
+pub fn describe(r: &SweepReport) -> String {
+    format!(
+        "wrote {}\n  {} runs on {} worker{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
+        r.out_dir.display(),
+        r.runs,
+        r.jobs,
+        if r.jobs == 1 { "" } else { "s" },
+        r.wall_time,
+        r.run_wall_sum,
+        if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 },
+        r.csv
+    )
+}
