@@ -1,6 +1,6 @@
 //! Time integration of a [`System`] under input [`Inputs`], with events and recording.
 //!
-//! Two methods are offered:
+//! Three methods are offered:
 //!
 //! - [`Method::Rk4`]: the classical fourth-order Runge-Kutta method with a fixed step, the method
 //!   of the thesis (default step [`DEFAULT_RK4_STEP`]). Steps lie on the grid `t_start + k h`; a grid
@@ -13,6 +13,9 @@
 //!   first-same-as-last property and Hairer's fourth-order dense output (as in `DOPRI5`). Steps end
 //!   at input breakpoints and at `t_end` exactly. Event crossings are located on the dense output by
 //!   the Illinois variant of regula falsi, and applied at the located time.
+//! - [`Method::Rodas`]: the L-stable Rosenbrock method RODAS (order 4, embedded order 3) for stiff
+//!   systems, using the model's sparse Jacobian; see [`crate::stiff`]. Steps, breakpoints, events
+//!   and recording follow the adaptive method's rules.
 //!
 //! On a step `[t0, t1]` the inputs are evaluated from the right at every stage except those at
 //! `t1`, which take the limit from below (see [`crate::schedule`]); a step that ends at a jump of an
@@ -66,6 +69,9 @@ pub enum Method {
     Rk4 { step: f64 },
     /// Dormand-Prince 5(4) with error control.
     Adaptive(Adaptive),
+    /// The stiff Rosenbrock method RODAS 4(3) with error control ([`crate::stiff`]); the settings
+    /// have the same meaning as for [`Method::Adaptive`].
+    Rodas(Adaptive),
 }
 
 impl Method {
@@ -74,6 +80,7 @@ impl Method {
         match self {
             Method::Rk4 { .. } => "rk4",
             Method::Adaptive(_) => "adaptive",
+            Method::Rodas(_) => "rodas",
         }
     }
 }
@@ -114,7 +121,7 @@ impl Settings {
         positive("the event time tolerance", self.event_tol)?;
         match &self.method {
             Method::Rk4 { step } => positive("the RK4 step", *step)?,
-            Method::Adaptive(a) => {
+            Method::Adaptive(a) | Method::Rodas(a) => {
                 if !(a.rtol.is_finite() && a.rtol > 0.0) {
                     return Err(format!("rtol must be a positive number, not {}", a.rtol));
                 }
@@ -145,6 +152,10 @@ pub struct Stats {
     pub rejected: u64,
     /// Events applied.
     pub events: u64,
+    /// Jacobian evaluations (the stiff method only).
+    pub jac_evals: u64,
+    /// LU factorisations of the iteration matrix (the stiff method only).
+    pub lu_factorisations: u64,
 }
 
 /// One applied event.
@@ -221,6 +232,7 @@ pub fn integrate(
     let x = match &settings.method {
         Method::Rk4 { step } => rk4(&mut core, x0, *step)?,
         Method::Adaptive(a) => dopri(&mut core, x0, a)?,
+        Method::Rodas(a) => crate::stiff::rodas(&mut core, x0, a)?,
     };
     (core.progress)(1.0);
     Ok(Outcome { stats: core.stats, events: core.log, t: settings.t_end, x })
@@ -231,7 +243,7 @@ fn state_name(sys: &dyn System, k: usize) -> String {
 }
 
 /// The recording times: `t_start + j * interval` up to `t_end`, and `t_end`.
-struct Clock {
+pub(crate) struct Clock {
     t_start: f64,
     t_end: f64,
     interval: f64,
@@ -275,41 +287,41 @@ impl Clock {
 
 /// Which event-value buffer to fill.
 #[derive(Clone, Copy)]
-enum G {
+pub(crate) enum G {
     Prev,
     New,
     Tmp,
 }
 
 /// State shared by both methods: the system, the counters, the event buffers and the recorder.
-struct Core<'a, 'r, 'p> {
-    sys: &'a mut dyn System,
-    inputs: &'a Inputs,
-    u: Vec<f64>,
-    stats: Stats,
-    log: Vec<EventRecord>,
-    g_prev: Vec<f64>,
-    g_new: Vec<f64>,
-    g_tmp: Vec<f64>,
-    fired: Vec<usize>,
-    clock: Clock,
-    xr: Vec<f64>,
-    record: &'a mut Recorder<'r>,
-    progress: &'a mut Progress<'p>,
-    last_progress: f64,
-    t_start: f64,
-    t_end: f64,
-    event_tol: f64,
+pub(crate) struct Core<'a, 'r, 'p> {
+    pub(crate) sys: &'a mut dyn System,
+    pub(crate) inputs: &'a Inputs,
+    pub(crate) u: Vec<f64>,
+    pub(crate) stats: Stats,
+    pub(crate) log: Vec<EventRecord>,
+    pub(crate) g_prev: Vec<f64>,
+    pub(crate) g_new: Vec<f64>,
+    pub(crate) g_tmp: Vec<f64>,
+    pub(crate) fired: Vec<usize>,
+    pub(crate) clock: Clock,
+    pub(crate) xr: Vec<f64>,
+    pub(crate) record: &'a mut Recorder<'r>,
+    pub(crate) progress: &'a mut Progress<'p>,
+    pub(crate) last_progress: f64,
+    pub(crate) t_start: f64,
+    pub(crate) t_end: f64,
+    pub(crate) event_tol: f64,
 }
 
 impl Core<'_, '_, '_> {
-    fn f(&mut self, t: f64, side: Side, x: &[f64], dx: &mut [f64]) {
+    pub(crate) fn f(&mut self, t: f64, side: Side, x: &[f64], dx: &mut [f64]) {
         self.inputs.eval(t, side, &mut self.u);
         self.sys.rhs(t, x, &self.u, dx);
         self.stats.rhs_evals += 1;
     }
 
-    fn g(&mut self, which: G, t: f64, side: Side, x: &[f64]) {
+    pub(crate) fn g(&mut self, which: G, t: f64, side: Side, x: &[f64]) {
         if self.g_prev.is_empty() {
             return;
         }
@@ -323,7 +335,7 @@ impl Core<'_, '_, '_> {
     }
 
     /// Collects the events whose functions crossed from `g_prev` to `g_new`; true if any did.
-    fn detect(&mut self) -> bool {
+    pub(crate) fn detect(&mut self) -> bool {
         self.fired.clear();
         for k in 0..self.g_prev.len() {
             if self.g_prev[k] < 0.0 && self.g_new[k] >= 0.0 {
@@ -339,7 +351,7 @@ impl Core<'_, '_, '_> {
     }
 
     /// Records every pending time up to `t1 + tol`: at `t1` itself from `x1`, before it from `interp`.
-    fn record_until(&mut self, t1: f64, x1: &[f64], tol: f64, interp: &mut dyn FnMut(f64, &mut [f64])) {
+    pub(crate) fn record_until(&mut self, t1: f64, x1: &[f64], tol: f64, interp: &mut dyn FnMut(f64, &mut [f64])) {
         while let Some(tr) = self.clock.next() {
             if tr > t1 + tol {
                 break;
@@ -355,7 +367,7 @@ impl Core<'_, '_, '_> {
         }
     }
 
-    fn report(&mut self, t: f64) {
+    pub(crate) fn report(&mut self, t: f64) {
         let frac = ((t - self.t_start) / (self.t_end - self.t_start)).clamp(0.0, 1.0);
         if frac >= self.last_progress + 1e-3 {
             self.last_progress = frac;
@@ -363,7 +375,7 @@ impl Core<'_, '_, '_> {
         }
     }
 
-    fn check_finite(&self, t: f64, x: &[f64]) -> Result<(), String> {
+    pub(crate) fn check_finite(&self, t: f64, x: &[f64]) -> Result<(), String> {
         match x.iter().position(|v| !v.is_finite()) {
             None => Ok(()),
             Some(k) => Err(format!(
@@ -378,7 +390,7 @@ impl Core<'_, '_, '_> {
     /// events whose functions are at or above zero there. Then the event values after the change
     /// become the reference for the next crossing; `scale` holds each event function's variation
     /// over the step, to tell a value just below zero by round-off from a real reset.
-    fn apply_events(&mut self, t_star: f64, x: &[f64], primary: usize, scale: &[f64]) -> Result<(), String> {
+    pub(crate) fn apply_events(&mut self, t_star: f64, x: &[f64], primary: usize, scale: &[f64]) -> Result<(), String> {
         if self.stats.events >= MAX_EVENTS {
             return Err(format!(
                 "more than {MAX_EVENTS} events by t = {t_star} s (the last: {}): the model's events chatter",
@@ -405,7 +417,7 @@ impl Core<'_, '_, '_> {
     }
 
     /// Each fired event function's variation between `g_prev` and `g_new`.
-    fn scales(&self) -> Vec<f64> {
+    pub(crate) fn scales(&self) -> Vec<f64> {
         self.g_prev.iter().zip(&self.g_new).map(|(a, b)| a.abs().max(b.abs()).max(f64::MIN_POSITIVE)).collect()
     }
 }
@@ -627,7 +639,7 @@ impl Dense {
 }
 
 /// The root-mean-square norm of `v` scaled by `atol + rtol * max(|a|, |b|)`.
-fn err_norm(v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
+pub(crate) fn err_norm(v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
@@ -782,7 +794,7 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
             let mut best = (t1, fired[0]);
             for &k in &fired {
                 let (ga, gb) = (core.g_prev[k], core.g_new[k]);
-                let tk = illinois(core, &dense, &mut xe, k, t, t1, ga, gb);
+                let tk = illinois(core, &|tc: f64, out: &mut [f64]| dense.eval(tc, out), &mut xe, k, t, t1, ga, gb);
                 if tk < best.0 {
                     best = (tk, k);
                 }
@@ -820,7 +832,16 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
 /// The first time in `[a, b]` where event `k`'s function on the dense output is at or above zero,
 /// to within the event tolerance, by the Illinois variant of regula falsi; `ga < 0 <= gb`.
 #[allow(clippy::too_many_arguments)]
-fn illinois(core: &mut Core, dense: &Dense, xe: &mut [f64], k: usize, mut a: f64, mut b: f64, mut ga: f64, mut gb: f64) -> f64 {
+pub(crate) fn illinois(
+    core: &mut Core,
+    dense: &dyn Fn(f64, &mut [f64]),
+    xe: &mut [f64],
+    k: usize,
+    mut a: f64,
+    mut b: f64,
+    mut ga: f64,
+    mut gb: f64,
+) -> f64 {
     let tol = core.event_tol;
     let mut side = 0i8;
     for _ in 0..200 {
@@ -833,7 +854,7 @@ fn illinois(core: &mut Core, dense: &Dense, xe: &mut [f64], k: usize, mut a: f64
         }
         // Keep away from the ends by half the tolerance so that the bracket always shrinks.
         c = c.clamp(a + 0.5 * tol, b - 0.5 * tol);
-        dense.eval(c, xe);
+        dense(c, xe);
         core.g(G::Tmp, c, Side::Right, xe);
         let gc = core.g_tmp[k];
         if gc >= 0.0 {

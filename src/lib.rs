@@ -19,5 +19,7 @@ pub mod results;
 pub mod run;
 pub mod scenario;
 pub mod schedule;
+pub mod sparse;
+pub mod stiff;
 pub mod sweep;
 pub mod system;

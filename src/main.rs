@@ -108,8 +108,8 @@ enum Command {
         /// Override the end time, in seconds.
         #[arg(long = "t-end", value_name = "T")]
         t_end: Option<f64>,
-        /// Override the integration method: rk4 or adaptive.
-        #[arg(long, value_name = "rk4|adaptive")]
+        /// Override the integration method: rk4, adaptive or rodas (stiff).
+        #[arg(long, value_name = "rk4|adaptive|rodas")]
         method: Option<String>,
     },
     /// Run a sensitivity sweep: one scenario with parameters changed, the runs in parallel.
@@ -138,7 +138,7 @@ enum Command {
         #[arg(long = "input", value_name = "NAME=SCHEDULE")]
         input: Vec<String>,
         /// The integration method: rk4 (default) or adaptive.
-        #[arg(long, value_name = "rk4|adaptive")]
+        #[arg(long, value_name = "rk4|adaptive|rodas")]
         method: Option<String>,
         /// RK4 step in seconds (default 1e-5).
         #[arg(long)]

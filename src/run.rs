@@ -44,8 +44,8 @@ fn integrator_json(p: &Prepared) -> serde_json::Value {
     let finite = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
     let mut v = match &s.method {
         Method::Rk4 { step } => json!({ "method": "rk4", "step": step }),
-        Method::Adaptive(a) => json!({
-            "method": "adaptive",
+        Method::Adaptive(a) | Method::Rodas(a) => json!({
+            "method": s.method.name(),
             "rtol": a.rtol,
             "atol": a.atol,
             "max_step": finite(a.max_step),
@@ -188,6 +188,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         "steps": outcome.stats.steps,
         "rejected_steps": outcome.stats.rejected,
         "events_applied": outcome.stats.events,
+        "jacobian_evals": outcome.stats.jac_evals,
+        "lu_factorisations": outcome.stats.lu_factorisations,
         "samples": rec.len(),
         "signals": sig_json,
         "events": events,

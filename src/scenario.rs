@@ -131,6 +131,8 @@ pub enum MethodName {
     #[default]
     Rk4,
     Adaptive,
+    /// The stiff Rosenbrock method (`crate::stiff`).
+    Rodas,
 }
 
 impl MethodName {
@@ -138,7 +140,8 @@ impl MethodName {
         match text {
             "rk4" => Ok(MethodName::Rk4),
             "adaptive" => Ok(MethodName::Adaptive),
-            _ => Err(format!("the method `{text}` is not known; the methods are `rk4` and `adaptive`")),
+            "rodas" => Ok(MethodName::Rodas),
+            _ => Err(format!("the method `{text}` is not known; the methods are `rk4`, `adaptive` and `rodas`")),
         }
     }
 }
@@ -628,14 +631,19 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     }
     let method = match ig.method.unwrap_or_default() {
         MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
-        MethodName::Adaptive => {
+        MethodName::Adaptive | MethodName::Rodas => {
             let d = Adaptive::default();
-            Method::Adaptive(Adaptive {
+            let a = Adaptive {
                 rtol: ig.rtol.unwrap_or(d.rtol),
                 atol: ig.atol.unwrap_or(d.atol),
                 max_step: ig.max_step.unwrap_or(d.max_step),
                 initial_step: ig.initial_step,
-            })
+            };
+            if ig.method == Some(MethodName::Rodas) {
+                Method::Rodas(a)
+            } else {
+                Method::Adaptive(a)
+            }
         }
     };
     if let Method::Rk4 { step } = method {
