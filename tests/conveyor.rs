@@ -3,11 +3,9 @@
 //! N_RED elements (set through the parameter `n`), each checked against results computed here from the
 //! state and the thesis' data, not read from the model files: the static pretension, the balance of
 //! gravity at rest, the tooth forces and the sprocket torque T_sp = (PCD/2)*sum(F_t)/eta_sp, the split
-//! of the MG sprocket torque between the two MG drives, and the Jacobian against finite differences.
-//!
-//! The checks of the coupled conveyor run only when `afc_fluid_coupling` is compiled in (it is kept
-//! out of `models/` until the generic tests can evaluate a Lagrangian force that reads a `sum`, see
-//! `models/chain_sprocket.model`); without it they print that they were skipped.
+//! of the MG sprocket torque between the two MG drives, the Jacobian against finite differences, and
+//! the shearer loading, MG discharge, loading momentum, jam mass and blockage of MODEL.md §8-9
+//! (each against a closed form or a hand derivation written out in the test).
 
 mod common;
 
@@ -29,6 +27,14 @@ const G: f64 = 9.8;
 const GRAD: f64 = 0.04;
 const MU_C: f64 = 0.25;
 const V_EPS: f64 = 1e-3;
+const MU_COAL: f64 = 0.45;
+const MU_CB: f64 = 0.30;
+const RHO_C: f64 = 1450.0;
+const W_WEB: f64 = 0.85;
+const H_CUT: f64 = 3.5;
+const H_FLIT: f64 = 1.5;
+const ETA_L: f64 = 0.95;
+const F_CB: f64 = 0.02;
 
 fn l_w() -> f64 {
     std::f64::consts::PI * PCD / 2.0
@@ -46,12 +52,8 @@ fn model(name: &str, sets: &[(&str, f64)]) -> Box<dyn Model> {
     m
 }
 
-/// The coupled conveyor, if it is compiled in.
+/// The coupled conveyor.
 fn coupled(sets: &[(&str, f64)]) -> Option<Box<dyn Model>> {
-    if generated::by_name("afc_fluid_coupling").is_none() {
-        println!("skipped: afc_fluid_coupling is not in models/");
-        return None;
-    }
     Some(model("afc_fluid_coupling", sets))
 }
 
@@ -281,15 +283,30 @@ fn jacobians_match_central_differences() {
         let pre = if name == "chain_sprocket" { "" } else { "chain." };
         let sets = [(format!("{pre}n"), N_RED as f64)];
         let sets: Vec<(&str, f64)> = sets.iter().map(|(k, v)| (k.as_str(), *v)).collect();
-        let Some(m) = (if pre.is_empty() { Some(model(name, &sets)) } else { coupled(&sets) }) else { continue };
+        let Some(mut m) = (if pre.is_empty() { Some(model(name, &sets)) } else { coupled(&sets) }) else { continue };
+        // The loading terms too: a jam group, a blockage group, loads on every element (one of them
+        // on the MG wrap, discharging) and the shearer at element 9.
+        for i in [10usize, 11] {
+            m.set(&format!("{pre}jam"), Some(i), 1.0).unwrap();
+        }
+        for i in [14usize, 15] {
+            m.set(&format!("{pre}blk"), Some(i), 1.0).unwrap();
+        }
         let n = N_RED;
-        let (ox, ov) = (offset(m.as_ref(), &format!("{pre}x")), offset(m.as_ref(), &format!("{pre}v")));
+        let (ox, ov, om) = (offset(m.as_ref(), &format!("{pre}x")), offset(m.as_ref(), &format!("{pre}v")), offset(m.as_ref(), &format!("{pre}m_load")));
         let mut x = vec![0.0; m.n_states()];
         m.initial_state(&mut x);
         let (xe, ve, theta) = engaged_state(n, &mut rng);
         x[ox..ox + n].copy_from_slice(&xe);
         x[ov..ov + n].copy_from_slice(&ve);
+        for i in 0..n {
+            x[om + i] = rng.range(10.0, 200.0);
+        }
+        x[offset(m.as_ref(), &format!("{pre}X_sh"))] = 8.0 * l_chain() / n as f64 - 0.5 + 1.0;
         let mut u = defaults(m.as_ref());
+        u[input(m.as_ref(), "v_sh")] = 0.27;
+        u[input(m.as_ref(), "M_jam")] = 3000.0;
+        u[input(m.as_ref(), "r_blk")] = 400.0;
         if pre.is_empty() {
             u[input(m.as_ref(), "theta_MG")] = theta;
             u[input(m.as_ref(), "theta_TG")] = theta;
@@ -344,12 +361,9 @@ fn chain_power_balance() {
     let m = model("chain_sprocket", &[("n", n as f64)]);
     let mut m = m;
     let load = 120.0;
-    for i in [3usize, 7, 21] {
-        m.set("m_load", Some(i), load).unwrap();
-    }
     m.set("F_ext", Some(5), -2e4).unwrap();
     let mut rng = Rng::new(21);
-    let (ox, ov) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"));
+    let (ox, ov, om) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"), offset(m.as_ref(), "m_load"));
     for trial in 0..5 {
         let (mut xe, ve, theta) = engaged_state(n, &mut rng);
         // Slack links: element 10 and 30 pushed forward past their successors.
@@ -360,6 +374,9 @@ fn chain_power_balance() {
         let mut x = vec![0.0; m.n_states()];
         x[ox..ox + n].copy_from_slice(&xe);
         x[ov..ov + n].copy_from_slice(&ve);
+        for i in [3usize, 7, 21] {
+            x[om + i - 1] = load; // the load is a state now (its initial value is the pre-fill)
+        }
         let mut u = defaults(m.as_ref());
         let (w_mg, w_tg) = (1.5, 1.55);
         u[input(m.as_ref(), "theta_MG")] = theta;
@@ -389,7 +406,7 @@ fn chain_power_balance() {
         for i in 0..n {
             let xg = (i as f64 * l + xe[i]).rem_euclid(lc);
             let d: f64 = if xg < L_AFC { 1.0 } else if xg >= L_AFC + lw && xg < lc - lw { -1.0 } else { 0.0 };
-            let mu_l = if xg < L_AFC { 0.45 } else { 0.30 };
+            let mu_l = if xg < L_AFC { MU_COAL } else { MU_CB };
             let m_l = mass(i) - M;
             let f_f = d.abs() * (MU_C * M + mu_l * m_l) * G * cos_a * (ve[i] / V_EPS).tanh();
             let f_ext = if i == 4 { -2e4 } else { 0.0 };
@@ -400,4 +417,343 @@ fn chain_power_balance() {
         assert!(trial % 2 == 1 || slack >= 2, "links 10 and 30 are slack");
         assert!(close(de, want, 1e-9, 1e-6 * p_ext.abs().max(1.0)), "dE/dt {de} vs external - damper power {want}");
     }
+}
+
+/// The shearing pass's loading rate eta_l*rho_c*H_cut*w_web*v_sh and the flitting pass's
+/// rho_c*w_web*|v_sh|*(H_flit + (1 - eta_l)*H_cut) (MODEL.md §9, thesis Eqs. 5.12-5.16).
+fn shearing_rate(v_sh: f64) -> f64 {
+    if v_sh >= 0.0 {
+        ETA_L * RHO_C * H_CUT * W_WEB * v_sh
+    } else {
+        RHO_C * W_WEB * v_sh.abs() * (H_FLIT + (1.0 - ETA_L) * H_CUT)
+    }
+}
+
+/// A chain at rest without gradient stays nearly at rest (the pretension is in equilibrium; the
+/// loading momentum of the shearing pass, r_sh*v_sh = 299 N, makes it creep against its friction at
+/// about 6e-5 m/s), so over an RK4 run at 1e-5 s the shearer loads only the element nearest to it, found here from the positions (i-1)*l, and
+/// the mass loaded is the integral of the analytic rate (shearer from X_sh0 = 105 m, 0.6 m from element 9): r*t for a shearer at constant speed, in the
+/// shearing pass (0.27 m/s, Table 7.1) and in the flitting pass (-0.55 m/s = 33 m/min). The outputs
+/// M_load and r_load agree, and the shearer moves by v_sh*t.
+#[test]
+fn loading_conserves_the_mass_cut() {
+    let n = N_RED;
+    for v_sh in [0.27, -0.55] {
+        let m = model("chain_sprocket", &[("n", n as f64), ("grad", 0.0), ("X_sh0", 105.0)]);
+        let (om, osh) = (offset(m.as_ref(), "m_load"), offset(m.as_ref(), "X_sh"));
+        let mut x = vec![0.0; m.n_states()];
+        m.initial_state(&mut x);
+        assert_eq!(x[osh], 105.0, "the shearer starts at X_sh0");
+        let u = inputs(m.as_ref(), &[("v_sh", v_sh)]);
+        let (dt, steps) = (1e-5, 200_000);
+        let l = l_chain() / n as f64;
+        let nearest = (0..n).min_by(|a, b| ((*a as f64 * l - 105.0).abs()).total_cmp(&(*b as f64 * l - 105.0).abs())).unwrap();
+        assert!((nearest as f64 * l - 105.0).abs() + v_sh.abs() * dt * (steps as f64) < l / 2.0, "the shearer stays nearest one element");
+        for k in 0..steps {
+            x = rk4_step(m.as_ref(), k as f64 * dt, &x, &|_| u.clone(), dt);
+        }
+        let t = dt * steps as f64;
+        let r = shearing_rate(v_sh);
+        let y = outputs(m.as_ref(), t, &x, &u);
+        println!("v_sh {v_sh} m/s: rate {:.2} kg/s (analytic {r:.2}), loaded {:.3} kg in {t} s (analytic {:.3})", y("r_load"), y("M_load"), r * t);
+        assert!(close(y("r_load"), r, 1e-12, 0.0));
+        assert!(close(y("M_load"), r * t, 1e-10, 0.0), "loaded {} vs {}", y("M_load"), r * t);
+        assert!(close(x[om + nearest], r * t, 1e-10, 0.0), "element {} carries it all", nearest + 1);
+        for i in (0..n).filter(|&i| i != nearest) {
+            assert_eq!(x[om + i], 0.0, "element {} is not loaded", i + 1);
+        }
+        assert!(close(x[osh], 105.0 + v_sh * t, 1e-9, 0.0));
+    }
+}
+
+/// A frictionless chain without gradient and without teeth runs at a constant speed v0 (every
+/// element at v0, uniform tension). An element carrying 100 kg that crosses the whole MG wrap keeps
+/// f_cb = 2 % of it (the analytic exp(-L_w/l_d) = f_cb), the same at 1 and 2 m/s; no other element
+/// gains or loses load. On the wrap the rate is v0*m_load/l_d (l_d = L_w/ln(1/f_cb)), and nothing is
+/// discharged while the chain runs backwards or stands.
+#[test]
+fn discharge_keeps_the_carry_back_fraction() {
+    let n = N_RED;
+    let sets = [("n", n as f64), ("grad", 0.0), ("mu_c", 0.0), ("mu_coal", 0.0), ("mu_cb", 0.0), ("k_t", 0.0), ("c_t", 0.0)];
+    let m = model("chain_sprocket", &sets);
+    let (ox, ov, om) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"), offset(m.as_ref(), "m_load"));
+    let (l, delta) = (l_chain() / n as f64, F_PRE / K);
+    let j = 19; // element 20, placed 0.2 m before the MG wrap
+    let s = L_AFC - 0.2 - j as f64 * l;
+    let l_d = l_w() / (1.0 / F_CB).ln();
+    let u = inputs(m.as_ref(), &[("v_sh", 0.0)]);
+    let start = |v0: f64| {
+        let mut x = vec![0.0; m.n_states()];
+        m.initial_state(&mut x);
+        for i in 0..n {
+            x[ox + i] = i as f64 * delta + s;
+            x[ov + i] = v0;
+        }
+        x[om + j] = 100.0;
+        x
+    };
+    for v0 in [1.0, 2.0] {
+        let mut x = start(v0);
+        let dt = 1e-5;
+        let steps = ((0.2 + l_w() + 0.2) / v0 / dt).round() as usize;
+        for k in 0..steps {
+            x = rk4_step(m.as_ref(), k as f64 * dt, &x, &|_| u.clone(), dt);
+        }
+        let kept = x[om + j] / 100.0;
+        println!("v0 {v0} m/s: element 20 keeps {kept:.6} of its load after the MG wrap (f_cb {F_CB}); speed {}", x[ov + j]);
+        assert!(close(x[ov + j], v0, 1e-6, 0.0), "the free chain keeps its speed");
+        assert!(close(kept, F_CB, 2e-4, 0.0), "kept {kept} vs f_cb {F_CB}");
+        for i in (0..n).filter(|&i| i != j) {
+            assert_eq!(x[om + i], 0.0);
+        }
+    }
+    // On the wrap: the rate by hand, and none backwards or at rest.
+    for v0 in [1.5, 0.0, -1.0] {
+        let mut x = start(v0);
+        for i in 0..n {
+            x[ox + i] += 0.5; // element 20 at 0.3 m into the wrap
+        }
+        let mut dx = vec![0.0; m.n_states()];
+        m.rhs(0.0, &x, &u, &mut dx);
+        let want = -v0.max(0.0) * 100.0 / l_d;
+        assert!(close(dx[om + j], want, 1e-12, 0.0), "v0 {v0}: dm/dt {} vs {want}", dx[om + j]);
+        assert!(close(outputs(m.as_ref(), 0.0, &x, &u)("r_dis"), -want, 1e-12, 0.0));
+    }
+}
+
+/// Loading momentum (MODEL.md §8, thesis §5.4.2), derived by hand: material loaded at the rate r with
+/// the velocity v_0 onto an element moving at v_i must be accelerated to v_i, which takes the force
+/// r*(v_i - v_0) from the element: its acceleration changes by -r*(v_i - v_0)/M_i when the loading is
+/// switched on, nothing else changes. Shearing: r_sh with v_0 = v_sh; flitting: the flitting cut with
+/// v_0 = v_sh plus the advancement spill at rest; blockage: r_blk at rest. Hence on a free chain (no
+/// friction, gradient or teeth, so the link forces cancel in the sum) the momentum of chain and load,
+/// sum M_i*v_i, changes at d/dt sum(M_i v_i) = sum(M_i dv_i/dt + v_i dm_i/dt) = r_sh*v_sh, the momentum
+/// the shearer's material brings in (0 for material at rest).
+#[test]
+fn loading_momentum_matches_the_hand_derivation() {
+    let n = N_RED;
+    let mut rng = Rng::new(31);
+    for free in [false, true] {
+        let mut sets = vec![("n", n as f64)];
+        if free {
+            sets.extend([("grad", 0.0), ("mu_c", 0.0), ("mu_coal", 0.0), ("mu_cb", 0.0)]);
+        }
+        let mut m = model("chain_sprocket", &sets);
+        for b in [5usize, 6] {
+            m.set("blk", Some(b), 1.0).unwrap();
+        }
+        let (ox, ov, om, osh) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"), offset(m.as_ref(), "m_load"), offset(m.as_ref(), "X_sh"));
+        let (l, delta) = (l_chain() / n as f64, F_PRE / K);
+        let mut x = vec![0.0; m.n_states()];
+        m.initial_state(&mut x);
+        // Every element 0.3 m ahead of its teeth (no tooth force, none on the MG wrap: element 21 is at
+        // X = 264.36 m + 0.3 m, past the wrap's end at 264.02 m).
+        for i in 0..n {
+            x[ox + i] = i as f64 * delta + 0.3 + rng.range(-1e-6, 1e-6);
+            x[ov + i] = 1.5 + rng.range(-0.05, 0.05);
+            x[om + i] = rng.range(0.0, 50.0);
+        }
+        let j = 8; // element 9 at X = 105.9 m
+        x[osh] = j as f64 * l + 0.3 + 1.0;
+        let mass = |i: usize| M + x[om + i];
+        let rates = |u: &[f64]| {
+            let mut dx = vec![0.0; m.n_states()];
+            m.rhs(0.0, &x, u, &mut dx);
+            dx
+        };
+        let base = rates(&inputs(m.as_ref(), &[]));
+        for (v_sh, r_blk) in [(0.27, 0.0), (-0.55, 0.0), (0.0, 800.0), (0.27, 800.0)] {
+            let u = inputs(m.as_ref(), &[("v_sh", v_sh), ("r_blk", r_blk)]);
+            let dx = rates(&u);
+            let (r_cut, r_adv) = if v_sh >= 0.0 {
+                (shearing_rate(v_sh), 0.0)
+            } else {
+                (RHO_C * W_WEB * v_sh.abs() * H_FLIT, (1.0 - ETA_L) * RHO_C * H_CUT * W_WEB * v_sh.abs())
+            };
+            let mut p_rate = 0.0;
+            for i in 0..n {
+                let vi = x[ov + i];
+                let (mut dm, mut f) = (0.0, 0.0);
+                if i == j {
+                    dm += r_cut + r_adv;
+                    f -= r_cut * (vi - v_sh) + r_adv * vi;
+                }
+                if i == 4 || i == 5 {
+                    dm += r_blk;
+                    f -= r_blk * vi;
+                }
+                assert!(close(dx[om + i], dm, 1e-12, 0.0), "element {}: dm/dt {} vs {dm}", i + 1, dx[om + i]);
+                let want = base[ov + i] + f / mass(i);
+                assert!(close(dx[ov + i], want, 1e-12, 1e-12), "element {}: dv/dt {} vs {want}", i + 1, dx[ov + i]);
+                p_rate += mass(i) * dx[ov + i] + vi * dx[om + i];
+            }
+            if free {
+                let want = r_cut * v_sh;
+                println!("v_sh {v_sh}, r_blk {r_blk}: d/dt sum M v = {p_rate:.6} N, momentum brought in {want:.6} N");
+                assert!(close(p_rate, want, 1e-9, 1e-6), "momentum rate {p_rate} vs {want}");
+            }
+        }
+    }
+}
+
+/// The jam mass (MODEL.md §8/§10, thesis §5.4.6): M_jam is added to each element with jam[i] = 1 as
+/// moving mass, in its inertia, its gravity and its friction (at the coal coefficient on the top
+/// race). On the coupled conveyor through `afc`'s System interface, at a state with the chain moving
+/// and away from the teeth, every jammed element's acceleration is, by hand,
+/// (T_i - T_{i-1} + d*M_i*g*sin(a) - (mu_c*m + mu_coal*(m_load + M_jam))*g*cos(a)*tanh(v/v_eps))/M_i with
+/// M_i = m + m_load + M_jam, and the other elements do not change.
+#[test]
+fn jam_mass_adds_inertia_and_friction() {
+    use afc::system::{Compiled, System};
+    let n = N_RED;
+    let mut sys = Compiled::by_name("afc_fluid_coupling").expect("afc_fluid_coupling is compiled in");
+    sys.set_param("chain.n", None, n as f64).unwrap();
+    let jammed = [17usize, 18, 19]; // elements 18-20, on the top race 1 m and more before the MG
+    for j in jammed {
+        sys.set_param("chain.jam", Some(j + 1), 1.0).unwrap();
+    }
+    sys.validate().unwrap();
+    let names = sys.state_names();
+    let at = |s: &str| names.iter().position(|k| k == s).unwrap_or_else(|| panic!("no state {s}"));
+    let (ox, ov, om) = (at("chain.x[1]"), at("chain.v[1]"), at("chain.m_load[1]"));
+    let mut x = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x);
+    let mut rng = Rng::new(41);
+    let (l, delta, lc) = (l_chain() / n as f64, F_PRE / K, l_chain());
+    let shift = 2.0; // element 20 at X = 250.8 + 2 = 252.8 m; every element ahead of its teeth
+    for i in 0..n {
+        x[ox + i] = i as f64 * delta + shift + rng.range(0.0, 1e-8);
+        x[ov + i] = 1.6 + rng.range(-0.02, 0.02);
+        x[om + i] = rng.range(0.0, 100.0);
+    }
+    let names_in = sys.input_names();
+    let mut u = sys.input_defaults();
+    let k_jam = names_in.iter().position(|s| s == "M_jam").unwrap();
+    let mut d0 = vec![0.0; sys.n_states()];
+    sys.rhs(0.0, &x, &u, &mut d0);
+    let m_jam = 2.0e4;
+    u[k_jam] = m_jam;
+    let mut d1 = vec![0.0; sys.n_states()];
+    sys.rhs(0.0, &x, &u, &mut d1);
+    let tension = |i: usize| {
+        let k = (i + 1) % n;
+        let e = x[ox + k] - x[ox + i] + if i == n - 1 { n as f64 * delta } else { 0.0 };
+        if e >= 0.0 { K * e + C * (x[ov + k] - x[ov + i]) } else { 0.0 }
+    };
+    let (sin_a, cos_a) = (GRAD / (1.0 + GRAD * GRAD).sqrt(), 1.0 / (1.0 + GRAD * GRAD).sqrt());
+    for i in 0..n {
+        if jammed.contains(&i) {
+            let xg = (i as f64 * l + x[ox + i]).rem_euclid(lc);
+            assert!(xg < L_AFC - 1.0, "element {} on the top race: X = {xg}", i + 1);
+            let (ml, vi) = (x[om + i], x[ov + i]);
+            let mass = M + ml + m_jam;
+            let f = tension(i) - tension((i + n - 1) % n) + mass * G * sin_a - (MU_C * M + MU_COAL * (ml + m_jam)) * G * cos_a * (vi / V_EPS).tanh();
+            println!("element {}: dv/dt {:.5} m/s2 without the jam, {:.5} with {m_jam} kg (hand {:.5})", i + 1, d0[ov + i], d1[ov + i], f / mass);
+            assert!(close(d1[ov + i], f / mass, 1e-9, 1e-9), "element {}: {} vs {}", i + 1, d1[ov + i], f / mass);
+            let f0 = tension(i) - tension((i + n - 1) % n) + (M + ml) * G * sin_a - (MU_C * M + MU_COAL * ml) * G * cos_a * (vi / V_EPS).tanh();
+            assert!(close(d0[ov + i], f0 / (M + ml), 1e-9, 1e-9), "element {} without the jam: {} vs {}", i + 1, d0[ov + i], f0 / (M + ml));
+            assert!(d1[ov + i] < -3.0, "the jam's friction decelerates the element: {}", d1[ov + i]);
+        } else {
+            assert_eq!(d1[ov + i], d0[ov + i], "element {} is not jammed", i + 1);
+        }
+        assert_eq!(d1[om + i], d0[om + i], "the jam mass is not load");
+    }
+}
+
+/// Blockage (thesis §5.4.7, a load growing linearly in time): on a chain at rest without gradient the
+/// elements with blk[i] = 1 gain r_blk*t each over an RK4 run (so their friction, mu_coal*r_blk*t*g*cos(a),
+/// grows linearly), the others nothing, and the output r_load is the number of blocked elements times r_blk.
+#[test]
+fn blockage_loads_at_the_given_rate() {
+    let n = N_RED;
+    let mut m = model("chain_sprocket", &[("n", n as f64), ("grad", 0.0)]);
+    let group = [15usize, 16, 17, 18];
+    for b in group {
+        m.set("blk", Some(b + 1), 1.0).unwrap();
+    }
+    m.validate().unwrap();
+    let om = offset(m.as_ref(), "m_load");
+    let mut x = vec![0.0; m.n_states()];
+    m.initial_state(&mut x);
+    let r_blk = 1234.5;
+    let u = inputs(m.as_ref(), &[("r_blk", r_blk)]);
+    let (dt, steps) = (1e-3, 1500);
+    for k in 0..steps {
+        x = rk4_step(m.as_ref(), k as f64 * dt, &x, &|_| u.clone(), dt);
+    }
+    let t = dt * steps as f64;
+    let y = outputs(m.as_ref(), t, &x, &u);
+    assert!(close(y("r_load"), group.len() as f64 * r_blk, 1e-12, 0.0));
+    assert!(close(y("M_load"), group.len() as f64 * r_blk * t, 1e-10, 0.0));
+    for i in 0..n {
+        let want = if group.contains(&i) { r_blk * t } else { 0.0 };
+        assert!(close(x[om + i], want, 1e-10, 0.0), "element {}: {} vs {want}", i + 1, x[om + i]);
+    }
+}
+
+/// The pre-fill: an element whose initial position (i-1)*l lies in [X_sh0, L_afc) starts with
+/// lam_coal*l, every other one with lam_cb*l, plus m_load0[i]; so the chain carries
+/// lam_coal*l*(number of elements in [X_sh0, L_afc)) + lam_cb*l*(the rest), counted here.
+#[test]
+fn prefill_follows_the_shearer_position() {
+    let n = N_RED;
+    let mut m = model("chain_sprocket", &[("n", n as f64), ("lam_coal", 800.0), ("lam_cb", 16.0), ("X_sh0", 120.0)]);
+    m.set("m_load0", Some(3), 7.0).unwrap();
+    let om = offset(m.as_ref(), "m_load");
+    let mut x = vec![0.0; m.n_states()];
+    m.initial_state(&mut x);
+    let l = l_chain() / n as f64;
+    let mut total = 0.0;
+    for i in 0..n {
+        let xi = i as f64 * l;
+        let want = if (120.0..L_AFC).contains(&xi) { 800.0 * l } else { 16.0 * l } + if i == 2 { 7.0 } else { 0.0 };
+        assert!(close(x[om + i], want, 1e-12, 0.0), "element {}: {} vs {want}", i + 1, x[om + i]);
+        total += want;
+    }
+    let u = defaults(m.as_ref());
+    assert!(close(outputs(m.as_ref(), 0.0, &x, &u)("M_load"), total, 1e-12, 0.0));
+}
+
+/// Snaking (MODEL.md §8, thesis Eq. 5.32), off by default: with snake = 0 nothing changes; with
+/// snake = 1 every flight bar (elements 1, 5, 9, ...) inside the snake [X_sh + d_snk, X_sh + d_snk +
+/// L_snk) gets mu_c*theta_p*T_low opposing its motion, T_low = T[i-1] the tension on its TG side
+/// (computed here from the state), and no other element changes.
+#[test]
+fn snaking_force_on_the_flight_bars_in_the_snake() {
+    let n = N_RED;
+    let m0 = model("chain_sprocket", &[("n", n as f64)]);
+    // A reduced chain has few elements in 20.76 m, so the snake is lengthened to 60 m for the check.
+    let m1 = model("chain_sprocket", &[("n", n as f64), ("snake", 1.0), ("L_snk", 60.0), ("d_snk", -30.0)]);
+    let (ox, ov, osh) = (offset(m0.as_ref(), "x"), offset(m0.as_ref(), "v"), offset(m0.as_ref(), "X_sh"));
+    let mut rng = Rng::new(51);
+    let (l, delta) = (l_chain() / n as f64, F_PRE / K);
+    let mut x = vec![0.0; m0.n_states()];
+    m0.initial_state(&mut x);
+    for i in 0..n {
+        x[ox + i] = i as f64 * delta + 0.3 + rng.range(0.0, 2e-5);
+        x[ov + i] = 1.5 + rng.range(-0.01, 0.01);
+    }
+    x[osh] = 100.0; // snake on [70, 130): elements 7-10 (X = 79.5 ... 119.1 m); flight bars among them: 9
+    let u = defaults(m0.as_ref());
+    let (mut d0, mut d1) = (vec![0.0; m0.n_states()], vec![0.0; m0.n_states()]);
+    m0.rhs(0.0, &x, &u, &mut d0);
+    m1.rhs(0.0, &x, &u, &mut d1);
+    let tension = |i: usize| {
+        let k = (i + 1) % n;
+        let e = x[ox + k] - x[ox + i] + if i == n - 1 { n as f64 * delta } else { 0.0 };
+        if e >= 0.0 { K * e + C * (x[ov + k] - x[ov + i]) } else { 0.0 }
+    };
+    let theta_p = 0.16f64.to_radians();
+    let mut hit = 0;
+    for i in 0..n {
+        let xg = i as f64 * l + x[ox + i];
+        let inside = (70.0..130.0).contains(&xg) && i % 4 == 0;
+        let want = if inside { -MU_C * theta_p * tension((i + n - 1) % n) * (x[ov + i] / V_EPS).tanh() / M } else { 0.0 };
+        if inside {
+            hit += 1;
+            println!("element {} at X = {xg:.2} m: snaking changes dv/dt by {:.6} (hand {want:.6})", i + 1, d1[ov + i] - d0[ov + i]);
+        }
+        assert!(close(d1[ov + i] - d0[ov + i], want, 1e-9, 1e-12), "element {}: {} vs {want}", i + 1, d1[ov + i] - d0[ov + i]);
+    }
+    assert_eq!(hit, 1, "one flight bar in the snake");
 }

@@ -14,7 +14,7 @@ fn reduced(name: &str) -> Vec<(&'static str, f64)> {
     match name {
         "chain" => vec![("n", 12.0)],
         "chain_sprocket" => vec![("n", 40.0)],
-        "afc_fluid_coupling" => vec![("chain.n", 40.0)],
+        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" => vec![("chain.n", 40.0)],
         _ => vec![],
     }
 }
