@@ -191,6 +191,9 @@ struct Emitter<'a, 'm> {
     loop_size: u32,
     kmin: i32,
     kmax: i32,
+    /// Inside a loop: products and sums that mix loop-variant and invariant operands, with the local
+    /// holding the invariant part (computed once before the loop) and the variant operands.
+    groups: HashMap<ExprId, (Ident, Vec<ExprId>)>,
 }
 
 fn is_leaf(n: &Node) -> bool {
@@ -199,7 +202,109 @@ fn is_leaf(n: &Node) -> bool {
 
 impl<'a, 'm> Emitter<'a, 'm> {
     fn new(arena: &'a Arena, ctx: &'a Ctx<'m>) -> Self {
-        Emitter { arena, ctx, bound: HashMap::new(), counter: 0, row: Row::None, force: HashSet::new(), loop_size: 0, kmin: 0, kmax: 0 }
+        Emitter {
+            arena,
+            ctx,
+            bound: HashMap::new(),
+            counter: 0,
+            row: Row::None,
+            force: HashSet::new(),
+            loop_size: 0,
+            kmin: 0,
+            kmax: 0,
+            groups: HashMap::new(),
+        }
+    }
+
+    /// Splits every product and sum under `roots` that mixes loop-variant operands with two or more
+    /// invariant ones (or with an invariant divisor) into a local for the invariant part, computed
+    /// before the loop, and the variant rest: `g*grad*M[i]*d[i]/sqrt(1 + grad^2)` becomes
+    /// `h*M[i]*d[i]` with `h` hoisted. The simplifier flattens products, so without this the
+    /// invariant factors would be multiplied (and divided) again at every element. The value changes
+    /// only by rounding (the operands are regrouped). Returns the `let`s of the invariant parts.
+    fn group_invariants(&mut self, roots: &[ExprId], variant: &HashSet<ExprId>) -> Vec<TokenStream> {
+        let mut out = Vec::new();
+        let mut made: HashMap<(bool, Vec<ExprId>), Ident> = HashMap::new();
+        for e in self.arena.topo_order(roots) {
+            if !variant.contains(&e) || self.bound.contains_key(&e) {
+                continue;
+            }
+            let (is_mul, ops) = match self.arena.node(e) {
+                Node::Mul(v) => (true, v.clone()),
+                Node::Add(v) => (false, v.clone()),
+                _ => continue,
+            };
+            let minus_one = |f: ExprId| self.arena.as_const(f) == Some(-1.0);
+            let (inv, var): (Vec<ExprId>, Vec<ExprId>) = ops.iter().partition(|f| !variant.contains(f) && !(is_mul && minus_one(**f)));
+            let divides = is_mul
+                && inv.iter().any(|&f| matches!(self.arena.node(f), Node::Pow(_, ex) if self.arena.as_const(*ex).is_some_and(|k| k < 0.0)));
+            if var.is_empty() || !(inv.len() >= 2 || divides) {
+                continue;
+            }
+            let key = (is_mul, inv.clone());
+            let name = match made.get(&key) {
+                Some(n) => n.clone(),
+                None => {
+                    let name = format_ident!("h{}", self.counter);
+                    self.counter += 1;
+                    let value = if is_mul { self.product(None, &inv) } else { self.sum(None, &inv) };
+                    out.push(quote!(let #name = #value;));
+                    made.insert(key, name.clone());
+                    name
+                }
+            };
+            self.groups.insert(e, (name, var));
+        }
+        out
+    }
+
+    /// A product of `factors` (negative integer powers as divisors), times the local `lead` if given.
+    fn product(&self, lead: Option<&Ident>, factors: &[ExprId]) -> TokenStream {
+        let mut num: Vec<TokenStream> = lead.iter().map(|n| quote!(#n)).collect();
+        let mut den = Vec::new();
+        let mut sign = false;
+        for &f in factors {
+            match self.arena.node(f) {
+                Node::Const(b) if f64::from_bits(*b) == -1.0 => sign = !sign,
+                Node::Pow(base, ex) if !self.bound.contains_key(&f) && self.arena.as_const(*ex).is_some_and(|k| k < 0.0 && k.fract() == 0.0) => {
+                    let k = -self.arena.as_const(*ex).unwrap_or(-1.0);
+                    den.push(self.power(*base, k));
+                }
+                _ => num.push(self.expr(f)),
+            }
+        }
+        let n = match num.len() {
+            0 => quote!(1.0),
+            _ => {
+                let first = num.remove(0);
+                quote!(#first #(* #num)*)
+            }
+        };
+        let body = if den.is_empty() {
+            quote!((#n))
+        } else {
+            let first = den.remove(0);
+            quote!((#n / (#first #(* #den)*)))
+        };
+        if sign {
+            quote!((-#body))
+        } else {
+            body
+        }
+    }
+
+    /// A sum of `terms` (negated terms subtracted), plus the local `lead` if given.
+    fn sum(&self, lead: Option<&Ident>, terms: &[ExprId]) -> TokenStream {
+        let mut pos: Vec<TokenStream> = lead.iter().map(|n| quote!(#n)).collect();
+        let mut neg = Vec::new();
+        for &t in terms {
+            match self.negated(t) {
+                Some(inner) => neg.push(inner),
+                None => pos.push(self.expr(t)),
+            }
+        }
+        let first = if pos.is_empty() { quote!(0.0) } else { pos.remove(0) };
+        quote!((#first #(+ #pos)* #(- #neg)*))
     }
 
     /// Binds every non-leaf node used more than once under `roots` (and not yet bound) to a local,
@@ -311,51 +416,14 @@ impl<'a, 'm> Emitter<'a, 'm> {
         match self.arena.node(e) {
             Node::Const(bits) => float_literal_tokens(f64::from_bits(*bits)),
             Node::Var(v) => self.ctx.var(*v, self.row, self.loop_size),
-            Node::Add(terms) => {
-                let mut pos = Vec::new();
-                let mut neg = Vec::new();
-                for &t in terms {
-                    match self.negated(t) {
-                        Some(inner) => neg.push(inner),
-                        None => pos.push(self.expr(t)),
-                    }
-                }
-                let first = if pos.is_empty() { quote!(0.0) } else { pos.remove(0) };
-                quote!((#first #(+ #pos)* #(- #neg)*))
-            }
-            Node::Mul(factors) => {
-                let mut num = Vec::new();
-                let mut den = Vec::new();
-                let mut sign = false;
-                for &f in factors {
-                    match self.arena.node(f) {
-                        Node::Const(b) if f64::from_bits(*b) == -1.0 => sign = !sign,
-                        Node::Pow(base, ex) if self.arena.as_const(*ex).is_some_and(|k| k < 0.0 && k.fract() == 0.0) => {
-                            let k = -self.arena.as_const(*ex).unwrap_or(-1.0);
-                            den.push(self.power(*base, k));
-                        }
-                        _ => num.push(self.expr(f)),
-                    }
-                }
-                let n = match num.len() {
-                    0 => quote!(1.0),
-                    _ => {
-                        let first = num.remove(0);
-                        quote!(#first #(* #num)*)
-                    }
-                };
-                let body = if den.is_empty() {
-                    quote!((#n))
-                } else {
-                    let first = den.remove(0);
-                    quote!((#n / (#first #(* #den)*)))
-                };
-                if sign {
-                    quote!((-#body))
-                } else {
-                    body
-                }
-            }
+            Node::Add(terms) => match self.groups.get(&e) {
+                Some((h, rest)) => self.sum(Some(h), rest),
+                None => self.sum(None, terms),
+            },
+            Node::Mul(factors) => match self.groups.get(&e) {
+                Some((h, rest)) => self.product(Some(h), rest),
+                None => self.product(None, factors),
+            },
             Node::Pow(b, ex) => match self.arena.as_const(*ex) {
                 Some(k) => self.power(*b, k),
                 None => {
@@ -421,7 +489,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
 
     /// If `e` is `-1 * rest` (or a negative constant times rest), the tokens of `rest`.
     fn negated(&self, e: ExprId) -> Option<TokenStream> {
-        if self.bound.contains_key(&e) {
+        if self.bound.contains_key(&e) || self.groups.contains_key(&e) {
             return None;
         }
         if let Node::Mul(fs) = self.arena.node(e) {
@@ -549,7 +617,8 @@ fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn F
     let hoist = hoist_roots(arena, roots, &variant);
     let forced: HashSet<ExprId> = hoist.iter().copied().collect();
     em.row = Row::None;
-    let hoisted = em.bind_shared(&hoist, &|e| !variant.contains(&e), &forced);
+    let mut hoisted = em.bind_shared(&hoist, &|e| !variant.contains(&e), &forced);
+    hoisted.extend(em.group_invariants(roots, &variant));
     let outer = em.bound.clone();
     let n = &ctx.size_locals[&size];
     let mut starts = Vec::new();
@@ -1657,7 +1726,8 @@ fn loop_tokens(
     let hoist = hoist_roots(arena, roots, &variant);
     let forced: HashSet<ExprId> = hoist.iter().copied().collect();
     em.row = Row::None;
-    let hoisted = em.bind_shared(&hoist, &|e| !variant.contains(&e), &forced);
+    let mut hoisted = em.bind_shared(&hoist, &|e| !variant.contains(&e), &forced);
+    hoisted.extend(em.group_invariants(roots, &variant));
     let outer = em.bound.clone();
     let n = &ctx.size_locals[&lr.size];
     let kmin = if lr.cyclic { lr.kmin.min(0) } else { 0 };
@@ -1710,6 +1780,7 @@ fn loop_tokens(
         .collect();
     let interior = quote!(#interior_body #(#updates)*);
     em.force.clear();
+    em.groups.clear();
     em.bound = outer;
     em.row = Row::None;
     let starts = copies.iter().filter(|(r, _)| matches!(r, Row::Start(_))).map(|(_, t)| t);
