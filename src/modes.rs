@@ -242,7 +242,18 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     }
     let m = param(sys.as_ref(), "m").ok_or_else(|| format!("`{}` has no parameter `m` (the element mass) to scale by", sys.name()))?;
     let k = param(sys.as_ref(), "k").ok_or_else(|| format!("`{}` has no parameter `k` (the link stiffness)", sys.name()))?;
-    let masses: Vec<f64> = (1..=n).map(|i| m + sys.get_param("m_load", Some(i)).unwrap_or(0.0)).collect();
+    // The carried load is a parameter of `chain` and a state of `chain_sprocket` (its loading
+    // dynamics): either way the mass of element i at the operating point is m + m_load[i].
+    let load_states = index_of("m_load");
+    let masses: Vec<f64> = (1..=n)
+        .map(|i| {
+            let load = match load_states.get(i - 1) {
+                Some(&k) if load_states.len() == n => x0[k],
+                _ => sys.get_param("m_load", Some(i)).unwrap_or(0.0),
+            };
+            m + load
+        })
+        .collect();
     if let Some(bad) = masses.iter().position(|&mi| !(mi > 0.0 && mi.is_finite())) {
         return Err(format!("element {} has mass {} kg; every mass must be positive", bad + 1, masses[bad]));
     }

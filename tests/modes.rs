@@ -116,3 +116,25 @@ fn the_command_writes_its_result_folder() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope"));
 }
+
+#[test]
+fn the_carried_load_of_the_sprocket_chain_lowers_every_frequency_by_sqrt_m_over_m_plus_load() {
+    // chain_sprocket carries its load as states (m_load[i], the loading dynamics); the eigen-analysis
+    // takes the masses at the operating point from them. A uniform load lambda per metre on every
+    // element scales the mass matrix by (m + lambda*l)/m and leaves the stiffness (links and engaged
+    // teeth) alone, so every frequency is divided by sqrt((m + lambda*l)/m) exactly.
+    let run = |sets: &[&str]| {
+        let mut opts = ModesOptions::new("chain_sprocket");
+        opts.sets = sets.iter().map(|s| s.to_string()).collect();
+        analyse(&opts).expect("the sprocket chain linearises")
+    };
+    let bare = run(&["n=40"]);
+    let loaded = run(&["n=40", "lam_coal=100", "lam_cb=100"]);
+    let l = (2.0 * 263.0 + 2.0 * PI * 0.648 / 2.0) / 40.0;
+    let ratio = ((55.6 + 100.0 * l) / 55.6_f64).sqrt();
+    assert!((loaded.masses[0] - (55.6 + 100.0 * l)).abs() < 1e-9, "{}", loaded.masses[0]);
+    for i in 1..40 {
+        let (a, b) = (bare.frequencies_hz[i], loaded.frequencies_hz[i]);
+        assert!((b * ratio - a).abs() < 1e-9 * a, "mode {i}: {b} Hz loaded, {a} Hz bare, ratio {ratio}");
+    }
+}
