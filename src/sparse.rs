@@ -19,6 +19,11 @@
 //!    partial pivoting. A solve is then two banded solves' worth of work plus `O(m n)` for the
 //!    border of size `m`.
 //!
+//! A column of `C` is nonzero only near the states its border state acts on, and `B^-1` spreads it
+//! with a geometric decay; the tail would be subnormal numbers, which made the arithmetic of the
+//! solves about a hundred times slower. Values far below the rounding error are therefore set to
+//! zero ([`TINY`], [`Z_REL`]) and the border columns are only visited over their nonzero range.
+//!
 //! The symbolic part (border, ordering, band widths, where every pattern entry goes) is computed
 //! once by [`Lu::analyse`]; [`Lu::factor`] only fills in values and factors. When the pattern has
 //! no useful structure (small systems, or a band that would be wider than a quarter of the
@@ -28,6 +33,17 @@
 #![allow(clippy::needless_range_loop)]
 
 use std::collections::VecDeque;
+
+/// Values of at most this magnitude are set to zero in the banded solves [decision]. A solve with a
+/// right-hand side that is nonzero only in a few places (a border column) produces values that
+/// decay geometrically along the band and end up subnormal, and arithmetic on subnormal numbers is
+/// about a hundred times slower than on normal ones (it made the conveyor's solves take most of a
+/// run's time). No physical quantity in SI units comes near 1e-200, and multipliers below 1e-100
+/// would be needed to make a subnormal out of a value above it.
+pub const TINY: f64 = 1e-200;
+
+/// Entries of `Z = B^-1 C` smaller than this times their column's largest entry are set to zero.
+pub const Z_REL: f64 = 1e-30;
 
 /// Systems up to this size are always factored densely.
 pub const DENSE_MAX: usize = 48;
@@ -99,6 +115,9 @@ struct Bordered {
     d_ptr: Vec<usize>,
     d_col: Vec<usize>,
     d_vals: Vec<f64>,
+    /// The rows `z_lo[k] .. z_hi[k]` outside which column `k` of `Z` is zero (after flushing).
+    z_lo: Vec<usize>,
+    z_hi: Vec<usize>,
     /// `E`, then after factorisation the LU of `S = E - D Z`, row-major `m` x `m`.
     s: Vec<f64>,
     s_piv: Vec<usize>,
@@ -205,6 +224,8 @@ impl Lu {
             ab: vec![0.0; ldab * nb],
             ipiv: vec![0; nb],
             z: vec![0.0; nb * m],
+            z_lo: vec![0; m],
+            z_hi: vec![nb; m],
             d_vals: vec![0.0; d_col.len()],
             d_ptr,
             d_col,
@@ -276,7 +297,15 @@ impl Lu {
             }
             Kind::Bordered(b) => {
                 b.ab.iter_mut().for_each(|v| *v = 0.0);
-                b.z.iter_mut().for_each(|v| *v = 0.0);
+                // Z is zero outside its columns' ranges; until the factorisation has found the new
+                // ranges, they are the whole columns (so that a failed one leaves nothing behind).
+                let nb = b.nb;
+                for k in 0..b.m {
+                    let (lo, hi) = (b.z_lo[k], b.z_hi[k]);
+                    b.z[k * nb + lo..k * nb + hi].iter_mut().for_each(|v| *v = 0.0);
+                    b.z_lo[k] = 0;
+                    b.z_hi[k] = nb;
+                }
                 b.s.iter_mut().for_each(|v| *v = 0.0);
                 let put = |b: &mut Bordered, s: Slot, v: f64| match s {
                     Slot::Band(k) => b.ab[k] += v,
@@ -359,24 +388,90 @@ impl Bordered {
         if m == 0 {
             return Ok(());
         }
-        // Z = B^-1 C, column by column.
+        // Z = B^-1 C, column by column. A column of C is nonzero only near the states its border
+        // state acts on (a sprocket's wrap), and B^-1 spreads it with a geometric decay along the
+        // chain, so most of the column would end in subnormal numbers, on which the arithmetic of
+        // the later solves is a hundred times slower. [`Bordered::z_solve`] sets entries below
+        // `Z_REL` times the column's largest to zero (far below the rounding error of the
+        // factorisation, which is relative to that largest entry) and stops where the rest of the
+        // column is zero; the solves and the Schur complement only visit the nonzero range.
         let mut col = std::mem::take(&mut self.w1);
         for k in 0..m {
             col.copy_from_slice(&self.z[k * n..(k + 1) * n]);
-            self.band_solve(&mut col);
+            let (lo, hi) = self.z_solve(&mut col);
+            self.z_lo[k] = lo;
+            self.z_hi[k] = hi;
             self.z[k * n..(k + 1) * n].copy_from_slice(&col);
         }
         self.w1 = col;
-        // S = E - D Z.
+        // S = E - D Z, each row of D (sorted columns) restricted to the nonzero range of Z's column.
         for bi in 0..m {
             let (cols, vals) = (&self.d_col[self.d_ptr[bi]..self.d_ptr[bi + 1]], &self.d_vals[self.d_ptr[bi]..self.d_ptr[bi + 1]]);
             for k in 0..m {
+                let (lo, hi) = (self.z_lo[k], self.z_hi[k]);
+                let (a, b) = (cols.partition_point(|&j| j < lo), cols.partition_point(|&j| j < hi));
                 let zc = &self.z[k * n..(k + 1) * n];
-                let dot: f64 = cols.iter().zip(vals).map(|(&j, &dv)| dv * zc[j]).sum();
+                let dot: f64 = cols[a..b].iter().zip(&vals[a..b]).map(|(&j, &dv)| dv * zc[j]).sum();
                 self.s[bi * m + k] -= dot;
             }
         }
         dense_lu(m, &mut self.s, &mut self.s_piv)
+    }
+
+    /// As [`Bordered::band_solve`], for a right-hand side that is nonzero only in a range (a
+    /// column of `C`): the forward pass starts just before the range, values below `Z_REL` times
+    /// the largest so far are set to zero, and the backward pass stops once a stretch of `kl + ku`
+    /// zeros lies before the range. Returns the range `lo..hi` outside which the result is zero.
+    fn z_solve(&self, b: &mut [f64]) -> (usize, usize) {
+        let (n, kl, kv, ldab) = (self.nb, self.kl, self.kl + self.ku, self.ldab);
+        let Some(c_lo) = b.iter().position(|v| *v != 0.0) else { return (0, 0) };
+        let j0 = c_lo.saturating_sub(kl);
+        let mut big = 0.0f64;
+        for j in j0..n {
+            let l = self.ipiv[j];
+            if l != j {
+                b.swap(l, j);
+            }
+            let bj = b[j];
+            big = big.max(bj.abs());
+            if bj.abs() <= (Z_REL * big).max(TINY) {
+                b[j] = 0.0;
+            } else {
+                let lm = kl.min(n - 1 - j);
+                let lcol = &self.ab[j * ldab + kv + 1..j * ldab + kv + 1 + lm];
+                for (t, l) in b[j + 1..j + 1 + lm].iter_mut().zip(lcol) {
+                    *t -= l * bj;
+                }
+            }
+        }
+        // Rows before j0 are zero after the forward pass; the backward pass reaches row j only
+        // from rows j+1 ..= j+kv.
+        let (mut lo, mut hi) = (n, 0);
+        big = 0.0;
+        for j in (0..n).rev() {
+            if j < j0 && lo > j + kv {
+                break;
+            }
+            let col = &self.ab[j * ldab..j * ldab + kv + 1];
+            b[j] /= col[kv];
+            let bj = b[j];
+            big = big.max(bj.abs());
+            if bj.abs() <= (Z_REL * big).max(TINY) {
+                b[j] = 0.0;
+            } else {
+                lo = j;
+                hi = hi.max(j + 1);
+                let up = kv.min(j);
+                for (t, u) in b[j - up..j].iter_mut().zip(&col[kv - up..kv]) {
+                    *t -= u * bj;
+                }
+            }
+        }
+        if hi == 0 {
+            (0, 0)
+        } else {
+            (lo, hi)
+        }
     }
 
     fn band_solve(&self, b: &mut [f64]) {
@@ -387,7 +482,10 @@ impl Bordered {
                 b.swap(l, j);
             }
             let bj = b[j];
-            if bj != 0.0 {
+            if bj.abs() <= TINY {
+                // See [`TINY`]: a decaying tail is cut before it becomes subnormal.
+                b[j] = 0.0;
+            } else {
                 let lm = kl.min(n - 1 - j);
                 let lcol = &self.ab[j * ldab + kv + 1..j * ldab + kv + 1 + lm];
                 for (t, l) in b[j + 1..j + 1 + lm].iter_mut().zip(lcol) {
@@ -399,7 +497,9 @@ impl Bordered {
             let col = &self.ab[j * ldab..j * ldab + kv + 1];
             b[j] /= col[kv];
             let bj = b[j];
-            if bj != 0.0 {
+            if bj.abs() <= TINY {
+                b[j] = 0.0;
+            } else {
                 // Rows j-up ..= j-1 of column j are stored just above the diagonal.
                 let up = kv.min(j);
                 for (t, u) in b[j - up..j].iter_mut().zip(&col[kv - up..kv]) {
@@ -428,10 +528,11 @@ impl Bordered {
             dense_solve(m, &self.s, &self.s_piv, &mut x2);
             for k in 0..m {
                 let xk = x2[k];
-                if xk != 0.0 {
-                    let zc = &self.z[k * nb..(k + 1) * nb];
-                    for i in 0..nb {
-                        y[i] -= zc[i] * xk;
+                let (lo, hi) = (self.z_lo[k], self.z_hi[k]);
+                if xk != 0.0 && lo < hi {
+                    let zc = &self.z[k * nb + lo..k * nb + hi];
+                    for (t, z) in y[lo..hi].iter_mut().zip(zc) {
+                        *t -= z * xk;
                     }
                 }
             }

@@ -5,8 +5,10 @@
 //!
 //! Each step uses the model's Jacobian `J = df/dx` at the step's start, from the generated
 //! derivative code on its CSR pattern ([`crate::system::System::jacobian`]), and the time
-//! derivative `df/dt` by a forward difference (the right-hand side depends on time through the
-//! inputs, which are linear between breakpoints). The six stages solve linear systems with the one
+//! derivative `df/dt` by a one-sided difference (the right-hand side depends on time through the
+//! inputs, which are linear between breakpoints). When a probe at the start shows that the model
+//! does not read `t` itself, `df/dt` is zero on steps over which the inputs are constant, and the
+//! two extra right-hand sides of the difference are skipped. The six stages solve linear systems with the one
 //! matrix `I/(h gamma) - J`, factored by [`crate::sparse::Lu`]: its symbolic analysis (border,
 //! band ordering) is done once per run and only the values are refactored. A Rosenbrock method
 //! needs the exact Jacobian, so it is evaluated once per accepted step; a rejected step keeps it
@@ -179,6 +181,23 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     };
     h = h.min(max_step);
 
+    // Whether the model reads the time itself or only through its inputs: probed once, by the
+    // right-hand side at the same state and inputs at three times. When it does not, df/dt is zero
+    // on every step over which the inputs are constant (between the breakpoints of a step
+    // schedule), and the two evaluations of the difference quotient are skipped.
+    let time_invariant = {
+        core.inputs.eval(t, Side::Right, &mut u_in);
+        core.sys.rhs(t, &x, &u_in, &mut f0);
+        let mut same = true;
+        for probe in [0.5 * (t_start + t_end) + 0.123_456, t_end + 1.0] {
+            core.sys.rhs(probe, &x, &u_in, &mut fx);
+            same &= fx == f0;
+        }
+        core.stats.rhs_evals += 3;
+        same
+    };
+    let mut u_ahead = vec![0.0; core.u.len()];
+
     let mut need_jac = true;
     let mut first = true;
     let mut last_rejected = false;
@@ -209,8 +228,16 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             // exactly (no time dependence, constant inputs) df/dt is zero and the second
             // evaluation is skipped.
             let delt = (1e-2 * h).max(1e4 * f64::EPSILON * t.abs().max(1.0));
-            core.f(t + delt, Side::Right, &x, &mut fx);
-            if fx == f0 {
+            let constant_inputs = time_invariant && {
+                core.inputs.eval(t + 2.0 * delt, Side::Right, &mut u_ahead);
+                u_ahead == u_in
+            };
+            if constant_inputs {
+                fx.iter_mut().for_each(|v| *v = 0.0);
+            } else if {
+                core.f(t + delt, Side::Right, &x, &mut fx);
+                fx == f0
+            } {
                 fx.iter_mut().for_each(|v| *v = 0.0);
             } else {
                 core.f(t + 2.0 * delt, Side::Right, &x, &mut yn);

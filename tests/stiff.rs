@@ -378,3 +378,74 @@ fn fc_bench_start_up_agrees_with_the_adaptive_method() {
         assert!(diff < 2e-3 * peak, "{name}: difference {diff} of {peak}");
     }
 }
+
+/// A border column acting on one state of a long, strongly diagonal band: `B^-1 C` decays by a
+/// factor of about 1e-3 per state and would run into subnormal numbers after about a hundred
+/// states, which the LU sets to zero (src/sparse.rs, `TINY` and `Z_REL`). The solution still
+/// agrees with a dense LU with partial pivoting (nalgebra) to rounding, whichever way the border
+/// couples in, and holds no subnormal numbers.
+#[test]
+fn decaying_border_columns_match_the_dense_lu() {
+    let n: usize = 600;
+    // State 0 is the border: its row and column are full in the pattern, but only a few values are
+    // nonzero. The others form a tridiagonal band 1..n.
+    let mut rp = vec![0usize];
+    let mut ci = Vec::new();
+    for r in 0..n {
+        if r == 0 {
+            ci.extend(0..n);
+        } else {
+            ci.push(0);
+            for c in r.saturating_sub(1).max(1)..(r + 2).min(n) {
+                ci.push(c);
+            }
+        }
+        rp.push(ci.len());
+    }
+    let mut lu = Lu::analyse_with(n, &rp, &ci, 0);
+    let shape = lu.describe();
+    assert!(shape.starts_with("band") && shape.contains("border"), "the structured path with a border is taken: {shape}");
+    let c = 1e3;
+    for coupled in [1usize, 300, 599] {
+        let mut vals = vec![0.0; ci.len()];
+        for r in 0..n {
+            for p in rp[r]..rp[r + 1] {
+                let col = ci[p];
+                vals[p] = if r == 0 {
+                    if col == coupled { 2.0 } else if col == 0 { -5.0 } else { 0.0 }
+                } else if col == 0 {
+                    if r == coupled { 3.0 } else { 0.0 }
+                } else if col != r {
+                    1.0 + 0.1 * ((r + col) % 7) as f64
+                } else {
+                    0.0
+                };
+            }
+        }
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for r in 0..n {
+            for p in rp[r]..rp[r + 1] {
+                dense[(r, ci[p])] -= vals[p];
+            }
+            dense[(r, r)] += c;
+        }
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i % 5) as f64).collect();
+        let reference = dense.clone().lu().solve(&nalgebra::DVector::from_vec(b.clone())).expect("regular");
+        lu.factor(c, &vals).expect("regular");
+        let mut x = b.clone();
+        lu.solve(&mut x);
+        let diff = (0..n).map(|i| (x[i] - reference[i]).abs()).fold(0.0, f64::max);
+        eprintln!("border coupled to state {coupled}: max difference {diff:e}");
+        assert!(diff <= 1e-15 * reference.amax() * 10.0, "coupled to {coupled}: difference {diff}");
+        assert!(x.iter().all(|v| !v.is_subnormal()), "no subnormal values in the solution");
+        // A right-hand side with only the border entry: the solution decays away from the coupled
+        // state as the border column does, and is still exact.
+        let mut e0 = vec![0.0; n];
+        e0[0] = 1.0;
+        let reference = dense.clone().lu().solve(&nalgebra::DVector::from_vec(e0.clone())).expect("regular");
+        lu.solve(&mut e0);
+        let diff = (0..n).map(|i| (e0[i] - reference[i]).abs()).fold(0.0, f64::max);
+        assert!(diff <= 1e-15 * reference.amax() * 10.0, "unit border rhs, coupled to {coupled}: difference {diff}");
+        assert!(e0.iter().all(|v| !v.is_subnormal()), "no subnormal values in the unit solution");
+    }
+}
