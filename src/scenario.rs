@@ -775,7 +775,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     }
 
     let profiles = check_profiles(&file, &origin, &*sys)?;
-    let psds = check_psds(&file, &origin, &signals, &recorded)?;
+    let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
 
     let system_path = if system::is_model_path(&file.system) {
         let p = Path::new(&file.system);
@@ -804,10 +804,17 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
 }
 
 /// Checks the `[[psd]]` tables against the recorded signals and the run's time span.
-fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &[String]) -> Result<Vec<PsdSpec>, String> {
+///
+/// With `--t-end` shortening the run, a spectrum whose window lies beyond the new end is left out
+/// (with a note on stderr) rather than refused: a short trial run of a scenario should not fail.
+fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &[String], t_end_overridden: bool) -> Result<Vec<PsdSpec>, String> {
     let mut out: Vec<PsdSpec> = Vec::new();
     for (p, pf) in file.psds.iter().enumerate() {
         let what = format!("{origin}: [[psd]] #{} \"{}\"", p + 1, pf.signal);
+        if t_end_overridden && [pf.from, pf.to].iter().flatten().any(|&v| v.is_finite() && v > file.t_end) {
+            eprintln!("note: {what} is left out: its window ends after --t-end {}", file.t_end);
+            continue;
+        }
         let signal = signals.iter().position(|s| s.name == pf.signal).ok_or_else(|| {
             format!("{what}: signal = \"{}\": not a recorded signal; the recorded signals are: {}", pf.signal, list_names(recorded))
         })?;

@@ -244,6 +244,13 @@ fn a_scenario_psd_table_writes_the_spectrum_with_the_results() {
         "the scenario's PSD differs from afc psd on the written signals"
     );
 
+    // A shorter trial run (--t-end before the window) leaves the spectrum out instead of failing.
+    let short = dir.path().join("short");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("run").arg(&scenario).args(["--method", "adaptive", "--t-end", "10", "--out"]).arg(&short).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is left out: its window ends after --t-end 10"));
+    assert!(short.join("summary.json").is_file() && !short.join("psd_w_m").exists());
+
     for (table, expect) in [
         ("signal = \"nope\"", "[[psd]] #1 \"nope\": signal = \"nope\": not a recorded signal"),
         ("signal = \"w_m\"\nfrom = 99.0", "from = 99: must be a time in s from 0 to t_end"),
