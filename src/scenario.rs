@@ -774,7 +774,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
     }
 
-    let profiles = check_profiles(&file, &origin, &*sys)?;
+    let profiles = check_profiles(&file, &origin, &*sys, overrides.t_end.is_some())?;
     let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
 
     let system_path = if system::is_model_path(&file.system) {
@@ -856,8 +856,9 @@ fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &
     Ok(out)
 }
 
-/// Checks the `[[profile]]` tables against the system's indexed outputs.
-fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System) -> Result<Vec<ProfileSpec>, String> {
+/// Checks the `[[profile]]` tables against the system's indexed outputs. With `--t-end` shortening
+/// the run, a profile that would start after the new end is left out (with a note), as a spectrum is.
+fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System, t_end_overridden: bool) -> Result<Vec<ProfileSpec>, String> {
     let names = sys.array_output_names();
     let units = sys.array_output_units();
     let sizes = sys.array_output_sizes();
@@ -907,6 +908,10 @@ fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System) -> Result
         let from = pf.from.unwrap_or(0.0);
         if !(from.is_finite() && from >= 0.0) {
             return Err(format!("{what}: from = {from}: must be a time of zero or more seconds"));
+        }
+        if from > file.t_end && t_end_overridden {
+            eprintln!("note: {what} is left out: it starts at {from} s, after --t-end {}", file.t_end);
+            continue;
         }
         if from > file.t_end {
             return Err(format!("{what}: from = {from}: the run ends at t_end = {}, so nothing would be recorded", file.t_end));

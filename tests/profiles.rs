@@ -357,6 +357,25 @@ fn profile_from_skips_the_start() {
 }
 
 #[test]
+fn a_shorter_t_end_leaves_out_a_profile_that_would_start_after_it() {
+    // A trial run with --t-end before the profile's `from` runs and writes no profile; without the
+    // override the same `from` beyond t_end is an error naming the key.
+    let dir = temp_dir("t_end_override");
+    let path = scenario(&dir, "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 2.05");
+    let overrides = afc::scenario::Overrides { t_end: Some(1.0), ..Default::default() };
+    let out = dir.join("out");
+    let report = afc::run::run_scenario(path.to_str().expect("utf-8"), overrides, Some(&out), afc::run::ProgressMode::Hidden).expect("runs");
+    assert!(report.summary.get("profiles").is_none(), "{}", report.summary);
+    assert!(!out.join("profiles").exists());
+    let path = scenario(&dir, "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 5.0");
+    let err = afc::run::run_scenario(path.to_str().expect("utf-8"), Default::default(), Some(&dir.join("bad")), afc::run::ProgressMode::Hidden)
+        .err()
+        .expect("from after t_end is refused");
+    assert!(err.contains("from = 5: the run ends at t_end = 3, so nothing would be recorded"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn profile_positions_outside_the_length_are_skipped_and_counted() {
     // With length 5 the elements on the second half of the loop are outside [0, length).
     let (report, csv, out) = run_profile("short", "value = \"T\"\nposition = \"X\"\nlength = 5.0\nbins = 5");
