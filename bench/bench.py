@@ -40,10 +40,24 @@ def run_measured(args, cwd=C.BENCH):
 
 # ---------------------------------------------------------------------------------------------
 # afc runs.
+STIFF_CANDIDATES = ["bdf", "rodas", "esdirk", "radau", "sdirk", "rosenbrock", "stiff"]
+
+
 def afc_methods():
+    """The methods of `afc run --help`, plus any stiff method the scenario files accept that the help
+    does not list (probed on the 9-state start-up for 1 ms: an unknown method is a scenario error)."""
     text = C.afc("run", "--help").stdout
     m = re.search(r"--method <([^>]*)>", text)
-    return m.group(1).split("|") if m else ["rk4"]
+    methods = m.group(1).split("|") if m else ["rk4"]
+    for cand in STIFF_CANDIDATES:
+        if cand in methods:
+            continue
+        path = scenario_copy("startup", f"probe_{cand}", {"method": cand, "rtol": 1e-5, "atol": 1e-5})
+        r = subprocess.run([C.AFC, "run", str(path), "--t-end", "0.001", "--out", str(C.OUT / f"probe_{cand}")],
+                           cwd=C.MAIN, capture_output=True, text=True)
+        if r.returncode == 0:
+            methods.append(cand)
+    return methods
 
 
 def scenario_copy(case, tag, integrator):
@@ -164,7 +178,34 @@ def check_conveyor(case):
         print(f"  {name:22s} 4 states: max rel. rhs error {err:.1e}  {'ok' if err <= 1e-9 else 'MISMATCH'}")
         if err > 1e-9:
             raise SystemExit(f"{name}: conveyor right-hand side differs from afc's")
-    print("  (diffsol: no DiffSL conveyor model; timed conveyor runs are not implemented, see README.md)")
+    if available("diffsol"):
+        import peer_diffsol
+        dm = peer_diffsol.conveyor_model(n, jam)
+        worst = 0.0
+        rng = np.random.default_rng(7)
+        for trial in range(4):     # the same states again (the same random sequence)
+            s = p.x0()
+            if trial > 0:
+                s[[0, 1]] = rng.uniform(0, 30, 2)
+                s[[4, 13]], s[[11, 20]] = rng.uniform(140, 157, 2), rng.uniform(130, 155, 2)
+                s[[5, 14]] = rng.uniform(0, 6, 2)
+                s[[6, 7, 8, 9, 15, 16, 17, 18]] = rng.uniform(-1, 1, 8)
+                shift = rng.uniform(0, 3 * p.l)
+                s[21:21 + n] += shift + 2e-4 * rng.standard_normal(n)
+                s[[0, 1]] = (shift + rng.uniform(-3e-4, 3e-4, 2)) / (p.PCD / 2)
+                s[21 + n:21 + 2 * n] = rng.uniform(-0.01, 1.7, n)
+                s[21 + 2 * n:] = rng.uniform(0, 40, n)
+                s[2] = rng.uniform(0, p.L_afc)
+            s[21:21 + 2 * n] += 1e-6 * rng.standard_normal(2 * n) * (trial == 0)
+            fill, M_jam = rng.uniform(0, 1), (1e5 if trial % 2 else 0.0)
+            sets = dict(zip(names, map(float, s)), **{"chain.n": n, "fill": fill, "M_jam": M_jam})
+            sets.update({f"chain.jam[{j}]": 1 for j in jam})
+            r = np.asarray(C.afc_eval(sc["model"], sets)["rhs"])
+            mine = dm.rhs_at(s, fill, M_jam)
+            worst = max(worst, float(np.max(np.abs(mine - r) / np.maximum(np.abs(r), 1e-6 * np.max(np.abs(r))))))
+        print(f"  {'diffsol (DiffSL)':22s} 4 states: max rel. rhs error {worst:.1e}  {'ok' if worst <= 1e-9 else 'MISMATCH'}")
+        if worst > 1e-9:
+            raise SystemExit("diffsol: conveyor right-hand side differs from afc's")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -187,9 +228,10 @@ def reference(case):
     print(f"  reference written: bench/reference/{case}.json (rk4 2e-6 vs 1e-6: rel {rel:.1e}, time {dt:.1e} s)")
 
 
-def bench(case, rtols):
+def bench(case, rtols, peers_only=None, t0_peers=None, t1_peers=None):
     if case == "jam":
-        return check_conveyor(case)
+        check_conveyor(case)
+        return bench_jam(rtols, peers_only, t0_peers, t1_peers)
     ref_path = C.BENCH / "reference" / f"{case}.json"
     if not ref_path.exists():
         raise SystemExit(f"no reference for {case}: run `bench/run --reference` first")
@@ -230,13 +272,278 @@ def bench(case, rtols):
     print(f"\n(rows with all metrics: bench/out/table_{case}.json)")
 
 
+# ---------------------------------------------------------------------------------------------
+# The jam (scenario `jam`): afc rows, peer rows, the reference over the jam window.
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(v)
+
+
+def toml_text(d):
+    """A small TOML writer for scenario dictionaries (scalars, lists, tables, arrays of tables)."""
+    out = [f"{json.dumps(k) if '.' in k or '[' in k else k} = {toml_value(v)}" for k, v in d.items() if not isinstance(v, (dict, list)) or (isinstance(v, list) and not (v and isinstance(v[0], dict)))]
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.append(f"\n[{k}]")
+            out += [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in v.items()]
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            for item in v:
+                out.append(f"\n[[{k}]]")
+                out += [f"{kk} = {toml_value(vv)}" for kk, vv in item.items()]
+    return "\n".join(out) + "\n"
+
+
+def jam_afc_metrics(jam, folder, t_shift=0.0):
+    import jam as J
+    t, cols = afc_signals(folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    return J.afc_metrics(jam, t + t_shift, cols, summary, t_shift)
+
+
+def jam_afc_run(jam, tag, integrator):
+    """The jam scenario as it is, with its [integrator] table replaced."""
+    path = scenario_copy("jam", tag, integrator)
+    out = C.OUT / f"afc_jam_{tag}"
+    _, rss = run_measured([C.AFC, "run", str(path), "--out", str(out)], cwd=C.MAIN)
+    s = json.loads((out / "summary.json").read_text())
+    return dict(wall=s["wall_time_s"], nfev=s["rhs_evals"], njev=s.get("jacobian_evals"), rss_mb=rss,
+                metrics=jam_afc_metrics(jam, out), command=f"{C.AFC} run {path} --out {out}")
+
+
+def jam_prefix_state(jam, step=1e-5):
+    """afc RK4 at `step` from 0 to t_from (the jam window's start), every state recorded at the end:
+    bench/out/jam_state_T.npy in afc's state order."""
+    import tomllib
+    path = C.OUT / f"jam_state_{jam.t_from:g}.npy"
+    if path.exists():
+        print(f"  stored state at {jam.t_from:g} s: {path.relative_to(C.MAIN)} (delete it to recompute)")
+        return np.load(path), json.loads(path.with_suffix(".json").read_text())
+    sc = tomllib.loads(jam.path.read_text())
+    names = C.conveyor_state_names(jam.n)
+    sc = {k: v for k, v in sc.items() if k not in ("plot", "profile", "psd", "per_unit")}
+    sc["name"], sc["t_end"] = "afc_fc_jam_prefix", jam.t_from
+    sc["record"] = {"interval": jam.t_from / 10, "outputs": ["T_max"], "states": names}
+    sc["integrator"] = {"method": "rk4", "step": step}
+    C.OUT.mkdir(exist_ok=True)
+    scen = C.OUT / "jam_prefix.toml"
+    scen.write_text(toml_text(sc))
+    out = C.OUT / "afc_jam_prefix"
+    print(f"  afc RK4 {step:g} s from 0 to {jam.t_from:g} s, all states recorded ...", flush=True)
+    run_measured([C.AFC, "run", str(scen), "--out", str(out)], cwd=C.MAIN)
+    with open(out / "signals.csv") as fh:
+        head = [h.split(" [")[0] for h in fh.readline().strip().split(",")]
+    data = np.loadtxt(out / "signals.csv", delimiter=",", skiprows=1)
+    last = data[-1]
+    if abs(last[0] - jam.t_from) > 1e-9:
+        raise SystemExit(f"the prefix run's last sample is at {last[0]}, not {jam.t_from}")
+    col = {h: k for k, h in enumerate(head)}
+    state = np.array([last[col[nm]] for nm in names])
+    info = dict(t=jam.t_from, step=step, command=f"{C.AFC} run {scen} --out {out}",
+                wall_s=json.loads((out / "summary.json").read_text())["wall_time_s"])
+    np.save(path, state)
+    path.with_suffix(".json").write_text(json.dumps(info, indent=1))
+    return state, info
+
+
+def jam_window_scenario(jam, state, integrator, tag, outputs=None):
+    """The jam window [t_from, t_end] as a scenario of its own: time shifted by -t_from, the stored
+    state as [initial], the schedules shifted."""
+    import jam as J
+    import tomllib
+    sc = tomllib.loads(jam.path.read_text())
+    names = C.conveyor_state_names(jam.n)
+    sc = {k: v for k, v in sc.items() if k not in ("plot", "profile", "psd", "per_unit")}
+    t0 = jam.t_from
+    sc["name"], sc["t_end"] = f"afc_fc_jam_window_{tag}", round(jam.t_end - t0, 12)
+    sc["initial"] = dict(zip(names, map(float, state)))
+    fill = [[0.0, jam.fill(t0)]] + [[round(t - t0, 12), v] for t, v in jam.fill_points if t > t0]
+    sc["inputs"] = {"V": 3300.0, "f": 50.0, "fill": fill,
+                    "M_jam": [[0.0, 0.0], [round(jam.t_jam - t0, 12), 0.0], [round(jam.t_jam - t0, 12), jam.M_jam]]}
+    sc["record"] = {"interval": jam.record_interval, "outputs": outputs or J.OUTPUTS}
+    sc["integrator"] = integrator
+    sc["profile"] = [{"name": "T_link", "value": "chain.T_link", "position": "chain.X_link",
+                      "length": jam.params().L_chain, "bins": 528, "from": 0.0}]
+    path = C.OUT / f"jam_window_{tag}.toml"
+    path.write_text(toml_text(sc))
+    return path
+
+
+def jam_window_run(jam, state, integrator, tag):
+    path = jam_window_scenario(jam, state, integrator, tag)
+    out = C.OUT / f"afc_jam_window_{tag}"
+    _, rss = run_measured([C.AFC, "run", str(path), "--out", str(out)], cwd=C.MAIN)
+    s = json.loads((out / "summary.json").read_text())
+    return dict(wall=s["wall_time_s"], nfev=s["rhs_evals"], njev=s.get("jacobian_evals"), rss_mb=rss,
+                metrics=jam_afc_metrics(jam, out, t_shift=jam.t_from), command=f"{C.AFC} run {path} --out {out}")
+
+
+def reference_jam(steps=(2e-6, 1e-6)):
+    """The jam reference: afc RK4 at 1e-5 s (the scenario's own step) from 0 to t_from = t_jam - 0.5 s,
+    then RK4 at steps[-1] over the window [t_from, t_end] from that state, checked against steps[0];
+    metrics over the window. bench/reference/jam.json is written after the fine run (self_check
+    null) and again after the check run."""
+    import jam as J
+    jam = J.Jam()
+    state, prefix = jam_prefix_state(jam)
+    fine, coarse = steps[-1], steps[0]
+    runs = {}
+
+    def write():
+        r = runs[fine]
+        check = None
+        if coarse in runs and coarse != fine:
+            rel, dt = C.error_vs_ref(runs[coarse]["metrics"], r["metrics"])
+            check = {"step": coarse, "max_rel_diff": rel, "max_time_diff_s": dt, "metrics": runs[coarse]["metrics"]}
+        ref = dict(scenario=jam.name, window=[jam.t_from, jam.t_end],
+                   settings={"prefix": {"method": "rk4", "step": prefix["step"], "t": [0.0, jam.t_from]},
+                             "window": {"method": "rk4", "step": fine}, "record_interval": jam.record_interval},
+                   commands=[prefix["command"].replace(str(C.MAIN) + "/", ""), r["command"].replace(str(C.MAIN) + "/", "")],
+                   wall_s={"prefix": prefix["wall_s"], "window": r["wall"]},
+                   jam={"elements": jam.jam, "M_jam": jam.M_jam, "t_jam": jam.t_jam, "fill": jam.fill_points, "t_end": jam.t_end},
+                   metrics=r["metrics"], self_check=check,
+                   afc_commit=subprocess.run(["git", "rev-parse", "HEAD"], cwd=C.MAIN, capture_output=True, text=True).stdout.strip())
+        (C.BENCH / "reference").mkdir(exist_ok=True)
+        (C.BENCH / "reference" / "jam.json").write_text(json.dumps(ref, indent=2) + "\n")
+        print(f"  reference written: bench/reference/jam.json" + (f" (rk4 {coarse:g} vs {fine:g}: rel {check['max_rel_diff']:.1e}, "
+              f"time {check['max_time_diff_s']:.1e} s)" if check else " (self-check pending)"), flush=True)
+
+    for step in [fine] + [st for st in steps if st != fine]:
+        print(f"  afc RK4 {step:g} s over [{jam.t_from:g}, {jam.t_end:g}] s ...", flush=True)
+        r = jam_window_run(jam, state, {"method": "rk4", "step": step}, f"ref_rk4_{step:g}")
+        runs[step] = r
+        print(f"  rk4 {step:g} s: wall {r['wall']:.1f} s  {r['metrics']}", flush=True)
+        write()
+
+
+JAM_PEERS = {"scipy": ("SciPy BDF", "BDF, analytic sparse Jacobian (CSR), SuperLU"),
+             "casadi": ("CasADi CVODES", "BDF, exact SX Jacobian, CSparse LU"),
+             "diffsol": ("diffsol (pydiffsol)", "BDF, AD Jacobian, faer sparse LU, LLVM JIT")}
+
+
+def jam_ref_metrics(jam, t1):
+    """The reference's metrics over [t_from, t1] (for the rows run on a shorter horizon), from the
+    reference run's samples."""
+    import copy
+    import jam as J
+    ref = json.loads((C.BENCH / "reference" / "jam.json").read_text())
+    folder = C.MAIN / ref["commands"][1].split("--out ")[1].strip()
+    short = copy.copy(jam)
+    t, cols = afc_signals(folder)
+    t = t + ref["window"][0]
+    keep = t <= t1 + 1e-9
+    m = J.metrics(short, t[keep], {k: cols[k][keep] for k in J.OUTPUTS})
+    if ref["metrics"].get("t_max T_link", float("inf")) <= t1:     # the window's peak lies inside [t_from, t1]
+        m["max T_link"], m["t_max T_link"] = ref["metrics"]["max T_link"], ref["metrics"]["t_max T_link"]
+    return m
+
+
+def bench_jam(rtols, peers_only=None, t0_peers=None, t1_peers=None):
+    """Timed jam runs. afc: the full scenario (0 to t_end); with --afc-window also the window alone.
+    Peers: the full scenario, or with --t0 T the window from the stored state at T = t_from."""
+    import jam as J
+    jam = J.Jam()
+    ref_path = C.BENCH / "reference" / "jam.json"
+    ref = json.loads(ref_path.read_text())["metrics"] if ref_path.exists() else None
+    if ref is None:
+        print("no bench/reference/jam.json yet (bench/run --reference --scenario jam): errors are n/a")
+    rows = []
+    which = peers_only.split(",") if peers_only else ["afc"] + list(JAM_PEERS)
+    if "afc" in which:
+        methods = afc_methods()
+        print(f"\nafc run methods: {methods}", flush=True)
+        runs = [("RK4", "h = 1e-5 s", {"method": "rk4", "step": 1e-5})]
+        runs += [("adaptive DOPRI5(4)", f"rtol = atol = {r:g}", {"method": "adaptive", "rtol": r, "atol": r}) for r in rtols]
+        stiff = [m for m in methods if m not in ("rk4", "adaptive")]
+        runs += [(f"stiff ({m})", f"rtol = atol = {r:g}", {"method": m, "rtol": r, "atol": r}) for m in stiff for r in rtols]
+        t0 = t0_peers if t0_peers is not None else 0.0
+        state = np.load(C.OUT / f"jam_state_{t0:g}.npy") if t0 > 0 else None
+        for method, settings, integ in runs:
+            print(f"  running afc {method} {settings} ({t0:g} to {jam.t_end:g} s)", flush=True)
+            tag = re.sub(r"\W+", "_", f"{integ['method']}_{settings}")
+            r = jam_window_run(jam, state, integ, tag) if t0 > 0 else jam_afc_run(jam, tag, integ)
+            print(f"    wall {r['wall']:.1f} s {r['metrics']}", flush=True)
+            rows.append(dict(tool="afc", method=method, settings=settings, span=f"{t0:g}-{jam.t_end:g}", **r))
+        if not stiff:
+            rows.append(dict(tool="afc", method="stiff", settings="", skip="not available in this build (afc run --help)"))
+    ends = dict(kv.split("=") for kv in t1_peers.split(",")) if t1_peers else {}
+    for peer in [p for p in JAM_PEERS if p in which]:
+        if not available(peer):
+            print(f"{JAM_PEERS[peer][0]}: not installed, skipped")
+            continue
+        for r in rtols:
+            t0 = t0_peers if t0_peers is not None else 0.0
+            t1 = float(ends.get(peer, jam.t_end))
+            print(f"  running {peer} rtol = atol = {r:g} from t = {t0:g} s to {t1:g} s", flush=True)
+            out, rss = run_measured([sys.executable, f"peer_{peer}.py", "jam", r, r, t0, t1])
+            res = json.loads(out.strip().splitlines()[-1])
+            print(f"    wall {res['wall']:.1f} s {res['metrics']}", flush=True)
+            rows.append(dict(tool=JAM_PEERS[peer][0], method=JAM_PEERS[peer][1], settings=f"rtol = atol = {r:g}",
+                             span=f"{t0:g}-{t1:g}", rss_mb=rss, **res))
+    C.OUT.mkdir(exist_ok=True)
+    tag = "_".join(which)
+    (C.OUT / f"table_jam_{tag}.json").write_text(json.dumps(rows, indent=1, default=str))
+    jam_table(jam, rows)
+    print(f"\n(rows with all metrics: bench/out/table_jam_{tag}.json; `bench/run --scenario jam --table` prints all stored rows again)")
+
+
+def jam_table(jam, rows):
+    """Errors against bench/reference/jam.json (over each row's own span) and the table."""
+    ref_path = C.BENCH / "reference" / "jam.json"
+    ref = json.loads(ref_path.read_text())["metrics"] if ref_path.exists() else None
+    for r in rows:
+        if "metrics" in r:
+            m = r["metrics"]
+            r["T_link_MN"] = m.get("max T_link", float("nan")) / 1e6
+            r["t_T_link"] = f"{m['t_max T_link']:.3f}" if "t_max T_link" in m else "n/a"
+        if "metrics" in r and ref:
+            t1 = float(r["span"].split("-")[1])
+            rm = ref if t1 >= jam.t_end else jam_ref_metrics(jam, t1)
+            m = r["metrics"]
+            # The peak link tension is reported on its own: the sampled peak of the jam's tension
+            # waves is ill-conditioned (several near-equal peaks, 0.5 s apart), see README.md.
+            r["T_link_err"] = abs(m["max T_link"] - rm["max T_link"]) / rm["max T_link"] if "max T_link" in rm and "max T_link" in m else float("nan")
+            rest = {k: v for k, v in rm.items() if "T_link" not in k}
+            r["rel_err"], r["t_err"] = C.error_vs_ref(m, rest)
+        if "wall" in r:
+            a, b = map(float, r["span"].split("-"))
+            r["wall_per_s"] = r["wall"] / (b - a)
+    C.print_table(rows, f"Scenario jam ({jam.name}, n = {jam.n}); metrics over [{jam.t_from:g} s, the span's end]; "
+                        f"errors against bench/reference/jam.json over the same span (rel err: max T_e_MG, max T_e_TG; "
+                        f"t err: their times and the stall time t_cross v_mean<0.1; T_link err: the peak link tension)",
+                  extra=[("span s", "span"), ("wall/sim s", "wall_per_s"), ("max T_link MN", "T_link_MN"), ("at s", "t_T_link"), ("T_link err", "T_link_err")])
+
+
+def jam_table_all():
+    import jam as J
+    jam = J.Jam()
+    rows = []
+    for path in sorted(C.OUT.glob("table_jam_*.json")):
+        rows += json.loads(path.read_text())
+    jam_table(jam, rows)
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--reference", action="store_true", help="compute the reference solutions (afc RK4 at 1e-6 s)")
     ap.add_argument("--scenario", default="startup", choices=sorted(C.SCENARIOS))
-    ap.add_argument("--rtols", default="1e-5,1e-7,1e-9")
+    ap.add_argument("--rtols", default=None, help="default 1e-5,1e-7,1e-9 (startup), 1e-5,1e-7 (jam)")
+    ap.add_argument("--only", default=None, help="jam: comma-separated subset of afc,scipy,casadi,diffsol")
+    ap.add_argument("--t0", type=float, default=None, help="jam: start the peers (and afc's extra window rows) at the stored state at T (the window start)")
+    ap.add_argument("--t1", default=None, help="jam: shorter horizons for peers, e.g. scipy=20.5,casadi=21")
+    ap.add_argument("--table", action="store_true", help="jam: print the stored rows (bench/out/table_jam_*.json) against the reference")
+    ap.add_argument("--ref-steps", default="2e-6,1e-6", help="jam reference: RK4 steps over the window, the last one is the reference")
     a = ap.parse_args()
-    if a.reference:
-        reference(a.scenario)
+    rtols = a.rtols or ("1e-5,1e-7" if a.scenario == "jam" else "1e-5,1e-7,1e-9")
+    if a.table:
+        jam_table_all()
+    elif a.reference:
+        reference_jam(tuple(float(v) for v in a.ref_steps.split(","))) if a.scenario == "jam" else reference(a.scenario)
     else:
-        bench(a.scenario, [float(v) for v in a.rtols.split(",")])
+        bench(a.scenario, [float(v) for v in rtols.split(",")], a.only, a.t0, a.t1)

@@ -217,9 +217,8 @@ def metrics_from_samples(scenario, t, outs):
 SCENARIOS = {
     "startup": dict(afc="fc_bench_startup", model="models/fc_bench.model", t_end=30.0,
                     peaks=["T_e", "i_s"], finals=["w_s"], crossings=[("w_s", 4.68)]),
-    # The conveyor jam: only the equivalence check at a reduced chain is implemented (README.md).
-    "jam": dict(afc="afc_fc_jam", model="models/afc_fluid_coupling.model", t_end=24.0, check_n=40,
-                peaks=["T_max", "T_e_MG", "T_e_TG"]),
+    # The conveyor jam: settings from the scenario file, metrics over the jam window (bench/jam.py).
+    "jam": dict(afc="afc_fc_jam", model="models/afc_fluid_coupling.model", check_n=40),
 }
 
 
@@ -234,12 +233,14 @@ def fmt(v, spec):
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
 
 
-def print_table(rows, title):
-    head = ["tool", "method", "settings", "wall s", "build s", "rhs evals", "jac evals", "max RSS MB", "rel err", "t err s"]
-    body = [[r["tool"], r["method"], r["settings"], fmt(r.get("wall"), ".3f"), fmt(r.get("build"), ".2f"),
+def print_table(rows, title, extra=()):
+    """extra: [(column title, row key)] inserted after the settings (strings or floats)."""
+    head = ["tool", "method", "settings"] + [h for h, _ in extra] + ["wall s", "build s", "rhs evals", "jac evals", "max RSS MB", "rel err", "t err s"]
+    ex = lambda r: [fmt(r.get(k), ".3g") if isinstance(r.get(k), float) else str(r.get(k, "")) for _, k in extra]
+    body = [[r["tool"], r["method"], r["settings"]] + ex(r) + [fmt(r.get("wall"), ".3f"), fmt(r.get("build"), ".2f"),
              fmt(r.get("nfev"), "d"), fmt(r.get("njev"), "d"), fmt(r.get("rss_mb"), ".0f"),
              fmt(r.get("rel_err"), ".2e"), fmt(r.get("t_err"), ".1e")] if "skip" not in r
-            else [r["tool"], r["method"], r["skip"]] + ["n/a"] * 7 for r in rows]
+            else [r["tool"], r["method"], r["skip"]] + ["n/a"] * (7 + len(extra)) for r in rows]
     widths = [max(len(str(x[i])) for x in body + [head]) for i in range(len(head))]
     line = lambda cells: "  ".join(str(c).rjust(w) if i >= 3 else str(c).ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))
     print(f"\n{title}\n" + line(head) + "\n" + "  ".join("-" * w for w in widths))

@@ -1,0 +1,158 @@
+"""The conveyor jam (scenario `jam`, scenarios/afc_fc_jam.toml): its schedule read from the scenario
+file, the outputs every tool's samples are reduced to, and the metrics.
+
+The scenario file is read at run time (jam group, jam mass and time, fill ramp, t_end), so the peers
+follow whatever calibration the file has. The metrics are taken over a window [t_from, t_end] that
+starts just before the jam (t_jam - WINDOW_LEAD): the start-up has its own scenario (`startup`),
+and the reference of the jam is RK4 at 1e-6 s over that window (bench.py reference_jam).
+"""
+import math
+import tomllib
+
+import numpy as np
+
+import common as C
+
+WINDOW_LEAD = 0.5          # s: the window (metrics, reference at 1e-6 s, short peer runs) starts at t_jam - 0.5 s
+
+
+def step_schedule(points):
+    """(time of the step, value before, value after) of a [[t, v], ...] schedule with one step."""
+    for (t0, v0), (t1, v1) in zip(points, points[1:]):
+        if t0 == t1 and v0 != v1:
+            return float(t0), float(v0), float(v1)
+    raise SystemExit(f"the schedule {points} has no step")
+
+
+class Jam:
+    """The jam scenario's settings, from the scenario file."""
+
+    def __init__(self, name="afc_fc_jam"):
+        self.path = C.MAIN / "scenarios" / f"{name}.toml"
+        sc = tomllib.loads(self.path.read_text())
+        self.name, self.t_end = name, float(sc["t_end"])
+        params = sc.get("params", {})
+        self.n = int(params.get("chain.n", 1730))
+        self.jam = sorted(int(k[len("chain.jam["):-1]) for k, v in params.items() if k.startswith("chain.jam[") and v)
+        others = {k: v for k, v in params.items() if k != "chain.n" and not k.startswith("chain.jam[")}
+        if others:
+            raise SystemExit(f"{self.path}: the peers do not model the parameter overrides {sorted(others)}")
+        inputs = sc["inputs"]
+        if inputs.get("V", 3300.0) != 3300.0 or inputs.get("f", 50.0) != 50.0 or set(inputs) - {"V", "f", "fill", "M_jam"}:
+            raise SystemExit(f"{self.path}: the peers model V = 3300, f = 50 and the inputs fill, M_jam only")
+        self.fill_points = [(float(t), float(v)) for t, v in inputs["fill"]]
+        self.t_jam, m0, self.M_jam = step_schedule(inputs["M_jam"])
+        if m0 != 0.0:
+            raise SystemExit("the jam schedule must step from 0")
+        self.t_from = self.t_jam - WINDOW_LEAD
+        self.record_interval = float(sc["record"]["interval"])
+        self.integrator = sc["integrator"]
+
+    def fill(self, t):
+        return float(np.interp(t, [p[0] for p in self.fill_points], [p[1] for p in self.fill_points]))
+
+    def breakpoints(self):
+        """Times where an input has a kink or a step, inside (0, t_end)."""
+        ts = {p[0] for p in self.fill_points} | {self.t_jam}
+        return sorted(t for t in ts if 0.0 < t < self.t_end)
+
+    def fill_segments(self, t0, t1):
+        """[(a, b, c, d)] pieces with fill = c + d*t on [a, b], covering [t0, t1], split at the breakpoints."""
+        cuts = [t0] + [t for t in self.breakpoints() if t0 < t < t1] + [t1]
+        out = []
+        for a, b in zip(cuts, cuts[1:]):
+            fa, fb = self.fill(a), self.fill(b)
+            d = (fb - fa) / (b - a)
+            out.append((a, b, fa - d * a, d))
+        return out
+
+    def M_jam_at(self, t_mid):
+        return self.M_jam if t_mid >= self.t_jam else 0.0
+
+    def params(self):
+        return C.ChainParams(n=self.n, jam=self.jam)
+
+    def samples(self, t0=0.0):
+        """The record grid k*interval from t0 (a multiple of the interval) to t_end."""
+        dt = self.record_interval
+        k0, k1 = int(round(t0 / dt)), int(round(self.t_end / dt))
+        return np.arange(k0, k1 + 1) * dt
+
+
+OUTPUTS = ["T_max", "T_e_MG", "T_e_TG", "w_s_MG", "v_mean"]
+PEAKS = ["T_e_MG", "T_e_TG"]
+# The peak chain tension: the largest link tension T[i] over the links and the samples of the window
+# ("max T_link"). afc's smooth maximum T_max = T_s*ln(sum(exp(T/T_s))) overflows to inf above
+# 700*T_s = 3.5 MN (chain_sprocket.model), which this jam exceeds, so afc's value is taken from a
+# [[profile]] of chain.T_link over the window (summary.json profiles.max, the same samples); the
+# peers take max(T[i]) of their samples.
+
+
+def outputs_from_states(p, S):
+    """afc's outputs T_max (smooth maximum), T_e_MG, T_e_TG, w_s_MG, v_mean from a (21 + 3n, m) array of states."""
+    n = p.n
+    x, v = S[21:21 + n], S[21 + n:21 + 2 * n]
+    e = np.roll(x, -1, axis=0) - x
+    e[-1] += n * p.delta
+    T = np.where(e >= 0, p.k * e + p.c * (np.roll(v, -1, axis=0) - v), 0.0)
+    Tm = T.max(axis=0)
+    T_max = p.T_s * np.log(np.sum(np.exp((T - Tm) / p.T_s), axis=0)) + Tm   # = T_s*ln(sum(exp(T/T_s)))
+    mg, tg = S[3:12], S[12:21]
+    _, T_e_MG, _, _ = C.motor_em(C.NumpyOps, p.mg, mg[2], mg[3], mg[4], mg[5], mg[6], mg[1])
+    _, T_e_TG, _, _ = C.motor_em(C.NumpyOps, p.tg, tg[2], tg[3], tg[4], tg[5], tg[6], tg[1])
+    return {"T_max": T_max, "T_peak": Tm, "T_e_MG": T_e_MG, "T_e_TG": T_e_TG, "w_s_MG": mg[8] / p.mg.N, "v_mean": v.mean(axis=0)}
+
+
+class Collector:
+    """Collects the outputs of the samples in [t_from, t_end] chunk by chunk (the states are not kept:
+    24001 samples of 5211 states would be 1 GB)."""
+
+    def __init__(self, jam):
+        self.jam, self.p = jam, jam.params()
+        self.t, self.outs = [], {k: [] for k in OUTPUTS + ["T_peak"]}
+
+    def add(self, t, S):
+        keep = t >= self.jam.t_from - 1e-9
+        if not np.any(keep):
+            return
+        o = outputs_from_states(self.p, S[:, keep])
+        self.t.append(t[keep])
+        for k in self.outs:
+            self.outs[k].append(o[k])
+
+    def metrics(self):
+        t = np.concatenate(self.t)
+        return metrics(self.jam, t, {k: np.concatenate(v) for k, v in self.outs.items()})
+
+
+def metrics(jam, t, outs):
+    """Over the samples in [t_from, t_end]: peaks of T_max and both motor torques with their sample
+    times; the stall time (v_mean first below 0.1 m/s after the jam, interpolated) when it stalls;
+    the final mean chain speed is left out (it is about 0 after a stall: no relative error)."""
+    keep = t >= jam.t_from - 1e-9
+    t = t[keep]
+    m = {}
+    if "T_peak" in outs:
+        y = outs["T_peak"][keep]
+        k = int(np.argmax(y))
+        m["max T_link"], m["t_max T_link"] = float(y[k]), float(t[k])
+    for name in PEAKS:
+        y = outs[name][keep]
+        k = int(np.argmax(y))
+        m[f"max {name}"], m[f"t_max {name}"] = float(y[k]), float(t[k])
+    y = outs["v_mean"][keep]
+    after = np.nonzero((t >= jam.t_jam) & (y < 0.1))[0]
+    if len(after) and after[0] > 0 and y[after[0] - 1] >= 0.1:   # a stall from running speed
+        k = after[0]
+        m["t_cross v_mean<0.1"] = float(t[k - 1] + (0.1 - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
+    return m
+
+
+def afc_metrics(jam, t, cols, summary=None, t_shift=0.0):
+    """afc's metrics from its signals, and max T_link from the T_link profile of summary.json."""
+    m = metrics(jam, t, {k: cols[k] for k in OUTPUTS})
+    prof = [q for q in (summary or {}).get("profiles", {}).values() if q.get("value") == "chain.T_link" and q.get("from", 0.0) + t_shift <= jam.t_from + 1e-9]
+    if prof:
+        mx = prof[0]["max"]
+        m = {"max T_link": float(mx["value"]), "t_max T_link": float(mx["time"]) + t_shift, **m}
+    return m
