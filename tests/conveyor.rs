@@ -9,23 +9,14 @@
 
 mod common;
 
+use common::chain::*;
 use common::*;
 use generated::Model;
 
 const N_RED: usize = 40;
 // Data of MODEL.md §6-8, written out again so that the checks do not read the model files.
 const M: f64 = 55.6;
-const K: f64 = 2.6e9;
 const C: f64 = 350.0;
-const F_PRE: f64 = 30e3;
-const L_AFC: f64 = 263.0;
-const PCD: f64 = 0.648;
-const ETA_SP: f64 = 0.85;
-const K_T: f64 = 4e9;
-const C_T: f64 = 550.0;
-const G: f64 = 9.8;
-const GRAD: f64 = 0.04;
-const MU_C: f64 = 0.25;
 const V_EPS: f64 = 1e-3;
 const MU_COAL: f64 = 0.45;
 const MU_CB: f64 = 0.30;
@@ -36,12 +27,6 @@ const H_FLIT: f64 = 1.5;
 const ETA_L: f64 = 0.95;
 const F_CB: f64 = 0.02;
 
-fn l_w() -> f64 {
-    std::f64::consts::PI * PCD / 2.0
-}
-fn l_chain() -> f64 {
-    2.0 * L_AFC + 2.0 * l_w()
-}
 
 fn model(name: &str, sets: &[(&str, f64)]) -> Box<dyn Model> {
     let mut m = generated::by_name(name).unwrap_or_else(|| panic!("`{name}` is compiled into `generated`"));
@@ -76,36 +61,7 @@ fn defaults(m: &dyn Model) -> Vec<f64> {
     m.inputs().iter().map(|i| i.default).collect()
 }
 
-/// Tooth forces on each element, computed from the state: (MG, TG).
-fn tooth_forces(x: &[f64], v: &[f64], th_mg: f64, w_mg: f64, th_tg: f64, w_tg: f64) -> (Vec<f64>, Vec<f64>) {
-    let n = x.len();
-    let (l, lc, lw) = (l_chain() / n as f64, l_chain(), l_w());
-    let delta = F_PRE / K;
-    let (mut fm, mut ft) = (vec![0.0; n], vec![0.0; n]);
-    for i in 0..n {
-        let xg = (i as f64 * l + x[i]).rem_euclid(lc);
-        let gm = i as f64 * delta + PCD / 2.0 * th_mg - x[i];
-        let gt = i as f64 * delta + PCD / 2.0 * th_tg - x[i];
-        if xg >= L_AFC && xg < L_AFC + lw && gm >= 0.0 {
-            fm[i] = K_T * gm + C_T * (PCD / 2.0 * w_mg - v[i]);
-        }
-        if xg >= lc - lw && gt >= 0.0 {
-            ft[i] = K_T * gt + C_T * (PCD / 2.0 * w_tg - v[i]);
-        }
-    }
-    (fm, ft)
-}
 
-/// A state with element `MG_EL` in the MG wrap and element 1 in the TG wrap, every tooth behind its
-/// element by about 1e-4 m, and random small speeds. Returns (x, v, theta).
-fn engaged_state(n: usize, rng: &mut Rng) -> (Vec<f64>, Vec<f64>, f64) {
-    let delta = F_PRE / K;
-    let s = -0.5; // shifts element n/2 + 1 from X = L_chain/2 = L_afc + L_w back into the MG wrap
-    let x: Vec<f64> = (0..n).map(|i| i as f64 * delta + s + rng.range(-2e-5, 2e-5)).collect();
-    let v: Vec<f64> = (0..n).map(|_| 0.5 + rng.range(-0.01, 0.01)).collect();
-    let theta = (s + 1e-4) / (PCD / 2.0);
-    (x, v, theta)
-}
 
 /// (a) At rest, pretensioned, with the sprockets still and no gradient, the chain is in equilibrium:
 /// every link tension is k*delta = F_pre (checked on the state), every acceleration is zero, no tooth

@@ -11,22 +11,13 @@ mod common;
 use afc::integrate::{integrate, Method, Settings};
 use afc::schedule::{Inputs, Schedule};
 use afc::system::{Compiled, System};
+use common::chain::*;
 use common::*;
 use generated::Model;
 
 const N_RED: usize = 40;
 // Data of MODEL.md §5-8, written out again so that the checks do not read the model files.
-const K: f64 = 2.6e9;
-const F_PRE: f64 = 30e3;
-const L_AFC: f64 = 263.0;
-const PCD: f64 = 0.648;
-const ETA_SP: f64 = 0.85;
 const M_EL: f64 = 55.6;
-const G: f64 = 9.8;
-const GRAD: f64 = 0.04;
-const MU_C: f64 = 0.25;
-const K_T: f64 = 4e9;
-const C_T: f64 = 550.0;
 // CST (Table 6.2) and sprocket.
 const J_MOTOR: f64 = 37.10;
 const J_1: f64 = 1.95;
@@ -41,12 +32,6 @@ const J_T: f64 = 5.0;
 const J_E: f64 = 1.33;
 const N_GB: f64 = 30.14;
 
-fn l_w() -> f64 {
-    std::f64::consts::PI * PCD / 2.0
-}
-fn l_chain() -> f64 {
-    2.0 * L_AFC + 2.0 * l_w()
-}
 
 fn reduced(name: &str, sets: &[(&str, f64)]) -> Box<dyn Model> {
     let mut m = model(name);
@@ -63,35 +48,7 @@ fn offset(m: &dyn Model, name: &str) -> usize {
     m.layout().0[state(m, name)]
 }
 
-/// Tooth forces on each element, computed from the state: (MG, TG), MODEL.md §8.
-fn tooth_forces(x: &[f64], v: &[f64], th_mg: f64, w_mg: f64, th_tg: f64, w_tg: f64) -> (Vec<f64>, Vec<f64>) {
-    let n = x.len();
-    let (l, lc, lw) = (l_chain() / n as f64, l_chain(), l_w());
-    let delta = F_PRE / K;
-    let (mut fm, mut ft) = (vec![0.0; n], vec![0.0; n]);
-    for i in 0..n {
-        let xg = (i as f64 * l + x[i]).rem_euclid(lc);
-        let gm = i as f64 * delta + PCD / 2.0 * th_mg - x[i];
-        let gt = i as f64 * delta + PCD / 2.0 * th_tg - x[i];
-        if xg >= L_AFC && xg < L_AFC + lw && gm >= 0.0 {
-            fm[i] = K_T * gm + C_T * (PCD / 2.0 * w_mg - v[i]);
-        }
-        if xg >= lc - lw && gt >= 0.0 {
-            ft[i] = K_T * gt + C_T * (PCD / 2.0 * w_tg - v[i]);
-        }
-    }
-    (fm, ft)
-}
 
-/// A chain state with element N_RED/2 + 1 in the MG wrap and element 1 in the TG wrap, every tooth at
-/// sprocket angle `theta` behind its element by about 1e-4 m, speeds near 0.5 m/s. Returns (x, v, theta).
-fn engaged_chain(n: usize, rng: &mut Rng) -> (Vec<f64>, Vec<f64>, f64) {
-    let delta = F_PRE / K;
-    let s = -0.5; // shifts element n/2 + 1 from X = L_chain/2 = L_afc + L_w back into the MG wrap
-    let x: Vec<f64> = (0..n).map(|i| i as f64 * delta + s + rng.range(-2e-5, 2e-5)).collect();
-    let v: Vec<f64> = (0..n).map(|_| 0.5 + rng.range(-0.01, 0.01)).collect();
-    (x, v, (s + 1e-4) / (PCD / 2.0))
-}
 
 /// The same chain pulled 1 m ahead of every tooth (no tooth force), element 1 moved out of the TG wrap.
 fn free_chain(xe: &[f64]) -> Vec<f64> {
@@ -170,7 +127,7 @@ fn cst_conveyor_splits_the_mg_torque_between_two_drives() {
     let (owr_mg, owr_tg) = (offset(m.as_ref(), "mg.cst.q_r") + 1, offset(m.as_ref(), "tg.cst.q_r") + 1);
     let mut x = vec![0.0; m.n_states()];
     m.initial_state(&mut x);
-    let (xe, ve, theta) = engaged_chain(n, &mut rng);
+    let (xe, ve, theta) = engaged_state(n, &mut rng);
     // Motors near synchronous speed, rings partly held: w_o = (w_1/7.5 - 3 w_r)/4 about 1.5 rad/s.
     let (w1_mg, w1_tg, wr_mg, wr_tg) = (155.0, 154.0, 4.9, 4.8);
     x[ow1_mg] = w1_mg;
@@ -225,7 +182,7 @@ fn two_plus_two_variant_splits_the_tg_torque_and_counts_four_motors() {
     let (ox, ov) = (offset(m4.as_ref(), "chain.x"), offset(m4.as_ref(), "chain.v"));
     let mut x = vec![0.0; m4.n_states()];
     m4.initial_state(&mut x);
-    let (xe, ve, theta) = engaged_chain(n, &mut rng);
+    let (xe, ve, theta) = engaged_state(n, &mut rng);
     let w_s = 0.5 / (PCD / 2.0);
     for (drive, wm, wt) in [("mg", 152.0, w_s * N_GB), ("tg", 151.0, w_s * N_GB * 1.001)] {
         x[offset(m4.as_ref(), &format!("{drive}.motor.theta_m")) + 1] = wm;
