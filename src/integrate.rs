@@ -788,23 +788,7 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
         }
         core.g(G::New, t1, Side::Left, &y1);
         if core.detect() {
-            // Locate each crossing on the dense output and take the earliest.
-            let scale = core.scales();
-            let fired = core.fired.clone();
-            let mut best = (t1, fired[0]);
-            for &k in &fired {
-                let (ga, gb) = (core.g_prev[k], core.g_new[k]);
-                let tk = illinois(core, &|tc: f64, out: &mut [f64]| dense.eval(tc, out), &mut xe, k, t, t1, ga, gb);
-                if tk < best.0 {
-                    best = (tk, k);
-                }
-            }
-            let (t_star, primary) = best;
-            dense.eval(t_star, &mut xe);
-            core.check_finite(t_star, &xe)?;
-            let d = &dense;
-            core.record_until(t_star, &xe, tol_t, &mut |tr, out| d.eval(tr, out));
-            core.apply_events(t_star, &xe, primary, &scale)?;
+            let t_star = locate_and_apply(core, t, t1, &|tc: f64, out: &mut [f64]| dense.eval(tc, out), &mut xe, tol_t)?;
             std::mem::swap(&mut x, &mut xe);
             t = t_star;
             core.f(t, Side::Right, &x, &mut k1);
@@ -832,6 +816,28 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
 /// The first time in `[a, b]` where event `k`'s function on the dense output is at or above zero,
 /// to within the event tolerance, by the Illinois variant of regula falsi; `ga < 0 <= gb`.
 #[allow(clippy::too_many_arguments)]
+/// After a step from `t` to `t1` whose event functions crossed (`core.fired`): locates each
+/// crossing on the step's dense output `interp` (Illinois), takes the earliest, records the samples
+/// up to it, applies the events there and leaves the state at the event in `xe`. Returns its time.
+pub(crate) fn locate_and_apply(core: &mut Core, t: f64, t1: f64, interp: &dyn Fn(f64, &mut [f64]), xe: &mut [f64], tol_t: f64) -> Result<f64, String> {
+    let scale = core.scales();
+    let fired = core.fired.clone();
+    let mut best = (t1, fired[0]);
+    for &k in &fired {
+        let (ga, gb) = (core.g_prev[k], core.g_new[k]);
+        let tk = illinois(core, interp, xe, k, t, t1, ga, gb);
+        if tk < best.0 {
+            best = (tk, k);
+        }
+    }
+    let (t_star, primary) = best;
+    interp(t_star, xe);
+    core.check_finite(t_star, xe)?;
+    core.record_until(t_star, xe, tol_t, &mut |tr, out| interp(tr, out));
+    core.apply_events(t_star, xe, primary, &scale)?;
+    Ok(t_star)
+}
+
 pub(crate) fn illinois(
     core: &mut Core,
     dense: &dyn Fn(f64, &mut [f64]),

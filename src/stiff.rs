@@ -40,7 +40,7 @@
 // Index loops over several state vectors at once read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use crate::integrate::{err_norm, illinois, Adaptive, Core, G};
+use crate::integrate::{err_norm, locate_and_apply, Adaptive, Core, G};
 use crate::schedule::Side;
 use crate::sparse::Lu;
 
@@ -355,24 +355,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         need_jac = true;
         core.g(G::New, t1, Side::Left, &yn);
         if core.detect() {
-            // Locate each crossing on the dense output and take the earliest.
-            let scale = core.scales();
-            let fired = core.fired.clone();
-            let mut best = (t1, fired[0]);
-            let interp = |tc: f64, out: &mut [f64]| dense.eval(tc, out);
-            for &k in &fired {
-                let (ga, gb) = (core.g_prev[k], core.g_new[k]);
-                let tk = illinois(core, &interp, &mut xe, k, t, t1, ga, gb);
-                if tk < best.0 {
-                    best = (tk, k);
-                }
-            }
-            let (t_star, primary) = best;
-            dense.eval(t_star, &mut xe);
-            core.check_finite(t_star, &xe)?;
-            let d = &dense;
-            core.record_until(t_star, &xe, tol_t, &mut |tr, out| d.eval(tr, out));
-            core.apply_events(t_star, &xe, primary, &scale)?;
+            let t_star = locate_and_apply(core, t, t1, &|tc: f64, out: &mut [f64]| dense.eval(tc, out), &mut xe, tol_t)?;
             std::mem::swap(&mut x, &mut xe);
             t = t_star;
             h = h_new.min(max_step);
