@@ -712,18 +712,8 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
     h = h.min(max_step);
 
     while t < t_end - tol_t {
-        let t_stop = core.inputs.next_breakpoint(t, tol_t).map_or(t_end, |b| b.min(t_end));
-        let mut hit_stop = false;
-        if t + 1.0001 * h >= t_stop {
-            h = t_stop - t;
-            hit_stop = true;
-        }
-        let h_min = 1e-14 * t.abs().max(1.0);
-        if h < h_min {
-            return Err(format!(
-                "the adaptive step fell below {h_min:e} s at t = {t} s: the model is too stiff or discontinuous for rtol = {rtol}, atol = {atol}"
-            ));
-        }
+        let (hit_stop, t_stop);
+        (h, hit_stop, t_stop) = clip_step(core, t, h, t_end, tol_t, "the adaptive step", "too stiff or discontinuous", rtol, atol)?;
         for i in 0..n {
             y[i] = x[i] + h * A21 * k1[i];
         }
@@ -816,6 +806,20 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
 /// The first time in `[a, b]` where event `k`'s function on the dense output is at or above zero,
 /// to within the event tolerance, by the Illinois variant of regula falsi; `ga < 0 <= gb`.
 #[allow(clippy::too_many_arguments)]
+/// The next step of an adaptive method from `t`: `h`, shortened to end on the next input breakpoint
+/// or `t_end` when it would reach or pass it (then `true`), and that stop time. An error names the method (`what`) when
+/// the step has collapsed below round-off, with `why` the likely cause.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn clip_step(core: &Core, t: f64, h: f64, t_end: f64, tol_t: f64, what: &str, why: &str, rtol: f64, atol: f64) -> Result<(f64, bool, f64), String> {
+    let t_stop = core.inputs.next_breakpoint(t, tol_t).map_or(t_end, |b| b.min(t_end));
+    let (h, hit_stop) = if t + 1.0001 * h >= t_stop { (t_stop - t, true) } else { (h, false) };
+    let h_min = 1e-14 * t.abs().max(1.0);
+    if h < h_min {
+        return Err(format!("{what} fell below {h_min:e} s at t = {t} s: the model is {why} for rtol = {rtol}, atol = {atol}"));
+    }
+    Ok((h, hit_stop, t_stop))
+}
+
 /// After a step from `t` to `t1` whose event functions crossed (`core.fired`): locates each
 /// crossing on the step's dense output `interp` (Illinois), takes the earliest, records the samples
 /// up to it, applies the events there and leaves the state at the event in `xe`. Returns its time.

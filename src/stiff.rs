@@ -40,7 +40,7 @@
 // Index loops over several state vectors at once read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use crate::integrate::{err_norm, locate_and_apply, Adaptive, Core, G};
+use crate::integrate::{clip_step, err_norm, locate_and_apply, Adaptive, Core, G};
 use crate::schedule::Side;
 use crate::sparse::Lu;
 
@@ -205,18 +205,8 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     let (mut h_acc, mut err_acc) = (h, 1e-2);
 
     while t < t_end - tol_t {
-        let t_stop = core.inputs.next_breakpoint(t, tol_t).map_or(t_end, |b| b.min(t_end));
-        let mut hit_stop = false;
-        if t + 1.0001 * h >= t_stop {
-            h = t_stop - t;
-            hit_stop = true;
-        }
-        let h_min = 1e-14 * t.abs().max(1.0);
-        if h < h_min {
-            return Err(format!(
-                "the stiff method's step fell below {h_min:e} s at t = {t} s: the model is too discontinuous for rtol = {rtol}, atol = {atol}"
-            ));
-        }
+        let (hit_stop, t_stop);
+        (h, hit_stop, t_stop) = clip_step(core, t, h, t_end, tol_t, "the stiff method's step", "too discontinuous", rtol, atol)?;
         if need_jac {
             core.f(t, Side::Right, &x, &mut f0);
             core.inputs.eval(t, Side::Right, &mut u_in);
