@@ -657,6 +657,26 @@ fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn F
 /// The locals `sumK` of every sum that `roots` need, in evaluation order: each a loop accumulating
 /// its body in increasing element order (as the interpreter does), computed once per call, before
 /// any loop that uses it.
+/// The straight-line block that stores `roots[k]` into `target[k]` for every `k` (outputs, event
+/// values): the shared preamble, and one assignment each, with the doc comment `doc(k)` if any.
+fn slot_assigns(ctx: &Ctx, model: &FlatModel, roots: &[ExprId], target: &str, doc: &dyn Fn(usize) -> Option<String>) -> (TokenStream, Vec<TokenStream>) {
+    let (em, pre) = preamble(ctx, model, roots, roots);
+    let target = format_ident!("{}", target);
+    let assigns = roots
+        .iter()
+        .enumerate()
+        .map(|(k, &r)| {
+            let lit = proc_macro2::Literal::usize_unsuffixed(k);
+            let v = em.expr(r);
+            match doc(k) {
+                Some(c) => quote!(#[doc = #c] { #target[#lit] = #v; }),
+                None => quote!(#target[#lit] = #v;),
+            }
+        })
+        .collect();
+    (pre, assigns)
+}
+
 /// `p.d = new[j];` for the `j`-th discrete variable `d` assigned from the array `new`.
 fn discrete_stores(model: &FlatModel, discretes: impl Iterator<Item = u32>) -> Vec<TokenStream> {
     discretes
@@ -1273,17 +1293,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // Outputs.
     let outputs_body = {
         let roots: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
-        let (em, pre) = preamble(&ctx, model, &roots, &roots);
-        let assigns: Vec<TokenStream> = model
-            .outputs
-            .iter()
-            .enumerate()
-            .map(|(k, o)| {
-                let lit = proc_macro2::Literal::usize_unsuffixed(k);
-                let v = em.expr(o.expr);
-                quote!(y[#lit] = #v;)
-            })
-            .collect();
+        let (pre, assigns) = slot_assigns(&ctx, model, &roots, "y", &|_| None);
         quote!(#pre #(#assigns)*)
     };
 
@@ -1326,18 +1336,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // Events.
     let event_values_body = {
         let roots: Vec<ExprId> = model.events.iter().map(|e| e.g).collect();
-        let (em, pre) = preamble(&ctx, model, &roots, &roots);
-        let assigns: Vec<TokenStream> = model
-            .events
-            .iter()
-            .enumerate()
-            .map(|(k, e)| {
-                let lit = proc_macro2::Literal::usize_unsuffixed(k);
-                let v = em.expr(e.g);
-                let c = format!("@@{}", e.description);
-                quote!(#[doc = #c] { g[#lit] = #v; })
-            })
-            .collect();
+        let (pre, assigns) = slot_assigns(&ctx, model, &roots, "g", &|k| Some(format!("@@{}", model.events[k].description)));
         if model.events.is_empty() {
             quote!()
         } else {
