@@ -2,18 +2,11 @@
 //! scenarios in a temporary folder, checked against analytic solutions, and bad scenarios checked for
 //! messages that name the key, exit code 1 and no result folder.
 
+mod common;
+
+use common::DECAY;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-const DECAY: &str = r#"
-model decay "exponential decay" {
-    param a: 1/s = 2 "rate"
-    param x0: 1 = 1 "initial value"
-    state x: 1 = x0 "value"
-    der(x) = -a*x
-    output y: 1 = x "the value"
-}
-"#;
 
 const INTEG: &str = r#"
 model integ "integral of the input" {

@@ -6,21 +6,14 @@
 //! the interpreter, as a user's file would be; the models with events are hand-written `System`s,
 //! since the model language cannot express events yet.
 
+mod common;
+
+use common::DECAY;
 use std::path::Path;
 
 use afc::integrate::{integrate, Adaptive, Method, Outcome, Settings};
 use afc::schedule::{Inputs, Schedule};
 use afc::system::{self, System};
-
-const DECAY: &str = r#"
-model decay "exponential decay" {
-    param a: 1/s = 2 "rate"
-    param x0: 1 = 1 "initial value"
-    state x: 1 = x0 "value"
-    der(x) = -a*x
-    output y: 1 = x "the value"
-}
-"#;
 
 const OSC: &str = r#"
 model osc "harmonic oscillator" {

@@ -117,3 +117,15 @@ pub fn rk4_step(m: &dyn generated::Model, t: f64, x: &[f64], u: &dyn Fn(f64) -> 
     m.rhs(t + h, &tmp, &u(t + h), &mut k4);
     (0..n).map(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])).collect()
 }
+
+/// A model file with an analytic solution, `x(t) = x0 exp(-a t)`, for the integrator and command
+/// tests that load a model file at run time.
+pub const DECAY: &str = r#"
+model decay "exponential decay" {
+    param a: 1/s = 2 "rate"
+    param x0: 1 = 1 "initial value"
+    state x: 1 = x0 "value"
+    der(x) = -a*x
+    output y: 1 = x "the value"
+}
+"#;
