@@ -140,17 +140,17 @@ def check_peers(case, peers):
 
 def check_conveyor(case):
     """The conveyor at a reduced chain: states with every element in a different situation (teeth
-    engaged or not, on each race and wrap, near the shearer, jammed, loaded)."""
+    engaged or not, on each race and wrap, near the shearer, jammed, loaded), evaluated once by afc
+    and compared with every available peer."""
     import peer_casadi
     sc = C.SCENARIOS[case]
     n = sc["check_n"]
     jam = [j for j in range(n // 2 - 2, n // 2 + 1)]
     p = C.ChainParams(n=n, jam=jam)
-    cas = peer_casadi.Conveyor(n, jam)
     names = C.conveyor_state_names(n)
     rng = np.random.default_rng(7)
     print(f"\nEquivalence of the conveyor right-hand sides with `afc model eval {sc['model']}` at chain.n = {n}:", flush=True)
-    worst = {"SciPy (numpy)": 0.0, "CasADi (SX)": 0.0}
+    cases = []      # (state, fill, M_jam, afc's rhs)
     for trial in range(4):
         s = p.x0()
         if trial > 0:   # running: drives near speed, chain moved on by up to a few elements, tensions varied
@@ -170,42 +170,22 @@ def check_conveyor(case):
         sets.update({f"chain.jam[{j}]": 1 for j in jam})
         ref = C.afc_eval(sc["model"], sets)
         assert ref["states"] == names, "afc's state order changed"
-        r = np.asarray(ref["rhs"])
-        for name, mine in (("SciPy (numpy)", C.conveyor_rhs_np(p, s, fill, M_jam)), ("CasADi (SX)", cas.rhs(fill, M_jam, s))):
-            err = np.abs(mine - r) / np.maximum(np.abs(r), 1e-6 * np.max(np.abs(r)))
-            worst[name] = max(worst[name], float(np.max(err)))
-    for name, err in worst.items():
-        print(f"  {name:22s} 4 states: max rel. rhs error {err:.1e}  {'ok' if err <= 1e-9 else 'MISMATCH'}")
-        if err > 1e-9:
-            raise SystemExit(f"{name}: conveyor right-hand side differs from afc's")
+        cases.append((s, fill, M_jam, np.asarray(ref["rhs"])))
+    cas = peer_casadi.Conveyor(n, jam)
+    peers = [("SciPy (numpy)", lambda s, fill, M_jam: C.conveyor_rhs_np(p, s, fill, M_jam)),
+             ("CasADi (SX)", lambda s, fill, M_jam: cas.rhs(fill, M_jam, s))]
     if available("diffsol"):
         import peer_diffsol
         dm = peer_diffsol.conveyor_model(n, jam)
+        peers.append(("diffsol (DiffSL)", lambda s, fill, M_jam: dm.rhs_at(s, fill, M_jam)))
+    for name, rhs in peers:
         worst = 0.0
-        rng = np.random.default_rng(7)
-        for trial in range(4):     # the same states again (the same random sequence)
-            s = p.x0()
-            if trial > 0:
-                s[[0, 1]] = rng.uniform(0, 30, 2)
-                s[[4, 13]], s[[11, 20]] = rng.uniform(140, 157, 2), rng.uniform(130, 155, 2)
-                s[[5, 14]] = rng.uniform(0, 6, 2)
-                s[[6, 7, 8, 9, 15, 16, 17, 18]] = rng.uniform(-1, 1, 8)
-                shift = rng.uniform(0, 3 * p.l)
-                s[21:21 + n] += shift + 2e-4 * rng.standard_normal(n)
-                s[[0, 1]] = (shift + rng.uniform(-3e-4, 3e-4, 2)) / (p.PCD / 2)
-                s[21 + n:21 + 2 * n] = rng.uniform(-0.01, 1.7, n)
-                s[21 + 2 * n:] = rng.uniform(0, 40, n)
-                s[2] = rng.uniform(0, p.L_afc)
-            s[21:21 + 2 * n] += 1e-6 * rng.standard_normal(2 * n) * (trial == 0)
-            fill, M_jam = rng.uniform(0, 1), (1e5 if trial % 2 else 0.0)
-            sets = dict(zip(names, map(float, s)), **{"chain.n": n, "fill": fill, "M_jam": M_jam})
-            sets.update({f"chain.jam[{j}]": 1 for j in jam})
-            r = np.asarray(C.afc_eval(sc["model"], sets)["rhs"])
-            mine = dm.rhs_at(s, fill, M_jam)
+        for s, fill, M_jam, r in cases:
+            mine = np.asarray(rhs(s, fill, M_jam))
             worst = max(worst, float(np.max(np.abs(mine - r) / np.maximum(np.abs(r), 1e-6 * np.max(np.abs(r))))))
-        print(f"  {'diffsol (DiffSL)':22s} 4 states: max rel. rhs error {worst:.1e}  {'ok' if worst <= 1e-9 else 'MISMATCH'}")
+        print(f"  {name:22s} {len(cases)} states: max rel. rhs error {worst:.1e}  {'ok' if worst <= 1e-9 else 'MISMATCH'}")
         if worst > 1e-9:
-            raise SystemExit("diffsol: conveyor right-hand side differs from afc's")
+            raise SystemExit(f"{name}: conveyor right-hand side differs from afc's")
 
 
 # ---------------------------------------------------------------------------------------------
