@@ -1064,18 +1064,18 @@ impl<'a> Checker<'a> {
                 );
                 self.note("a scalar output is declared outside loops; use a `sum` there to reduce an array");
             }
-            (Some(f), Some(idx)) => {
-                let is_var = matches!(&idx.kind, ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == f.var.name);
-                if !is_var {
-                    let var = &f.var.name;
-                    self.error(
-                        idx.span,
-                        format!("an output inside a `for` block defines element `{var}`"),
-                        format!("expected `{}[{var}]`", node.name),
-                    );
-                }
-            }
+            (Some(f), Some(idx)) => self.check_loop_element(f, idx, "an output", &node.name),
             (None, None) => {}
+        }
+    }
+
+    /// Inside `for i in ...`, an indexed let or output (`what`) named `name` must define element `i`:
+    /// its index is the loop variable itself.
+    fn check_loop_element(&mut self, f: &ForBlock, idx: &Expr, what: &str, name: &str) {
+        let is_var = matches!(&idx.kind, ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == f.var.name);
+        if !is_var {
+            let var = &f.var.name;
+            self.error(idx.span, format!("{what} inside a `for` block defines element `{var}`"), format!("expected `{name}[{var}]`"));
         }
     }
 
@@ -1104,17 +1104,7 @@ impl<'a> Checker<'a> {
                     format!("expected `{}[{var}]`", node.name),
                 );
             }
-            (Some(f), Some(idx)) => {
-                let is_var = matches!(&idx.kind, ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == f.var.name);
-                if !is_var {
-                    let var = &f.var.name;
-                    self.error(
-                        idx.span,
-                        format!("a let inside a `for` block defines element `{var}`"),
-                        format!("expected `{}[{var}]`", node.name),
-                    );
-                }
-            }
+            (Some(f), Some(idx)) => self.check_loop_element(f, idx, "a let", &node.name),
             (None, None) => {}
         }
     }
