@@ -172,9 +172,21 @@ pub struct EventRecord {
 pub struct Outcome {
     pub stats: Stats,
     pub events: Vec<EventRecord>,
+    /// The states that limited the step (adaptive and stiff methods): for each state, how many of
+    /// the run's error tests it led, i.e. had the largest weighted error; the states that led at
+    /// least one test, most first (ties by state index). Empty for RK4, which has no error test.
+    pub step_limiters: Vec<StepLimiter>,
     /// The final time (`t_end`) and state.
     pub t: f64,
     pub x: Vec<f64>,
+}
+
+/// A state that led error tests: the one whose weighted local error `e / (atol + rtol |x|)` was the
+/// largest of all states in `tests` of the run's error tests (accepted and rejected steps).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StepLimiter {
+    pub state: usize,
+    pub tests: u64,
 }
 
 /// Called with the system, the time, the state and the inputs at every recording time.
@@ -228,6 +240,7 @@ pub fn integrate(
         t_start: settings.t_start,
         t_end: settings.t_end,
         event_tol: settings.event_tol,
+        leads: if matches!(settings.method, Method::Rk4 { .. }) { Vec::new() } else { vec![0; n] },
     };
     let x = match &settings.method {
         Method::Rk4 { step } => rk4(&mut core, x0, *step)?,
@@ -235,7 +248,10 @@ pub fn integrate(
         Method::Rodas(a) => crate::stiff::rodas(&mut core, x0, a)?,
     };
     (core.progress)(1.0);
-    Ok(Outcome { stats: core.stats, events: core.log, t: settings.t_end, x })
+    let mut step_limiters: Vec<StepLimiter> =
+        core.leads.iter().enumerate().filter(|(_, &c)| c > 0).map(|(state, &tests)| StepLimiter { state, tests }).collect();
+    step_limiters.sort_by(|a, b| b.tests.cmp(&a.tests).then(a.state.cmp(&b.state)));
+    Ok(Outcome { stats: core.stats, events: core.log, step_limiters, t: settings.t_end, x })
 }
 
 fn state_name(sys: &dyn System, k: usize) -> String {
@@ -312,6 +328,8 @@ pub(crate) struct Core<'a, 'r, 'p> {
     pub(crate) t_start: f64,
     pub(crate) t_end: f64,
     pub(crate) event_tol: f64,
+    /// Per state, the error tests it led ([`Outcome::step_limiters`]); empty for RK4.
+    pub(crate) leads: Vec<u64>,
 }
 
 impl Core<'_, '_, '_> {
@@ -639,6 +657,31 @@ impl Dense {
 }
 
 /// The root-mean-square norm of `v` scaled by `atol + rtol * max(|a|, |b|)`.
+/// The error test's norm [`err_norm`] of the local error estimate `v` for a step from `a` to `b`,
+/// with the state whose weighted error is the largest counted in `core.leads`.
+pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
+    let mut sum = 0.0;
+    let (mut lead, mut largest) = (0, -1.0);
+    for (i, (e, (a, b))) in v.iter().zip(a.iter().zip(b)).enumerate() {
+        let sc = atol + rtol * a.abs().max(b.abs());
+        let r = if sc > 0.0 { e / sc } else if *e == 0.0 { 0.0 } else { f64::INFINITY };
+        let r2 = r * r;
+        sum += r2;
+        // A NaN weighted error fails the comparison and never leads.
+        if r2 > largest {
+            (lead, largest) = (i, r2);
+        }
+    }
+    if let Some(c) = leads.get_mut(lead) {
+        *c += 1;
+    }
+    if v.is_empty() {
+        0.0
+    } else {
+        (sum / v.len() as f64).sqrt()
+    }
+}
+
 pub(crate) fn err_norm(v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
     if v.is_empty() {
         return 0.0;
@@ -742,7 +785,7 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
         for i in 0..n {
             err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
         }
-        let e = err_norm(&err, &x, &y1, rtol, atol);
+        let e = err_test(&mut core.leads, &err, &x, &y1, rtol, atol);
         if !e.is_finite() || y1.iter().any(|v| !v.is_finite()) {
             core.stats.rejected += 1;
             last_rejected = true;

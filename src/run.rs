@@ -174,6 +174,18 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     }
     let events: Vec<serde_json::Value> =
         outcome.events.iter().map(|e| json!({ "time": e.time, "event": e.index, "description": e.description })).collect();
+    // The ten states that led the most error tests, with their share of all tests.
+    let tests: u64 = outcome.step_limiters.iter().map(|l| l.tests).sum();
+    let names = p.system.state_names();
+    let step_limiters: Vec<serde_json::Value> = outcome
+        .step_limiters
+        .iter()
+        .take(10)
+        .map(|l| {
+            let name = names.get(l.state).cloned().unwrap_or_else(|| format!("#{}", l.state + 1));
+            json!({ "state": name, "error_tests": l.tests, "share": l.tests as f64 / tests as f64 })
+        })
+        .collect();
     let summary = json!({
         "scenario": p.name,
         "description": p.description,
@@ -190,6 +202,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         "events_applied": outcome.stats.events,
         "jacobian_evals": outcome.stats.jac_evals,
         "lu_factorisations": outcome.stats.lu_factorisations,
+        "error_tests": tests,
+        "step_limiters": step_limiters,
         "samples": rec.len(),
         "signals": sig_json,
         "events": events,

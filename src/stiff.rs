@@ -40,7 +40,7 @@
 // Index loops over several state vectors at once read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use crate::integrate::{clip_step, err_norm, locate_and_apply, Adaptive, Core, G};
+use crate::integrate::{clip_step, err_norm, err_test, locate_and_apply, Adaptive, Core, G};
 use crate::schedule::Side;
 use crate::sparse::Lu;
 
@@ -305,7 +305,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         for i in 0..n {
             yn[i] += k6[i];
         }
-        let err = err_norm(&k6, &x, &yn, rtol, atol);
+        let err = err_test(&mut core.leads, &k6, &x, &yn, rtol, atol);
         if !err.is_finite() || yn.iter().any(|v| !v.is_finite()) {
             core.stats.rejected += 1;
             last_rejected = true;

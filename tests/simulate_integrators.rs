@@ -428,3 +428,36 @@ fn rk4_and_adaptive_agree_on_the_compiled_models() {
         }
     }
 }
+
+/// Two independent decays, one 40 times faster: the local error of a one-step method on
+/// `x' = -a x` grows like `(a h)^(p+1)`, so at the same relative tolerance the fast state has the
+/// larger weighted error on every step (a hand argument), and the summary's step limiters must name
+/// it. RK4, with no error test, names none.
+#[test]
+fn the_fast_state_limits_the_adaptive_and_stiff_steps() {
+    const TWO_RATES: &str = r#"
+model two_rates "a slow and a fast decay" {
+    param a: 1/s = 1 "slow rate"
+    param b: 1/s = 40 "fast rate"
+    state slow: 1 = 1 "slow value"
+    state fast: 1 = 1 "fast value"
+    der(slow) = -a*slow
+    der(fast) = -b*fast
+}
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "two_rates", TWO_RATES);
+    let names = sys.state_names();
+    let fast = names.iter().position(|n| n == "fast").unwrap();
+    let stiff = Settings::new(Method::Rodas(Adaptive { rtol: 1e-6, atol: 1e-12, ..Adaptive::default() }), 0.2, 0.01);
+    for settings in [adaptive(1e-6, 1e-12, 0.2, 0.01), stiff] {
+        let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &settings);
+        let tests: u64 = out.step_limiters.iter().map(|l| l.tests).sum();
+        assert_eq!(tests, out.stats.steps + out.stats.rejected, "{:?}: one leader per error test", settings.method);
+        let first = &out.step_limiters[0];
+        assert_eq!(first.state, fast, "{:?}: {:?}", settings.method, out.step_limiters);
+        assert!(first.tests as f64 >= 0.95 * tests as f64, "{:?}: {:?}", settings.method, out.step_limiters);
+    }
+    let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &rk4(1e-3, 0.2, 0.01));
+    assert!(out.step_limiters.is_empty());
+}
