@@ -1,8 +1,9 @@
 //! Benchmark of the whole fluid coupling conveyor (`afc_fluid_coupling`: 1730-element chain with
 //! sprocket teeth, three motors), as the scenario `afc_fc_startup` sets it up: one simulated second
 //! from rest with the thesis' fixed-step RK4 at 1e-5 s on one core, and the cost of one right-hand
-//! side evaluation per chain element. Run with `cargo bench --bench conveyor`. Target (issue 4):
-//! under 20 s of wall time per simulated second.
+//! side evaluation per chain element. Run with `cargo bench --bench conveyor`
+//! (`cargo bench --bench conveyor -- rhs` for the right-hand side alone). Target (issue 4): under
+//! 20 s of wall time per simulated second.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -35,6 +36,9 @@ fn main() {
     }
     println!("afc_fluid_coupling, {n_elements} chain elements, {n} states");
     println!("  rhs: {:.1} us per evaluation, {:.1} ns per chain element (best of 5 x {reps})", best * 1e6, best * 1e9 / n_elements);
+    if std::env::args().skip(1).any(|a| a == "rhs") {
+        return;
+    }
 
     let start = Instant::now();
     let outcome = integrate(p.system.as_mut(), &p.inputs, &p.x0.clone(), &p.settings, &mut |_, _, _, _| {}, &mut |_| {})
