@@ -332,16 +332,16 @@ def jam_prefix_state(jam, step=1e-5):
     return state, info
 
 
-def jam_window_scenario(jam, state, integrator, tag, outputs=None):
+def jam_window_scenario(jam, state, integrator, tag, outputs=None, t_end=None):
     """The jam window [t_from, t_end] as a scenario of its own: time shifted by -t_from, the stored
-    state as [initial], the schedules shifted."""
+    state as [initial], the schedules shifted; `t_end` (absolute) shortens it."""
     import jam as J
     import tomllib
     sc = tomllib.loads(jam.path.read_text())
     names = C.conveyor_state_names(jam.n)
     sc = {k: v for k, v in sc.items() if k not in ("plot", "profile", "psd", "per_unit")}
     t0 = jam.t_from
-    sc["name"], sc["t_end"] = f"afc_fc_jam_window_{tag}", round(jam.t_end - t0, 12)
+    sc["name"], sc["t_end"] = f"afc_fc_jam_window_{tag}", round((t_end or jam.t_end) - t0, 12)
     sc["initial"] = dict(zip(names, map(float, state)))
     fill = [[0.0, jam.fill(t0)]] + [[round(t - t0, 12), v] for t, v in jam.fill_points if t > t0]
     sc["inputs"] = {"V": 3300.0, "f": 50.0, "fill": fill,
@@ -355,13 +355,89 @@ def jam_window_scenario(jam, state, integrator, tag, outputs=None):
     return path
 
 
-def jam_window_run(jam, state, integrator, tag):
-    path = jam_window_scenario(jam, state, integrator, tag)
+def jam_window_run(jam, state, integrator, tag, t_end=None):
+    path = jam_window_scenario(jam, state, integrator, tag, t_end=t_end)
     out = C.OUT / f"afc_jam_window_{tag}"
     _, rss = run_measured([C.AFC, "run", str(path), "--out", str(out)], cwd=C.MAIN)
     s = json.loads((out / "summary.json").read_text())
     return dict(wall=s["wall_time_s"], nfev=s["rhs_evals"], njev=s.get("jacobian_evals"), rss_mb=rss,
+                steps=s.get("steps"), rejected=s.get("rejected_steps"),
                 metrics=jam_afc_metrics(jam, out, t_shift=jam.t_from), command=f"{C.AFC} run {path} --out {out}")
+
+
+ENSEMBLE_EPS = 1e-12       # relative size of the perturbation of the element speeds at t_from
+
+
+def perturbed_state(jam, state, member, eps=ENSEMBLE_EPS):
+    """Member 0: the stored state; member k > 0: every element speed v[i] times 1 + eps*z, z standard
+    normal from a generator seeded with k (the same perturbation for every method)."""
+    if member == 0:
+        return state
+    n, s = jam.n, state.copy()
+    s[21 + n:21 + 2 * n] *= 1.0 + eps * np.random.default_rng(member).standard_normal(n)
+    return s
+
+
+def parse_method(text):
+    """`rk4:1e-5` (fixed step), `adaptive:1e-5` or `rodas:1e-3` (rtol = atol)."""
+    name, _, value = text.partition(":")
+    v = float(value)
+    return {"method": name, "step": v} if name == "rk4" else {"method": name, "rtol": v, "atol": v}
+
+
+def jam_ensemble(methods, members, t1, eps=ENSEMBLE_EPS):
+    """The conditioning of the jam's metrics: for each method, `members` runs of the window
+    [t_from, t1] from the stored state, perturbed by a relative `eps` in the element speeds (member 0
+    unperturbed); the spread of every metric over the members. bench/out/ensemble_jam.json."""
+    import jam as J
+    jam = J.Jam()
+    state, _ = jam_prefix_state(jam)
+    path = C.OUT / "ensemble_jam.json"
+    stored = json.loads(path.read_text()) if path.exists() else {}
+    for text in methods:
+        integ = parse_method(text)
+        key = f"{text} t1={t1:g} eps={eps:g}"
+        runs = stored.get(key, {}).get("runs", [])
+        for k in range(len(runs), members):
+            tag = re.sub(r"\W+", "_", f"ens_{text}_{k}")
+            r = jam_window_run(jam, perturbed_state(jam, state, k, eps), integ, tag, t_end=t1)
+            print(f"  {text} member {k}: wall {r['wall']:.1f} s  steps {r['steps']}  {r['metrics']}", flush=True)
+            runs.append({x: r[x] for x in ("wall", "nfev", "njev", "steps", "rejected", "metrics")} | {"folder": f"afc_jam_window_{tag}"})
+            stored[key] = dict(method=text, integrator=integ, t0=jam.t_from, t1=t1, eps=eps, runs=runs)
+            C.OUT.mkdir(exist_ok=True)
+            path.write_text(json.dumps(stored, indent=1))
+    # The metrics again from the result folders, where they are still there (so that a metric
+    # added since is computed for the stored members too).
+    for e in stored.values():
+        for k, r in enumerate(e["runs"]):
+            folder = C.OUT / r.get("folder", re.sub(r"\W+", "_", f"afc_jam_window_ens_{e['method']}_{k}"))
+            if (folder / "signals.csv").exists():
+                r["metrics"] = jam_afc_metrics(jam, folder, t_shift=jam.t_from)
+    path.write_text(json.dumps(stored, indent=1))
+    ensemble_table(stored, [f"{m} t1={t1:g} eps={eps:g}" for m in methods])
+
+
+def ensemble_table(stored, keys):
+    """Per method: members, mean wall, and for each metric the mean, the spread (max - min) and the
+    sample standard deviation over the members."""
+    names = ["max T_link", "t_max T_link", "max T_max 10ms", "t_max T_max 10ms", "max T_e_MG", "max T_e_TG", "t_cross v_mean<0.1"]
+    print("\nJam ensemble: the window's metrics from the stored state with the element speeds perturbed "
+          "(member 0 unperturbed): mean, range and sample standard deviation over the members")
+    for key in keys:
+        if key not in stored:
+            continue
+        e = stored[key]
+        runs = e["runs"]
+        wall = np.mean([r["wall"] for r in runs])
+        print(f"\n{e['method']} over [{e['t0']:g}, {e['t1']:g}] s, perturbation {e['eps']:g}: {len(runs)} members, mean wall {wall:.1f} s, "
+              f"mean steps {np.mean([r['steps'] or 0 for r in runs]):.0f}")
+        for name in names:
+            v = np.array([r["metrics"].get(name, np.nan) for r in runs])
+            scale = 1e6 if ("T_link" in name or "T_max" in name) and not name.startswith("t_") else 1.0
+            sd = v.std(ddof=1) if len(v) > 1 else float("nan")
+            rel = f" ({sd / abs(v.mean()):.2%} of the mean)" if not name.startswith("t_") else ""
+            print(f"  {name:20s} mean {v.mean() / scale:12.5f}  range {v.min() / scale:.5f} .. {v.max() / scale:.5f}"
+                  f"  sd {sd / scale:.5f}{rel}" + ("  MN" if scale != 1.0 else ""))
 
 
 def reference_jam(steps=(2e-6, 1e-6)):
@@ -489,7 +565,8 @@ def jam_table(jam, rows):
             # The peak link tension is reported on its own: the sampled peak of the jam's tension
             # waves is ill-conditioned (several near-equal peaks, 0.5 s apart), see README.md.
             r["T_link_err"] = abs(m["max T_link"] - rm["max T_link"]) / rm["max T_link"] if "max T_link" in rm and "max T_link" in m else float("nan")
-            rest = {k: v for k, v in rm.items() if "T_link" not in k}
+            r["T10_err"] = abs(m["max T_max 10ms"] - rm["max T_max 10ms"]) / rm["max T_max 10ms"] if "max T_max 10ms" in rm and "max T_max 10ms" in m else float("nan")
+            rest = {k: v for k, v in rm.items() if "T_link" not in k and "T_max" not in k}
             r["rel_err"], r["t_err"] = C.error_vs_ref(m, rest)
         if "wall" in r:
             a, b = map(float, r["span"].split("-"))
@@ -497,7 +574,7 @@ def jam_table(jam, rows):
     C.print_table(rows, f"Scenario jam ({jam.name}, n = {jam.n}); metrics over [{jam.t_from:g} s, the span's end]; "
                         f"errors against bench/reference/jam.json over the same span (rel err: max T_e_MG, max T_e_TG; "
                         f"t err: their times and the stall time t_cross v_mean<0.1; T_link err: the peak link tension)",
-                  extra=[("span s", "span"), ("wall/sim s", "wall_per_s"), ("max T_link MN", "T_link_MN"), ("at s", "t_T_link"), ("T_link err", "T_link_err")])
+                  extra=[("span s", "span"), ("wall/sim s", "wall_per_s"), ("max T_link MN", "T_link_MN"), ("at s", "t_T_link"), ("T_link err", "T_link_err"), ("T 10ms err", "T10_err")])
 
 
 def jam_table_all():
@@ -519,9 +596,14 @@ if __name__ == "__main__":
     ap.add_argument("--t1", default=None, help="jam: shorter horizons for peers, e.g. scipy=20.5,casadi=21")
     ap.add_argument("--table", action="store_true", help="jam: print the stored rows (bench/out/table_jam_*.json) against the reference")
     ap.add_argument("--ref-steps", default="2e-6,1e-6", help="jam reference: RK4 steps over the window, the last one is the reference")
+    ap.add_argument("--ensemble", type=int, default=None, help="jam: members of the perturbed-start ensemble per method (see README.md)")
+    ap.add_argument("--methods", default="rk4:1e-5,adaptive:1e-5,adaptive:1e-4,rodas:1e-3", help="jam ensemble: METHOD:STEP_OR_TOL,...")
+    ap.add_argument("--until", type=float, default=21.5, help="jam ensemble: end of the window runs, in s")
     a = ap.parse_args()
     rtols = a.rtols or ("1e-5,1e-7" if a.scenario == "jam" else "1e-5,1e-7,1e-9")
-    if a.table:
+    if a.ensemble:
+        jam_ensemble(a.methods.split(","), a.ensemble, a.until)
+    elif a.table:
         jam_table_all()
     elif a.reference:
         reference_jam(tuple(float(v) for v in a.ref_steps.split(","))) if a.scenario == "jam" else reference(a.scenario)

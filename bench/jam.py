@@ -80,6 +80,7 @@ class Jam:
 
 
 OUTPUTS = ["T_max", "T_e_MG", "T_e_TG", "w_s_MG", "v_mean"]
+AVERAGE_WINDOW = 0.01      # s: the moving average of the peak-tension metric "max T_max 10ms"
 PEAKS = ["T_e_MG", "T_e_TG"]
 # The peak chain tension: the largest link tension T[i] over the links and the samples of the window
 # ("max T_link"). afc's smooth maximum T_max = T_s*ln(sum(exp(T/T_s))) overflows to inf above
@@ -136,6 +137,17 @@ def metrics(jam, t, outs):
         y = outs["T_peak"][keep]
         k = int(np.argmax(y))
         m["max T_link"], m["t_max T_link"] = float(y[k]), float(t[k])
+    if "T_max" in outs:
+        # The peak of the 10 ms centred moving average of the largest link tension (the smooth
+        # maximum T_max, the same functional of the state for every tool): the sampled peak itself
+        # is ill-conditioned (README.md, "Conditioning"); the average keeps the stall's slow peak
+        # and filters the kilohertz ringing of the element chain and single-sample impact spikes.
+        y = outs["T_max"][keep]
+        w = max(1, int(round(AVERAGE_WINDOW / jam.record_interval)))
+        if len(y) >= w:
+            f = np.convolve(y, np.ones(w) / w, mode="valid")
+            k = int(np.argmax(f))
+            m["max T_max 10ms"], m["t_max T_max 10ms"] = float(f[k]), float(t[k] + 0.5 * (w - 1) * jam.record_interval)
     for name in PEAKS:
         y = outs[name][keep]
         k = int(np.argmax(y))
