@@ -105,8 +105,17 @@ fn ranges(panels: &[&Panel]) -> ((f64, f64), Vec<(f64, f64)>) {
     (t, ys)
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> String {
+/// The error of a plotters call, as the message the commands print.
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("cannot draw the plot: {e:?}")
+}
+
+/// Draws the legend of `chart`'s labelled series at `position`, in the style of every afc plot.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).position(position).draw().map_err(err)
 }
 
 /// Draws one panel into `area`; `x_desc` labels the x axis (only the bottom panel of a stack).
@@ -141,13 +150,7 @@ fn draw_panel(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
     if panel.lines.len() > 1 {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
@@ -244,13 +247,7 @@ pub fn profile_svg(panel: &Panel, size: (u32, u32), x_label: &str, length: f64, 
             }
         }
         if panel.lines.len() > 1 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::LowerRight)
-                .draw()
-                .map_err(err)?;
+            draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         }
         root.present().map_err(err)?;
     }

@@ -27,6 +27,7 @@ use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 
 use crate::modes::{THESIS_POLYGON_HZ, THESIS_TABLE_7_2_HZ};
+use crate::plot::{draw_legend, err};
 use crate::results::write_atomically;
 
 /// The number of peaks reported.
@@ -583,9 +584,6 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
     })
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("cannot draw the plot: {e:?}")
-}
 
 /// The SVG of the PSD on a log scale against frequency up to `psd.max_freq`, with vertical markers
 /// at the polygon frequency, Table 7.2 and (if computed) the model's chain modes.
@@ -651,13 +649,7 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
             .map_err(err)?
             .label(psd.column.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(err)?;
     }
     Ok(buf)
