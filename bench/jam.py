@@ -83,10 +83,11 @@ OUTPUTS = ["T_max", "T_e_MG", "T_e_TG", "w_s_MG", "v_mean"]
 AVERAGE_WINDOW = 0.01      # s: the moving average of the peak-tension metric "max T_max 10ms"
 PEAKS = ["T_e_MG", "T_e_TG"]
 # The peak chain tension: the largest link tension T[i] over the links and the samples of the window
-# ("max T_link"). afc's smooth maximum T_max = T_s*ln(sum(exp(T/T_s))) overflows to inf above
-# 700*T_s = 3.5 MN (chain_sprocket.model), which this jam exceeds, so afc's value is taken from a
-# [[profile]] of chain.T_link over the window (summary.json profiles.max, the same samples); the
-# peers take max(T[i]) of their samples.
+# ("max T_link"). afc's value is taken from a [[profile]] of chain.T_link over the window
+# (summary.json profiles.max, the same samples), since its smooth maximum T_max =
+# T_s*ln(sum(exp(T/T_s))) is above the true maximum by up to T_s*ln(n) (and overflowed above 6 MN
+# before 2026-12-13); the peers take max(T[i]) of their samples. T_max itself is the basis of the
+# conditioned metric "max T_max 10ms" (metrics).
 
 
 def outputs_from_states(p, S):

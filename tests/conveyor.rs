@@ -713,3 +713,36 @@ fn snaking_force_on_the_flight_bars_in_the_snake() {
     }
     assert_eq!(hit, 1, "one flight bar in the snake");
 }
+
+/// The smooth peak tension `T_max` stays finite and within its bounds `max T <= T_max <= max T +
+/// T_s*ln(n)` (T_s = 5 kN) at any tension, up to 300 MN in one link, where a log-sum-exp with a fixed
+/// shift overflowed above 6 MN (the bounds of the log-sum-exp: max <= T_s ln(sum exp(T/T_s)) <=
+/// max + T_s ln(n), by hand). The link tensions are computed here from the state.
+#[test]
+fn smooth_peak_tension_is_finite_and_bounded_at_any_tension() {
+    let n = N_RED;
+    let m = model("chain_sprocket", &[("n", n as f64)]);
+    let mut x = vec![0.0; m.n_states()];
+    m.initial_state(&mut x);
+    let ox = offset(m.as_ref(), "x");
+    let u = defaults(m.as_ref());
+    let delta = F_PRE / K;
+    for peak in [0.0, 1e5, 3.6e6, 6.5e6, 2e7, 3e8] {
+        // Stretch link 3 (between elements 3 and 4) to carry `peak` on top of the pretension.
+        let mut xs = x.clone();
+        for i in 3..n {
+            xs[ox + i] += peak / K;
+        }
+        let tensions: Vec<f64> = (0..n)
+            .map(|i| {
+                let e = if i + 1 < n { xs[ox + i + 1] - xs[ox + i] } else { xs[ox] - xs[ox + i] + n as f64 * delta };
+                if e >= 0.0 { K * e } else { 0.0 }
+            })
+            .collect();
+        let max = tensions.iter().cloned().fold(0.0, f64::max);
+        let t_max = output(m.as_ref(), 0.0, &xs, &u, "T_max");
+        let t_s = 5e3;
+        assert!(t_max.is_finite(), "peak {peak}: T_max = {t_max}");
+        assert!(t_max >= max * (1.0 - 1e-12) && t_max <= max + t_s * (n as f64).ln() * (1.0 + 1e-9), "peak {peak}: T_max {t_max}, max {max}");
+    }
+}
