@@ -81,14 +81,18 @@ pub struct SignalStats {
     pub max: f64,
     pub t_max: f64,
     pub final_value: f64,
+    /// Samples that were not finite (infinite or NaN): left out of the extremes, and reported so
+    /// that an overflowing signal is not mistaken for its largest finite value.
+    pub non_finite: usize,
 }
 
 /// The statistics of signal `k`, over its finite samples.
 pub fn stats(rec: &Recording, k: usize) -> SignalStats {
-    let mut s = SignalStats { min: f64::NAN, t_min: f64::NAN, max: f64::NAN, t_max: f64::NAN, final_value: f64::NAN };
+    let mut s = SignalStats { min: f64::NAN, t_min: f64::NAN, max: f64::NAN, t_max: f64::NAN, final_value: f64::NAN, non_finite: 0 };
     for r in 0..rec.len() {
         let v = rec.value(r, k);
         if !v.is_finite() {
+            s.non_finite += 1;
             continue;
         }
         if s.min.is_nan() || v < s.min {
@@ -420,7 +424,7 @@ mod tests {
             rec.push(t, &[v]);
         }
         let s = stats(&rec, 0);
-        assert_eq!((s.min, s.t_min, s.max, s.t_max, s.final_value), (-2.0, 3.0, 5.0, 1.0, 0.5));
+        assert_eq!((s.min, s.t_min, s.max, s.t_max, s.final_value, s.non_finite), (-2.0, 3.0, 5.0, 1.0, 0.5, 1));
     }
 
     #[test]

@@ -169,6 +169,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
                 "max": st.max,
                 "t_max": st.t_max,
                 "final": st.final_value,
+                "non_finite": st.non_finite,
             }),
         );
     }
@@ -330,6 +331,9 @@ pub fn describe(report: &Report) -> String {
             let unit = v["unit"].as_str().filter(|u| *u != "1").unwrap_or("");
             let f = |k: &str| v[k].as_f64().map_or("-".to_string(), results::format_number);
             out.push_str(&format!("  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n", f("final"), f("min"), f("max"), f("t_max")));
+            if let Some(bad) = v["non_finite"].as_u64().filter(|&b| b > 0) {
+                out.push_str(&format!("  {:<16} warning: {bad} samples are not finite (left out of min and max)\n", ""));
+            }
         }
         if sig.len() > shown {
             out.push_str(&format!("  ... and {} more signals in summary.json\n", sig.len() - shown));

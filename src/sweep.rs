@@ -244,6 +244,8 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
             let u = if what == "t_max" { "s".to_string() } else { unit.clone() };
             header.push(format!("{m} {what} [{u}]"));
         }
+        // The samples left out of max and min because they were not finite (an overflow, say).
+        header.push(format!("{m} non_finite [samples]"));
     }
     header.push("wall_time [s]".into());
     let mut out = header.iter().map(|h| results::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
@@ -257,6 +259,7 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
             for what in ["max", "t_max", "min", "final"] {
                 f.push(s["signals"][m][what].as_f64().map(format_value).unwrap_or_default());
             }
+            f.push(s["signals"][m]["non_finite"].as_u64().map(|v| v.to_string()).unwrap_or_default());
         }
         f.push(s["wall_time_s"].as_f64().map(|v| format!("{v:.3}")).unwrap_or_default());
         out.push_str(&f.join(","));

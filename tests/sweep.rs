@@ -42,6 +42,8 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
     let rows = read_csv(&out.join("sweep.csv"));
     assert_eq!(rows[0][..3], ["run", "drive.J_s", "drive.fc.J_i"]);
     assert_eq!(rows[0][3], "T_e max [N*m]");
+    assert_eq!(rows[0][7], "T_e non_finite [samples]");
+    let w_s_final_col = rows[0].iter().position(|h| h.starts_with("w_s final")).expect("a w_s final column");
     assert_eq!(rows.len(), 5, "four runs and a header");
     // The grid order: the last key (sorted) varies fastest.
     let combos: Vec<(&str, &str)> = rows[1..].iter().map(|r| (r[1].as_str(), r[2].as_str())).collect();
@@ -67,11 +69,12 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
         let t_e_max = s["signals"]["T_e"]["max"].as_f64().unwrap();
         let w_s_final = s["signals"]["w_s"]["final"].as_f64().unwrap();
         assert_eq!(row[3].parse::<f64>().unwrap(), t_e_max, "run {}: T_e max", row[0]);
-        assert_eq!(row[10].parse::<f64>().unwrap(), w_s_final, "run {}: w_s final", row[0]);
+        assert_eq!(row[w_s_final_col].parse::<f64>().unwrap(), w_s_final, "run {}: w_s final", row[0]);
+        assert_eq!(row[7], "0", "run {}: every T_e sample is finite", row[0]);
         assert!(out.join("runs").join(&row[0]).join("summary.json").is_file());
     }
     // The parameters matter: a larger sprocket inertia changes the run.
-    assert_ne!(rows[1][3..11], rows[3][3..11]);
+    assert_ne!(rows[1][3..w_s_final_col + 1], rows[3][3..w_s_final_col + 1]);
 }
 
 #[test]
