@@ -656,10 +656,13 @@ impl Dense {
     }
 }
 
-/// The root-mean-square norm of `v` scaled by `atol + rtol * max(|a|, |b|)`.
 /// The error test's norm [`err_norm`] of the local error estimate `v` for a step from `a` to `b`,
-/// with the state whose weighted error is the largest counted in `core.leads`.
+/// with the state whose weighted error is the largest counted in `leads` (nothing is counted when
+/// `leads` is empty).
 pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
     let mut sum = 0.0;
     let (mut lead, mut largest) = (0, -1.0);
     for (i, (e, (a, b))) in v.iter().zip(a.iter().zip(b)).enumerate() {
@@ -675,27 +678,12 @@ pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol:
     if let Some(c) = leads.get_mut(lead) {
         *c += 1;
     }
-    if v.is_empty() {
-        0.0
-    } else {
-        (sum / v.len() as f64).sqrt()
-    }
+    (sum / v.len() as f64).sqrt()
 }
 
+/// The root-mean-square norm of `v` scaled by `atol + rtol * max(|a|, |b|)`.
 pub(crate) fn err_norm(v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let sum: f64 = v
-        .iter()
-        .zip(a.iter().zip(b))
-        .map(|(e, (a, b))| {
-            let sc = atol + rtol * a.abs().max(b.abs());
-            let r = if sc > 0.0 { e / sc } else if *e == 0.0 { 0.0 } else { f64::INFINITY };
-            r * r
-        })
-        .sum();
-    (sum / v.len() as f64).sqrt()
+    err_test(&mut [], v, a, b, rtol, atol)
 }
 
 fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, String> {
