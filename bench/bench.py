@@ -409,10 +409,9 @@ def jam_ensemble(methods, members, t1, eps=ENSEMBLE_EPS):
     # The metrics again from the result folders, where they are still there (so that a metric
     # added since is computed for the stored members too).
     for e in stored.values():
-        for k, r in enumerate(e["runs"]):
-            folder = C.OUT / r.get("folder", re.sub(r"\W+", "_", f"afc_jam_window_ens_{e['method']}_{k}"))
-            if (folder / "signals.csv").exists():
-                r["metrics"] = jam_afc_metrics(jam, folder, t_shift=jam.t_from)
+        for r in e["runs"]:
+            if "folder" in r and (C.OUT / r["folder"] / "signals.csv").exists():
+                r["metrics"] = jam_afc_metrics(jam, C.OUT / r["folder"], t_shift=jam.t_from)
     path.write_text(json.dumps(stored, indent=1))
     ensemble_table(stored, [f"{m} t1={t1:g} eps={eps:g}" for m in methods])
 

@@ -90,6 +90,15 @@ PEAKS = ["T_e_MG", "T_e_TG"]
 # conditioned metric "max T_max 10ms" (metrics).
 
 
+def peer_args(argv):
+    """A peer's jam command line `peer_X.py jam RTOL ATOL [T0 [T1]] [--flags]`: rtol, atol, the
+    start t0 (0: from rest; else the stored state at t0) and the end t1 (None: the scenario's t_end)."""
+    rtol, atol = float(argv[2]), float(argv[3])
+    t0 = float(argv[4]) if len(argv) > 4 and not argv[4].startswith("--") else 0.0
+    t1 = float(argv[5]) if len(argv) > 5 and not argv[5].startswith("--") else None
+    return rtol, atol, t0, t1
+
+
 def outputs_from_states(p, S):
     """afc's outputs T_max (smooth maximum), T_e_MG, T_e_TG, w_s_MG, v_mean from a (21 + 3n, m) array of states."""
     n = p.n

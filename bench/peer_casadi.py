@@ -155,9 +155,7 @@ def run_jam(jam, F, p, t0=0.0):
 
 def jam_main():
     import jam as J
-    rtol, atol = float(sys.argv[2]), float(sys.argv[3])
-    t0 = float(sys.argv[4]) if len(sys.argv) > 4 and not sys.argv[4].startswith("--") else 0.0
-    t1 = float(sys.argv[5]) if len(sys.argv) > 5 and not sys.argv[5].startswith("--") else None
+    rtol, atol, t0, t1 = J.peer_args(sys.argv)
     jam = J.Jam()
     jam.t_end = t1 or jam.t_end
     t_a = time.perf_counter()

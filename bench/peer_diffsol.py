@@ -59,9 +59,7 @@ def jam_main():
     import conveyor_ds
     import jam as J
     import peer_scipy
-    rtol, atol = float(sys.argv[2]), float(sys.argv[3])
-    t0 = float(sys.argv[4]) if len(sys.argv) > 4 and not sys.argv[4].startswith("--") else 0.0
-    t1 = float(sys.argv[5]) if len(sys.argv) > 5 and not sys.argv[5].startswith("--") else None
+    rtol, atol, t0, t1 = J.peer_args(sys.argv)
     jam = J.Jam()
     jam.t_end = t1 or jam.t_end
     p = jam.params()

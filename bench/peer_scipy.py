@@ -246,9 +246,7 @@ def jam_main():
     """`python peer_scipy.py jam RTOL ATOL [T0]`: one timed run of the jam, one JSON line."""
     import json
     import jam as J
-    rtol, atol = float(sys.argv[2]), float(sys.argv[3])
-    t0 = float(sys.argv[4]) if len(sys.argv) > 4 and not sys.argv[4].startswith("--") else 0.0
-    t1 = float(sys.argv[5]) if len(sys.argv) > 5 and not sys.argv[5].startswith("--") else None
+    rtol, atol, t0, t1 = J.peer_args(sys.argv)
     t_a = time.perf_counter()
     jam = J.Jam()
     jam.t_end = t1 or jam.t_end
