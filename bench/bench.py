@@ -379,10 +379,10 @@ def perturbed_state(jam, state, member, eps=ENSEMBLE_EPS):
 
 
 def parse_method(text):
-    """`rk4:1e-5` (fixed step), `adaptive:1e-5` or `rodas:1e-3` (rtol = atol)."""
+    """`rk4:1e-5` or `verlet:1e-4` (fixed step), `adaptive:1e-5` or `rodas:1e-3` (rtol = atol)."""
     name, _, value = text.partition(":")
     v = float(value)
-    return {"method": name, "step": v} if name == "rk4" else {"method": name, "rtol": v, "atol": v}
+    return {"method": name, "step": v} if name in ("rk4", "verlet") else {"method": name, "rtol": v, "atol": v}
 
 
 def jam_ensemble(methods, members, t1, eps=ENSEMBLE_EPS):

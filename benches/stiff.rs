@@ -11,7 +11,7 @@
 //!
 //! Environment (for longer measurements): `AFC_STIFF_SCENARIO=NAME` runs only that scenario,
 //! `AFC_STIFF_T_END=SECONDS` sets its horizon, `AFC_STIFF_METHODS="rk4:1e-5 rodas:1e-6:1e-6"`
-//! picks the methods (`rk4:STEP`, `adaptive:RTOL:ATOL`, `rodas:RTOL:ATOL`), and
+//! picks the methods (`rk4:STEP`, `verlet:STEP`, `adaptive:RTOL:ATOL`, `rodas:RTOL:ATOL`), and
 //! `AFC_STIFF_PEAK=OUTPUT` the output whose peak is compared.
 
 use std::path::Path;
@@ -46,6 +46,7 @@ fn parse_method(text: &str) -> Method {
     let num = |k: usize, d: f64| parts.get(k).map_or(d, |v| v.parse().expect("a number"));
     match parts[0] {
         "rk4" => Method::Rk4 { step: num(1, 1e-5) },
+        "verlet" => Method::Verlet { step: num(1, 1e-4) },
         "adaptive" => Method::Adaptive(Adaptive { rtol: num(1, 1e-6), atol: num(2, 1e-8), ..Adaptive::default() }),
         "rodas" => Method::Rodas(Adaptive { rtol: num(1, 1e-6), atol: num(2, 1e-8), ..Adaptive::default() }),
         other => panic!("unknown method {other}"),
@@ -54,7 +55,7 @@ fn parse_method(text: &str) -> Method {
 
 fn label(m: &Method) -> String {
     match m {
-        Method::Rk4 { step } => format!("rk4 {step:e}"),
+        Method::Rk4 { step } | Method::Verlet { step } => format!("{} {step:e}", m.name()),
         Method::Adaptive(a) | Method::Rodas(a) => format!("{} {:e}/{:e}", m.name(), a.rtol, a.atol),
     }
 }

@@ -1,6 +1,6 @@
 //! Time integration of a [`System`] under input [`Inputs`], with events and recording.
 //!
-//! Three methods are offered:
+//! Four methods are offered:
 //!
 //! - [`Method::Rk4`]: the classical fourth-order Runge-Kutta method with a fixed step, the method
 //!   of the thesis (default step [`DEFAULT_RK4_STEP`]). Steps lie on the grid `t_start + k h`; a grid
@@ -9,6 +9,16 @@
 //!   crossed, the crossing is located by bisection on the Hermite cubic through the step's end
 //!   points and derivatives, the step is redone up to the event time with RK4, the event is applied,
 //!   and integration continues to the next grid point, so that the grid is kept.
+//! - [`Method::Verlet`]: velocity Verlet with a fixed step, second order, one right-hand side per
+//!   step. States whose derivative is another state (`der(x[i]) = v[i]`: positions and angles) are
+//!   advanced by the Taylor step `x + h v + h^2/2 v'`; every other state by the trapezoidal rule on
+//!   an Euler predictor, whose end-point derivative is the next step's first (see [`verlet_step`]).
+//!   For a position-dependent force this is exactly Störmer-Verlet, stable while `h omega < 2` for
+//!   the fastest mode `omega` (RK4: `h omega < 2.83` at four right-hand sides a step), so on a stiff
+//!   but undamped oscillating chain it takes about three times fewer right-hand sides than RK4 per
+//!   simulated second at its stability limit. The step is capped at a fraction of the stability
+//!   bound estimated from the Jacobian at the start. Grid, breakpoints, events and recording are
+//!   RK4's.
 //! - [`Method::Adaptive`]: Dormand and Prince's embedded 5(4) pair with PI step-size control, the
 //!   first-same-as-last property and Hairer's fourth-order dense output (as in `DOPRI5`). Steps end
 //!   at input breakpoints and at `t_end` exactly. Event crossings are located on the dense output by
@@ -38,6 +48,11 @@ use crate::system::System;
 
 /// The thesis' RK4 step, in seconds.
 pub const DEFAULT_RK4_STEP: f64 = 1e-5;
+/// The default (largest) Verlet step, in seconds: below the stability limit `2/omega` of the
+/// thesis' chain (its fastest mode, an element on a sprocket wrap, about 1.3e4 rad/s).
+pub const DEFAULT_VERLET_STEP: f64 = 1e-4;
+/// Verlet takes at most this fraction of its stability bound `2/omega` as its step.
+pub const VERLET_SAFETY: f64 = 0.8;
 /// The default precision of located event times, in seconds.
 pub const DEFAULT_EVENT_TOL: f64 = 1e-9;
 /// The most events one run may apply; more means that the model's events chatter.
@@ -67,6 +82,13 @@ impl Default for Adaptive {
 pub enum Method {
     /// Classical Runge-Kutta 4 with a fixed step in seconds.
     Rk4 { step: f64 },
+    /// Velocity Verlet (second order, one right-hand side a step) with a fixed step in seconds: the
+    /// smaller of `step` and [`VERLET_SAFETY`] times the stability bound `2/omega` at the start,
+    /// where `omega^2` is bounded by the largest absolute row sum (Gershgorin) of the generated
+    /// Jacobian's position columns in the velocity rows. So a stiffer model (a larger tooth
+    /// stiffness in a sweep) takes a smaller step instead of diverging; [`Outcome::fixed_step`]
+    /// says which step was taken.
+    Verlet { step: f64 },
     /// Dormand-Prince 5(4) with error control.
     Adaptive(Adaptive),
     /// The stiff Rosenbrock method RODAS 4(3) with error control ([`crate::stiff`]); the settings
@@ -79,6 +101,7 @@ impl Method {
     pub fn name(&self) -> &'static str {
         match self {
             Method::Rk4 { .. } => "rk4",
+            Method::Verlet { .. } => "verlet",
             Method::Adaptive(_) => "adaptive",
             Method::Rodas(_) => "rodas",
         }
@@ -121,6 +144,7 @@ impl Settings {
         positive("the event time tolerance", self.event_tol)?;
         match &self.method {
             Method::Rk4 { step } => positive("the RK4 step", *step)?,
+            Method::Verlet { step } => positive("the Verlet step", *step)?,
             Method::Adaptive(a) | Method::Rodas(a) => {
                 if !(a.rtol.is_finite() && a.rtol > 0.0) {
                     return Err(format!("rtol must be a positive number, not {}", a.rtol));
@@ -179,6 +203,11 @@ pub struct Outcome {
     /// The final time (`t_end`) and state.
     pub t: f64,
     pub x: Vec<f64>,
+    /// The step the fixed-step methods took (Verlet's may be below the one asked for, see
+    /// [`Method::Verlet`]); `None` for the adaptive and stiff methods.
+    pub fixed_step: Option<f64>,
+    /// Verlet's stability bound `2/omega` at the start, from the Jacobian (see [`Method::Verlet`]).
+    pub stability_bound: Option<f64>,
 }
 
 /// A state that led error tests: the one whose weighted local error `e / (atol + rtol |x|)` was the
@@ -240,10 +269,26 @@ pub fn integrate(
         t_start: settings.t_start,
         t_end: settings.t_end,
         event_tol: settings.event_tol,
-        leads: if matches!(settings.method, Method::Rk4 { .. }) { Vec::new() } else { vec![0; n] },
+        leads: if matches!(settings.method, Method::Rk4 { .. } | Method::Verlet { .. }) { Vec::new() } else { vec![0; n] },
     };
+    let (mut fixed_step, mut stability_bound) = (None, None);
     let x = match &settings.method {
-        Method::Rk4 { step } => rk4(&mut core, x0, *step)?,
+        Method::Rk4 { step } => {
+            let mut w = Rk4Work { k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] };
+            fixed_step = Some(*step);
+            fixed(&mut core, x0, *step, &mut Fixed::Rk4(&mut w))?
+        }
+        Method::Verlet { step } => {
+            let mut w = VerletWork::new(&mut core);
+            let mut f0 = vec![0.0; n];
+            let t0 = core.t_start;
+            core.f(t0, Side::Right, x0, &mut f0);
+            w.restart(&mut core, t0, x0, &f0);
+            let bound = w.stability_bound();
+            let h = step.min(VERLET_SAFETY * bound);
+            (fixed_step, stability_bound) = (Some(h), Some(bound).filter(|b| b.is_finite()));
+            fixed(&mut core, x0, h, &mut Fixed::Verlet(&mut w))?
+        }
         Method::Adaptive(a) => dopri(&mut core, x0, a)?,
         Method::Rodas(a) => crate::stiff::rodas(&mut core, x0, a)?,
     };
@@ -251,7 +296,7 @@ pub fn integrate(
     let mut step_limiters: Vec<StepLimiter> =
         core.leads.iter().enumerate().filter(|(_, &c)| c > 0).map(|(state, &tests)| StepLimiter { state, tests }).collect();
     step_limiters.sort_by(|a, b| b.tests.cmp(&a.tests).then(a.state.cmp(&b.state)));
-    Ok(Outcome { stats: core.stats, events: core.log, step_limiters, t: settings.t_end, x })
+    Ok(Outcome { stats: core.stats, events: core.log, step_limiters, t: settings.t_end, x, fixed_step, stability_bound })
 }
 
 fn state_name(sys: &dyn System, k: usize) -> String {
@@ -485,7 +530,185 @@ fn hermite(t0: f64, x0: &[f64], f0: &[f64], t1: f64, x1: &[f64], f1: &[f64], t: 
     }
 }
 
-fn rk4(core: &mut Core, x0: &[f64], h: f64) -> Result<Vec<f64>, String> {
+/// A fixed-step method: its step and its work space.
+enum Fixed<'w> {
+    Rk4(&'w mut Rk4Work),
+    Verlet(&'w mut VerletWork),
+}
+
+impl Fixed<'_> {
+    /// Called with the exact derivative `f` at `(t, x)` whenever the driver (re)starts from it.
+    fn restart(&mut self, core: &mut Core, t: f64, x: &[f64], f: &[f64]) {
+        if let Fixed::Verlet(w) = self {
+            w.restart(core, t, x, f);
+        }
+    }
+
+    /// One step from `(t0, x0)` with derivative `k1` over `h`, into `x1`. True when the step has
+    /// left the derivative to take at its end in `f1` (Verlet's, by construction), false when it
+    /// has not touched `f1` (RK4).
+    #[allow(clippy::too_many_arguments)]
+    fn step(&mut self, core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, x1: &mut [f64], f1: &mut [f64]) -> Result<bool, String> {
+        match self {
+            Fixed::Rk4(w) => {
+                rk4_step(core, t0, x0, k1, h, w, x1);
+                Ok(false)
+            }
+            Fixed::Verlet(w) => {
+                verlet_step(core, t0, x0, k1, h, w, x1, f1)?;
+                Ok(true)
+            }
+        }
+    }
+}
+
+/// The kinematic pairs of a system for [`Method::Verlet`], kept as runs of consecutive states so
+/// that the step's loops run over slices.
+pub(crate) struct VerletWork {
+    /// `(q, p, k)` from the Jacobian pattern: the derivative of state `q` reads state `p` only, and
+    /// `k` is that entry's place in the Jacobian's values.
+    candidates: Vec<(usize, usize, usize)>,
+    /// The Jacobian's CSR pattern and its values, evaluated at every restart.
+    row_ptr: Vec<usize>,
+    cols: Vec<usize>,
+    jac: Vec<f64>,
+    /// `omega^2` bounded from above at the last restart: over the velocities, the largest sum of
+    /// the magnitudes of their derivatives' entries in the position columns (Gershgorin).
+    omega2: f64,
+    /// The candidates whose derivative is their state exactly, as runs `(q0, p0, len)`: the
+    /// derivative of state `q0 + j` is state `p0 + j` for `j < len`.
+    runs: Vec<(usize, usize, usize)>,
+    /// The ranges `[start, end)` of the other states.
+    others: Vec<(usize, usize)>,
+}
+
+impl VerletWork {
+    /// Takes the states whose Jacobian row (the generated pattern) has one column, another state's.
+    fn new(core: &mut Core) -> VerletWork {
+        let n = core.sys.n_states();
+        let (row_ptr, cols) = core.sys.jacobian_pattern();
+        let mut candidates = Vec::new();
+        for q in 0..n.min(row_ptr.len().saturating_sub(1)) {
+            if row_ptr[q + 1] - row_ptr[q] == 1 && cols[row_ptr[q]] != q {
+                candidates.push((q, cols[row_ptr[q]], row_ptr[q]));
+            }
+        }
+        let jac = vec![0.0; cols.len()];
+        VerletWork { candidates, row_ptr, cols, jac, omega2: 0.0, runs: Vec::new(), others: vec![(0, n)] }
+    }
+
+    /// The stability limit `2/omega` of the step at the last restart (infinite with no pairs).
+    fn stability_bound(&self) -> f64 {
+        2.0 / self.omega2.sqrt()
+    }
+
+    /// Decides the kinematic pairs at a (re)start from `(t, x)` with its exact derivative `f`: the
+    /// candidates whose Jacobian entry is exactly 1 there and whose derivative equals their state,
+    /// to the bit (the Jacobian tells `der(q) = p` from `der(q) = p/N` at rest, where both are 0).
+    /// Every step checks the equality again ([`verlet_step`]), so a derivative that matched only
+    /// here (say `der(q) = p*u` with an input `u` that is 1 now) stops the run with an error instead
+    /// of being integrated wrongly; an event or an input jump that changes the derivative (a body
+    /// that lands and stops) is followed by a restart, and so by a new decision.
+    fn restart(&mut self, core: &mut Core, t: f64, x: &[f64], f: &[f64]) {
+        let n = x.len();
+        let mut is_position = vec![false; n];
+        self.runs.clear();
+        if !self.candidates.is_empty() {
+            core.inputs.eval(t, Side::Right, &mut core.u);
+            core.sys.jacobian(t, x, &core.u, &mut self.jac);
+            core.stats.jac_evals += 1;
+        }
+        for &(q, p, k) in &self.candidates {
+            if self.jac[k] != 1.0 || f[q].to_bits() != x[p].to_bits() {
+                continue;
+            }
+            is_position[q] = true;
+            match self.runs.last_mut() {
+                Some((q0, p0, len)) if *q0 + *len == q && *p0 + *len == p => *len += 1,
+                _ => self.runs.push((q, p, 1)),
+            }
+        }
+        self.others.clear();
+        let mut i = 0;
+        while i < n {
+            if is_position[i] {
+                i += 1;
+                continue;
+            }
+            let start = i;
+            while i < n && !is_position[i] {
+                i += 1;
+            }
+            self.others.push((start, i));
+        }
+        // Gershgorin: every eigenvalue of the acceleration's position block lies within the
+        // largest absolute row sum, so `omega^2` of the fastest undamped mode is at most that.
+        self.omega2 = 0.0;
+        for &(q0, p0, len) in &self.runs {
+            let _ = q0;
+            for p in p0..p0 + len {
+                let r: f64 = (self.row_ptr[p]..self.row_ptr[p + 1]).filter(|&k| is_position[self.cols[k]]).map(|k| self.jac[k].abs()).sum();
+                self.omega2 = self.omega2.max(r);
+            }
+        }
+    }
+}
+
+/// One velocity Verlet step from `(t0, x0)` with derivative `k1` over `h`, into `x1`, leaving in
+/// `f1` the derivative the step evaluated at its end.
+///
+/// A position `q` with velocity `p` (`q' = p`) takes the Taylor step `q1 = q0 + h p0 + h^2/2 k1_p`.
+/// Every other state `s` (velocities included) is predicted by Euler, `s~ = s0 + h k1_s`; the
+/// right-hand side is evaluated once, at `(t0 + h, q1, s~)`, into `f1`, and `s1 = s0 + h/2 (k1_s +
+/// f1_s)`. When the acceleration depends on the positions only, this is Störmer-Verlet exactly
+/// (`p1 = p0 + h/2 (a(q0) + a(q1))`); a velocity-dependent force (damping, friction) is taken at the
+/// predicted velocity, which keeps the order two. The next step takes `f1` as its `k1`: it differs
+/// from the derivative at `x1` by `O(h^2)` in the non-position states, which keeps the order too
+/// and saves the second right-hand side of Heun's method (the driver restarts from `f(x1)` after
+/// events and input jumps).
+///
+/// Stability: an undamped mode of angular frequency `omega` needs `h omega < 2`; a velocity
+/// damping rate `gamma` (say the slope of a regularised friction) lowers that bound (at `h gamma =
+/// 0.44` to about `h omega < 1.5`), and a decaying state alone needs `h gamma < 1` (the predictor's
+/// derivative is reused, half of Heun's interval).
+#[allow(clippy::too_many_arguments)]
+fn verlet_step(core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, w: &VerletWork, x1: &mut [f64], f1: &mut [f64]) -> Result<(), String> {
+    for &(a, b) in &w.others {
+        for i in a..b {
+            x1[i] = x0[i] + h * k1[i];
+        }
+    }
+    let h2 = 0.5 * h * h;
+    for &(q0, p0, len) in &w.runs {
+        let (q, qx, p, pk) = (&mut x1[q0..q0 + len], &x0[q0..q0 + len], &x0[p0..p0 + len], &k1[p0..p0 + len]);
+        for j in 0..len {
+            q[j] = qx[j] + h * p[j] + h2 * pk[j];
+        }
+    }
+    let t1 = t0 + h;
+    core.f(t1, Side::Left, x1, f1);
+    for &(q0, p0, len) in &w.runs {
+        if let Some(j) = (0..len).find(|&j| f1[q0 + j].to_bits() != x1[p0 + j].to_bits()) {
+            return Err(format!(
+                "at t = {t1} s the derivative of `{}` is {} but `{}` is {}: the verlet method needs a state whose derivative is another state to stay so between events (it was at the last start); use another method",
+                state_name(&*core.sys, q0 + j),
+                f1[q0 + j],
+                state_name(&*core.sys, p0 + j),
+                x1[p0 + j]
+            ));
+        }
+    }
+    let hh = 0.5 * h;
+    for &(a, b) in &w.others {
+        for i in a..b {
+            x1[i] = x0[i] + hh * (k1[i] + f1[i]);
+        }
+    }
+    Ok(())
+}
+
+/// The fixed-step driver of RK4 and Verlet: the grid, breakpoints, events and recording.
+fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed) -> Result<Vec<f64>, String> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let n_steps = (((t_end - t_start) / h) - 1e-9).ceil().max(1.0) as u64;
@@ -503,12 +726,12 @@ fn rk4(core: &mut Core, x0: &[f64], h: f64) -> Result<Vec<f64>, String> {
             _ => t,
         }
     };
-    let mut w = Rk4Work { k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] };
     let mut t = t_start;
     let mut x = x0.to_vec();
     let mut x1 = vec![0.0; n];
     let mut k1 = vec![0.0; n];
     let mut f1 = vec![0.0; n];
+    let mut fe = vec![0.0; n];
     let mut xe = vec![0.0; n];
     let mut have_k1 = false;
     core.g(G::Prev, t, Side::Right, &x);
@@ -523,10 +746,10 @@ fn rk4(core: &mut Core, x0: &[f64], h: f64) -> Result<Vec<f64>, String> {
         let step = t1 - t;
         if !have_k1 {
             core.f(t, Side::Right, &x, &mut k1);
+            stepper.restart(core, t, &x, &k1);
         }
-        rk4_step(core, t, &x, &k1, step, &mut w, &mut x1);
+        let mut have_f1 = stepper.step(core, t, &x, &k1, step, &mut x1, &mut f1)?;
         core.check_finite(t1, &x1)?;
-        let mut have_f1 = false;
         core.g(G::New, t1, Side::Left, &x1);
         if core.detect() {
             // Locate the first crossing on the step's Hermite cubic by bisection.
@@ -550,14 +773,16 @@ fn rk4(core: &mut Core, x0: &[f64], h: f64) -> Result<Vec<f64>, String> {
             let t_star = hi;
             // Redo the step up to the event.
             core.stats.rejected += 1;
-            rk4_step(core, t, &x, &k1, t_star - t, &mut w, &mut xe);
+            let have_fe = stepper.step(core, t, &x, &k1, t_star - t, &mut xe, &mut fe)?;
             core.check_finite(t_star, &xe)?;
             core.stats.steps += 1;
             let tol = snap_tol.min(core.event_tol);
             if core.needs_interp(t_star, tol) {
-                core.f(t_star, Side::Left, &xe, &mut f1);
-                let (xs, ks, xes, f1s) = (&x, &k1, &xe, &f1);
-                core.record_until(t_star, &xe, tol, &mut |tr, out| hermite(t, xs, ks, t_star, xes, f1s, tr, out));
+                if !have_fe {
+                    core.f(t_star, Side::Left, &xe, &mut fe);
+                }
+                let (xs, ks, xes, fes) = (&x, &k1, &xe, &fe);
+                core.record_until(t_star, &xe, tol, &mut |tr, out| hermite(t, xs, ks, t_star, xes, fes, tr, out));
             } else {
                 core.record_until(t_star, &xe, tol, &mut |_, _| {});
             }
@@ -571,8 +796,10 @@ fn rk4(core: &mut Core, x0: &[f64], h: f64) -> Result<Vec<f64>, String> {
         }
         core.stats.steps += 1;
         if core.needs_interp(t1, snap_tol) {
-            core.f(t1, Side::Left, &x1, &mut f1);
-            have_f1 = true;
+            if !have_f1 {
+                core.f(t1, Side::Left, &x1, &mut f1);
+                have_f1 = true;
+            }
             let (xs, ks, x1s, f1s) = (&x, &k1, &x1, &f1);
             core.record_until(t1, &x1, snap_tol, &mut |tr, out| hermite(t, xs, ks, t1, x1s, f1s, tr, out));
         } else {

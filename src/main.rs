@@ -108,8 +108,9 @@ enum Command {
         /// Override the end time, in seconds.
         #[arg(long = "t-end", value_name = "T")]
         t_end: Option<f64>,
-        /// Override the integration method: rk4, adaptive or rodas (stiff).
-        #[arg(long, value_name = "rk4|adaptive|rodas")]
+        /// Override the integration method: rk4, verlet, adaptive or rodas (stiff). A fixed step
+        /// given in the file for another method is not carried over.
+        #[arg(long, value_name = "rk4|verlet|adaptive|rodas")]
         method: Option<String>,
     },
     /// Run a sensitivity sweep: one scenario with parameters changed, the runs in parallel.
@@ -137,10 +138,10 @@ enum Command {
         /// `NAME=VALUE`.
         #[arg(long = "input", value_name = "NAME=SCHEDULE")]
         input: Vec<String>,
-        /// The integration method: rk4 (default) or adaptive.
-        #[arg(long, value_name = "rk4|adaptive|rodas")]
+        /// The integration method: rk4 (default), verlet, adaptive or rodas (stiff).
+        #[arg(long, value_name = "rk4|verlet|adaptive|rodas")]
         method: Option<String>,
-        /// RK4 step in seconds (default 1e-5).
+        /// RK4 or Verlet step in seconds (default 1e-5 for RK4, 1e-4 for Verlet).
         #[arg(long)]
         step: Option<f64>,
         /// Relative tolerance of the adaptive method (default 1e-6).

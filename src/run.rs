@@ -43,7 +43,7 @@ fn integrator_json(p: &Prepared) -> serde_json::Value {
     let s = &p.settings;
     let finite = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
     let mut v = match &s.method {
-        Method::Rk4 { step } => json!({ "method": "rk4", "step": step }),
+        Method::Rk4 { step } | Method::Verlet { step } => json!({ "method": s.method.name(), "step": step }),
         Method::Adaptive(a) | Method::Rodas(a) => json!({
             "method": s.method.name(),
             "rtol": a.rtol,
@@ -200,6 +200,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         "rhs_evals": outcome.stats.rhs_evals,
         "steps": outcome.stats.steps,
         "rejected_steps": outcome.stats.rejected,
+        "fixed_step": outcome.fixed_step,
+        "stability_bound": outcome.stability_bound,
         "events_applied": outcome.stats.events,
         "jacobian_evals": outcome.stats.jac_evals,
         "lu_factorisations": outcome.stats.lu_factorisations,
@@ -325,6 +327,19 @@ pub fn describe(report: &Report) -> String {
         report.outcome.stats.rhs_evals,
         report.outcome.stats.events
     );
+    // Verlet's step, when its stability bound made it smaller than the one asked for.
+    if let (Some(h), Some(step), Some("verlet")) = (report.outcome.fixed_step, s["integrator"]["step"].as_f64(), s["integrator"]["method"].as_str()) {
+        if h < step {
+            let bound = report.outcome.stability_bound.unwrap_or(f64::NAN);
+            out.push_str(&format!(
+                "  verlet step {} s, not {} s: {} of the stability bound {} s from the Jacobian at the start\n",
+                results::format_number(h),
+                results::format_number(step),
+                crate::integrate::VERLET_SAFETY,
+                results::format_number(bound)
+            ));
+        }
+    }
     if let Some(sig) = s["signals"].as_object() {
         let shown = 8;
         for (name, v) in sig.iter().take(shown) {

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::integrate::{Adaptive, Method, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP};
+use crate::integrate::{Adaptive, Method, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP};
 use crate::schedule::{Inputs, Schedule};
 use crate::system::{self, System};
 
@@ -133,6 +133,8 @@ pub enum MethodName {
     Adaptive,
     /// The stiff Rosenbrock method (`crate::stiff`).
     Rodas,
+    /// Velocity Verlet with a fixed step.
+    Verlet,
 }
 
 impl MethodName {
@@ -141,7 +143,8 @@ impl MethodName {
             "rk4" => Ok(MethodName::Rk4),
             "adaptive" => Ok(MethodName::Adaptive),
             "rodas" => Ok(MethodName::Rodas),
-            _ => Err(format!("the method `{text}` is not known; the methods are `rk4`, `adaptive` and `rodas`")),
+            "verlet" => Ok(MethodName::Verlet),
+            _ => Err(format!("the method `{text}` is not known; the methods are `rk4`, `verlet`, `adaptive` and `rodas`")),
         }
     }
 }
@@ -152,7 +155,7 @@ impl MethodName {
 pub struct IntegratorFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method: Option<MethodName>,
-    /// RK4 step in seconds.
+    /// RK4 or Verlet step in seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub step: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -475,7 +478,13 @@ fn merge_overrides(file: &mut ScenarioFile, ov: &Overrides, sys: &dyn System) ->
         file.t_end = t;
     }
     if let Some(m) = &ov.method {
-        file.integrator.method = Some(MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?);
+        let method = MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?;
+        // A fixed step belongs to the file's method: `--method rk4` on a Verlet scenario takes
+        // RK4's default step (the thesis' 1e-5 s), not Verlet's.
+        if file.integrator.method.unwrap_or_default() != method {
+            file.integrator.step = None;
+        }
+        file.integrator.method = Some(method);
     }
     let params: Vec<String> = sys.params().into_iter().map(|p| p.name).collect();
     let inputs = sys.input_names();
@@ -631,6 +640,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     }
     let method = match ig.method.unwrap_or_default() {
         MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
+        MethodName::Verlet => Method::Verlet { step: ig.step.unwrap_or(DEFAULT_VERLET_STEP) },
         MethodName::Adaptive | MethodName::Rodas => {
             let d = Adaptive::default();
             let a = Adaptive {
@@ -646,7 +656,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
             }
         }
     };
-    if let Method::Rk4 { step } = method {
+    if let Method::Rk4 { step } | Method::Verlet { step } = method {
         if step > file.t_end {
             return Err(format!("{origin}: [integrator] step = {step}: the step is longer than t_end = {}", file.t_end));
         }

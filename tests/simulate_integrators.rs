@@ -461,3 +461,134 @@ model two_rates "a slow and a fast decay" {
     let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &rk4(1e-3, 0.2, 0.01));
     assert!(out.step_limiters.is_empty());
 }
+
+fn verlet(step: f64, t_end: f64, interval: f64) -> Settings {
+    Settings::new(Method::Verlet { step }, t_end, interval)
+}
+
+/// Velocity Verlet on `q'' = -w0^2 q` from `q = 1, v = 0` has the closed-form discrete solution
+/// `q_n = cos(n theta)` with `cos(theta) = 1 - (h w0)^2/2` (the map's eigenvalues are `exp(+-i
+/// theta)`; a hand derivation), so the method is checked to round-off, not to a tolerance. The
+/// same numbers give its order against `cos(w0 t)` (at t = 10.25 s, a zero crossing, where the
+/// phase error shows to first order), its bounded energy error (no drift), its
+/// stability limit `h w0 < 2` and one right-hand side a step.
+#[test]
+fn verlet_is_stormer_verlet_on_the_oscillator() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "osc", OSC);
+    let w0 = 2.0 * std::f64::consts::PI;
+    let mut phase_errors = Vec::new();
+    for h in [1e-2, 5e-3, 2.5e-3] {
+        let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &verlet(h, 10.25, 0.05));
+        assert_eq!(out.stats.steps, (10.25 / h).round() as u64);
+        assert_eq!(out.stats.rhs_evals, out.stats.steps + 1, "one right-hand side a step");
+        let theta = (1.0 - 0.5 * (h * w0).powi(2)).acos();
+        let mut energy = (f64::INFINITY, f64::NEG_INFINITY);
+        for (t, x) in &samples {
+            let n = (t / h).round();
+            assert!((x[0] - (n * theta).cos()).abs() < 1e-10, "h {h}, t = {t}: {} vs {}", x[0], (n * theta).cos());
+            let e = 0.5 * x[1] * x[1] + 0.5 * w0 * w0 * x[0] * x[0];
+            energy = (energy.0.min(e), energy.1.max(e));
+        }
+        // Störmer-Verlet keeps a modified energy: the energy oscillates by O((h w0)^2), no drift.
+        let e0 = 0.5 * w0 * w0;
+        assert!((energy.1 - energy.0) / e0 < (h * w0).powi(2), "h {h}: energy range {energy:?}");
+        phase_errors.push((out.x[0] - (w0 * 10.25).cos()).abs());
+    }
+    for w in phase_errors.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!((1.9..2.1).contains(&order), "observed order {order} from errors {phase_errors:?}");
+    }
+    // Stable just below h w0 = 2, and a clear error (not a panic, not a silent blow-up) above it.
+    let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &verlet(1.9 / w0, 10.0, 1.9 / w0));
+    assert!(samples.iter().all(|(_, x)| x[0].abs() < 4.0), "{:?}", out.x);
+    let mut x0 = vec![0.0; 2];
+    sys.initial_state(&mut x0);
+    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &verlet(2.1 / w0, 1000.0, 1.0), &mut |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {}, &mut |_| {})
+        .unwrap_err();
+    assert!(e.contains("became") && e.contains("step is too large"), "{e}");
+}
+
+/// With damping the acceleration depends on the speed, which Verlet takes at its Euler predictor;
+/// the method stays second order (against the damped oscillator's closed form), and a model with
+/// no position-velocity pair (the decay) is integrated by the trapezoidal rule on the predictor,
+/// second order too.
+#[test]
+fn verlet_is_second_order_with_damping_and_without_pairs() {
+    const DAMPED: &str = r#"
+model damped "damped oscillator" {
+    param w0: rad/s = 2*pi "natural frequency"
+    param zeta: 1 = 0.1 "damping ratio"
+    state q: m = 1 "position"
+    state v: m/s = 0 "speed"
+    der(q) = v
+    der(v) = -w0^2*q - 2*zeta*w0*v
+}
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let (w0, zeta) = (2.0 * std::f64::consts::PI, 0.1f64);
+    let wd = w0 * (1.0 - zeta * zeta).sqrt();
+    let exact = |t: f64| (-zeta * w0 * t).exp() * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin());
+    let mut sys = load(dir.path(), "damped", DAMPED);
+    let mut decay = load(dir.path(), "decay", DECAY);
+    let (mut e_osc, mut e_decay) = (Vec::new(), Vec::new());
+    for h in [4e-3, 2e-3, 1e-3] {
+        let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(h, 2.0, 0.5));
+        e_osc.push((out.x[0] - exact(2.0)).abs());
+        let (out, _) = run(&mut *decay, &Inputs::constants(&[]), &verlet(h, 1.0, 0.5));
+        e_decay.push((out.x[0] - (-2.0f64).exp()).abs());
+    }
+    for errors in [&e_osc, &e_decay] {
+        for w in errors.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!((1.85..2.15).contains(&order), "observed order {order} from errors {errors:?}");
+        }
+    }
+}
+
+/// A derivative that is its state only at the start (`der(q) = v*u` with the input `u` ramping from
+/// 1 to 2) must not be integrated as a position: the run stops with an error that names the state.
+/// A jump of the input or an event is a restart, where the pairs are decided again: with `u`
+/// stepping from 1 to 2, `q` is a position before the step and an ordinary state after it; the
+/// falling body, whose derivative an event changes, lands at the analytic time.
+#[test]
+fn verlet_checks_its_position_velocity_pairs() {
+    const SCALED: &str = r#"
+model scaled "a position whose speed is scaled by an input" {
+    param w: 1/s = 1 "natural frequency"
+    input u: 1 = 1 "scale"
+    state q: m = 0 "position"
+    state v: m/s = 1 "speed"
+    der(q) = v*u
+    der(v) = -w^2*q
+}
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "scaled", SCALED);
+    let ramp = Inputs::new(vec![Schedule::from_points(vec![(0.0, 1.0), (1.0, 2.0)]).unwrap()]);
+    let mut x0 = vec![0.0; 2];
+    sys.initial_state(&mut x0);
+    let e = integrate(&mut *sys, &ramp, &x0, &verlet(0.01, 1.0, 0.1), &mut |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {}, &mut |_| {})
+        .unwrap_err();
+    assert!(e.contains("`q`") && e.contains("`v`") && e.contains("verlet"), "{e}");
+    // After the step q' = 2 v, v' = -q: q = q(0.5) cos(sqrt(2) tau) + sqrt(2) v(0.5) sin(sqrt(2) tau), tau = t - 0.5, from the state at
+    // 0.5 s (q = sin 0.5, v = cos 0.5); a second-order method at h = 1e-3 is within 1e-5 of it.
+    let step = Inputs::new(vec![Schedule::from_points(vec![(0.0, 1.0), (0.5, 1.0), (0.5, 2.0)]).unwrap()]);
+    let (out, _) = run(&mut *sys, &step, &verlet(1e-3, 1.0, 0.1));
+    assert_eq!(out.stats.rhs_evals, out.stats.steps + 2, "one restart at the jump");
+    let (q5, v5) = (0.5f64.sin(), 0.5f64.cos());
+    let r = 2.0f64.sqrt();
+    let q1 = q5 * (r * 0.5).cos() + r * v5 * (r * 0.5).sin();
+    assert!((out.x[0] - q1).abs() < 1e-5, "{} vs {q1}", out.x[0]);
+
+    let t_star = (2.0f64 * 10.0 / 9.81).sqrt();
+    let mut falling = Falling { g: 9.81, h0: 10.0, landed: false };
+    let (out, samples) = run(&mut falling, &Inputs::constants(&[]), &verlet(1e-3, 3.0, 0.01));
+    assert_eq!(out.events.len(), 1);
+    // A constant acceleration is integrated exactly, so the landing time is located to event_tol.
+    assert!((out.events[0].time - t_star).abs() < 1e-8, "landed at {} instead of {t_star}", out.events[0].time);
+    assert!(out.x[0].abs() < 1e-7, "{:?}", out.x);
+    for (t, x) in samples.iter().filter(|(t, _)| *t < t_star) {
+        assert!((x[0] - (10.0 - 0.5 * 9.81 * t * t)).abs() < 1e-9, "t = {t}");
+    }
+}
