@@ -13,8 +13,11 @@ use common::*;
 fn reduced(name: &str) -> Vec<(&'static str, f64)> {
     match name {
         "chain" => vec![("n", 12.0)],
-        "chain_sprocket" => vec![("n", 40.0)],
-        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" => vec![("chain.n", 40.0)],
+        // The engagement ramp is widened from 50 mm to 0.4 m (below L_w/2): the central differences
+        // step 1e-6 of a position (about 1e-4 m), and their truncation error over the smoothstep's
+        // curvature, (h/L_eng)^2, is 4e-6 at 50 mm, at the tolerance.
+        "chain_sprocket" => vec![("n", 40.0), ("L_eng", 0.4)],
+        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" => vec![("chain.n", 40.0), ("chain.L_eng", 0.4)],
         _ => vec![],
     }
 }
