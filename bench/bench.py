@@ -151,7 +151,14 @@ def check_conveyor(case):
     rng = np.random.default_rng(7)
     print(f"\nEquivalence of the conveyor right-hand sides with `afc model eval {sc['model']}` at chain.n = {n}:", flush=True)
     cases = []      # (state, fill, M_jam, afc's rhs)
-    for trial in range(4):
+    # Trials 4 and 5 (states 5 and 6) put elements inside the tooth forces' ramps (within L_eng of a wrap's end), which
+    # the random shifts miss (0.2 m of ramps in a 528 m loop): at n = 40 one element is on each wrap at
+    # a time (l = 13.2 m > L_w), and the one 20 elements on is on the other wrap at the same distance
+    # u from its entry (L_afc + L_w = 20 l), so the TG half of the chain is offset by a few cm (the links
+    # between take it up, 1-2 mm each) to put the two at different points of their ramps. Targets:
+    # u on the MG and on the TG wrap (trial 4 at the entries, trial 5 at the exits), teeth pushing.
+    ramp_u = {4: (0.012, 0.035), 5: (p.L_w - 0.008, p.L_w - 0.046)}
+    for trial in range(6):
         s = p.x0()
         if trial > 0:   # running: drives near speed, chain moved on by up to a few elements, tensions varied
             s[[0, 1]] = rng.uniform(0, 30, 2)
@@ -164,6 +171,20 @@ def check_conveyor(case):
             s[21 + n:21 + 2 * n] = rng.uniform(-0.01, 1.7, n)
             s[21 + 2 * n:] = rng.uniform(0, 40, n)
             s[2] = rng.uniform(0, p.L_afc)
+        if trial in ramp_u:
+            u_MG, u_TG = ramp_u[trial]
+            a, b = n // 2 - 1, n - 1                        # 0-based: the elements on the MG and TG wraps
+            dist = np.minimum(np.abs(np.arange(n) - b), n - np.abs(np.arange(n) - b))   # elements from b, cyclic
+            off = (u_TG - u_MG) * np.clip((n // 2 - 1 - dist) / (n // 2 - 2), 0.0, 1.0)   # 1 near b, 0 near a
+            s[21:21 + n] = p.i0 * p.delta + (p.l - p.L_w + u_MG) + off + 2e-5 * rng.standard_normal(n)
+            x = s[21:21 + n]
+            s[0] = (x[a] - a * p.delta + 2e-4) / (p.PCD / 2)     # gap_MG[a] = 0.2 mm: the tooth pushes
+            s[1] = (x[b] - b * p.delta + 3e-4) / (p.PCD / 2)
+            X = np.mod(p.i0 * p.l + x, p.L_chain)
+            sm, _, st, _ = C.engagement_ramp(C.NumpyOps, p, X)
+            assert 0 < sm[a] < 1 and 0 < st[b] < 1, "the ramp states missed the ramps"
+            print(f"  state {trial + 1}: element {a + 1} {X[a] - p.L_afc:.4f} m into the MG wrap (s = {sm[a]:.3f}), "
+                  f"element {b + 1} {X[b] - (p.L_chain - p.L_w):.4f} m into the TG wrap (s = {st[b]:.3f})", flush=True)
         s[21:21 + 2 * n] += 1e-6 * rng.standard_normal(2 * n) * (trial == 0)
         fill, M_jam = rng.uniform(0, 1), (1e5 if trial % 2 else 0.0)
         sets = dict(zip(names, map(float, s)), **{"chain.n": n, "fill": fill, "M_jam": M_jam})

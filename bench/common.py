@@ -277,6 +277,7 @@ def peer_main(build, run):
 class ChainParams:
     n, m, k, c, F_pre, L_afc, PCD, eta_sp = 1730, 55.6, 2.6e9, 350.0, 30e3, 263.0, 0.648, 0.85
     k_t, c_t, g, grad, mu_c, mu_coal, mu_cb, v_eps, T_s = 4e9, 550.0, 9.8, 0.04, 0.25, 0.45, 0.30, 1e-3, 5e3
+    L_eng = 0.05          # the tooth force's smoothstep ramp at each wrap's entry and exit (engagement_ramp)
     rho_c, w_web, H_cut, H_flit, eta_l, f_cb, X_sh0 = 1450.0, 0.85, 3.5, 1.5, 0.95, 0.02, 100.0
     lam_coal, lam_cb, snake, n_fb, theta_p, L_snk, d_snk = 0.0, 0.0, 0.0, 4, 0.16 * math.pi / 180, 20.76, -30.0
 
@@ -304,6 +305,16 @@ class ChainParams:
         return x
 
 
+def engagement_ramp(ops, p, X):
+    """The tooth forces' engagement weights (chain_sprocket.model): s = sat(min(distance past the wrap's
+    entry, distance to its exit)/L_eng, 0, 1) and w = s^2*(3 - 2s), for the MG and the TG wrap.
+    Returns (s_MG, w_MG, s_TG, w_TG); outside a wrap s and w are clamped to 0 and the tooth force's own
+    indicator zeroes the force anyway."""
+    s_MG = ops.fmin(ops.fmax(ops.fmin(X - p.L_afc, p.L_afc + p.L_w - X) / p.L_eng, 0.0), 1.0)
+    s_TG = ops.fmin(ops.fmax(ops.fmin(X - (p.L_chain - p.L_w), p.L_chain - X) / p.L_eng, 0.0), 1.0)
+    return s_MG, s_MG * s_MG * (3 - 2 * s_MG), s_TG, s_TG * s_TG * (3 - 2 * s_TG)
+
+
 def chain_forces(ops, p, x, v, m_load, X_sh, theta_MG, w_MG, theta_TG, w_TG, v_sh, M_jam, r_blk):
     n, i0 = p.n, p.i0
     e = ops.next(x) - x + np.where(i0 == n - 1, n * p.delta, 0.0)
@@ -313,8 +324,9 @@ def chain_forces(ops, p, x, v, m_load, X_sh, theta_MG, w_MG, theta_TG, w_TG, v_s
     gap_MG = i0 * p.delta + p.PCD / 2 * theta_MG - x
     gap_TG = i0 * p.delta + p.PCD / 2 * theta_TG - x
     on_MG = (X >= p.L_afc) * (X < p.L_afc + p.L_w)
-    F_MG = ops.where(on_MG * (gap_MG >= 0), p.k_t * gap_MG + p.c_t * (p.PCD / 2 * w_MG - v), 0.0)
-    F_TG = ops.where((X >= p.L_chain - p.L_w) * (gap_TG >= 0), p.k_t * gap_TG + p.c_t * (p.PCD / 2 * w_TG - v), 0.0)
+    _, we_MG, _, we_TG = engagement_ramp(ops, p, X)
+    F_MG = ops.where(on_MG * (gap_MG >= 0), we_MG * (p.k_t * gap_MG + p.c_t * (p.PCD / 2 * w_MG - v)), 0.0)
+    F_TG = ops.where((X >= p.L_chain - p.L_w) * (gap_TG >= 0), we_TG * (p.k_t * gap_TG + p.c_t * (p.PCD / 2 * w_TG - v)), 0.0)
     top = X < p.L_afc
     d = ops.where(top, 1.0, ops.where((X >= p.L_afc + p.L_w) * (X < p.L_chain - p.L_w), -1.0, 0.0))
     mu_l = ops.where(top, p.mu_coal, p.mu_cb)

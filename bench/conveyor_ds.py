@@ -13,6 +13,10 @@ How the afc model's constructs are written in DiffSL (0.12):
 - `if c { a } else { b }` with c a comparison: c01*a + (1 - c01)*b with c01 = heaviside(...) (exactly
   0 or 1, so the product selects exactly): X >= L is heaviside(X - L), X < L is 1 - heaviside(X - L).
   At X = L exactly both agree with afc; only at e = 0 exactly (T = 0 either way) can the form differ.
+- min(a, b) the same way: h*a + (1 - h)*b with h = heaviside(b - a) (a where a <= b, as afc's min;
+  at a = b both are the same number), max(a, 0) as heaviside(a)*a, and so the tooth forces' ramp
+  sat(q, 0, 1) = min(max(q, 0), 1) as h1*r + (1 - h1) with r = heaviside(q)*q, h1 = heaviside(1 - r):
+  every selection is exact, so the smoothstep weight s*s*(3 - 2*s) is afc's to round-off;
 - The shearer terms are left out: this scenario has v_sh = 0 (bench/jam.py checks the scenario has
   no v_sh input), and then r_sh = r_adv = 0, so near[i] multiplies zero, and der(X_sh) = 0. Snaking
   (snake = 0), blockage (blk = 0) and F_ext (0) are left out for the same reason.
@@ -45,7 +49,7 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
     # Constants.
     consts = dict(k=p.k, c=p.c, kt=p.k_t, ct=p.c_t, m=p.m, delta=p.delta, l=p.l, lc=p.L_chain, lafc=p.L_afc,
                   lw=p.L_w, pcdh=p.PCD / 2, etasp=p.eta_sp, g=p.g, sina=p.sin_a, cosa=p.cos_a, muc=p.mu_c,
-                  mucoal=p.mu_coal, mucb=p.mu_cb, veps=p.v_eps, ld=p.l_d, ts=p.T_s, ndelta=n * p.delta)
+                  mucoal=p.mu_coal, mucb=p.mu_cb, veps=p.v_eps, ld=p.l_d, ts=p.T_s, ndelta=n * p.delta, leng=p.L_eng)
     for k_, v_ in consts.items():
         w(f"{k_} {{ {v_!r} }}")
     w(f"izero_i {vec(range(n))}")
@@ -106,8 +110,18 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
     w("gapmg_i { izero_i * delta + pcdh * thmg - x_i }")
     w("gaptg_i { izero_i * delta + pcdh * thtg - x_i }")
     w("onmg_i { heaviside(xx_i - lafc) * (1.0 - heaviside(xx_i - (lafc + lw))) }")
-    w("fmg_i { onmg_i * heaviside(gapmg_i) * (kt * gapmg_i + ct * (pcdh * wmg - v_i)) }")
-    w("ftg_i { heaviside(xx_i - (lc - lw)) * heaviside(gaptg_i) * (kt * gaptg_i + ct * (pcdh * wtg - v_i)) }")
+    # The engagement ramps (common.engagement_ramp): s = sat(min(ua, ub)/L_eng, 0, 1), w = s^2*(3 - 2s).
+    for sp, ua, ub in (("mg", "xx_i - lafc", "lafc + lw - xx_i"), ("tg", "xx_i - (lc - lw)", "lc - xx_i")):
+        w(f"ua{sp}_i {{ {ua} }}")
+        w(f"ub{sp}_i {{ {ub} }}")
+        w(f"hmin{sp}_i {{ heaviside(ub{sp}_i - ua{sp}_i) }}")
+        w(f"q{sp}_i {{ (hmin{sp}_i * ua{sp}_i + (1.0 - hmin{sp}_i) * ub{sp}_i) / leng }}")
+        w(f"r{sp}_i {{ heaviside(q{sp}_i) * q{sp}_i }}")
+        w(f"hone{sp}_i {{ heaviside(1.0 - r{sp}_i) }}")
+        w(f"se{sp}_i {{ hone{sp}_i * r{sp}_i + (1.0 - hone{sp}_i) }}")
+        w(f"weng{sp}_i {{ se{sp}_i * se{sp}_i * (3.0 - 2.0 * se{sp}_i) }}")
+    w("fmg_i { onmg_i * heaviside(gapmg_i) * (wengmg_i * (kt * gapmg_i + ct * (pcdh * wmg - v_i))) }")
+    w("ftg_i { heaviside(xx_i - (lc - lw)) * heaviside(gaptg_i) * (wengtg_i * (kt * gaptg_i + ct * (pcdh * wtg - v_i))) }")
     w("top_i { 1.0 - heaviside(xx_i - lafc) }")
     w("bot_i { heaviside(xx_i - (lafc + lw)) * (1.0 - heaviside(xx_i - (lc - lw))) }")
     w("mul_i { top_i * mucoal + (1.0 - top_i) * mucb }")

@@ -86,7 +86,8 @@ class Conveyor:
 
     def jac(self, s, fill, M_jam):
         """The analytic Jacobian of conveyor_rhs_np (the indicators are piecewise constant in the
-        states: their derivative is 0 away from the switching surfaces)."""
+        states: their derivative is 0 away from the switching surfaces; the tooth forces' engagement
+        weights are C1 in X and enter with their slope)."""
         p, n = self.p, self.p.n
         ix, iv, im = 21 + np.arange(n), 21 + n + np.arange(n), 21 + 2 * n + np.arange(n)
         x, v, ml = s[21:21 + n], s[21 + n:21 + 2 * n], s[21 + 2 * n:]
@@ -103,10 +104,21 @@ class Conveyor:
         on_MG = ((X >= p.L_afc) & (X < p.L_afc + p.L_w)).astype(float)
         gap_MG = i0 * p.delta + p.PCD / 2 * th_MG - x
         gap_TG = i0 * p.delta + p.PCD / 2 * th_TG - x
+        # Engagement weights (common.engagement_ramp) and their slopes dw/dX = 6 s (1 - s) ds/dX, with
+        # ds/dX = +1/L_eng on the entry branch of the min, -1/L_eng on the exit branch (0 where s is
+        # clamped, which the factor s (1 - s) gives by itself); dX/dx[i] = 1.
+        s_MG, w_eMG, s_TG, w_eTG = C.engagement_ramp(C.NumpyOps, p, X)
+        sgn_MG = np.where(X - p.L_afc <= p.L_afc + p.L_w - X, 1.0, -1.0) / p.L_eng
+        sgn_TG = np.where(X - (p.L_chain - p.L_w) <= p.L_chain - X, 1.0, -1.0) / p.L_eng
+        dw_MG, dw_TG = 6 * s_MG * (1 - s_MG) * sgn_MG, 6 * s_TG * (1 - s_TG) * sgn_TG
         eMG = on_MG * (gap_MG >= 0)
         eTG = ((X >= p.L_chain - p.L_w) & (gap_TG >= 0)).astype(float)
-        F_MG = eMG * (p.k_t * gap_MG + p.c_t * (p.PCD / 2 * w_MG - v))
-        F_TG = eTG * (p.k_t * gap_TG + p.c_t * (p.PCD / 2 * w_TG - v))
+        G_MG = p.k_t * gap_MG + p.c_t * (p.PCD / 2 * w_MG - v)        # the tooth force before its weight
+        G_TG = p.k_t * gap_TG + p.c_t * (p.PCD / 2 * w_TG - v)
+        F_MG, F_TG = eMG * w_eMG * G_MG, eTG * w_eTG * G_TG
+        wMG, wTG = eMG * w_eMG, eTG * w_eTG                           # dF/dG (engaged and weighted)
+        dFx_MG = -p.k_t * wMG + eMG * G_MG * dw_MG                     # dF/dx[i]
+        dFx_TG = -p.k_t * wTG + eTG * G_TG * dw_TG
         top = X < p.L_afc
         d = np.where(top, 1.0, np.where((X >= p.L_afc + p.L_w) & (X < p.L_chain - p.L_w), -1.0, 0.0))
         mu_l = np.where(top, p.mu_coal, p.mu_cb)
@@ -133,24 +145,25 @@ class Conveyor:
         add(ix, iv, np.ones(n))
         # der(v) = Nf/M
         add(iv, ix[nxt], H * p.k / M)
-        add(iv, ix, (-p.k * (H + Hp) - p.k_t * (eMG + eTG)) / M)
+        add(iv, ix, (-p.k * (H + Hp) + dFx_MG + dFx_TG) / M)
         add(iv, ix[prv], Hp * p.k / M)
-        dNf_dv = -p.c * (H + Hp) - p.c_t * (eMG + eTG) - fric * (1 - th**2) / p.v_eps - near * (r_sh + r_adv)
+        dNf_dv = -p.c * (H + Hp) - p.c_t * (wMG + wTG) - fric * (1 - th**2) / p.v_eps - near * (r_sh + r_adv)
         add(iv, iv[nxt], H * p.c / M)
         add(iv, iv, dNf_dv / M)
         add(iv, iv[prv], Hp * p.c / M)
         add(iv, im, (d * p.g * p.sin_a - np.abs(d) * mu_l * p.g * p.cos_a * th) / M - Nf / M**2)
-        add(iv, np.full(n, 0), eMG * p.k_t * p.PCD / 2 / M)
-        add(iv, np.full(n, 11), eMG * p.c_t * p.PCD / 2 / p.mg.N / M)
-        add(iv, np.full(n, 1), eTG * p.k_t * p.PCD / 2 / M)
-        add(iv, np.full(n, 20), eTG * p.c_t * p.PCD / 2 / p.tg.N / M)
+        add(iv, np.full(n, 0), wMG * p.k_t * p.PCD / 2 / M)
+        add(iv, np.full(n, 11), wMG * p.c_t * p.PCD / 2 / p.mg.N / M)
+        add(iv, np.full(n, 1), wTG * p.k_t * p.PCD / 2 / M)
+        add(iv, np.full(n, 20), wTG * p.c_t * p.PCD / 2 / p.tg.N / M)
         # der(m_load) = r_near - on_MG*max(v, 0)*m_load/l_d
         add(im, iv, -on_MG * (v > 0) * ml / p.l_d)
         add(im, im, -on_MG * np.maximum(v, 0) / p.l_d)
         # sprocket angles
         add(np.array([0, 1]), np.array([11, 20]), np.array([1 / p.mg.N, 1 / p.tg.N]))
         # drives: the 9 x 9 blocks by forward differences at fixed load, and the load's dependence on the chain
-        for off, dp, share, F, eng, th_col, w_col in ((3, p.mg, 2.0, F_MG, eMG, 0, 11), (12, p.tg, 1.0, F_TG, eTG, 1, 20)):
+        for off, dp, share, F, eng, dFx, th_col, w_col in ((3, p.mg, 2.0, F_MG, wMG, dFx_MG, 0, 11),
+                                                           (12, p.tg, 1.0, F_TG, wTG, dFx_TG, 1, 20)):
             ds_ = s[off:off + 9]
             T_load = (p.PCD / 2) * F.sum() / p.eta_sp / share
             f0 = np.array(C.drive_rhs(C.FloatOps, dp, ds_, fill, T_load))
@@ -162,7 +175,7 @@ class Conveyor:
                 nz = np.nonzero(col)[0]
                 add(off + nz, np.full(len(nz), off + j), col[nz])
             g = -1.0 / (dp.N * dp.M_t) * (p.PCD / 2) / p.eta_sp / share     # d(der w_t)/d(sum F)
-            add(np.full(n, off + 8), ix, g * (-p.k_t) * eng)
+            add(np.full(n, off + 8), ix, g * dFx)
             add(np.full(n, off + 8), iv, g * (-p.c_t) * eng)
             add(np.array([off + 8]), np.array([th_col]), np.array([g * p.k_t * p.PCD / 2 * eng.sum()]))
             add(np.array([off + 8]), np.array([w_col]), np.array([g * p.c_t * p.PCD / 2 / dp.N * eng.sum()]))
