@@ -198,7 +198,7 @@ pub struct Outcome {
     pub events: Vec<EventRecord>,
     /// The states that limited the step (adaptive and stiff methods): for each state, how many of
     /// the run's error tests it led, i.e. had the largest weighted error; the states that led at
-    /// least one test, most first (ties by state index). Empty for RK4, which has no error test.
+    /// least one test, most first (ties by state index). Empty for RK4 and Verlet, which have no error test.
     pub step_limiters: Vec<StepLimiter>,
     /// The final time (`t_end`) and state.
     pub t: f64,
@@ -373,7 +373,7 @@ pub(crate) struct Core<'a, 'r, 'p> {
     pub(crate) t_start: f64,
     pub(crate) t_end: f64,
     pub(crate) event_tol: f64,
-    /// Per state, the error tests it led ([`Outcome::step_limiters`]); empty for RK4.
+    /// Per state, the error tests it led ([`Outcome::step_limiters`]); empty for RK4 and Verlet.
     pub(crate) leads: Vec<u64>,
 }
 

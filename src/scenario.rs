@@ -606,8 +606,10 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     let state_names = sys.state_names();
     let mut x0 = vec![0.0; n];
     sys.initial_state(&mut x0);
+    // By name: a stored state of the conveyor sets all of its 5211 states.
+    let state_index: BTreeMap<&str, usize> = state_names.iter().enumerate().map(|(k, s)| (s.as_str(), k)).collect();
     for (key, &value) in &file.initial {
-        let k = state_names.iter().position(|s| s == key.trim()).ok_or_else(|| {
+        let k = state_index.get(key.trim()).copied().ok_or_else(|| {
             let hint = if state_names.iter().any(|s| s.starts_with(&format!("{}[", key.trim()))) {
                 format!("`{key}` is an array; give an element like `{key}[1]`")
             } else {
