@@ -51,8 +51,12 @@ pub const DEFAULT_RK4_STEP: f64 = 1e-5;
 /// The default (largest) Verlet step, in seconds: below the stability limit `2/omega` of the
 /// thesis' chain (its fastest mode, an element on a sprocket wrap, about 1.3e4 rad/s).
 pub const DEFAULT_VERLET_STEP: f64 = 1e-4;
-/// Verlet takes at most this fraction of its stability bound `2/omega` as its step.
-pub const VERLET_SAFETY: f64 = 0.8;
+/// Verlet takes at most this fraction of its stability bound `2/omega` as its step. The bound is
+/// that of a smooth linear chain; where chain links go slack and taut again (one-sided springs)
+/// each switch costs an energy error of order `(h omega)^2`, and on the loaded conveyor
+/// (`afc_fc_loaded`) 0.8 of the bound (9.9e-5 s) let that error grow until the chain diverged at
+/// 19 s, while 0.4 (5.0e-5 s) ran through.
+pub const VERLET_SAFETY: f64 = 0.4;
 /// The default precision of located event times, in seconds.
 pub const DEFAULT_EVENT_TOL: f64 = 1e-9;
 /// The most events one run may apply; more means that the model's events chatter.

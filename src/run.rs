@@ -332,11 +332,8 @@ pub fn describe(report: &Report) -> String {
         if h < step {
             let bound = report.outcome.stability_bound.unwrap_or(f64::NAN);
             out.push_str(&format!(
-                "  verlet step {} s, not {} s: {} of the stability bound {} s from the Jacobian at the start\n",
-                results::format_number(h),
-                results::format_number(step),
-                crate::integrate::VERLET_SAFETY,
-                results::format_number(bound)
+                "  verlet step {h:.3e} s, not the {step:e} s asked for: {} of the stability bound {bound:.3e} s (from the Jacobian at the start)\n",
+                crate::integrate::VERLET_SAFETY
             ));
         }
     }
