@@ -280,7 +280,7 @@ pub fn integrate(
         Method::Rk4 { step } => {
             let mut w = Rk4Work { k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] };
             fixed_step = Some(*step);
-            fixed(&mut core, x0, *step, &mut Fixed::Rk4(&mut w))?
+            fixed(&mut core, x0, *step, &mut Fixed::Rk4(&mut w), None)?
         }
         Method::Verlet { step } => {
             let mut w = VerletWork::new(&mut core);
@@ -291,7 +291,7 @@ pub fn integrate(
             let bound = w.stability_bound();
             let h = step.min(VERLET_SAFETY * bound);
             (fixed_step, stability_bound) = (Some(h), Some(bound).filter(|b| b.is_finite()));
-            fixed(&mut core, x0, h, &mut Fixed::Verlet(&mut w))?
+            fixed(&mut core, x0, h, &mut Fixed::Verlet(&mut w), Some(f0))?
         }
         Method::Adaptive(a) => dopri(&mut core, x0, a)?,
         Method::Rodas(a) => crate::stiff::rodas(&mut core, x0, a)?,
@@ -711,8 +711,9 @@ fn verlet_step(core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, w: &Ver
     Ok(())
 }
 
-/// The fixed-step driver of RK4 and Verlet: the grid, breakpoints, events and recording.
-fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed) -> Result<Vec<f64>, String> {
+/// The fixed-step driver of RK4 and Verlet: the grid, breakpoints, events and recording. `f0`,
+/// when given, is the derivative at the start, already evaluated (and the stepper restarted on it).
+fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed, f0: Option<Vec<f64>>) -> Result<Vec<f64>, String> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let n_steps = (((t_end - t_start) / h) - 1e-9).ceil().max(1.0) as u64;
@@ -733,11 +734,11 @@ fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed) -> Result<Vec
     let mut t = t_start;
     let mut x = x0.to_vec();
     let mut x1 = vec![0.0; n];
-    let mut k1 = vec![0.0; n];
+    let mut have_k1 = f0.is_some();
+    let mut k1 = f0.unwrap_or_else(|| vec![0.0; n]);
     let mut f1 = vec![0.0; n];
     let mut fe = vec![0.0; n];
     let mut xe = vec![0.0; n];
-    let mut have_k1 = false;
     core.g(G::Prev, t, Side::Right, &x);
     core.record_until(t, &x, snap_tol, &mut |_, _| {});
     let mut k = 1u64;

@@ -470,8 +470,8 @@ fn verlet(step: f64, t_end: f64, interval: f64) -> Settings {
 /// `q_n = cos(n theta)` with `cos(theta) = 1 - (h w0)^2/2` (the map's eigenvalues are `exp(+-i
 /// theta)`; a hand derivation), so the method is checked to round-off, not to a tolerance. The
 /// same numbers give its order against `cos(w0 t)` (at t = 10.25 s, a zero crossing, where the
-/// phase error shows to first order), its bounded energy error (no drift), its
-/// stability limit `h w0 < 2` and one right-hand side a step.
+/// phase error shows to first order), its bounded energy error (no drift), one right-hand side a
+/// step, and the cap of the step at 0.4 of the stability limit `h w0 < 2`.
 #[test]
 fn verlet_is_stormer_verlet_on_the_oscillator() {
     let dir = tempfile::tempdir().unwrap();
@@ -499,14 +499,17 @@ fn verlet_is_stormer_verlet_on_the_oscillator() {
         let order = (w[0] / w[1]).log2();
         assert!((1.9..2.1).contains(&order), "observed order {order} from errors {phase_errors:?}");
     }
-    // Stable just below h w0 = 2, and a clear error (not a panic, not a silent blow-up) above it.
-    let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &verlet(1.9 / w0, 10.0, 1.9 / w0));
-    assert!(samples.iter().all(|(_, x)| x[0].abs() < 4.0), "{:?}", out.x);
-    let mut x0 = vec![0.0; 2];
-    sys.initial_state(&mut x0);
-    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &verlet(2.1 / w0, 1000.0, 1.0), &mut |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {}, &mut |_| {})
-        .unwrap_err();
-    assert!(e.contains("became") && e.contains("step is too large"), "{e}");
+    // Asked for a step beyond the stability limit h w0 = 2, it takes 0.4 of the bound 2/w0 (the
+    // Jacobian's one entry -w0^2 is its own Gershgorin bound) and stays on the closed form.
+    let t_end = 1000.0 * 0.8 / w0;
+    let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(2.1 / w0, t_end, t_end));
+    let bound = out.stability_bound.unwrap();
+    assert!((bound - 2.0 / w0).abs() < 1e-12, "bound {bound}");
+    let h = out.fixed_step.unwrap();
+    assert!((h - 0.8 / w0).abs() < 1e-12, "step {h}");
+    assert_eq!(out.stats.steps, 1000);
+    let theta = (1.0 - 0.5 * (h * w0).powi(2)).acos();
+    assert!((out.x[0] - (1000.0 * theta).cos()).abs() < 1e-9, "{} vs {}", out.x[0], (1000.0 * theta).cos());
 }
 
 /// With damping the acceleration depends on the speed, which Verlet takes at its Euler predictor;
@@ -591,4 +594,26 @@ model scaled "a position whose speed is scaled by an input" {
     for (t, x) in samples.iter().filter(|(t, _)| *t < t_star) {
         assert!((x[0] - (10.0 - 0.5 * 9.81 * t * t)).abs() < 1e-9, "t = {t}");
     }
+}
+
+/// Verlet's step on the thesis' chain (models/chain.model, 20 elements, all links taut at the
+/// pretensioned start): every interior velocity row of the Jacobian holds -2k/m on the diagonal
+/// and k/m twice, so Gershgorin bounds omega^2 by 4k/m (a hand derivation; the chain's true fastest
+/// mode is 2 sqrt(k/m), the same here) and the step taken is 0.4 * 2/omega of it, below the 1e-4 s
+/// asked for.
+#[test]
+fn verlet_caps_its_step_at_the_chains_stability_bound() {
+    let mut sys = system::Compiled::by_name("chain").expect("chain is compiled in");
+    sys.set_param("n", None, 20.0).unwrap();
+    let (k, m) = (2.6e9f64, 55.6f64);
+    let bound = 2.0 / (4.0 * k / m).sqrt();
+    let (out, _) = run(&mut sys, &Inputs::constants(&[]), &verlet(1e-4, 0.01, 0.001));
+    let got = out.stability_bound.unwrap();
+    assert!((got - bound).abs() < 1e-12 * bound, "bound {got} vs {bound}");
+    let h = out.fixed_step.unwrap();
+    assert!((h - afc::integrate::VERLET_SAFETY * bound).abs() < 1e-15, "step {h}");
+    assert_eq!(out.stats.steps, (0.01 / h).ceil() as u64);
+    // A step below the cap is taken as asked.
+    let (out, _) = run(&mut sys, &Inputs::constants(&[]), &verlet(1e-6, 0.001, 0.001));
+    assert_eq!(out.fixed_step, Some(1e-6));
 }
