@@ -17,8 +17,8 @@
 //!   the fastest mode `omega` (RK4: `h omega < 2.83` at four right-hand sides a step), so on a stiff
 //!   but undamped oscillating chain it takes about three times fewer right-hand sides than RK4 per
 //!   simulated second at its stability limit. The step is capped at a fraction of the stability
-//!   bound estimated from the Jacobian at the start. Grid, breakpoints, events and recording are
-//!   RK4's.
+//!   bound estimated from the Jacobian at the start. Grid, breakpoints and recording are RK4's;
+//!   event crossings are located by bisection with shortened Verlet steps.
 //! - [`Method::Adaptive`]: Dormand and Prince's embedded 5(4) pair with PI step-size control, the
 //!   first-same-as-last property and Hairer's fourth-order dense output (as in `DOPRI5`). Steps end
 //!   at input breakpoints and at `t_end` exactly. Event crossings are located on the dense output by
@@ -541,6 +541,11 @@ enum Fixed<'w> {
 }
 
 impl Fixed<'_> {
+    /// True when event crossings are located by shortened steps rather than on the Hermite cubic.
+    fn locates_by_steps(&self) -> bool {
+        matches!(self, Fixed::Verlet(_))
+    }
+
     /// Called with the exact derivative `f` at `(t, x)` whenever the driver (re)starts from it.
     fn restart(&mut self, core: &mut Core, t: f64, x: &[f64], f: &[f64]) {
         if let Fixed::Verlet(w) = self {
@@ -757,7 +762,12 @@ fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed, f0: Option<Ve
         core.check_finite(t1, &x1)?;
         core.g(G::New, t1, Side::Left, &x1);
         if core.detect() {
-            // Locate the first crossing on the step's Hermite cubic by bisection.
+            // Locate the first crossing by bisection: RK4 on the step's Hermite cubic; Verlet by
+            // its own shortened steps (one rhs each), so that the state it applies the event to is
+            // one where the event function was seen at or above zero (its Hermite cubic, from a
+            // derivative reused from the predictor, can disagree with its step by more than the
+            // round-off margin of `apply_events`, and the event would fire twice).
+            let by_steps = stepper.locates_by_steps();
             core.f(t1, Side::Left, &x1, &mut f1);
             let scale = core.scales();
             let fired = core.fired.clone();
@@ -765,7 +775,11 @@ fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed, f0: Option<Ve
             let mut primary = fired[0];
             while hi - lo > core.event_tol {
                 let mid = 0.5 * (lo + hi);
-                hermite(t, &x, &k1, t1, &x1, &f1, mid, &mut xe);
+                if by_steps {
+                    stepper.step(core, t, &x, &k1, mid - t, &mut xe, &mut fe)?;
+                } else {
+                    hermite(t, &x, &k1, t1, &x1, &f1, mid, &mut xe);
+                }
                 core.g(G::Tmp, mid, Side::Right, &xe);
                 match fired.iter().find(|&&e| core.g_tmp[e] >= 0.0) {
                     Some(&e) => {

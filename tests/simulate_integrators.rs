@@ -347,7 +347,7 @@ impl System for Relay {
 
 #[test]
 fn relay_switches_repeatedly_at_the_right_times() {
-    for settings in [rk4(1e-3, 8.0, 0.01), rk4(0.3, 8.0, 0.3), adaptive(1e-6, 1e-9, 8.0, 0.01)] {
+    for settings in [rk4(1e-3, 8.0, 0.01), rk4(0.3, 8.0, 0.3), adaptive(1e-6, 1e-9, 8.0, 0.01), verlet(1e-3, 8.0, 0.01), verlet(0.3, 8.0, 0.3)] {
         let mut sys = Relay { on: true };
         let (out, samples) = run(&mut sys, &Inputs::constants(&[]), &settings);
         let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
@@ -616,4 +616,95 @@ fn verlet_caps_its_step_at_the_chains_stability_bound() {
     // A step below the cap is taken as asked.
     let (out, _) = run(&mut sys, &Inputs::constants(&[]), &verlet(1e-6, 0.001, 0.001));
     assert_eq!(out.fixed_step, Some(1e-6));
+}
+
+/// `q'' = -w0^2 q - 2 zeta w0 q'` from `q = 1, v = 0`, with an event each time the speed rises
+/// through `-w0/4` (the event changes nothing): lightly damped, it fires once per period.
+struct SpeedWatch {
+    w0: f64,
+    zeta: f64,
+}
+
+impl System for SpeedWatch {
+    fn name(&self) -> &str {
+        "speed_watch"
+    }
+    fn n_states(&self) -> usize {
+        2
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["q".into(), "v".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_defaults(&self) -> Vec<f64> {
+        vec![]
+    }
+    fn output_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn output_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
+        Err(format!("no parameter {name}"))
+    }
+    fn validate(&self) -> Result<(), String> {
+        Ok(())
+    }
+    fn initial_state(&self, x: &mut [f64]) {
+        x[0] = 1.0;
+        x[1] = 0.0;
+    }
+    fn rhs(&self, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+        dx[0] = x[1];
+        dx[1] = -self.w0 * self.w0 * x[0] - 2.0 * self.zeta * self.w0 * x[1];
+    }
+    fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
+        (vec![0, 1, 3], vec![1, 0, 1])
+    }
+    fn jacobian(&self, _t: f64, _x: &[f64], _u: &[f64], values: &mut [f64]) {
+        values[0] = 1.0;
+        values[1] = -self.w0 * self.w0;
+        values[2] = -2.0 * self.zeta * self.w0;
+    }
+    fn outputs(&self, _t: f64, _x: &[f64], _u: &[f64], _y: &mut [f64]) {}
+    fn n_events(&self) -> usize {
+        1
+    }
+    fn event_values(&self, _t: f64, x: &[f64], _u: &[f64], g: &mut [f64]) {
+        g[0] = x[1] + 0.25 * self.w0;
+    }
+    fn apply_event(&mut self, _k: usize, _t: f64, _x: &[f64], _u: &[f64]) -> String {
+        "rising".into()
+    }
+}
+
+/// Verlet locates an event on a speed by its own shortened steps, so that the event is applied to
+/// a state where its function was seen at or above zero, once per crossing. (On the CST conveyor
+/// jam, locating on the step's Hermite cubic, whose end derivative Verlet takes at a predicted
+/// speed, applied 79 of 287 events twice at the same time; this small case does not reproduce
+/// that, but checks the count and the times.) The times are checked against RK4 at a fifth of the
+/// smallest step, to within two Verlet steps plus Verlet's phase drift: its frequency is off by
+/// `(h w0)^2/24` relative, which over ten periods of 1 s shifts a crossing by `10 (h w0)^2/24` s.
+#[test]
+fn verlet_applies_each_event_once() {
+    let w0 = 2.0 * std::f64::consts::PI;
+    let mut fine = SpeedWatch { w0, zeta: 0.02 };
+    let (reference, _) = run(&mut fine, &Inputs::constants(&[]), &rk4(2e-4, 10.0, 0.01));
+    let want: Vec<f64> = reference.events.iter().map(|e| e.time).collect();
+    assert_eq!(want.len(), 10, "{want:?}");
+    for h in [1e-3, 5e-3, 0.02] {
+        let mut sys = SpeedWatch { w0, zeta: 0.02 };
+        let (out, _) = run(&mut sys, &Inputs::constants(&[]), &verlet(h, 10.0, 0.01));
+        let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
+        assert_eq!(times.len(), 10, "h {h}: {times:?}");
+        for (k, (t, w)) in times.iter().zip(&want).enumerate() {
+            assert!((t - w).abs() < 2.0 * h + 10.0 * (h * w0).powi(2) / 24.0, "h {h}: event {k} at {t}, RK4 {w}");
+        }
+    }
 }
