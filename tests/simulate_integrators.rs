@@ -687,8 +687,9 @@ impl System for SpeedWatch {
 /// Verlet locates an event on a speed by its own shortened steps, so that the event is applied to
 /// a state where its function was seen at or above zero, once per crossing. (On the CST conveyor
 /// jam, locating on the step's Hermite cubic, whose end derivative Verlet takes at a predicted
-/// speed, applied 79 of 287 events twice at the same time; this small case does not reproduce
-/// that, but checks the count and the times.) The times are checked against RK4 at a fifth of the
+/// speed, applied 3 events twice at the same time, and 287 events in all against 198 by shortened
+/// steps and 208 with the adaptive method; this small case does not reproduce that, but checks
+/// the count and the times.) The times are checked against RK4 at a fifth of the
 /// smallest step, to within two Verlet steps plus Verlet's phase drift: its frequency is off by
 /// `(h w0)^2/24` relative, which over ten periods of 1 s shifts a crossing by `10 (h w0)^2/24` s.
 #[test]
