@@ -247,8 +247,10 @@ def bench(case, rtols, peers_only=None, t0_peers=None, t1_peers=None):
     methods = afc_methods()
     print(f"\nafc run methods: {methods}", flush=True)
     runs = [("afc", "RK4", "h = 1e-5 s", {"method": "rk4", "step": 1e-5})]
+    if "verlet" in methods:
+        runs += [("afc", "velocity Verlet", "h = 1e-4 s", {"method": "verlet", "step": 1e-4})]
     runs += [("afc", "adaptive DOPRI5(4)", f"rtol = atol = {r:g}", {"method": "adaptive", "rtol": r, "atol": r}) for r in rtols]
-    stiff = [m for m in methods if m not in ("rk4", "adaptive")]
+    stiff = [m for m in methods if m not in ("rk4", "adaptive", "verlet")]
     runs += [("afc", f"stiff ({m})", f"rtol = atol = {r:g}", {"method": m, "rtol": r, "atol": r}) for m in stiff for r in rtols]
     for tool, method, settings, integ in runs:
         print(f"  running afc {method} {settings}", flush=True)
@@ -535,8 +537,10 @@ def bench_jam(rtols, peers_only=None, t0_peers=None, t1_peers=None):
         methods = afc_methods()
         print(f"\nafc run methods: {methods}", flush=True)
         runs = [("RK4", "h = 1e-5 s", {"method": "rk4", "step": 1e-5})]
+        if "verlet" in methods:     # its default step: 0.4 of the stability bound (5.0e-5 s here)
+            runs += [("velocity Verlet", "h = 0.4 x 2/omega", {"method": "verlet"})]
         runs += [("adaptive DOPRI5(4)", f"rtol = atol = {r:g}", {"method": "adaptive", "rtol": r, "atol": r}) for r in rtols]
-        stiff = [m for m in methods if m not in ("rk4", "adaptive")]
+        stiff = [m for m in methods if m not in ("rk4", "adaptive", "verlet")]
         runs += [(f"stiff ({m})", f"rtol = atol = {r:g}", {"method": m, "rtol": r, "atol": r}) for m in stiff for r in rtols]
         t0 = t0_peers if t0_peers is not None else 0.0
         state = np.load(C.OUT / f"jam_state_{t0:g}.npy") if t0 > 0 else None
