@@ -537,8 +537,8 @@ def bench_jam(rtols, peers_only=None, t0_peers=None, t1_peers=None):
         methods = afc_methods()
         print(f"\nafc run methods: {methods}", flush=True)
         runs = [("RK4", "h = 1e-5 s", {"method": "rk4", "step": 1e-5})]
-        if "verlet" in methods:     # its default step: 0.4 of the stability bound (5.0e-5 s here)
-            runs += [("velocity Verlet", "h = 0.4 x 2/omega", {"method": "verlet"})]
+        if "verlet" in methods:     # its default step: 0.5 of the stability bound (6.2e-5 s here)
+            runs += [("velocity Verlet", "h = 0.5 x 2/omega", {"method": "verlet"})]
         runs += [("adaptive DOPRI5(4)", f"rtol = atol = {r:g}", {"method": "adaptive", "rtol": r, "atol": r}) for r in rtols]
         stiff = [m for m in methods if m not in ("rk4", "adaptive", "verlet")]
         runs += [(f"stiff ({m})", f"rtol = atol = {r:g}", {"method": m, "rtol": r, "atol": r}) for m in stiff for r in rtols]

@@ -54,9 +54,11 @@ pub const DEFAULT_VERLET_STEP: f64 = 1e-4;
 /// Verlet takes at most this fraction of its stability bound `2/omega` as its step. The bound is
 /// that of a smooth linear chain; where chain links go slack and taut again (one-sided springs)
 /// each switch costs an energy error of order `(h omega)^2`, and on the loaded conveyor
-/// (`afc_fc_loaded`) 0.8 of the bound (9.9e-5 s) let that error grow until the chain diverged at
-/// 19 s, while 0.4 (5.0e-5 s) ran through.
-pub const VERLET_SAFETY: f64 = 0.4;
+/// (`afc_fc_loaded`, bound 1.30e-4 s) a step of 0.77 of the bound (1e-4 s) let that error grow
+/// until the chain diverged at 19 s, while 0.7, 0.6 and 0.4 ran through (their means within 1e-3
+/// of each other, the peak tension 1.8, 1.3 and 0.6 % below the adaptive method's). 0.5 keeps a
+/// factor of 1.5 to the step that diverged.
+pub const VERLET_SAFETY: f64 = 0.5;
 /// The default precision of located event times, in seconds.
 pub const DEFAULT_EVENT_TOL: f64 = 1e-9;
 /// The most events one run may apply; more means that the model's events chatter.
@@ -443,6 +445,12 @@ impl Core<'_, '_, '_> {
     }
 
     pub(crate) fn check_finite(&self, t: f64, x: &[f64]) -> Result<(), String> {
+        // An OR over the exponent bits of every state (a loop that vectorises, unlike a search
+        // that stops at the first hit); the search runs only when something is not finite.
+        let exp = 0x7ff0_0000_0000_0000u64;
+        if x.iter().fold(0u64, |acc, v| acc | u64::from(v.to_bits() & exp == exp)) == 0 {
+            return Ok(());
+        }
         match x.iter().position(|v| !v.is_finite()) {
             None => Ok(()),
             Some(k) => Err(format!(
@@ -697,6 +705,11 @@ fn verlet_step(core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, w: &Ver
     let t1 = t0 + h;
     core.f(t1, Side::Left, x1, f1);
     for &(q0, p0, len) in &w.runs {
+        // Bitwise equality over the run as one OR of XORs (vectorised); the search only on a miss.
+        let (fq, xp) = (&f1[q0..q0 + len], &x1[p0..p0 + len]);
+        if fq.iter().zip(xp).fold(0u64, |acc, (a, b)| acc | (a.to_bits() ^ b.to_bits())) == 0 {
+            continue;
+        }
         if let Some(j) = (0..len).find(|&j| f1[q0 + j].to_bits() != x1[p0 + j].to_bits()) {
             return Err(format!(
                 "at t = {t1} s the derivative of `{}` is {} but `{}` is {}: the verlet method needs a state whose derivative is another state to stay so between events (it was at the last start); use another method",

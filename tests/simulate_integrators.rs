@@ -471,7 +471,7 @@ fn verlet(step: f64, t_end: f64, interval: f64) -> Settings {
 /// theta)`; a hand derivation), so the method is checked to round-off, not to a tolerance. The
 /// same numbers give its order against `cos(w0 t)` (at t = 10.25 s, a zero crossing, where the
 /// phase error shows to first order), its bounded energy error (no drift), one right-hand side a
-/// step, and the cap of the step at 0.4 of the stability limit `h w0 < 2`.
+/// step, and the cap of the step at `VERLET_SAFETY` (0.5) of the stability limit `h w0 < 2`.
 #[test]
 fn verlet_is_stormer_verlet_on_the_oscillator() {
     let dir = tempfile::tempdir().unwrap();
@@ -499,14 +499,15 @@ fn verlet_is_stormer_verlet_on_the_oscillator() {
         let order = (w[0] / w[1]).log2();
         assert!((1.9..2.1).contains(&order), "observed order {order} from errors {phase_errors:?}");
     }
-    // Asked for a step beyond the stability limit h w0 = 2, it takes 0.4 of the bound 2/w0 (the
+    // Asked for a step beyond the stability limit h w0 = 2, it takes VERLET_SAFETY of the bound 2/w0 (the
     // Jacobian's one entry -w0^2 is its own Gershgorin bound) and stays on the closed form.
-    let t_end = 1000.0 * 0.8 / w0;
+    let h_cap = afc::integrate::VERLET_SAFETY * 2.0 / w0;
+    let t_end = 1000.0 * h_cap;
     let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(2.1 / w0, t_end, t_end));
     let bound = out.stability_bound.unwrap();
     assert!((bound - 2.0 / w0).abs() < 1e-12, "bound {bound}");
     let h = out.fixed_step.unwrap();
-    assert!((h - 0.8 / w0).abs() < 1e-12, "step {h}");
+    assert!((h - h_cap).abs() < 1e-12, "step {h}");
     assert_eq!(out.stats.steps, 1000);
     let theta = (1.0 - 0.5 * (h * w0).powi(2)).acos();
     assert!((out.x[0] - (1000.0 * theta).cos()).abs() < 1e-9, "{} vs {}", out.x[0], (1000.0 * theta).cos());
@@ -599,7 +600,7 @@ model scaled "a position whose speed is scaled by an input" {
 /// Verlet's step on the thesis' chain (models/chain.model, 20 elements, all links taut at the
 /// pretensioned start): every interior velocity row of the Jacobian holds -2k/m on the diagonal
 /// and k/m twice, so Gershgorin bounds omega^2 by 4k/m (a hand derivation; the chain's true fastest
-/// mode is 2 sqrt(k/m), the same here) and the step taken is 0.4 * 2/omega of it, below the 1e-4 s
+/// mode is 2 sqrt(k/m), the same here) and the step taken is VERLET_SAFETY * 2/omega of it, below the 1e-4 s
 /// asked for.
 #[test]
 fn verlet_caps_its_step_at_the_chains_stability_bound() {
