@@ -619,72 +619,6 @@ fn verlet_caps_its_step_at_the_chains_stability_bound() {
     assert_eq!(out.fixed_step, Some(1e-6));
 }
 
-/// `q'' = -w0^2 q - 2 zeta w0 q'` from `q = 1, v = 0`, with an event each time the speed rises
-/// through `-w0/4` (the event changes nothing): lightly damped, it fires once per period.
-struct SpeedWatch {
-    w0: f64,
-    zeta: f64,
-}
-
-impl System for SpeedWatch {
-    fn name(&self) -> &str {
-        "speed_watch"
-    }
-    fn n_states(&self) -> usize {
-        2
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["q".into(), "v".into()]
-    }
-    fn input_names(&self) -> Vec<String> {
-        vec![]
-    }
-    fn input_units(&self) -> Vec<String> {
-        vec![]
-    }
-    fn input_defaults(&self) -> Vec<f64> {
-        vec![]
-    }
-    fn output_names(&self) -> Vec<String> {
-        vec![]
-    }
-    fn output_units(&self) -> Vec<String> {
-        vec![]
-    }
-    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
-        Err(format!("no parameter {name}"))
-    }
-    fn validate(&self) -> Result<(), String> {
-        Ok(())
-    }
-    fn initial_state(&self, x: &mut [f64]) {
-        x[0] = 1.0;
-        x[1] = 0.0;
-    }
-    fn rhs(&self, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
-        dx[0] = x[1];
-        dx[1] = -self.w0 * self.w0 * x[0] - 2.0 * self.zeta * self.w0 * x[1];
-    }
-    fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
-        (vec![0, 1, 3], vec![1, 0, 1])
-    }
-    fn jacobian(&self, _t: f64, _x: &[f64], _u: &[f64], values: &mut [f64]) {
-        values[0] = 1.0;
-        values[1] = -self.w0 * self.w0;
-        values[2] = -2.0 * self.zeta * self.w0;
-    }
-    fn outputs(&self, _t: f64, _x: &[f64], _u: &[f64], _y: &mut [f64]) {}
-    fn n_events(&self) -> usize {
-        1
-    }
-    fn event_values(&self, _t: f64, x: &[f64], _u: &[f64], g: &mut [f64]) {
-        g[0] = x[1] + 0.25 * self.w0;
-    }
-    fn apply_event(&mut self, _k: usize, _t: f64, _x: &[f64], _u: &[f64]) -> String {
-        "rising".into()
-    }
-}
-
 /// Verlet locates an event on a speed by its own shortened steps, so that the event is applied to
 /// a state where its function was seen at or above zero, once per crossing. (On the CST conveyor
 /// jam, locating on the step's Hermite cubic, whose end derivative Verlet takes at a predicted
@@ -695,14 +629,31 @@ impl System for SpeedWatch {
 /// `(h w0)^2/24` relative, which over ten periods of 1 s shifts a crossing by `10 (h w0)^2/24` s.
 #[test]
 fn verlet_applies_each_event_once() {
+    // q'' = -w0^2 q - 2 zeta w0 q' from q = 1, v = 0; the event fires each time the speed rises
+    // through -w0/4 and counts itself: lightly damped, once per period.
+    const WATCH: &str = r#"
+model watch "a damped oscillator whose rising speed is watched" {
+    param w0: rad/s = 2*pi "natural frequency"
+    param zeta: 1 = 0.02 "damping ratio"
+    param v_w: m/s = -pi/2 "the watched speed, -w0/4 times 1 m"
+    state q: m = 1 "position"
+    state v: m/s = 0 "speed"
+    discrete count: 1 = 0 "rising crossings of -w0/4"
+    der(q) = v
+    der(v) = -w0^2*q - 2*zeta*w0*v
+    when v > v_w { count = count + 1 }
+    output n: 1 = count "crossings so far"
+}
+"#;
+    let dir = tempfile::tempdir().unwrap();
     let w0 = 2.0 * std::f64::consts::PI;
-    let mut fine = SpeedWatch { w0, zeta: 0.02 };
-    let (reference, _) = run(&mut fine, &Inputs::constants(&[]), &rk4(2e-4, 10.0, 0.01));
+    let mut fine = load(dir.path(), "watch", WATCH);
+    let (reference, _) = run(&mut *fine, &Inputs::constants(&[]), &rk4(2e-4, 10.0, 0.01));
     let want: Vec<f64> = reference.events.iter().map(|e| e.time).collect();
     assert_eq!(want.len(), 10, "{want:?}");
     for h in [1e-3, 5e-3, 0.02] {
-        let mut sys = SpeedWatch { w0, zeta: 0.02 };
-        let (out, _) = run(&mut sys, &Inputs::constants(&[]), &verlet(h, 10.0, 0.01));
+        let mut sys = load(dir.path(), "watch", WATCH);
+        let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(h, 10.0, 0.01));
         let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
         assert_eq!(times.len(), 10, "h {h}: {times:?}");
         for (k, (t, w)) in times.iter().zip(&want).enumerate() {
