@@ -35,6 +35,23 @@ model integ "integral of the input" {
 }
 "#;
 
+/// `q'' = -w0^2 q - 2 zeta w0 q'` from `q = 1, v = 0`, with an event each time the speed rises
+/// through `v_w` (it counts itself; with `v_w` far below any speed it never fires).
+const DAMPED: &str = r#"
+model damped "a damped oscillator whose rising speed is watched" {
+    param w0: rad/s = 2*pi "natural frequency"
+    param zeta: 1 = 0.1 "damping ratio"
+    param v_w: m/s = -1e9 "the watched speed"
+    state q: m = 1 "position"
+    state v: m/s = 0 "speed"
+    discrete count: 1 = 0 "rising crossings of v_w"
+    der(q) = v
+    der(v) = -w0^2*q - 2*zeta*w0*v
+    when v > v_w { count = count + 1 }
+    output n: 1 = count "crossings so far"
+}
+"#;
+
 /// Writes `text` as `dir/name.model` and loads it through the interpreter.
 fn load(dir: &Path, name: &str, text: &str) -> Box<dyn System> {
     let path = dir.join(format!("{name}.model"));
@@ -519,16 +536,6 @@ fn verlet_is_stormer_verlet_on_the_oscillator() {
 /// second order too.
 #[test]
 fn verlet_is_second_order_with_damping_and_without_pairs() {
-    const DAMPED: &str = r#"
-model damped "damped oscillator" {
-    param w0: rad/s = 2*pi "natural frequency"
-    param zeta: 1 = 0.1 "damping ratio"
-    state q: m = 1 "position"
-    state v: m/s = 0 "speed"
-    der(q) = v
-    der(v) = -w0^2*q - 2*zeta*w0*v
-}
-"#;
     let dir = tempfile::tempdir().unwrap();
     let (w0, zeta) = (2.0 * std::f64::consts::PI, 0.1f64);
     let wd = w0 * (1.0 - zeta * zeta).sqrt();
@@ -629,30 +636,21 @@ fn verlet_caps_its_step_at_the_chains_stability_bound() {
 /// `(h w0)^2/24` relative, which over ten periods of 1 s shifts a crossing by `10 (h w0)^2/24` s.
 #[test]
 fn verlet_applies_each_event_once() {
-    // q'' = -w0^2 q - 2 zeta w0 q' from q = 1, v = 0; the event fires each time the speed rises
-    // through -w0/4 and counts itself: lightly damped, once per period.
-    const WATCH: &str = r#"
-model watch "a damped oscillator whose rising speed is watched" {
-    param w0: rad/s = 2*pi "natural frequency"
-    param zeta: 1 = 0.02 "damping ratio"
-    param v_w: m/s = -pi/2 "the watched speed, -w0/4 times 1 m"
-    state q: m = 1 "position"
-    state v: m/s = 0 "speed"
-    discrete count: 1 = 0 "rising crossings of -w0/4"
-    der(q) = v
-    der(v) = -w0^2*q - 2*zeta*w0*v
-    when v > v_w { count = count + 1 }
-    output n: 1 = count "crossings so far"
-}
-"#;
+    // Lightly damped (zeta 0.02), the event fires once per period.
     let dir = tempfile::tempdir().unwrap();
     let w0 = 2.0 * std::f64::consts::PI;
-    let mut fine = load(dir.path(), "watch", WATCH);
+    let watch = |dir: &Path| {
+        let mut sys = load(dir, "damped", DAMPED);
+        sys.set_param("zeta", None, 0.02).unwrap();
+        sys.set_param("v_w", None, -0.25 * w0).unwrap();
+        sys
+    };
+    let mut fine = watch(dir.path());
     let (reference, _) = run(&mut *fine, &Inputs::constants(&[]), &rk4(2e-4, 10.0, 0.01));
     let want: Vec<f64> = reference.events.iter().map(|e| e.time).collect();
     assert_eq!(want.len(), 10, "{want:?}");
     for h in [1e-3, 5e-3, 0.02] {
-        let mut sys = load(dir.path(), "watch", WATCH);
+        let mut sys = watch(dir.path());
         let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(h, 10.0, 0.01));
         let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
         assert_eq!(times.len(), 10, "h {h}: {times:?}");
