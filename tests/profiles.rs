@@ -270,8 +270,13 @@ const MOVERS: &str = r#"model movers "Elements moving at constant speed around a
 }
 "#;
 
+/// A fresh folder for one test. The tests of this file run in parallel in one process, so the name
+/// carries a counter as well as the tag and the process id: two tests with the same tag once shared
+/// a folder, and one removed it while the other ran.
 fn temp_dir(test: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("afc-profiles-{test}-{}", std::process::id()));
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("afc-profiles-{test}-{}-{k}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     std::fs::write(dir.join("movers.model"), MOVERS).expect("model file");
@@ -414,7 +419,7 @@ fn profile_errors_name_the_key() {
     assert!(e.contains("length = -1"), "{e}");
     let e = profile_error("base", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nbase = 0.0");
     assert!(e.contains("base = 0"), "{e}");
-    let e = profile_error("from", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 5.0");
+    let e = profile_error("from_late", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 5.0");
     assert!(e.contains("from = 5") && e.contains("t_end"), "{e}");
     let e = profile_error("mark", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nmarks = [11.0]");
     assert!(e.contains("marks = [.. 11 ..]"), "{e}");
