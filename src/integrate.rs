@@ -645,24 +645,22 @@ impl VerletWork {
                 _ => self.runs.push((q, p, 1)),
             }
         }
+        // The other states are the gaps between the runs (the runs come in increasing `q`).
         self.others.clear();
-        let mut i = 0;
-        while i < n {
-            if is_position[i] {
-                i += 1;
-                continue;
+        let mut start = 0;
+        for &(q0, _, len) in &self.runs {
+            if q0 > start {
+                self.others.push((start, q0));
             }
-            let start = i;
-            while i < n && !is_position[i] {
-                i += 1;
-            }
-            self.others.push((start, i));
+            start = q0 + len;
+        }
+        if start < n {
+            self.others.push((start, n));
         }
         // Gershgorin: every eigenvalue of the acceleration's position block lies within the
         // largest absolute row sum, so `omega^2` of the fastest undamped mode is at most that.
         self.omega2 = 0.0;
-        for &(q0, p0, len) in &self.runs {
-            let _ = q0;
+        for &(_, p0, len) in &self.runs {
             for p in p0..p0 + len {
                 let r: f64 = (self.row_ptr[p]..self.row_ptr[p + 1]).filter(|&k| is_position[self.cols[k]]).map(|k| self.jac[k].abs()).sum();
                 self.omega2 = self.omega2.max(r);
@@ -781,7 +779,10 @@ fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed, f0: Option<Ve
             // derivative reused from the predictor, can disagree with its step by more than the
             // round-off margin of `apply_events`, and the event would fire twice).
             let by_steps = stepper.locates_by_steps();
-            core.f(t1, Side::Left, &x1, &mut f1);
+            if !by_steps {
+                // The Hermite cubic's end derivative.
+                core.f(t1, Side::Left, &x1, &mut f1);
+            }
             let scale = core.scales();
             let fired = core.fired.clone();
             let (mut lo, mut hi) = (t, t1);
