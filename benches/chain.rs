@@ -68,8 +68,15 @@ fn main() {
     }
     let (m10, m100k) = (median(t10), median(t100k));
     println!("compile chain.model  n = 10:      {:>9.3} ms, {size10} bytes of Rust", m10.as_secs_f64() * 1e3);
-    println!("compile chain.model  n = 100000:  {:>9.3} ms, {size100k} bytes of Rust", m100k.as_secs_f64() * 1e3);
-    println!("compile time ratio (100000 / 10): {:.3}; code size difference: {} bytes", m100k.as_secs_f64() / m10.as_secs_f64(), size100k as i64 - size10 as i64);
+    println!(
+        "compile chain.model  n = 100000:  {:>9.3} ms, {size100k} bytes of Rust",
+        m100k.as_secs_f64() * 1e3
+    );
+    println!(
+        "compile time ratio (100000 / 10): {:.3}; code size difference: {} bytes",
+        m100k.as_secs_f64() / m10.as_secs_f64(),
+        size100k as i64 - size10 as i64
+    );
 
     // 2. Generated rhs against the hand-written loop.
     let p = generated::chain::Params::default();
@@ -85,7 +92,8 @@ fn main() {
     let mut dx_hand = vec![0.0; n];
     generated::chain::rhs(0.0, &x, &u, &p, &mut dx_gen);
     hand_rhs(&x, &p, &mut dx_hand);
-    let max_diff = dx_gen.iter().zip(&dx_hand).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0, f64::max);
+    let max_diff =
+        dx_gen.iter().zip(&dx_hand).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0, f64::max);
     assert!(max_diff < 1e-9, "the hand-written loop computes something else: {max_diff:e}");
     let reps = 2000;
     let mut tg = Vec::new();
@@ -103,7 +111,15 @@ fn main() {
         th.push(s.elapsed() / reps);
     }
     let (mg, mh) = (median(tg), median(th));
-    println!("chain rhs n = 1730  generated:    {:>9.3} us ({:.2} ns per element)", mg.as_secs_f64() * 1e6, mg.as_secs_f64() * 1e9 / 1730.0);
-    println!("chain rhs n = 1730  hand-written: {:>9.3} us ({:.2} ns per element)", mh.as_secs_f64() * 1e6, mh.as_secs_f64() * 1e9 / 1730.0);
+    println!(
+        "chain rhs n = 1730  generated:    {:>9.3} us ({:.2} ns per element)",
+        mg.as_secs_f64() * 1e6,
+        mg.as_secs_f64() * 1e9 / 1730.0
+    );
+    println!(
+        "chain rhs n = 1730  hand-written: {:>9.3} us ({:.2} ns per element)",
+        mh.as_secs_f64() * 1e6,
+        mh.as_secs_f64() * 1e9 / 1730.0
+    );
     println!("generated / hand-written: {:.3}", mg.as_secs_f64() / mh.as_secs_f64());
 }

@@ -35,14 +35,25 @@ fn main() {
         best = best.min(s.elapsed().as_secs_f64() / reps as f64);
     }
     println!("afc_fluid_coupling, {n_elements} chain elements, {n} states");
-    println!("  rhs: {:.1} us per evaluation, {:.1} ns per chain element (best of 5 x {reps})", best * 1e6, best * 1e9 / n_elements);
+    println!(
+        "  rhs: {:.1} us per evaluation, {:.1} ns per chain element (best of 5 x {reps})",
+        best * 1e6,
+        best * 1e9 / n_elements
+    );
     if std::env::args().skip(1).any(|a| a == "rhs") {
         return;
     }
 
     let start = Instant::now();
-    let outcome = integrate(p.system.as_mut(), &p.inputs, &p.x0.clone(), &p.settings, &mut |_, _, _, _| {}, &mut |_| {})
-        .expect("the run succeeds");
+    let outcome = integrate(
+        p.system.as_mut(),
+        &p.inputs,
+        &p.x0.clone(),
+        &p.settings,
+        &mut |_, _, _, _| {},
+        &mut |_| {},
+    )
+    .expect("the run succeeds");
     let wall = start.elapsed().as_secs_f64();
     println!(
         "  1 s simulated with RK4 at 1e-5 s: {wall:.2} s wall, {} rhs evaluations ({:.1} us each including the integrator)",

@@ -47,7 +47,9 @@ fn parse_method(text: &str) -> Method {
     match parts[0] {
         "rk4" => Method::Rk4 { step: num(1, 1e-5) },
         "verlet" => Method::Verlet { step: num(1, 1e-4) },
-        "adaptive" => Method::Adaptive(Adaptive { rtol: num(1, 1e-6), atol: num(2, 1e-8), ..Adaptive::default() }),
+        "adaptive" => {
+            Method::Adaptive(Adaptive { rtol: num(1, 1e-6), atol: num(2, 1e-8), ..Adaptive::default() })
+        }
         "rodas" => Method::Rodas(Adaptive { rtol: num(1, 1e-6), atol: num(2, 1e-8), ..Adaptive::default() }),
         other => panic!("unknown method {other}"),
     }
@@ -63,7 +65,8 @@ fn label(m: &Method) -> String {
 fn run(scenario: &str, t_end: f64, method: Method, peak_of: &str) -> Run {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{scenario}.toml"));
     let (file, source) = load(&path).expect("the scenario loads");
-    let mut p = prepare(file, source, Overrides { t_end: Some(t_end), ..Overrides::default() }).expect("the scenario is valid");
+    let mut p = prepare(file, source, Overrides { t_end: Some(t_end), ..Overrides::default() })
+        .expect("the scenario is valid");
     p.settings.method = method.clone();
     let k = p.system.output_names().iter().position(|n| n == peak_of).expect("the peak output exists");
     let mut y = vec![0.0; p.system.output_names().len()];
@@ -150,7 +153,10 @@ fn lu_timing() {
     });
     let subnormal = b.iter().filter(|v| v.is_subnormal()).count();
     let zeros = b.iter().filter(|v| **v == 0.0).count();
-    println!("  solution: {subnormal} subnormal, {zeros} zero values; min |x| {:e}", b.iter().map(|v| v.abs()).filter(|v| *v > 0.0).fold(f64::MAX, f64::min));
+    println!(
+        "  solution: {subnormal} subnormal, {zeros} zero values; min |x| {:e}",
+        b.iter().map(|v| v.abs()).filter(|v| *v > 0.0).fold(f64::MAX, f64::min)
+    );
     println!(
         "afc_fluid_coupling iteration matrix: {n} states, {} Jacobian entries, {}: analysis {:.1} ms, factorisation {:.0} us, solve {:.0} us; Jacobian {:.0} us, rhs {:.0} us",
         ci.len(),
@@ -171,7 +177,8 @@ fn main() {
         return;
     }
     let only = std::env::var("AFC_STIFF_SCENARIO").ok();
-    let t_over: Option<f64> = std::env::var("AFC_STIFF_T_END").ok().map(|v| v.parse().expect("AFC_STIFF_T_END is a number"));
+    let t_over: Option<f64> =
+        std::env::var("AFC_STIFF_T_END").ok().map(|v| v.parse().expect("AFC_STIFF_T_END is a number"));
     let methods_env = std::env::var("AFC_STIFF_METHODS").ok();
     let peak_env = std::env::var("AFC_STIFF_PEAK").ok();
     let cases: [(&str, f64, &str, &str); 2] = [
@@ -185,14 +192,16 @@ fn main() {
         let t_end = t_over.unwrap_or(t_end);
         let methods = methods_env.as_deref().unwrap_or(methods);
         let peak_of = peak_env.as_deref().unwrap_or(peak_of);
-        let runs: Vec<Run> = methods.split_whitespace().map(|m| run(scenario, t_end, parse_method(m), peak_of)).collect();
+        let runs: Vec<Run> =
+            methods.split_whitespace().map(|m| run(scenario, t_end, parse_method(m), peak_of)).collect();
         report(scenario, t_end, peak_of, &runs);
     }
     if let Some(o) = only.as_deref().filter(|o| !cases.iter().any(|c| c.0 == *o)) {
         let t_end = t_over.expect("AFC_STIFF_T_END is needed for another scenario");
         let methods = methods_env.as_deref().unwrap_or("rk4:1e-5 rodas:1e-5:1e-6");
         let peak_of = peak_env.as_deref().unwrap_or("T_max");
-        let runs: Vec<Run> = methods.split_whitespace().map(|m| run(o, t_end, parse_method(m), peak_of)).collect();
+        let runs: Vec<Run> =
+            methods.split_whitespace().map(|m| run(o, t_end, parse_method(m), peak_of)).collect();
         report(o, t_end, peak_of, &runs);
     }
 }

@@ -220,10 +220,16 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
     positive("conveyor.chain_speed_m_per_s", d.conveyor.chain_speed_m_per_s).map_err(at)?;
     positive("conveyor.g", d.conveyor.g).map_err(at)?;
     if !(d.conveyor.gradient.is_finite() && d.conveyor.gradient.abs() < 1.0) {
-        return Err(at(format!("conveyor.gradient = {}: must be a rise over run between -1 and 1 (4 % is 0.04)", d.conveyor.gradient)));
+        return Err(at(format!(
+            "conveyor.gradient = {}: must be a rise over run between -1 and 1 (4 % is 0.04)",
+            d.conveyor.gradient
+        )));
     }
     if !(0.0..1.0).contains(&d.conveyor.carry_back) {
-        return Err(at(format!("conveyor.carry_back = {}: must be a fraction in [0, 1)", d.conveyor.carry_back)));
+        return Err(at(format!(
+            "conveyor.carry_back = {}: must be a fraction in [0, 1)",
+            d.conveyor.carry_back
+        )));
     }
     positive("material.density_kg_per_m3", d.material.density_kg_per_m3).map_err(at)?;
     fraction("material.loading_efficiency", d.material.loading_efficiency).map_err(at)?;
@@ -251,7 +257,9 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
         }
         non_negative(&key("top_loaded_length_m"), r.top_loaded_length_m).map_err(at)?;
         non_negative(&key("bottom_loaded_length_m"), r.bottom_loaded_length_m).map_err(at)?;
-        if r.top_loaded_length_m > d.conveyor.face_length_m || r.bottom_loaded_length_m > d.conveyor.face_length_m {
+        if r.top_loaded_length_m > d.conveyor.face_length_m
+            || r.bottom_loaded_length_m > d.conveyor.face_length_m
+        {
             return Err(at(format!(
                 "{}: a loaded length ({} m top, {} m bottom) exceeds conveyor.face_length_m = {}",
                 key("top_loaded_length_m"),
@@ -276,7 +284,10 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
                 }
             }
             None if r.top_loaded_length_m > 0.0 || r.bottom_loaded_length_m > 0.0 => {
-                return Err(at(format!("{}: the record carries coal, so it needs a [record.cut] table", key("cut"))));
+                return Err(at(format!(
+                    "{}: the record carries coal, so it needs a [record.cut] table",
+                    key("cut")
+                )));
             }
             None => {}
         }
@@ -297,7 +308,11 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
         }
     }
     if let Some(t) = &d.thesis {
-        for (k, v) in [("thesis.mu_chain", t.mu_chain), ("thesis.mu_coal", t.mu_coal), ("thesis.mu_carry_back", t.mu_carry_back)] {
+        for (k, v) in [
+            ("thesis.mu_chain", t.mu_chain),
+            ("thesis.mu_coal", t.mu_coal),
+            ("thesis.mu_carry_back", t.mu_carry_back),
+        ] {
             non_negative(k, v).map_err(at)?;
         }
     }
@@ -320,7 +335,11 @@ fn terms(d: &DataFile, r: &Record, eta: f64, alpha: f64, m_chain: f64) -> Record
         Some(cut) => {
             let v_sh = cut.shearer_speed_m_per_min / 60.0;
             // B.13: dm/dt = eta_l rho H w v_sh; B.14: m_l = dm/dt / (speed of the chain relative to the shearer).
-            let rate = d.material.loading_efficiency * d.material.density_kg_per_m3 * cut.height_m * cut.web_m * v_sh;
+            let rate = d.material.loading_efficiency
+                * d.material.density_kg_per_m3
+                * cut.height_m
+                * cut.web_m
+                * v_sh;
             let rel = if cut.toward_mg { v - v_sh } else { v + v_sh };
             (rate, rate / rel)
         }
@@ -409,8 +428,13 @@ pub fn identify(d: &DataFile) -> Result<Identification, String> {
             .collect()
     };
     let fit = solve("the [[equation]] set", &eq_rows, force_to_kw)?;
-    let all_rows: Vec<(String, [f64; 3], f64)> = records.iter().map(|r| (r.name.clone(), row_of(r).0, row_of(r).1)).collect();
-    let all_records = if d.equations.is_empty() { None } else { solve("all records, least squares", &all_rows, force_to_kw).ok() };
+    let all_rows: Vec<(String, [f64; 3], f64)> =
+        records.iter().map(|r| (r.name.clone(), row_of(r).0, row_of(r).1)).collect();
+    let all_records = if d.equations.is_empty() {
+        None
+    } else {
+        solve("all records, least squares", &all_rows, force_to_kw).ok()
+    };
     Ok(Identification {
         title: d.title.clone(),
         eta,

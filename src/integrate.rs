@@ -144,7 +144,10 @@ impl Settings {
             return Err(format!("the start time must be finite, not {}", self.t_start));
         }
         if !(self.t_end.is_finite() && self.t_end > self.t_start) {
-            return Err(format!("the end time must be after the start time {} s, not {}", self.t_start, self.t_end));
+            return Err(format!(
+                "the end time must be after the start time {} s, not {}",
+                self.t_start, self.t_end
+            ));
         }
         positive("the recording interval", self.record_interval)?;
         positive("the event time tolerance", self.event_tol)?;
@@ -244,11 +247,19 @@ pub fn integrate(
     settings.check()?;
     let n_inputs = system.input_names().len();
     if inputs.len() != n_inputs {
-        return Err(format!("`{}` has {n_inputs} inputs but {} schedules were given", system.name(), inputs.len()));
+        return Err(format!(
+            "`{}` has {n_inputs} inputs but {} schedules were given",
+            system.name(),
+            inputs.len()
+        ));
     }
     let n = system.n_states();
     if x0.len() != n {
-        return Err(format!("`{}` has {n} states but the initial state has {} values", system.name(), x0.len()));
+        return Err(format!(
+            "`{}` has {n} states but the initial state has {} values",
+            system.name(),
+            x0.len()
+        ));
     }
     if let Some(k) = x0.iter().position(|v| !v.is_finite()) {
         return Err(format!("the initial value of state `{}` is {}", state_name(system, k), x0[k]));
@@ -275,7 +286,11 @@ pub fn integrate(
         t_start: settings.t_start,
         t_end: settings.t_end,
         event_tol: settings.event_tol,
-        leads: if matches!(settings.method, Method::Rk4 { .. } | Method::Verlet { .. }) { Vec::new() } else { vec![0; n] },
+        leads: if matches!(settings.method, Method::Rk4 { .. } | Method::Verlet { .. }) {
+            Vec::new()
+        } else {
+            vec![0; n]
+        },
     };
     let (mut fixed_step, mut stability_bound) = (None, None);
     let x = match &settings.method {
@@ -299,10 +314,23 @@ pub fn integrate(
         Method::Rodas(a) => crate::stiff::rodas(&mut core, x0, a)?,
     };
     (core.progress)(1.0);
-    let mut step_limiters: Vec<StepLimiter> =
-        core.leads.iter().enumerate().filter(|(_, &c)| c > 0).map(|(state, &tests)| StepLimiter { state, tests }).collect();
+    let mut step_limiters: Vec<StepLimiter> = core
+        .leads
+        .iter()
+        .enumerate()
+        .filter(|(_, &c)| c > 0)
+        .map(|(state, &tests)| StepLimiter { state, tests })
+        .collect();
     step_limiters.sort_by(|a, b| b.tests.cmp(&a.tests).then(a.state.cmp(&b.state)));
-    Ok(Outcome { stats: core.stats, events: core.log, step_limiters, t: settings.t_end, x, fixed_step, stability_bound })
+    Ok(Outcome {
+        stats: core.stats,
+        events: core.log,
+        step_limiters,
+        t: settings.t_end,
+        x,
+        fixed_step,
+        stability_bound,
+    })
 }
 
 fn state_name(sys: &dyn System, k: usize) -> String {
@@ -420,7 +448,13 @@ impl Core<'_, '_, '_> {
     }
 
     /// Records every pending time up to `t1 + tol`: at `t1` itself from `x1`, before it from `interp`.
-    pub(crate) fn record_until(&mut self, t1: f64, x1: &[f64], tol: f64, interp: &mut dyn FnMut(f64, &mut [f64])) {
+    pub(crate) fn record_until(
+        &mut self,
+        t1: f64,
+        x1: &[f64],
+        tol: f64,
+        interp: &mut dyn FnMut(f64, &mut [f64]),
+    ) {
         while let Some(tr) = self.clock.next() {
             if tr > t1 + tol {
                 break;
@@ -465,7 +499,13 @@ impl Core<'_, '_, '_> {
     /// events whose functions are at or above zero there. Then the event values after the change
     /// become the reference for the next crossing; `scale` holds each event function's variation
     /// over the step, to tell a value just below zero by round-off from a real reset.
-    pub(crate) fn apply_events(&mut self, t_star: f64, x: &[f64], primary: usize, scale: &[f64]) -> Result<(), String> {
+    pub(crate) fn apply_events(
+        &mut self,
+        t_star: f64,
+        x: &[f64],
+        primary: usize,
+        scale: &[f64],
+    ) -> Result<(), String> {
         if self.stats.events >= MAX_EVENTS {
             return Err(format!(
                 "more than {MAX_EVENTS} events by t = {t_star} s (the last: {}): the model's events chatter",
@@ -473,7 +513,8 @@ impl Core<'_, '_, '_> {
             ));
         }
         self.g(G::Tmp, t_star, Side::Right, x);
-        let applied: Vec<usize> = self.fired.iter().copied().filter(|&k| k == primary || self.g_tmp[k] >= 0.0).collect();
+        let applied: Vec<usize> =
+            self.fired.iter().copied().filter(|&k| k == primary || self.g_tmp[k] >= 0.0).collect();
         self.inputs.eval(t_star, Side::Right, &mut self.u);
         for &k in &applied {
             let said = self.sys.apply_event(k, t_star, x, &self.u);
@@ -493,7 +534,11 @@ impl Core<'_, '_, '_> {
 
     /// Each fired event function's variation between `g_prev` and `g_new`.
     pub(crate) fn scales(&self) -> Vec<f64> {
-        self.g_prev.iter().zip(&self.g_new).map(|(a, b)| a.abs().max(b.abs()).max(f64::MIN_POSITIVE)).collect()
+        self.g_prev
+            .iter()
+            .zip(&self.g_new)
+            .map(|(a, b)| a.abs().max(b.abs()).max(f64::MIN_POSITIVE))
+            .collect()
     }
 }
 
@@ -565,7 +610,16 @@ impl Fixed<'_> {
     /// left the derivative to take at its end in `f1` (Verlet's, by construction), false when it
     /// has not touched `f1` (RK4).
     #[allow(clippy::too_many_arguments)]
-    fn step(&mut self, core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, x1: &mut [f64], f1: &mut [f64]) -> Result<bool, String> {
+    fn step(
+        &mut self,
+        core: &mut Core,
+        t0: f64,
+        x0: &[f64],
+        k1: &[f64],
+        h: f64,
+        x1: &mut [f64],
+        f1: &mut [f64],
+    ) -> Result<bool, String> {
         match self {
             Fixed::Rk4(w) => {
                 rk4_step(core, t0, x0, k1, h, w, x1);
@@ -662,7 +716,10 @@ impl VerletWork {
         self.omega2 = 0.0;
         for &(_, p0, len) in &self.runs {
             for p in p0..p0 + len {
-                let r: f64 = (self.row_ptr[p]..self.row_ptr[p + 1]).filter(|&k| is_position[self.cols[k]]).map(|k| self.jac[k].abs()).sum();
+                let r: f64 = (self.row_ptr[p]..self.row_ptr[p + 1])
+                    .filter(|&k| is_position[self.cols[k]])
+                    .map(|k| self.jac[k].abs())
+                    .sum();
                 self.omega2 = self.omega2.max(r);
             }
         }
@@ -687,7 +744,16 @@ impl VerletWork {
 /// 0.44` to about `h omega < 1.5`), and a decaying state alone needs `h gamma < 1` (the predictor's
 /// derivative is reused, half of Heun's interval).
 #[allow(clippy::too_many_arguments)]
-fn verlet_step(core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, w: &VerletWork, x1: &mut [f64], f1: &mut [f64]) -> Result<(), String> {
+fn verlet_step(
+    core: &mut Core,
+    t0: f64,
+    x0: &[f64],
+    k1: &[f64],
+    h: f64,
+    w: &VerletWork,
+    x1: &mut [f64],
+    f1: &mut [f64],
+) -> Result<(), String> {
     for &(a, b) in &w.others {
         for i in a..b {
             x1[i] = x0[i] + h * k1[i];
@@ -729,7 +795,13 @@ fn verlet_step(core: &mut Core, t0: f64, x0: &[f64], k1: &[f64], h: f64, w: &Ver
 
 /// The fixed-step driver of RK4 and Verlet: the grid, breakpoints, events and recording. `f0`,
 /// when given, is the derivative at the start, already evaluated (and the stepper restarted on it).
-fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed, f0: Option<Vec<f64>>) -> Result<Vec<f64>, String> {
+fn fixed(
+    core: &mut Core,
+    x0: &[f64],
+    h: f64,
+    stepper: &mut Fixed,
+    f0: Option<Vec<f64>>,
+) -> Result<Vec<f64>, String> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let n_steps = (((t_end - t_start) / h) - 1e-9).ceil().max(1.0) as u64;
@@ -815,7 +887,9 @@ fn fixed(core: &mut Core, x0: &[f64], h: f64, stepper: &mut Fixed, f0: Option<Ve
                     core.f(t_star, Side::Left, &xe, &mut fe);
                 }
                 let (xs, ks, xes, fes) = (&x, &k1, &xe, &fe);
-                core.record_until(t_star, &xe, tol, &mut |tr, out| hermite(t, xs, ks, t_star, xes, fes, tr, out));
+                core.record_until(t_star, &xe, tol, &mut |tr, out| {
+                    hermite(t, xs, ks, t_star, xes, fes, tr, out)
+                });
             } else {
                 core.record_until(t_star, &xe, tol, &mut |_, _| {});
             }
@@ -927,7 +1001,13 @@ pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol:
     let (mut lead, mut largest) = (0, -1.0);
     for (i, (e, (a, b))) in v.iter().zip(a.iter().zip(b)).enumerate() {
         let sc = atol + rtol * a.abs().max(b.abs());
-        let r = if sc > 0.0 { e / sc } else if *e == 0.0 { 0.0 } else { f64::INFINITY };
+        let r = if sc > 0.0 {
+            e / sc
+        } else if *e == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        };
         let r2 = r * r;
         sum += r2;
         // A NaN weighted error fails the comparison and never leads.
@@ -971,7 +1051,15 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
     let mut y1 = vec![0.0; n];
     let mut err = vec![0.0; n];
     let mut xe = vec![0.0; n];
-    let mut dense = Dense { t0: t, h: 0.0, r1: vec![0.0; n], r2: vec![0.0; n], r3: vec![0.0; n], r4: vec![0.0; n], r5: vec![0.0; n] };
+    let mut dense = Dense {
+        t0: t,
+        h: 0.0,
+        r1: vec![0.0; n],
+        r2: vec![0.0; n],
+        r3: vec![0.0; n],
+        r4: vec![0.0; n],
+        r5: vec![0.0; n],
+    };
 
     core.f(t, Side::Right, &x, &mut k1);
     core.g(G::Prev, t, Side::Right, &x);
@@ -1004,7 +1092,17 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
 
     while t < t_end - tol_t {
         let (hit_stop, t_stop);
-        (h, hit_stop, t_stop) = clip_step(core, t, h, t_end, tol_t, "the adaptive step", "too stiff or discontinuous", rtol, atol)?;
+        (h, hit_stop, t_stop) = clip_step(
+            core,
+            t,
+            h,
+            t_end,
+            tol_t,
+            "the adaptive step",
+            "too stiff or discontinuous",
+            rtol,
+            atol,
+        )?;
         for i in 0..n {
             y[i] = x[i] + h * A21 * k1[i];
         }
@@ -1069,7 +1167,14 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
         }
         core.g(G::New, t1, Side::Left, &y1);
         if core.detect() {
-            let t_star = locate_and_apply(core, t, t1, &|tc: f64, out: &mut [f64]| dense.eval(tc, out), &mut xe, tol_t)?;
+            let t_star = locate_and_apply(
+                core,
+                t,
+                t1,
+                &|tc: f64, out: &mut [f64]| dense.eval(tc, out),
+                &mut xe,
+                tol_t,
+            )?;
             std::mem::swap(&mut x, &mut xe);
             t = t_star;
             core.f(t, Side::Right, &x, &mut k1);
@@ -1101,12 +1206,24 @@ fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, Strin
 /// or `t_end` when it would reach or pass it (then `true`), and that stop time. An error names the method (`what`) when
 /// the step has collapsed below round-off, with `why` the likely cause.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn clip_step(core: &Core, t: f64, h: f64, t_end: f64, tol_t: f64, what: &str, why: &str, rtol: f64, atol: f64) -> Result<(f64, bool, f64), String> {
+pub(crate) fn clip_step(
+    core: &Core,
+    t: f64,
+    h: f64,
+    t_end: f64,
+    tol_t: f64,
+    what: &str,
+    why: &str,
+    rtol: f64,
+    atol: f64,
+) -> Result<(f64, bool, f64), String> {
     let t_stop = core.inputs.next_breakpoint(t, tol_t).map_or(t_end, |b| b.min(t_end));
     let (h, hit_stop) = if t + 1.0001 * h >= t_stop { (t_stop - t, true) } else { (h, false) };
     let h_min = 1e-14 * t.abs().max(1.0);
     if h < h_min {
-        return Err(format!("{what} fell below {h_min:e} s at t = {t} s: the model is {why} for rtol = {rtol}, atol = {atol}"));
+        return Err(format!(
+            "{what} fell below {h_min:e} s at t = {t} s: the model is {why} for rtol = {rtol}, atol = {atol}"
+        ));
     }
     Ok((h, hit_stop, t_stop))
 }
@@ -1114,7 +1231,14 @@ pub(crate) fn clip_step(core: &Core, t: f64, h: f64, t_end: f64, tol_t: f64, wha
 /// After a step from `t` to `t1` whose event functions crossed (`core.fired`): locates each
 /// crossing on the step's dense output `interp` (Illinois), takes the earliest, records the samples
 /// up to it, applies the events there and leaves the state at the event in `xe`. Returns its time.
-pub(crate) fn locate_and_apply(core: &mut Core, t: f64, t1: f64, interp: &dyn Fn(f64, &mut [f64]), xe: &mut [f64], tol_t: f64) -> Result<f64, String> {
+pub(crate) fn locate_and_apply(
+    core: &mut Core,
+    t: f64,
+    t1: f64,
+    interp: &dyn Fn(f64, &mut [f64]),
+    xe: &mut [f64],
+    tol_t: f64,
+) -> Result<f64, String> {
     let scale = core.scales();
     let fired = core.fired.clone();
     let mut best = (t1, fired[0]);

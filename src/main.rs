@@ -7,7 +7,11 @@ use afc::run::ProgressMode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "afc", version, about = "Dynamic simulation of longwall armoured face conveyors and their drives")]
+#[command(
+    name = "afc",
+    version,
+    about = "Dynamic simulation of longwall armoured face conveyors and their drives"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -230,19 +234,32 @@ fn main() -> ExitCode {
             print!("{}", afc::sweep::describe(&r));
             ExitCode::SUCCESS
         }),
-        Command::MotorCurve { model, points, settle, out } => afc::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
-            print!("{r}");
-            ExitCode::SUCCESS
-        }),
+        Command::MotorCurve { model, points, settle, out } => {
+            afc::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
+                print!("{r}");
+                ExitCode::SUCCESS
+            })
+        }
         Command::Modes { model, set, count, loop_length, out } => {
-            let opts = afc::modes::ModesOptions { model, sets: set, loop_length, base_dir: PathBuf::from(".") };
+            let opts =
+                afc::modes::ModesOptions { model, sets: set, loop_length, base_dir: PathBuf::from(".") };
             afc::modes::run(&opts, count, out.as_deref()).map(|r| {
                 print!("{r}");
                 ExitCode::SUCCESS
             })
         }
         Command::Psd { result_dir, signal, from, to, segment, mark_modes, polygon, max_freq, out } => {
-            let opts = afc::psd::PsdOptions { result_dir, signal, from, to, segment, mark_modes, polygon_hz: polygon, max_freq, out };
+            let opts = afc::psd::PsdOptions {
+                result_dir,
+                signal,
+                from,
+                to,
+                segment,
+                mark_modes,
+                polygon_hz: polygon,
+                max_freq,
+                out,
+            };
             afc::psd::run(&opts).map(|r| {
                 print!("{r}");
                 ExitCode::SUCCESS
@@ -253,7 +270,18 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }),
         Command::Simulate { file, t_end, set, input, method, step, rtol, atol, interval, out } => {
-            let args = afc::run::SimulateArgs { file, t_end, sets: set, inputs: input, method, step, rtol, atol, interval, out };
+            let args = afc::run::SimulateArgs {
+                file,
+                t_end,
+                sets: set,
+                inputs: input,
+                method,
+                step,
+                rtol,
+                atol,
+                interval,
+                out,
+            };
             afc::run::simulate(&args, ProgressMode::Auto).map(finished)
         }
     };

@@ -83,16 +83,22 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
     let assignments: Vec<Assignment> = sets.iter().map(|s| parse_assignment(s)).collect::<Result<_, _>>()?;
     let mut params = model.default_params();
     // Discrete variables are set like parameters: their values live with the parameters.
-    let is_param = |n: &str| model.model.params.iter().any(|p| p.name == n) || model.model.discretes.iter().any(|d| d.name == n);
+    let is_param = |n: &str| {
+        model.model.params.iter().any(|p| p.name == n) || model.model.discretes.iter().any(|d| d.name == n)
+    };
     // Sizes before arrays, so that an element of a resized array can be set.
     for a in assignments.iter().filter(|a| is_param(&a.name)) {
         let is_size = model.model.params.iter().any(|p| p.name == a.name && p.is_size);
         if is_size {
-            model.set_param(&mut params, &a.name, a.index, a.value).map_err(|e| format!("--set {}: {e}", a.name))?;
+            model
+                .set_param(&mut params, &a.name, a.index, a.value)
+                .map_err(|e| format!("--set {}: {e}", a.name))?;
         }
     }
     for a in assignments.iter().filter(|a| is_param(&a.name)) {
-        model.set_param(&mut params, &a.name, a.index, a.value).map_err(|e| format!("--set {}: {e}", a.name))?;
+        model
+            .set_param(&mut params, &a.name, a.index, a.value)
+            .map_err(|e| format!("--set {}: {e}", a.name))?;
     }
     model.validate(&params)?;
     let (offsets, n) = model.layout(&params);
@@ -127,8 +133,15 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
                     }
                     offsets[s] + k - 1
                 }
-                (Some(_), None) => return Err(format!("--set {}: `{}` is an array; give an element like `{}[1]`", a.name, a.name, a.name)),
-                (None, Some(_)) => return Err(format!("--set {}: the state `{}` is not an array", a.name, a.name)),
+                (Some(_), None) => {
+                    return Err(format!(
+                        "--set {}: `{}` is an array; give an element like `{}[1]`",
+                        a.name, a.name, a.name
+                    ))
+                }
+                (None, Some(_)) => {
+                    return Err(format!("--set {}: the state `{}` is not an array", a.name, a.name))
+                }
             };
             x[slot] = a.value;
         } else {

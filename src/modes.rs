@@ -49,7 +49,12 @@ pub struct ModesOptions {
 
 impl ModesOptions {
     pub fn new(model: &str) -> ModesOptions {
-        ModesOptions { model: model.to_string(), sets: Vec::new(), loop_length: None, base_dir: PathBuf::from(".") }
+        ModesOptions {
+            model: model.to_string(),
+            sets: Vec::new(),
+            loop_length: None,
+            base_dir: PathBuf::from("."),
+        }
     }
 }
 
@@ -137,7 +142,10 @@ impl Modes {
         let mut out = Vec::new();
         let mut i = 1;
         while out.len() < count && i < self.n {
-            if i + 1 < self.n && (self.frequencies_hz[i + 1] - self.frequencies_hz[i]).abs() <= 1e-6 * self.frequencies_hz[i].abs() {
+            if i + 1 < self.n
+                && (self.frequencies_hz[i + 1] - self.frequencies_hz[i]).abs()
+                    <= 1e-6 * self.frequencies_hz[i].abs()
+            {
                 out.push(0.5 * (self.frequencies_hz[i] + self.frequencies_hz[i + 1]));
                 i += 2;
             } else {
@@ -173,9 +181,13 @@ fn apply_sets(sys: &mut dyn System, sets: &[String]) -> Result<Vec<(String, f64)
     let params = sys.params();
     let mut parsed = Vec::new();
     for text in sets {
-        let (lhs, rhs) =
-            text.split_once('=').ok_or_else(|| format!("--set `{text}`: expected NAME=VALUE, for example `n=20` or `x[3]=0.1`"))?;
-        let value: f64 = rhs.trim().parse().map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
+        let (lhs, rhs) = text.split_once('=').ok_or_else(|| {
+            format!("--set `{text}`: expected NAME=VALUE, for example `n=20` or `x[3]=0.1`")
+        })?;
+        let value: f64 = rhs
+            .trim()
+            .parse()
+            .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
         if !value.is_finite() {
             return Err(format!("--set `{text}`: the value must be finite"));
         }
@@ -185,7 +197,8 @@ fn apply_sets(sys: &mut dyn System, sets: &[String]) -> Result<Vec<(String, f64)
     }
     parsed.sort_by_key(|p| !p.0);
     let mut states = Vec::new();
-    let state_bases: Vec<String> = sys.state_names().iter().map(|s| s.split('[').next().unwrap_or(s).to_string()).collect();
+    let state_bases: Vec<String> =
+        sys.state_names().iter().map(|s| s.split('[').next().unwrap_or(s).to_string()).collect();
     for (_, text, key, name, index, value) in parsed {
         if params.iter().any(|p| p.name == name) || params.is_empty() {
             sys.set_param(&name, index, value).map_err(|e| format!("--set `{text}`: {e}"))?;
@@ -212,8 +225,10 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     let mut x0 = vec![0.0; sys.n_states()];
     sys.initial_state(&mut x0);
     for (key, value) in &state_sets {
-        let k =
-            names.iter().position(|s| s == key).ok_or_else(|| format!("--set `{key}={value}`: `{}` has no state `{key}`", sys.name()))?;
+        let k = names
+            .iter()
+            .position(|s| s == key)
+            .ok_or_else(|| format!("--set `{key}={value}`: `{}` has no state `{key}`", sys.name()))?;
         x0[k] = *value;
     }
     // The position and speed states x[i], v[i].
@@ -240,8 +255,10 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
             vs.len()
         ));
     }
-    let m = param(sys.as_ref(), "m").ok_or_else(|| format!("`{}` has no parameter `m` (the element mass) to scale by", sys.name()))?;
-    let k = param(sys.as_ref(), "k").ok_or_else(|| format!("`{}` has no parameter `k` (the link stiffness)", sys.name()))?;
+    let m = param(sys.as_ref(), "m")
+        .ok_or_else(|| format!("`{}` has no parameter `m` (the element mass) to scale by", sys.name()))?;
+    let k = param(sys.as_ref(), "k")
+        .ok_or_else(|| format!("`{}` has no parameter `k` (the link stiffness)", sys.name()))?;
     // The carried load is a parameter of `chain` and a state of `chain_sprocket` (its loading
     // dynamics): either way the mass of element i at the operating point is m + m_load[i].
     let load_states = index_of("m_load");
@@ -281,7 +298,10 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     }
     let scale = s.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     if scale == 0.0 {
-        return Err(format!("the block d der(v)/d x of `{}` is zero at the initial state: no link is in tension", sys.name()));
+        return Err(format!(
+            "the block d der(v)/d x of `{}` is zero at the initial state: no link is in tension",
+            sys.name()
+        ));
     }
     let mut asym: f64 = 0.0;
     for i in 0..n {
@@ -425,9 +445,13 @@ impl Modes {
             }
         ));
         if !self.uniform {
-            r.push_str("  the element masses are not uniform (m_load): the analytic ring formula does not apply\n");
+            r.push_str(
+                "  the element masses are not uniform (m_load): the analytic ring formula does not apply\n",
+            );
         }
-        r.push_str(&format!("\n  lowest {count} modes vs the discrete ring 2 sqrt(k/m) sin(pi j/n)/(2 pi):\n"));
+        r.push_str(&format!(
+            "\n  lowest {count} modes vs the discrete ring 2 sqrt(k/m) sin(pi j/n)/(2 pi):\n"
+        ));
         r.push_str("   mode   model [Hz]          ring formula [Hz]   relative error\n");
         for i in 0..count {
             r.push_str(&format!(
@@ -452,7 +476,9 @@ impl Modes {
             self.m / self.element_length,
             self.wave_speed
         ));
-        r.push_str("   j   model (distinct) [Hz]   string j*c/L [Hz]   thesis Table 7.2 [Hz]   thesis/model\n");
+        r.push_str(
+            "   j   model (distinct) [Hz]   string j*c/L [Hz]   thesis Table 7.2 [Hz]   thesis/model\n",
+        );
         let h = self.harmonics(10);
         for (j, f) in h.iter().enumerate() {
             let t = THESIS_TABLE_7_2_HZ.get(j).copied();

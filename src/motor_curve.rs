@@ -43,7 +43,8 @@ pub struct Circuit {
 
 impl Circuit {
     fn read(sys: &dyn System) -> Result<Circuit, String> {
-        let get = |n: &str| sys.get_param(n, None).ok_or_else(|| format!("the motor model has no parameter `{n}`"));
+        let get =
+            |n: &str| sys.get_param(n, None).ok_or_else(|| format!("the motor model has no parameter `{n}`"));
         Ok(Circuit {
             r_s: get("R_s")?,
             x_ls: get("X_ls")?,
@@ -78,7 +79,12 @@ impl Circuit {
 }
 
 /// The settled dynamic model at slip `slip`.
-fn settle(sys: &mut dyn System, circuit: &Circuit, slip: f64, settle_time: f64) -> Result<(f64, f64), String> {
+fn settle(
+    sys: &mut dyn System,
+    circuit: &Circuit,
+    slip: f64,
+    settle_time: f64,
+) -> Result<(f64, f64), String> {
     let w_e = 2.0 * std::f64::consts::PI * circuit.f_rated;
     sys.set_param("w", None, w_e)?;
     let names = sys.input_names();
@@ -160,7 +166,9 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
             p.current,
             p.current_ec
         ));
-        worst = worst.max(((p.torque - p.torque_ec) / p.torque_ec).abs()).max(((p.current - p.current_ec) / p.current_ec).abs());
+        worst = worst
+            .max(((p.torque - p.torque_ec) / p.torque_ec).abs())
+            .max(((p.current - p.current_ec) / p.current_ec).abs());
     }
     let pull_out = points.iter().cloned().fold(None::<Point>, |best, p| match best {
         Some(b) if b.torque_ec >= p.torque_ec => Some(b),
@@ -199,7 +207,9 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
     let current_svg = crate::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;
     let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     write_atomically(&dest, |dir| {
-        let w = |name: &str, text: &str| std::fs::write(dir.join(name), text).map_err(|e| format!("cannot write {name}: {e}"));
+        let w = |name: &str, text: &str| {
+            std::fs::write(dir.join(name), text).map_err(|e| format!("cannot write {name}: {e}"))
+        };
         w("curve.csv", &csv)?;
         w("summary.json", &summary_text)?;
         std::fs::create_dir_all(dir.join("plots")).map_err(|e| e.to_string())?;
@@ -208,11 +218,20 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
     })?;
     let mut report = format!("wrote {}\n", dest.display());
     if let Some(p) = pull_out {
-        report.push_str(&format!("  pull-out torque {:.0} N m at {:.0} rpm (datasheet 14187 N m at 1455 rpm)\n", p.torque_ec, p.speed * rpm));
+        report.push_str(&format!(
+            "  pull-out torque {:.0} N m at {:.0} rpm (datasheet 14187 N m at 1455 rpm)\n",
+            p.torque_ec,
+            p.speed * rpm
+        ));
     }
     if let Some(p) = locked {
-        report.push_str(&format!("  locked rotor {:.0} N m, {:.0} A (datasheet 5203 N m, 1111 A)\n", p.torque_ec, p.current_ec));
+        report.push_str(&format!(
+            "  locked rotor {:.0} N m, {:.0} A (datasheet 5203 N m, 1111 A)\n",
+            p.torque_ec, p.current_ec
+        ));
     }
-    report.push_str(&format!("  settled dynamic model vs equivalent circuit: largest relative difference {worst:.1e}\n"));
+    report.push_str(&format!(
+        "  settled dynamic model vs equivalent circuit: largest relative difference {worst:.1e}\n"
+    ));
     Ok(report)
 }

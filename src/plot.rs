@@ -96,7 +96,11 @@ fn ranges(panels: &[&Panel]) -> ((f64, f64), Vec<(f64, f64)>) {
             y = (-1.0, 1.0);
         }
         let span = y.1 - y.0;
-        let pad = if span > 1e-12 * y.0.abs().max(y.1.abs()) && span > 0.0 { 0.05 * span } else { 0.1 * y.0.abs().max(1e-9) };
+        let pad = if span > 1e-12 * y.0.abs().max(y.1.abs()) && span > 0.0 {
+            0.05 * span
+        } else {
+            0.1 * y.0.abs().max(1e-9)
+        };
         ys.push((y.0 - pad, y.1 + pad));
     }
     if t.0 >= t.1 {
@@ -115,7 +119,13 @@ pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     position: SeriesLabelPosition,
 ) -> Result<(), String> {
-    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).position(position).draw().map_err(err)
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(err)
 }
 
 /// Draws one panel into `area`; `x_desc` labels the x axis (only the bottom panel of a stack).
@@ -135,14 +145,20 @@ fn draw_panel(
         .map_err(err)?;
     let fmt = |v: &f64| format_tick(*v);
     let mut mesh = chart.configure_mesh();
-    mesh.y_desc(panel.y_label.as_str()).x_label_formatter(&fmt).y_label_formatter(&fmt).light_line_style(RGBColor(235, 235, 235));
+    mesh.y_desc(panel.y_label.as_str())
+        .x_label_formatter(&fmt)
+        .y_label_formatter(&fmt)
+        .light_line_style(RGBColor(235, 235, 235));
     if let Some(x) = x_desc {
         mesh.x_desc(x);
     }
     mesh.draw().map_err(err)?;
     for (k, line) in panel.lines.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
-        let pts: Vec<(f64, f64)> = thin(&line.points, MAX_BUCKETS).into_iter().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+        let pts: Vec<(f64, f64)> = thin(&line.points, MAX_BUCKETS)
+            .into_iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect();
         chart
             .draw_series(LineSeries::new(pts, color.stroke_width(2)))
             .map_err(err)?
@@ -187,7 +203,13 @@ pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<St
 /// The SVG of a profile along a position axis: the panel's lines against position over
 /// `[0, length]`, with a dashed vertical line and a label at each mark (race boundaries,
 /// sprockets). `x_label` names the axis, with its unit.
-pub fn profile_svg(panel: &Panel, size: (u32, u32), x_label: &str, length: f64, marks: &[(f64, String)]) -> Result<String, String> {
+pub fn profile_svg(
+    panel: &Panel,
+    size: (u32, u32),
+    x_label: &str,
+    length: f64,
+    marks: &[(f64, String)],
+) -> Result<String, String> {
     let (_, ys) = ranges(&[panel]);
     let y_range = ys[0];
     let x_range = (0.0, if length > 0.0 && length.is_finite() { length } else { 1.0 });
@@ -219,11 +241,20 @@ pub fn profile_svg(panel: &Panel, size: (u32, u32), x_label: &str, length: f64, 
             let dy = (y_range.1 - y_range.0) / n as f64;
             for k in (0..n).step_by(2) {
                 let a = y_range.0 + k as f64 * dy;
-                chart.draw_series(std::iter::once(PathElement::new(vec![(*m, a), (*m, a + dy)], grey.stroke_width(1)))).map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(*m, a), (*m, a + dy)],
+                        grey.stroke_width(1),
+                    )))
+                    .map_err(err)?;
             }
             let y = y_range.1 - 0.04 * (y_range.1 - y_range.0);
             chart
-                .draw_series(std::iter::once(Text::new(label.clone(), (*m, y), ("sans-serif", 13).into_font().color(&grey))))
+                .draw_series(std::iter::once(Text::new(
+                    label.clone(),
+                    (*m, y),
+                    ("sans-serif", 13).into_font().color(&grey),
+                )))
                 .map_err(err)?;
         }
         for (k, line) in panel.lines.iter().enumerate() {
@@ -242,7 +273,9 @@ pub fn profile_svg(panel: &Panel, size: (u32, u32), x_label: &str, length: f64, 
             for (j, run) in runs.into_iter().filter(|r| !r.is_empty()).enumerate() {
                 let series = chart.draw_series(LineSeries::new(run, color.stroke_width(2))).map_err(err)?;
                 if j == 0 {
-                    series.label(line.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    series.label(line.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
                 }
             }
         }
@@ -275,7 +308,8 @@ pub fn overview_svg(title: &str, panels: &[Panel], width: u32, panel_height: u32
     let title_height = 40;
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, (width, title_height + panel_height * n as u32)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut buf, (width, title_height + panel_height * n as u32))
+            .into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let body = root.titled(title, ("sans-serif", 22)).map_err(err)?;
         let areas = body.split_evenly((n, 1));
@@ -293,7 +327,9 @@ mod tests {
 
     #[test]
     fn thinning_keeps_extremes_and_ends() {
-        let pts: Vec<(f64, f64)> = (0..100_000).map(|k| (k as f64, if k == 54_321 { 10.0 } else { (k as f64 * 0.001).sin() })).collect();
+        let pts: Vec<(f64, f64)> = (0..100_000)
+            .map(|k| (k as f64, if k == 54_321 { 10.0 } else { (k as f64 * 0.001).sin() }))
+            .collect();
         let t = thin(&pts, 100);
         assert!(t.len() <= 301, "{}", t.len());
         assert!(t.iter().any(|p| p.1 == 10.0));
@@ -308,7 +344,10 @@ mod tests {
             title: "Motor torque".into(),
             y_label: "T_e [N*m]".into(),
             lines: vec![
-                Line { label: "T_e".into(), points: (0..50).map(|k| (k as f64 * 0.1, (k as f64).sin())).collect() },
+                Line {
+                    label: "T_e".into(),
+                    points: (0..50).map(|k| (k as f64 * 0.1, (k as f64).sin())).collect(),
+                },
                 Line { label: "T_l".into(), points: vec![(0.0, 0.0), (4.9, 0.5)] },
             ],
         };
@@ -321,9 +360,17 @@ mod tests {
 
     #[test]
     fn flat_and_empty_lines_still_draw() {
-        let p = Panel { title: "flat".into(), y_label: "x".into(), lines: vec![Line { label: "x".into(), points: vec![(0.0, 3.0), (1.0, 3.0)] }] };
+        let p = Panel {
+            title: "flat".into(),
+            y_label: "x".into(),
+            lines: vec![Line { label: "x".into(), points: vec![(0.0, 3.0), (1.0, 3.0)] }],
+        };
         assert!(panel_svg(&p, (400, 300)).is_ok());
-        let p = Panel { title: "empty".into(), y_label: "x".into(), lines: vec![Line { label: "x".into(), points: vec![] }] };
+        let p = Panel {
+            title: "empty".into(),
+            y_label: "x".into(),
+            lines: vec![Line { label: "x".into(), points: vec![] }],
+        };
         assert!(panel_svg(&p, (400, 300)).is_ok());
     }
 

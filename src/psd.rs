@@ -127,11 +127,15 @@ fn pick_column(header: &[String], signal: &str) -> Option<usize> {
 
 /// Reads one signal of a `signals.csv`.
 pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
-    let text = std::fs::read_to_string(csv_path).map_err(|e| format!("cannot read `{}`: {e}", csv_path.display()))?;
+    let text = std::fs::read_to_string(csv_path)
+        .map_err(|e| format!("cannot read `{}`: {e}", csv_path.display()))?;
     let mut lines = text.lines();
     let header = split_csv(lines.next().ok_or_else(|| format!("`{}` is empty", csv_path.display()))?);
     if header.first().map(String::as_str) != Some("time_s") {
-        return Err(format!("`{}`: the first column must be `time_s` (an afc signals.csv)", csv_path.display()));
+        return Err(format!(
+            "`{}`: the first column must be `time_s` (an afc signals.csv)",
+            csv_path.display()
+        ));
     }
     let columns = &header[1..];
     let k = pick_column(columns, signal).ok_or_else(|| {
@@ -146,7 +150,12 @@ pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
             "`{}` has no signal `{signal}`; the available signals are: {} (or a full column name, e.g. `{}`)",
             csv_path.display(),
             names.join(", "),
-            columns.iter().find(|c| split_column(c).1 == "pu").or(columns.first()).map(String::as_str).unwrap_or("-")
+            columns
+                .iter()
+                .find(|c| split_column(c).1 == "pu")
+                .or(columns.first())
+                .map(String::as_str)
+                .unwrap_or("-")
         )
     })?;
     let (_, unit) = split_column(&columns[k]);
@@ -168,7 +177,9 @@ pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
             ));
         }
         let num = |s: &str, what: &str| -> Result<f64, String> {
-            s.trim().parse::<f64>().map_err(|_| format!("`{}` row {row} (line {}): {what} `{s}` is not a number", csv_path.display(), row + 1))
+            s.trim().parse::<f64>().map_err(|_| {
+                format!("`{}` row {row} (line {}): {what} `{s}` is not a number", csv_path.display(), row + 1)
+            })
         };
         times.push(num(&fields[0], "time")?);
         values.push(num(&fields[k + 1], &columns[k])?);
@@ -212,7 +223,10 @@ pub fn welch(x: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, String>
         return Err(format!("the segment has {segment_len} samples; it needs at least 8"));
     }
     if segment_len > x.len() {
-        return Err(format!("the segment ({segment_len} samples) is longer than the signal ({} samples)", x.len()));
+        return Err(format!(
+            "the segment ({segment_len} samples) is longer than the signal ({} samples)",
+            x.len()
+        ));
     }
     let hop = segment_len / 2;
     let segments = (x.len() - segment_len) / hop + 1;
@@ -310,7 +324,13 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
     }
     for r in 1..t.len() {
         if !(t[r] > t[r - 1]) {
-            return Err(format!("signals.csv row {} (t = {} s): the times do not increase (row {} has t = {} s)", r + 1, t[r], r, t[r - 1]));
+            return Err(format!(
+                "signals.csv row {} (t = {} s): the times do not increase (row {} has t = {} s)",
+                r + 1,
+                t[r],
+                r,
+                t[r - 1]
+            ));
         }
     }
     // The integrator records t_end even when it is off the grid: a shorter last interval.
@@ -332,12 +352,17 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
         return Err(format!("the window --from {from_v} --to {to_v} is empty: --from must be before --to"));
     }
     if to_v < t_first || from_v > t_last {
-        return Err(format!("the window {from_v} s to {to_v} s is outside the run ({t_first} s to {t_last} s)"));
+        return Err(format!(
+            "the window {from_v} s to {to_v} s is outside the run ({t_first} s to {t_last} s)"
+        ));
     }
     let lo = t[..n].iter().position(|&ti| ti >= from_v - 1e-9 * (t_last - t_first).abs()).unwrap_or(n);
     let hi = t[..n].iter().rposition(|&ti| ti <= to_v + 1e-9 * (t_last - t_first).abs()).unwrap_or(0);
     if hi <= lo || hi - lo + 1 < 16 {
-        return Err(format!("the window {from_v} s to {to_v} s holds {} samples; a spectrum needs at least 16", (hi + 1).saturating_sub(lo)));
+        return Err(format!(
+            "the window {from_v} s to {to_v} s holds {} samples; a spectrum needs at least 16",
+            (hi + 1).saturating_sub(lo)
+        ));
     }
     // The reference interval is the median step, so that one bad row is the one named.
     let mut steps: Vec<f64> = (lo + 1..=hi).map(|r| t[r] - t[r - 1]).collect();
@@ -361,10 +386,25 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
     let dt = (t[hi] - t[lo]) / (hi - lo) as f64;
     for r in lo..=hi {
         if !series.values[r].is_finite() {
-            return Err(format!("signals.csv row {} (t = {} s): `{}` is {}", r + 1, t[r], series.column, series.values[r]));
+            return Err(format!(
+                "signals.csv row {} (t = {} s): `{}` is {}",
+                r + 1,
+                t[r],
+                series.column,
+                series.values[r]
+            ));
         }
     }
-    Ok(Window { from: t[lo], to: t[hi], first_row: lo + 1, last_row: hi + 1, samples: hi - lo + 1, dt, default, dropped_short_end })
+    Ok(Window {
+        from: t[lo],
+        to: t[hi],
+        first_row: lo + 1,
+        last_row: hi + 1,
+        samples: hi - lo + 1,
+        dt,
+        default,
+        dropped_short_end,
+    })
 }
 
 /// Marker frequencies for the plot and the summary.
@@ -415,7 +455,11 @@ impl Psd {
     pub fn csv(&self) -> String {
         let mut s = format!("f [Hz],PSD [{}]\n", self.psd_unit());
         for (f, p) in self.spectrum.freqs.iter().zip(&self.spectrum.psd) {
-            s.push_str(&format!("{},{}\n", crate::results::format_number(*f), crate::results::format_number(*p)));
+            s.push_str(&format!(
+                "{},{}\n",
+                crate::results::format_number(*f),
+                crate::results::format_number(*p)
+            ));
         }
         s
     }
@@ -490,14 +534,21 @@ impl Psd {
             sp.resolution,
             self.parseval_ratio()
         ));
-        r.push_str(&format!("  largest peaks up to {} Hz:\n   f [Hz]     refined [Hz]   PSD [{}]\n", self.max_freq, self.psd_unit()));
+        r.push_str(&format!(
+            "  largest peaks up to {} Hz:\n   f [Hz]     refined [Hz]   PSD [{}]\n",
+            self.max_freq,
+            self.psd_unit()
+        ));
         if self.peaks.is_empty() {
             r.push_str("   (none: the PSD has no local maximum in this range)\n");
         }
         for p in &self.peaks {
             r.push_str(&format!("   {:<10.4} {:<14.4} {:.4e}\n", p.freq, p.freq_refined, p.psd));
         }
-        r.push_str(&format!("  markers: polygon {} Hz; Table 7.2 {:?} Hz", self.markers.polygon_hz, self.markers.thesis_hz));
+        r.push_str(&format!(
+            "  markers: polygon {} Hz; Table 7.2 {:?} Hz",
+            self.markers.polygon_hz, self.markers.thesis_hz
+        ));
         if let Some(m) = &self.markers.model_hz {
             let list: Vec<String> = m.iter().map(|f| format!("{f:.3}")).collect();
             r.push_str(&format!("; model chain modes [{}] Hz", list.join(", ")));
@@ -512,7 +563,10 @@ pub fn analyse(opts: &PsdOptions) -> Result<Psd, String> {
     check_options(opts)?;
     let csv_path = opts.result_dir.join("signals.csv");
     if !csv_path.is_file() {
-        return Err(format!("`{}` does not exist: RESULT_DIR must be an afc result folder (from `afc run` or `afc simulate`)", csv_path.display()));
+        return Err(format!(
+            "`{}` does not exist: RESULT_DIR must be an afc result folder (from `afc run` or `afc simulate`)",
+            csv_path.display()
+        ));
     }
     let series = read_signal(&csv_path, &opts.signal)?;
     analyse_series(opts, series)
@@ -559,13 +613,22 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
     };
     let spectrum = welch(&x, fs, segment_len)?;
     if variance == 0.0 {
-        return Err(format!("`{}` is constant from {} s to {} s: it has no spectrum", series.column, window.from, window.to));
+        return Err(format!(
+            "`{}` is constant from {} s to {} s: it has no spectrum",
+            series.column, window.from, window.to
+        ));
     }
     let peaks = peaks(&spectrum, opts.max_freq, PEAK_COUNT);
     let (model_hz, model_note) = if opts.mark_modes {
         let modes = crate::modes::analyse(&crate::modes::ModesOptions::new("chain"))?;
         let f: Vec<f64> = modes.harmonics(modes.n).into_iter().filter(|f| *f <= opts.max_freq).collect();
-        (Some(f), Some(format!("eigen-analysis of `{}` (afc modes), default parameters, n = {}", modes.system, modes.n)))
+        (
+            Some(f),
+            Some(format!(
+                "eigen-analysis of `{}` (afc modes), default parameters, n = {}",
+                modes.system, modes.n
+            )),
+        )
     } else {
         (None, None)
     };
@@ -579,17 +642,22 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
         variance,
         spectrum,
         peaks,
-        markers: Markers { polygon_hz: opts.polygon_hz, thesis_hz: THESIS_TABLE_7_2_HZ.to_vec(), model_hz, model_note },
+        markers: Markers {
+            polygon_hz: opts.polygon_hz,
+            thesis_hz: THESIS_TABLE_7_2_HZ.to_vec(),
+            model_hz,
+            model_note,
+        },
         max_freq: opts.max_freq,
     })
 }
-
 
 /// The SVG of the PSD on a log scale against frequency up to `psd.max_freq`, with vertical markers
 /// at the polygon frequency, Table 7.2 and (if computed) the model's chain modes.
 pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
     let sp = &psd.spectrum;
-    let pts: Vec<(f64, f64)> = sp.freqs.iter().zip(&sp.psd).filter(|(f, _)| **f <= psd.max_freq).map(|(f, p)| (*f, *p)).collect();
+    let pts: Vec<(f64, f64)> =
+        sp.freqs.iter().zip(&sp.psd).filter(|(f, _)| **f <= psd.max_freq).map(|(f, p)| (*f, *p)).collect();
     let hi = pts.iter().map(|p| p.1).fold(0.0_f64, f64::max);
     let hi = if hi > 0.0 { hi * 3.0 } else { 1.0 };
     let floor = hi * 1e-14;
@@ -616,7 +684,13 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
             .map_err(err)?;
         let fmt = |v: &f64| crate::plot::format_tick(*v);
         // Decades as 1e-4 rather than 1.000e-4.
-        let log_fmt = |v: &f64| if (1e-3..1e5).contains(&v.abs()) { crate::plot::format_tick(*v) } else { format!("{v:e}") };
+        let log_fmt = |v: &f64| {
+            if (1e-3..1e5).contains(&v.abs()) {
+                crate::plot::format_tick(*v)
+            } else {
+                format!("{v:e}")
+            }
+        };
         let y_desc = format!("PSD [{}]", psd.psd_unit());
         chart
             .configure_mesh()
@@ -627,22 +701,37 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(err)?;
-        let mut marker_set = |freqs: &[f64], label: &str, color: RGBColor, width: u32| -> Result<(), String> {
-            let mut first = true;
-            for &f in freqs.iter().filter(|f| **f <= psd.max_freq) {
-                let s = chart.draw_series(LineSeries::new(vec![(f, lo), (f, hi)], color.stroke_width(width))).map_err(err)?;
-                if first {
-                    s.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(width)));
-                    first = false;
+        let mut marker_set =
+            |freqs: &[f64], label: &str, color: RGBColor, width: u32| -> Result<(), String> {
+                let mut first = true;
+                for &f in freqs.iter().filter(|f| **f <= psd.max_freq) {
+                    let s = chart
+                        .draw_series(LineSeries::new(vec![(f, lo), (f, hi)], color.stroke_width(width)))
+                        .map_err(err)?;
+                    if first {
+                        s.label(label).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(width))
+                        });
+                        first = false;
+                    }
                 }
-            }
-            Ok(())
-        };
-        marker_set(&psd.markers.thesis_hz, "chain natural frequencies, thesis Table 7.2", RGBColor(150, 150, 150), 1)?;
+                Ok(())
+            };
+        marker_set(
+            &psd.markers.thesis_hz,
+            "chain natural frequencies, thesis Table 7.2",
+            RGBColor(150, 150, 150),
+            1,
+        )?;
         if let Some(m) = &psd.markers.model_hz {
             marker_set(m, "chain natural frequencies, model (afc modes)", RGBColor(44, 160, 44), 1)?;
         }
-        marker_set(&[psd.markers.polygon_hz], &format!("polygon frequency {} Hz", psd.markers.polygon_hz), RGBColor(214, 39, 40), 2)?;
+        marker_set(
+            &[psd.markers.polygon_hz],
+            &format!("polygon frequency {} Hz", psd.markers.polygon_hz),
+            RGBColor(214, 39, 40),
+            2,
+        )?;
         let color = RGBColor(31, 119, 180);
         chart
             .draw_series(LineSeries::new(pts.iter().map(|&(f, p)| (f, p.max(lo))), color.stroke_width(2)))

@@ -59,7 +59,15 @@ impl Recording {
 }
 
 /// Fills `row` with the recorded signals at one time; `y` is scratch space for the outputs.
-pub fn sample(signals: &[Signal], sys: &dyn System, t: f64, x: &[f64], u: &[f64], y: &mut Vec<f64>, row: &mut [f64]) {
+pub fn sample(
+    signals: &[Signal],
+    sys: &dyn System,
+    t: f64,
+    x: &[f64],
+    u: &[f64],
+    y: &mut Vec<f64>,
+    row: &mut [f64],
+) {
     if signals.iter().any(|s| matches!(s.source, SignalSource::Output(_))) {
         y.resize(sys.output_names().len(), 0.0);
         sys.outputs(t, x, u, y);
@@ -88,7 +96,14 @@ pub struct SignalStats {
 
 /// The statistics of signal `k`, over its finite samples.
 pub fn stats(rec: &Recording, k: usize) -> SignalStats {
-    let mut s = SignalStats { min: f64::NAN, t_min: f64::NAN, max: f64::NAN, t_max: f64::NAN, final_value: f64::NAN, non_finite: 0 };
+    let mut s = SignalStats {
+        min: f64::NAN,
+        t_min: f64::NAN,
+        max: f64::NAN,
+        t_max: f64::NAN,
+        final_value: f64::NAN,
+        non_finite: 0,
+    };
     for r in 0..rec.len() {
         let v = rec.value(r, k);
         if !v.is_finite() {
@@ -198,7 +213,8 @@ impl Profile {
     /// the profile has a base, and the number of element values that fell into it.
     pub fn csv(&self) -> String {
         let s = &self.spec;
-        let unit = |name: &str, u: &str| if u.is_empty() { name.to_string() } else { format!("{name} [{u}]") };
+        let unit =
+            |name: &str, u: &str| if u.is_empty() { name.to_string() } else { format!("{name} [{u}]") };
         let mut out = String::new();
         out.push_str(&csv_field(&unit("x_start", &s.position_unit)));
         out.push(',');
@@ -208,13 +224,25 @@ impl Profile {
         out.push(',');
         out.push_str(&csv_field(&unit(&format!("{} min", s.value_name), &s.value_unit)));
         if s.base.is_some() {
-            let _ = write!(out, ",{},{}", csv_field(&format!("{} max [pu]", s.value_name)), csv_field(&format!("{} min [pu]", s.value_name)));
+            let _ = write!(
+                out,
+                ",{},{}",
+                csv_field(&format!("{} max [pu]", s.value_name)),
+                csv_field(&format!("{} min [pu]", s.value_name))
+            );
         }
         out.push_str(",hits\n");
         let cell = |v: f64| if v.is_finite() { format_number(v) } else { String::new() };
         for b in 0..s.bins {
             let (a, z) = self.bin_range(b);
-            let _ = write!(out, "{},{},{},{}", format_number(a), format_number(z), cell(self.max[b]), cell(self.min[b]));
+            let _ = write!(
+                out,
+                "{},{},{},{}",
+                format_number(a),
+                format_number(z),
+                cell(self.max[b]),
+                cell(self.min[b])
+            );
             if let Some(base) = s.base {
                 let _ = write!(out, ",{},{}", cell(self.max[b] / base), cell(self.min[b] / base));
             }
@@ -335,7 +363,8 @@ pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), Stri
             ));
         }
     }
-    std::fs::create_dir_all(&parent).map_err(|e| format!("cannot create the folder `{}`: {e}", parent.display()))?;
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| format!("cannot create the folder `{}`: {e}", parent.display()))?;
     let stamp = format!(
         "{}-{}",
         std::process::id(),
@@ -424,7 +453,10 @@ mod tests {
             rec.push(t, &[v]);
         }
         let s = stats(&rec, 0);
-        assert_eq!((s.min, s.t_min, s.max, s.t_max, s.final_value, s.non_finite), (-2.0, 3.0, 5.0, 1.0, 0.5, 1));
+        assert_eq!(
+            (s.min, s.t_min, s.max, s.t_max, s.final_value, s.non_finite),
+            (-2.0, 3.0, 5.0, 1.0, 0.5, 1)
+        );
     }
 
     #[test]

@@ -87,7 +87,10 @@ pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
                 .map(|&k| {
                     let s = &p.signals[k];
                     let scale = if spec.per_unit { s.base.unwrap_or(1.0) } else { 1.0 };
-                    Line { label: s.name.clone(), points: rec.column(k).into_iter().map(|(t, v)| (t, v / scale)).collect() }
+                    Line {
+                        label: s.name.clone(),
+                        points: rec.column(k).into_iter().map(|(t, v)| (t, v / scale)).collect(),
+                    }
                 })
                 .collect();
             let unit_of = |k: usize| if spec.per_unit { "pu".to_string() } else { p.signals[k].unit.clone() };
@@ -100,7 +103,8 @@ pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
                     format!("{} [{u}]", p.signals[k].name)
                 }
             } else {
-                let mut units: Vec<String> = spec.signals.iter().map(|&k| unit_of(k)).filter(|u| !u.is_empty()).collect();
+                let mut units: Vec<String> =
+                    spec.signals.iter().map(|&k| unit_of(k)).filter(|u| !u.is_empty()).collect();
                 units.dedup();
                 units.iter().map(|u| format!("[{u}]")).collect::<Vec<_>>().join(", ")
             };
@@ -134,11 +138,16 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
                 return;
             }
             if bar.is_none() && start.elapsed().as_secs_f64() > 1.0 && frac < 0.9 {
-                let mut b = indicatif::ProgressBar::with_draw_target(Some(1000), indicatif::ProgressDrawTarget::hidden())
-                    .with_elapsed(start.elapsed())
-                    .with_position((frac * 1000.0) as u64)
-                    .with_message(label.clone());
-                if let Ok(style) = indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent:>3}% {elapsed} elapsed, eta {eta}") {
+                let mut b = indicatif::ProgressBar::with_draw_target(
+                    Some(1000),
+                    indicatif::ProgressDrawTarget::hidden(),
+                )
+                .with_elapsed(start.elapsed())
+                .with_position((frac * 1000.0) as u64)
+                .with_message(label.clone());
+                if let Ok(style) = indicatif::ProgressStyle::with_template(
+                    "{msg} [{bar:40}] {percent:>3}% {elapsed} elapsed, eta {eta}",
+                ) {
                     b = b.with_style(style.progress_chars("=> "));
                 }
                 b.set_draw_target(indicatif::ProgressDrawTarget::stderr());
@@ -148,7 +157,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
                 b.set_position((frac * 1000.0) as u64);
             }
         };
-        let r = integrate::integrate(&mut *p.system, &p.inputs, &p.x0, &p.settings, &mut record, &mut progress);
+        let r =
+            integrate::integrate(&mut *p.system, &p.inputs, &p.x0, &p.settings, &mut record, &mut progress);
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
@@ -173,8 +183,11 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             }),
         );
     }
-    let events: Vec<serde_json::Value> =
-        outcome.events.iter().map(|e| json!({ "time": e.time, "event": e.index, "description": e.description })).collect();
+    let events: Vec<serde_json::Value> = outcome
+        .events
+        .iter()
+        .map(|e| json!({ "time": e.time, "event": e.index, "description": e.description }))
+        .collect();
     // The ten states that led the most error tests, with their share of all tests.
     let tests: u64 = outcome.step_limiters.iter().map(|l| l.tests).sum();
     let names = p.system.state_names();
@@ -213,12 +226,15 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     });
     let mut summary = summary;
     if !profiles.is_empty() {
-        let map: serde_json::Map<String, serde_json::Value> = profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
+        let map: serde_json::Map<String, serde_json::Value> =
+            profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
         summary["profiles"] = serde_json::Value::Object(map);
     }
     let profile_files: Vec<(String, String, String)> = profiles
         .iter()
-        .map(|pr| -> Result<(String, String, String), String> { Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?)) })
+        .map(|pr| -> Result<(String, String, String), String> {
+            Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?))
+        })
         .collect::<Result<_, _>>()?;
     // Spectra of recorded signals ([[psd]]), from the recording in memory, into `psd_<signal>/`.
     let mut psd_files: Vec<(String, crate::psd::PsdFiles)> = Vec::new();
@@ -233,7 +249,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         };
         let mut options = spec.options.clone();
         options.result_dir = out_dir.clone();
-        let psd = crate::psd::analyse_series(&options, series).map_err(|e| format!("{}: [[psd]] \"{}\": {e}", p.source.origin, s.name))?;
+        let psd = crate::psd::analyse_series(&options, series)
+            .map_err(|e| format!("{}: [[psd]] \"{}\": {e}", p.source.origin, s.name))?;
         let folder = crate::psd::default_folder(&s.name);
         let mut entry = psd.summary();
         entry["folder"] = json!(folder);
@@ -243,17 +260,26 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     if !psd_json.is_empty() {
         summary["psd"] = serde_json::Value::Object(psd_json);
     }
-    let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
+    let summary_text =
+        serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
     let csv = results::csv(&signals, &rec);
     let panels = panels(&p, &rec);
     let copy = scenario_copy(&p);
-    let title = if p.description.is_empty() { p.name.clone() } else { format!("{}: {}", p.name, shorten(&p.description, 90)) };
+    let title = if p.description.is_empty() {
+        p.name.clone()
+    } else {
+        format!("{}: {}", p.name, shorten(&p.description, 90))
+    };
     results::write_atomically(&out_dir, |dir| {
         results::write_file(dir, "signals.csv", &csv)?;
         results::write_file(dir, "scenario.toml", &copy)?;
         for (k, panel) in panels.iter().enumerate() {
             let svg = plot::panel_svg(panel, (900, 420))?;
-            results::write_file(dir, &format!("plots/{:02}_{}.svg", k + 1, results::slug(&panel.title)), &svg)?;
+            results::write_file(
+                dir,
+                &format!("plots/{:02}_{}.svg", k + 1, results::slug(&panel.title)),
+                &svg,
+            )?;
         }
         if !panels.is_empty() {
             let svg = plot::overview_svg(&title, &panels, 1000, 260)?;
@@ -284,9 +310,21 @@ pub fn profile_plot(pr: &results::Profile) -> Result<String, String> {
         })
         .collect();
     let unit = if s.base.is_some() { "pu".to_string() } else { s.value_unit.clone() };
-    let y_label = if unit.is_empty() { format!("largest {}", s.value_name) } else { format!("largest {} [{unit}]", s.value_name) };
-    let panel = Panel { title: s.title.clone(), y_label, lines: vec![Line { label: format!("{} max", s.value_name), points }] };
-    let x_label = if s.position_unit.is_empty() { s.position_name.clone() } else { format!("{} [{}]", s.position_name, s.position_unit) };
+    let y_label = if unit.is_empty() {
+        format!("largest {}", s.value_name)
+    } else {
+        format!("largest {} [{unit}]", s.value_name)
+    };
+    let panel = Panel {
+        title: s.title.clone(),
+        y_label,
+        lines: vec![Line { label: format!("{} max", s.value_name), points }],
+    };
+    let x_label = if s.position_unit.is_empty() {
+        s.position_name.clone()
+    } else {
+        format!("{} [{}]", s.position_name, s.position_unit)
+    };
     plot::profile_svg(&panel, (1000, 420), &x_label, s.length, &s.marks)
 }
 
@@ -328,7 +366,9 @@ pub fn describe(report: &Report) -> String {
         report.outcome.stats.events
     );
     // Verlet's step, when its stability bound made it smaller than the one asked for.
-    if let (Some(h), Some(step), Some("verlet")) = (report.outcome.fixed_step, s["integrator"]["step"].as_f64(), s["integrator"]["method"].as_str()) {
+    if let (Some(h), Some(step), Some("verlet")) =
+        (report.outcome.fixed_step, s["integrator"]["step"].as_f64(), s["integrator"]["method"].as_str())
+    {
         if h < step {
             let bound = report.outcome.stability_bound.unwrap_or(f64::NAN);
             out.push_str(&format!(
@@ -342,9 +382,18 @@ pub fn describe(report: &Report) -> String {
         for (name, v) in sig.iter().take(shown) {
             let unit = v["unit"].as_str().filter(|u| *u != "1").unwrap_or("");
             let f = |k: &str| v[k].as_f64().map_or("-".to_string(), results::format_number);
-            out.push_str(&format!("  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n", f("final"), f("min"), f("max"), f("t_max")));
+            out.push_str(&format!(
+                "  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n",
+                f("final"),
+                f("min"),
+                f("max"),
+                f("t_max")
+            ));
             if let Some(bad) = v["non_finite"].as_u64().filter(|&b| b > 0) {
-                out.push_str(&format!("  {:<16} warning: {bad} samples are not finite (left out of min and max)\n", ""));
+                out.push_str(&format!(
+                    "  {:<16} warning: {bad} samples are not finite (left out of min and max)\n",
+                    ""
+                ));
             }
         }
         if sig.len() > shown {
@@ -364,7 +413,12 @@ pub fn describe(report: &Report) -> String {
 }
 
 /// Loads `afc run`'s scenario, applies the overrides and runs it.
-pub fn run_scenario(name_or_path: &str, overrides: crate::scenario::Overrides, out: Option<&Path>, mode: ProgressMode) -> Result<Report, String> {
+pub fn run_scenario(
+    name_or_path: &str,
+    overrides: crate::scenario::Overrides,
+    out: Option<&Path>,
+    mode: ProgressMode,
+) -> Result<Report, String> {
     let path = crate::scenario::find(name_or_path)?;
     let (file, source) = crate::scenario::load(&path)?;
     let prepared = crate::scenario::prepare(file, source, overrides)?;
@@ -393,7 +447,8 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, Strin
         return Err(format!("the model file `{}` does not exist", args.file.display()));
     }
     let path = std::fs::canonicalize(&args.file).map_err(|e| format!("{}: {e}", args.file.display()))?;
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".to_string());
+    let stem =
+        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".to_string());
     let mut file = ScenarioFile {
         name: Some(stem.clone()),
         description: format!("afc simulate {}", args.file.display()),
@@ -402,23 +457,33 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, Strin
         ..Default::default()
     };
     for text in &args.inputs {
-        let (name, sched) =
-            text.split_once('=').ok_or_else(|| format!("--input `{text}`: expected NAME=t0:v0,t1:v1,... or NAME=VALUE"))?;
+        let (name, sched) = text
+            .split_once('=')
+            .ok_or_else(|| format!("--input `{text}`: expected NAME=t0:v0,t1:v1,... or NAME=VALUE"))?;
         let s = crate::schedule::Schedule::parse_cli(sched).map_err(|e| format!("--input `{text}`: {e}"))?;
         file.inputs.insert(name.trim().to_string(), crate::scenario::schedule_value(&s));
     }
     if let Some(m) = &args.method {
-        file.integrator.method = Some(crate::scenario::MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?);
+        file.integrator.method =
+            Some(crate::scenario::MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?);
     }
     file.integrator.step = args.step;
     file.integrator.rtol = args.rtol;
     file.integrator.atol = args.atol;
     file.record.interval = args.interval;
-    let source = Source { origin: "afc simulate".to_string(), base_dir: PathBuf::from("."), stem, text: String::new() };
+    let source = Source {
+        origin: "afc simulate".to_string(),
+        base_dir: PathBuf::from("."),
+        stem,
+        text: String::new(),
+    };
     let overrides = crate::scenario::Overrides { sets: args.sets.clone(), t_end: None, method: None };
     let mut prepared = crate::scenario::prepare(file, source, overrides)?;
     // The result's scenario.toml is the scenario this command amounts to, overrides merged.
-    prepared.source.text = scenario_text(&prepared.effective, "Written by afc simulate; `afc run` on this file repeats the run.")?;
+    prepared.source.text = scenario_text(
+        &prepared.effective,
+        "Written by afc simulate; `afc run` on this file repeats the run.",
+    )?;
     prepared.overrides = Default::default();
     execute(prepared, args.out.as_deref(), mode)
 }

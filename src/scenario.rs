@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::integrate::{Adaptive, Method, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP};
+use crate::integrate::{
+    Adaptive, Method, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP,
+};
 use crate::schedule::{Inputs, Schedule};
 use crate::system::{self, System};
 
@@ -144,7 +146,9 @@ impl MethodName {
             "adaptive" => Ok(MethodName::Adaptive),
             "rodas" => Ok(MethodName::Rodas),
             "verlet" => Ok(MethodName::Verlet),
-            _ => Err(format!("the method `{text}` is not known; the methods are `rk4`, `verlet`, `adaptive` and `rodas`")),
+            _ => Err(format!(
+                "the method `{text}` is not known; the methods are `rk4`, `verlet`, `adaptive` and `rodas`"
+            )),
         }
     }
 }
@@ -215,9 +219,15 @@ pub struct Source {
 
 /// Reads and parses a scenario file.
 pub fn load(path: &Path) -> Result<(ScenarioFile, Source), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the scenario file: {e}", path.display()))?;
-    let base_dir = path.parent().map(Path::to_path_buf).filter(|p| !p.as_os_str().is_empty()).unwrap_or_else(|| PathBuf::from("."));
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".to_string());
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read the scenario file: {e}", path.display()))?;
+    let base_dir = path
+        .parent()
+        .map(Path::to_path_buf)
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or_else(|| PathBuf::from("."));
+    let stem =
+        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".to_string());
     let source = Source { origin: path.display().to_string(), base_dir, stem, text };
     let file = parse(&source.text, &source.origin)?;
     Ok((file, source))
@@ -344,10 +354,24 @@ impl Prepared {
             .output_names()
             .into_iter()
             .enumerate()
-            .map(|(k, n)| Signal { name: n, unit: units.get(k).cloned().unwrap_or_default(), source: SignalSource::Output(k), base: None })
+            .map(|(k, n)| Signal {
+                name: n,
+                unit: units.get(k).cloned().unwrap_or_default(),
+                source: SignalSource::Output(k),
+                base: None,
+            })
             .collect();
-        let plots = signals.iter().enumerate().map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false }).collect();
-        let effective = ScenarioFile { name: Some(name.to_string()), system: system.name().to_string(), t_end: settings.t_end, ..Default::default() };
+        let plots = signals
+            .iter()
+            .enumerate()
+            .map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false })
+            .collect();
+        let effective = ScenarioFile {
+            name: Some(name.to_string()),
+            system: system.name().to_string(),
+            t_end: settings.t_end,
+            ..Default::default()
+        };
         Prepared {
             name: name.to_string(),
             description: String::new(),
@@ -362,7 +386,12 @@ impl Prepared {
             profiles: Vec::new(),
             psds: Vec::new(),
             effective,
-            source: Source { origin: name.to_string(), base_dir: PathBuf::from("."), stem: name.to_string(), text: String::new() },
+            source: Source {
+                origin: name.to_string(),
+                base_dir: PathBuf::from("."),
+                stem: name.to_string(),
+                text: String::new(),
+            },
             overrides: Overrides::default(),
         }
     }
@@ -398,7 +427,9 @@ pub fn parse_key(key: &str) -> Result<(String, Option<usize>), String> {
                 .strip_suffix(']')
                 .and_then(|k| k.trim().parse::<usize>().ok())
                 .filter(|&k| k >= 1)
-                .ok_or_else(|| format!("`{key}` is not a name or an element like `{}[3]` (indices start at 1)", name.trim()))?;
+                .ok_or_else(|| {
+                format!("`{key}` is not a name or an element like `{}[3]` (indices start at 1)", name.trim())
+            })?;
             Ok((name.trim().to_string(), Some(k)))
         }
     }
@@ -407,7 +438,10 @@ pub fn parse_key(key: &str) -> Result<(String, Option<usize>), String> {
 fn value_text(v: &toml::Value) -> String {
     let s = v.to_string();
     if s.len() > 80 {
-        format!("{}...", &s[..s.char_indices().take_while(|(i, _)| *i < 77).last().map_or(0, |(i, c)| i + c.len_utf8())])
+        format!(
+            "{}...",
+            &s[..s.char_indices().take_while(|(i, _)| *i < 77).last().map_or(0, |(i, c)| i + c.len_utf8())]
+        )
     } else {
         s
     }
@@ -423,7 +457,8 @@ fn number(v: &toml::Value) -> Option<f64> {
 
 /// Turns an `[inputs]` value into a schedule.
 pub fn schedule_of(v: &toml::Value) -> Result<Schedule, String> {
-    const FORM: &str = "expected a number or a list of [time, value] points like [[0.0, 0.0], [20.0, 0.0], [20.0, 77000.0]]";
+    const FORM: &str =
+        "expected a number or a list of [time, value] points like [[0.0, 0.0], [20.0, 0.0], [20.0, 77000.0]]";
     if let Some(x) = number(v) {
         return Schedule::constant(x);
     }
@@ -438,7 +473,13 @@ pub fn schedule_of(v: &toml::Value) -> Result<Schedule, String> {
         };
         match pair {
             (Some(t), Some(x)) => points.push((t, x)),
-            _ => return Err(format!("point {} `{}` is not a [time, value] pair of numbers; {FORM}", k + 1, value_text(item))),
+            _ => {
+                return Err(format!(
+                    "point {} `{}` is not a [time, value] pair of numbers; {FORM}",
+                    k + 1,
+                    value_text(item)
+                ))
+            }
         }
     }
     Schedule::from_points(points)
@@ -449,7 +490,9 @@ pub fn schedule_value(s: &Schedule) -> toml::Value {
     match s {
         Schedule::Constant(v) => toml::Value::Float(*v),
         Schedule::Points(p) => toml::Value::Array(
-            p.iter().map(|(t, v)| toml::Value::Array(vec![toml::Value::Float(*t), toml::Value::Float(*v)])).collect(),
+            p.iter()
+                .map(|(t, v)| toml::Value::Array(vec![toml::Value::Float(*t), toml::Value::Float(*v)]))
+                .collect(),
         ),
     }
 }
@@ -472,7 +515,11 @@ enum SetTarget {
 /// Merges the overrides into the scenario, deciding for each `--set` whether it names a parameter,
 /// an input or a state of `sys`. Returns the parameter keys that came from `--set`, with the
 /// argument as given, so that a later error can name the argument rather than the file.
-fn merge_overrides(file: &mut ScenarioFile, ov: &Overrides, sys: &dyn System) -> Result<BTreeMap<String, String>, String> {
+fn merge_overrides(
+    file: &mut ScenarioFile,
+    ov: &Overrides,
+    sys: &dyn System,
+) -> Result<BTreeMap<String, String>, String> {
     let mut from_cli = BTreeMap::new();
     if let Some(t) = ov.t_end {
         file.t_end = t;
@@ -491,10 +538,13 @@ fn merge_overrides(file: &mut ScenarioFile, ov: &Overrides, sys: &dyn System) ->
     let states = sys.state_names();
     let state_bases: Vec<&str> = states.iter().map(|s| s.split('[').next().unwrap_or(s)).collect();
     for text in &ov.sets {
-        let (lhs, rhs) = text
-            .split_once('=')
-            .ok_or_else(|| format!("--set `{text}`: expected NAME=VALUE, for example `J=40` or `x[3]=0.1`"))?;
-        let value: f64 = rhs.trim().parse().map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
+        let (lhs, rhs) = text.split_once('=').ok_or_else(|| {
+            format!("--set `{text}`: expected NAME=VALUE, for example `J=40` or `x[3]=0.1`")
+        })?;
+        let value: f64 = rhs
+            .trim()
+            .parse()
+            .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
         let (name, _) = parse_key(lhs).map_err(|e| format!("--set `{text}`: {e}"))?;
         let target = if params.contains(&name) {
             SetTarget::Param
@@ -538,7 +588,8 @@ fn merge_overrides(file: &mut ScenarioFile, ov: &Overrides, sys: &dyn System) ->
 pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Result<Prepared, String> {
     let origin = source.origin.clone();
     let mut file = file;
-    let mut sys = system::open(&file.system, &source.base_dir).map_err(|e| format!("{origin}: system = \"{}\": {e}", file.system))?;
+    let mut sys = system::open(&file.system, &source.base_dir)
+        .map_err(|e| format!("{origin}: system = \"{}\": {e}", file.system))?;
     let from_cli = merge_overrides(&mut file, &overrides, &*sys)?;
     let where_param = |key: &str, value: f64| match from_cli.get(key) {
         Some(text) => format!("--set `{text}`"),
@@ -576,7 +627,11 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     for (_, key, pname, index, value) in &sets {
         if let Err(e) = sys.set_param(pname, *index, *value) {
             let also = if from_cli.contains_key(key) {
-                format!("; its inputs are: {}; its states are: {}", list_names(&sys.input_names()), list_names(&sys.state_names()))
+                format!(
+                    "; its inputs are: {}; its states are: {}",
+                    list_names(&sys.input_names()),
+                    list_names(&sys.state_names())
+                )
             } else {
                 String::new()
             };
@@ -597,7 +652,8 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
                 list_names(&input_names)
             ));
         };
-        schedules[k] = schedule_of(v).map_err(|e| format!("{origin}: [inputs] {key} = {}: {e}", value_text(v)))?;
+        schedules[k] =
+            schedule_of(v).map_err(|e| format!("{origin}: [inputs] {key} = {}: {e}", value_text(v)))?;
     }
     let inputs = Inputs::new(schedules);
 
@@ -607,7 +663,8 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     let mut x0 = vec![0.0; n];
     sys.initial_state(&mut x0);
     // By name: a stored state of the conveyor sets all of its 5211 states.
-    let state_index: BTreeMap<&str, usize> = state_names.iter().enumerate().map(|(k, s)| (s.as_str(), k)).collect();
+    let state_index: BTreeMap<&str, usize> =
+        state_names.iter().enumerate().map(|(k, s)| (s.as_str(), k)).collect();
     for (key, &value) in &file.initial {
         let k = state_index.get(key.trim()).copied().ok_or_else(|| {
             let hint = if state_names.iter().any(|s| s.starts_with(&format!("{}[", key.trim()))) {
@@ -625,7 +682,12 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
 
     // The integrator.
     let ig = &file.integrator;
-    for (key, v) in [("step", ig.step), ("max_step", ig.max_step), ("initial_step", ig.initial_step), ("event_tol", ig.event_tol)] {
+    for (key, v) in [
+        ("step", ig.step),
+        ("max_step", ig.max_step),
+        ("initial_step", ig.initial_step),
+        ("event_tol", ig.event_tol),
+    ] {
         if let Some(v) = v {
             positive(&origin, &format!("[integrator] {key}"), v)?;
         }
@@ -660,10 +722,16 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     };
     if let Method::Rk4 { step } | Method::Verlet { step } = method {
         if step > file.t_end {
-            return Err(format!("{origin}: [integrator] step = {step}: the step is longer than t_end = {}", file.t_end));
+            return Err(format!(
+                "{origin}: [integrator] step = {step}: the step is longer than t_end = {}",
+                file.t_end
+            ));
         }
         if file.t_end / step > 1e10 {
-            return Err(format!("{origin}: [integrator] step = {step}: t_end / step = {:e} steps is too many", file.t_end / step));
+            return Err(format!(
+                "{origin}: [integrator] step = {step}: t_end / step = {:e} steps is too many",
+                file.t_end / step
+            ));
         }
     }
     let interval = match file.record.interval {
@@ -702,7 +770,11 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         None => {
             for (k, name) in out_names.iter().enumerate() {
                 let unit = out_units.get(k).cloned().unwrap_or_default();
-                add(&mut signals, "outputs", Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None })?;
+                add(
+                    &mut signals,
+                    "outputs",
+                    Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None },
+                )?;
             }
         }
         Some(list) => {
@@ -715,7 +787,11 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
                     )
                 })?;
                 let unit = out_units.get(k).cloned().unwrap_or_default();
-                add(&mut signals, "outputs", Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None })?;
+                add(
+                    &mut signals,
+                    "outputs",
+                    Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None },
+                )?;
             }
         }
     }
@@ -728,7 +804,11 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
             )
         })?;
         let unit = state_units.get(k).cloned().unwrap_or_default();
-        add(&mut signals, "states", Signal { name: name.clone(), unit, source: SignalSource::State(k), base: None })?;
+        add(
+            &mut signals,
+            "states",
+            Signal { name: name.clone(), unit, source: SignalSource::State(k), base: None },
+        )?;
     }
     for name in &file.record.inputs {
         let k = input_names.iter().position(|o| o == name).ok_or_else(|| {
@@ -739,7 +819,11 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
             )
         })?;
         let unit = input_units.get(k).cloned().unwrap_or_default();
-        add(&mut signals, "inputs", Signal { name: name.clone(), unit, source: SignalSource::Input(k), base: None })?;
+        add(
+            &mut signals,
+            "inputs",
+            Signal { name: name.clone(), unit, source: SignalSource::Input(k), base: None },
+        )?;
     }
     let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
     for (key, &base) in &file.per_unit {
@@ -750,7 +834,9 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
             ));
         };
         if !(base.is_finite() && base != 0.0) {
-            return Err(format!("{origin}: [per_unit] {key} = {base}: a base must be a finite, non-zero number"));
+            return Err(format!(
+                "{origin}: [per_unit] {key} = {base}: a base must be a finite, non-zero number"
+            ));
         }
         s.base = Some(base);
     }
@@ -763,7 +849,11 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         }
     }
     for (p, panel) in file.plots.iter().enumerate() {
-        let what = format!("[[plot]] #{}{}", p + 1, panel.title.as_ref().map(|t| format!(" \"{t}\"")).unwrap_or_default());
+        let what = format!(
+            "[[plot]] #{}{}",
+            p + 1,
+            panel.title.as_ref().map(|t| format!(" \"{t}\"")).unwrap_or_default()
+        );
         if panel.signals.is_empty() {
             return Err(format!("{origin}: {what}: signals = []: a panel needs at least one signal"));
         }
@@ -819,7 +909,13 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
 ///
 /// With `--t-end` shortening the run, a spectrum whose window lies beyond the new end is left out
 /// (with a note on stderr) rather than refused: a short trial run of a scenario should not fail.
-fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &[String], t_end_overridden: bool) -> Result<Vec<PsdSpec>, String> {
+fn check_psds(
+    file: &ScenarioFile,
+    origin: &str,
+    signals: &[Signal],
+    recorded: &[String],
+    t_end_overridden: bool,
+) -> Result<Vec<PsdSpec>, String> {
     let mut out: Vec<PsdSpec> = Vec::new();
     for (p, pf) in file.psds.iter().enumerate() {
         let what = format!("{origin}: [[psd]] #{} \"{}\"", p + 1, pf.signal);
@@ -828,7 +924,11 @@ fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &
             continue;
         }
         let signal = signals.iter().position(|s| s.name == pf.signal).ok_or_else(|| {
-            format!("{what}: signal = \"{}\": not a recorded signal; the recorded signals are: {}", pf.signal, list_names(recorded))
+            format!(
+                "{what}: signal = \"{}\": not a recorded signal; the recorded signals are: {}",
+                pf.signal,
+                list_names(recorded)
+            )
         })?;
         if out.iter().any(|o| o.signal == signal) {
             return Err(format!("{what}: signal = \"{}\": two [[psd]] tables analyse this signal; their results would share a folder", pf.signal));
@@ -836,7 +936,10 @@ fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &
         for (key, v) in [("from", pf.from), ("to", pf.to)] {
             if let Some(v) = v {
                 if !(v.is_finite() && (0.0..=file.t_end).contains(&v)) {
-                    return Err(format!("{what}: {key} = {v}: must be a time in s from 0 to t_end = {}", file.t_end));
+                    return Err(format!(
+                        "{what}: {key} = {v}: must be a time in s from 0 to t_end = {}",
+                        file.t_end
+                    ));
                 }
             }
         }
@@ -870,7 +973,12 @@ fn check_psds(file: &ScenarioFile, origin: &str, signals: &[Signal], recorded: &
 
 /// Checks the `[[profile]]` tables against the system's indexed outputs. With `--t-end` shortening
 /// the run, a profile that would start after the new end is left out (with a note), as a spectrum is.
-fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System, t_end_overridden: bool) -> Result<Vec<ProfileSpec>, String> {
+fn check_profiles(
+    file: &ScenarioFile,
+    origin: &str,
+    sys: &dyn System,
+    t_end_overridden: bool,
+) -> Result<Vec<ProfileSpec>, String> {
     let names = sys.array_output_names();
     let units = sys.array_output_units();
     let sizes = sys.array_output_sizes();
@@ -892,7 +1000,10 @@ fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System, t_end_ove
                 )
             })
         };
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.')) || name.starts_with('.') {
+        if name.is_empty()
+            || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+            || name.starts_with('.')
+        {
             return Err(format!("{what}: name = \"{name}\": a profile name is a file name of letters, digits, `_`, `-` and `.`"));
         }
         if out.iter().any(|o| o.name == name) {
@@ -907,7 +1018,10 @@ fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System, t_end_ove
             ));
         }
         if !(pf.length.is_finite() && pf.length > 0.0) {
-            return Err(format!("{what}: length = {}: must be a positive number (positions range over [0, length))", pf.length));
+            return Err(format!(
+                "{what}: length = {}: must be a positive number (positions range over [0, length))",
+                pf.length
+            ));
         }
         if pf.bins < 1 || pf.bins > MAX_BINS {
             return Err(format!("{what}: bins = {}: must be a whole number from 1 to {MAX_BINS}", pf.bins));
@@ -926,11 +1040,17 @@ fn check_profiles(file: &ScenarioFile, origin: &str, sys: &dyn System, t_end_ove
             continue;
         }
         if from > file.t_end {
-            return Err(format!("{what}: from = {from}: the run ends at t_end = {}, so nothing would be recorded", file.t_end));
+            return Err(format!(
+                "{what}: from = {from}: the run ends at t_end = {}, so nothing would be recorded",
+                file.t_end
+            ));
         }
         for &m in &pf.marks {
             if !(m.is_finite() && (0.0..=pf.length).contains(&m)) {
-                return Err(format!("{what}: marks = [.. {m} ..]: a mark must be a position in [0, length = {}]", pf.length));
+                return Err(format!(
+                    "{what}: marks = [.. {m} ..]: a mark must be a position in [0, length = {}]",
+                    pf.length
+                ));
             }
         }
         if !pf.mark_labels.is_empty() && pf.mark_labels.len() != pf.marks.len() {
@@ -1016,7 +1136,12 @@ pub struct Builtin {
 pub fn builtin() -> Vec<Builtin> {
     let dir = builtin_dir();
     let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect())
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .collect()
+        })
         .unwrap_or_default();
     paths.sort();
     paths

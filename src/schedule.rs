@@ -69,11 +69,17 @@ impl Schedule {
         }
         let mut points = Vec::new();
         for part in text.split(',') {
-            let (t, v) = part
-                .split_once(':')
-                .ok_or_else(|| format!("`{part}` is not a point TIME:VALUE (write for example `0:0,1:0,1:100`)"))?;
-            let t: f64 = t.trim().parse().map_err(|_| format!("the time `{}` in `{part}` is not a number", t.trim()))?;
-            let v: f64 = v.trim().parse().map_err(|_| format!("the value `{}` in `{part}` is not a number", v.trim()))?;
+            let (t, v) = part.split_once(':').ok_or_else(|| {
+                format!("`{part}` is not a point TIME:VALUE (write for example `0:0,1:0,1:100`)")
+            })?;
+            let t: f64 = t
+                .trim()
+                .parse()
+                .map_err(|_| format!("the time `{}` in `{part}` is not a number", t.trim()))?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| format!("the value `{}` in `{part}` is not a number", v.trim()))?;
             points.push((t, v));
         }
         Schedule::from_points(points)
@@ -143,7 +149,11 @@ impl Schedule {
         let mut cuts = vec![a];
         cuts.extend(self.breakpoints().into_iter().filter(|&t| t > a && t < b));
         cuts.push(b);
-        cuts.windows(2).map(|w| 0.5 * (w[1] - w[0]) * (self.value_at(w[0], Side::Right) + self.value_at(w[1], Side::Left))).sum()
+        cuts.windows(2)
+            .map(|w| {
+                0.5 * (w[1] - w[0]) * (self.value_at(w[0], Side::Right) + self.value_at(w[1], Side::Left))
+            })
+            .sum()
     }
 }
 
@@ -244,7 +254,10 @@ mod tests {
     #[test]
     fn parses_the_command_line_form() {
         assert_eq!(Schedule::parse_cli("3.5").unwrap(), Schedule::Constant(3.5));
-        assert_eq!(Schedule::parse_cli("0:0, 1:0,1:2").unwrap(), Schedule::Points(vec![(0.0, 0.0), (1.0, 0.0), (1.0, 2.0)]));
+        assert_eq!(
+            Schedule::parse_cli("0:0, 1:0,1:2").unwrap(),
+            Schedule::Points(vec![(0.0, 0.0), (1.0, 0.0), (1.0, 2.0)])
+        );
         assert!(Schedule::parse_cli("0:0,x:1").unwrap_err().contains("`x`"));
         assert!(Schedule::parse_cli("0-1").is_err());
     }

@@ -89,10 +89,7 @@ pub struct Lu {
 
 #[derive(Clone, Debug)]
 enum Kind {
-    Dense {
-        a: Vec<f64>,
-        piv: Vec<usize>,
-    },
+    Dense { a: Vec<f64>, piv: Vec<usize> },
     Bordered(Box<Bordered>),
 }
 
@@ -206,7 +203,10 @@ impl Lu {
         let mut d_pos = vec![usize::MAX; row_ptr[n]];
         for bi in 0..m {
             let r = perm[nb + bi];
-            let mut cols: Vec<(usize, usize)> = (row_ptr[r]..row_ptr[r + 1]).filter(|&p| inv[col_idx[p]] < nb).map(|p| (inv[col_idx[p]], p)).collect();
+            let mut cols: Vec<(usize, usize)> = (row_ptr[r]..row_ptr[r + 1])
+                .filter(|&p| inv[col_idx[p]] < nb)
+                .map(|p| (inv[col_idx[p]], p))
+                .collect();
             cols.sort_unstable();
             for (j, p) in cols {
                 d_pos[p] = d_col.len();
@@ -406,7 +406,10 @@ impl Bordered {
         self.w1 = col;
         // S = E - D Z, each row of D (sorted columns) restricted to the nonzero range of Z's column.
         for bi in 0..m {
-            let (cols, vals) = (&self.d_col[self.d_ptr[bi]..self.d_ptr[bi + 1]], &self.d_vals[self.d_ptr[bi]..self.d_ptr[bi + 1]]);
+            let (cols, vals) = (
+                &self.d_col[self.d_ptr[bi]..self.d_ptr[bi + 1]],
+                &self.d_vals[self.d_ptr[bi]..self.d_ptr[bi + 1]],
+            );
             for k in 0..m {
                 let (lo, hi) = (self.z_lo[k], self.z_hi[k]);
                 let (a, b) = (cols.partition_point(|&j| j < lo), cols.partition_point(|&j| j < hi));

@@ -128,7 +128,9 @@ fn check_pattern(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), S
         }
         let cols = &col_idx[row_ptr[r]..row_ptr[r + 1]];
         if cols.iter().any(|&c| c >= n) || cols.windows(2).any(|w| w[0] >= w[1]) {
-            return Err(format!("the Jacobian pattern's row {r} has column indices out of range or unsorted"));
+            return Err(format!(
+                "the Jacobian pattern's row {r} has column indices out of range or unsorted"
+            ));
         }
     }
     Ok(())
@@ -160,7 +162,8 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     let mut k6 = vec![0.0; n];
     let mut yn = vec![0.0; n];
     let mut xe = vec![0.0; n];
-    let mut dense = Dense { t0: t, h: 0.0, y0: vec![0.0; n], y1: vec![0.0; n], d2: vec![0.0; n], d3: vec![0.0; n] };
+    let mut dense =
+        Dense { t0: t, h: 0.0, y0: vec![0.0; n], y1: vec![0.0; n], d2: vec![0.0; n], d3: vec![0.0; n] };
 
     core.g(G::Prev, t, Side::Right, &x);
     core.record_until(t, &x, tol_t, &mut |_, _| {});
@@ -206,7 +209,8 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
 
     while t < t_end - tol_t {
         let (hit_stop, t_stop);
-        (h, hit_stop, t_stop) = clip_step(core, t, h, t_end, tol_t, "the stiff method's step", "too discontinuous", rtol, atol)?;
+        (h, hit_stop, t_stop) =
+            clip_step(core, t, h, t_end, tol_t, "the stiff method's step", "too discontinuous", rtol, atol)?;
         if need_jac {
             core.f(t, Side::Right, &x, &mut f0);
             core.inputs.eval(t, Side::Right, &mut u_in);
@@ -345,7 +349,14 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         need_jac = true;
         core.g(G::New, t1, Side::Left, &yn);
         if core.detect() {
-            let t_star = locate_and_apply(core, t, t1, &|tc: f64, out: &mut [f64]| dense.eval(tc, out), &mut xe, tol_t)?;
+            let t_star = locate_and_apply(
+                core,
+                t,
+                t1,
+                &|tc: f64, out: &mut [f64]| dense.eval(tc, out),
+                &mut xe,
+                tol_t,
+            )?;
             std::mem::swap(&mut x, &mut xe);
             t = t_star;
             h = h_new.min(max_step);

@@ -88,7 +88,12 @@ pub fn runs_of(file: &SweepFile) -> Vec<RunSpec> {
             }
             out
         }
-        Mode::Each => keys.iter().flat_map(|(name, vals)| vals.iter().map(move |v| RunSpec { values: vec![((*name).clone(), *v)] })).collect(),
+        Mode::Each => keys
+            .iter()
+            .flat_map(|(name, vals)| {
+                vals.iter().map(move |v| RunSpec { values: vec![((*name).clone(), *v)] })
+            })
+            .collect(),
     }
 }
 
@@ -98,8 +103,10 @@ fn format_value(v: f64) -> String {
 
 /// Reads and checks a sweep file.
 pub fn load(path: &Path) -> Result<SweepFile, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read the sweep file: {e}", path.display()))?;
-    let file: SweepFile = toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read the sweep file: {e}", path.display()))?;
+    let file: SweepFile =
+        toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
     let origin = path.display();
     if file.values.is_empty() {
         return Err(format!("{origin}: [values] is empty: name at least one parameter and its values"));
@@ -112,7 +119,9 @@ pub fn load(path: &Path) -> Result<SweepFile, String> {
             return Err(format!("{origin}: [values] \"{name}\": {v} is not a finite number"));
         }
         if file.set.iter().any(|s| s.split('=').next().map(str::trim) == Some(name.as_str())) {
-            return Err(format!("{origin}: [values] \"{name}\" is also fixed in `set`; name it in one place"));
+            return Err(format!(
+                "{origin}: [values] \"{name}\" is also fixed in `set`; name it in one place"
+            ));
         }
     }
     if file.metrics.is_empty() {
@@ -136,20 +145,32 @@ pub struct SweepReport {
 pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<SweepReport, String> {
     let file = load(path)?;
     let origin = path.display().to_string();
-    let base_dir = path.parent().filter(|p| !p.as_os_str().is_empty()).map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let base_dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
     let scenario_path = {
         let p = base_dir.join(&file.scenario);
         if file.scenario.ends_with(".toml") && p.is_file() {
             p
         } else {
-            scenario::find(&file.scenario).map_err(|e| format!("{origin}: scenario = \"{}\": {e}", file.scenario))?
+            scenario::find(&file.scenario)
+                .map_err(|e| format!("{origin}: scenario = \"{}\": {e}", file.scenario))?
         }
     };
-    let name = file.name.clone().unwrap_or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into()));
+    let name = file.name.clone().unwrap_or_else(|| {
+        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into())
+    });
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| run::default_out_dir(&name));
     let specs = runs_of(&file);
     let overrides_of = |r: &RunSpec| Overrides {
-        sets: file.set.iter().cloned().chain(r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v)))).collect(),
+        sets: file
+            .set
+            .iter()
+            .cloned()
+            .chain(r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))))
+            .collect(),
         t_end: file.t_end,
         method: file.method.clone(),
     };
@@ -157,7 +178,8 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     // Check every run before any starts: names, values and metrics.
     for (k, r) in specs.iter().enumerate() {
         let (sf, source) = scenario::load(&scenario_path)?;
-        let prepared = scenario::prepare(sf, source, overrides_of(r)).map_err(|e| format!("{origin}: run {} ({}): {e}", k + 1, describe_run(r)))?;
+        let prepared = scenario::prepare(sf, source, overrides_of(r))
+            .map_err(|e| format!("{origin}: run {} ({}): {e}", k + 1, describe_run(r)))?;
         if k == 0 {
             for m in &file.metrics {
                 if !prepared.signals.iter().any(|s| &s.name == m) {
@@ -172,8 +194,13 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         }
     }
 
-    let jobs = jobs.or(Some(file.jobs).filter(|j| *j > 0)).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
+    let jobs = jobs
+        .or(Some(file.jobs).filter(|j| *j > 0))
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let total = specs.len();
@@ -185,10 +212,20 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                 .enumerate()
                 .map(|(k, r)| {
                     let run_dir = dir.join("runs").join(format!("{:03}", k + 1));
-                    let report = run::run_scenario(&scenario_path.display().to_string(), overrides_of(r), Some(&run_dir), ProgressMode::Hidden)
-                        .map_err(|e| format!("run {} ({}): {e}", k + 1, describe_run(r)))?;
+                    let report = run::run_scenario(
+                        &scenario_path.display().to_string(),
+                        overrides_of(r),
+                        Some(&run_dir),
+                        ProgressMode::Hidden,
+                    )
+                    .map_err(|e| format!("run {} ({}): {e}", k + 1, describe_run(r)))?;
                     let n = done.fetch_add(1, Ordering::SeqCst) + 1;
-                    eprintln!("  [{n}/{total}] run {:03} ({}) in {:.2} s", k + 1, describe_run(r), report.wall_time);
+                    eprintln!(
+                        "  [{n}/{total}] run {:03} ({}) in {:.2} s",
+                        k + 1,
+                        describe_run(r),
+                        report.wall_time
+                    );
                     let mut s = report.summary;
                     s["wall_time_s"] = json!(report.wall_time);
                     Ok(s)
@@ -239,7 +276,10 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
     let mut header: Vec<String> = vec!["run".into()];
     header.extend(file.values.keys().cloned());
     for m in &file.metrics {
-        let unit = rows.first().and_then(|(_, s)| s["signals"][m]["unit"].as_str().map(str::to_string)).unwrap_or_default();
+        let unit = rows
+            .first()
+            .and_then(|(_, s)| s["signals"][m]["unit"].as_str().map(str::to_string))
+            .unwrap_or_default();
         for what in ["max", "t_max", "min", "final"] {
             let u = if what == "t_max" { "s".to_string() } else { unit.clone() };
             header.push(format!("{m} {what} [{u}]"));
@@ -253,7 +293,9 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
         let mut f: Vec<String> = vec![format!("{:03}", k + 1)];
         for key in file.values.keys() {
             // A key the mode does not vary in this run (mode = "each") is at the scenario's value: empty.
-            f.push(r.values.iter().find(|(n, _)| n == key).map(|(_, v)| format_value(*v)).unwrap_or_default());
+            f.push(
+                r.values.iter().find(|(n, _)| n == key).map(|(_, v)| format_value(*v)).unwrap_or_default(),
+            );
         }
         for m in &file.metrics {
             for what in ["max", "t_max", "min", "final"] {

@@ -101,7 +101,12 @@ pub trait System {
 
 /// Expands per-state names over array sizes into one name per state slot, placed at the layout's
 /// offsets. `sizes[s]` is `None` for a scalar state and the array length otherwise.
-fn expand_states(names: &[(String, String)], sizes: &[Option<usize>], offsets: &[usize], n: usize) -> (Vec<String>, Vec<String>) {
+fn expand_states(
+    names: &[(String, String)],
+    sizes: &[Option<usize>],
+    offsets: &[usize],
+    n: usize,
+) -> (Vec<String>, Vec<String>) {
     let mut out_names = vec![String::new(); n];
     let mut out_units = vec![String::new(); n];
     for (s, ((name, unit), size)) in names.iter().zip(sizes).enumerate() {
@@ -137,7 +142,8 @@ impl Compiled {
 
     fn state_layout(&self) -> (Vec<String>, Vec<String>) {
         let (offsets, n) = self.0.layout();
-        let names: Vec<(String, String)> = self.0.states().iter().map(|s| (s.name.to_string(), s.unit.to_string())).collect();
+        let names: Vec<(String, String)> =
+            self.0.states().iter().map(|s| (s.name.to_string(), s.unit.to_string())).collect();
         let sizes: Vec<Option<usize>> = self
             .0
             .states()
@@ -277,8 +283,10 @@ impl Loaded {
     fn state_layout(&self) -> (Vec<String>, Vec<String>) {
         let (offsets, n) = self.model.layout(&self.params);
         let m = &self.model.model;
-        let names: Vec<(String, String)> = m.states.iter().map(|s| (s.name.clone(), s.unit.clone())).collect();
-        let sizes: Vec<Option<usize>> = m.states.iter().map(|s| s.size.map(|p| m.size_of(&self.params.scalars, p))).collect();
+        let names: Vec<(String, String)> =
+            m.states.iter().map(|s| (s.name.clone(), s.unit.clone())).collect();
+        let sizes: Vec<Option<usize>> =
+            m.states.iter().map(|s| s.size.map(|p| m.size_of(&self.params.scalars, p))).collect();
         expand_states(&names, &sizes, &offsets, n)
     }
 }
@@ -358,7 +366,9 @@ impl System for Loaded {
         self.model.model.array_outputs.iter().map(|o| o.unit.clone()).collect()
     }
     fn array_output_sizes(&self) -> Vec<usize> {
-        (0..self.model.model.array_outputs.len()).map(|k| self.model.array_output_len(k, &self.params)).collect()
+        (0..self.model.model.array_outputs.len())
+            .map(|k| self.model.array_output_len(k, &self.params))
+            .collect()
     }
     fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.model.array_output(k, t, x, u, &self.params, y)

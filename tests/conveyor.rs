@@ -27,7 +27,6 @@ const H_FLIT: f64 = 1.5;
 const ETA_L: f64 = 0.95;
 const F_CB: f64 = 0.02;
 
-
 fn model(name: &str, sets: &[(&str, f64)]) -> Box<dyn Model> {
     let mut m = generated::by_name(name).unwrap_or_else(|| panic!("`{name}` is compiled into `generated`"));
     for (k, v) in sets {
@@ -43,7 +42,11 @@ fn coupled(sets: &[(&str, f64)]) -> Option<Box<dyn Model>> {
 }
 
 fn offset(m: &dyn Model, state: &str) -> usize {
-    let k = m.states().iter().position(|s| s.name == state).unwrap_or_else(|| panic!("{}: no state {state}", m.name()));
+    let k = m
+        .states()
+        .iter()
+        .position(|s| s.name == state)
+        .unwrap_or_else(|| panic!("{}: no state {state}", m.name()));
     m.layout().0[k]
 }
 
@@ -60,8 +63,6 @@ fn output(m: &dyn Model, t: f64, x: &[f64], u: &[f64], name: &str) -> f64 {
 fn defaults(m: &dyn Model) -> Vec<f64> {
     m.inputs().iter().map(|i| i.default).collect()
 }
-
-
 
 /// (a) At rest, pretensioned, with the sprockets still and no gradient, the chain is in equilibrium:
 /// every link tension is k*delta = F_pre (checked on the state), every acceleration is zero, no tooth
@@ -93,10 +94,20 @@ fn chain_at_rest_keeps_its_pretension() {
         for i in 0..n {
             assert_eq!(dx[ox + i], 0.0, "element {i} at rest");
             let xg = (i as f64 * l + x[ox + i]).rem_euclid(l_chain());
-            let d = if xg < L_AFC { 1.0 } else if xg >= L_AFC + lw && xg < l_chain() - lw { -1.0 } else { 0.0 };
+            let d = if xg < L_AFC {
+                1.0
+            } else if xg >= L_AFC + lw && xg < l_chain() - lw {
+                -1.0
+            } else {
+                0.0
+            };
             // The springs are in equilibrium at the uniform pretension, so only gravity accelerates.
             let a = d * G * sin_a;
-            assert!(close(dx[ov + i], a, 1e-6, 1e-9), "element {i}: acceleration {} vs gravity {a}", dx[ov + i]);
+            assert!(
+                close(dx[ov + i], a, 1e-6, 1e-9),
+                "element {i}: acceleration {} vs gravity {a}",
+                dx[ov + i]
+            );
             momentum_rate += M * dx[ov + i];
         }
         assert!(momentum_rate.abs() < 1e-9, "gradient {grad}: chain momentum changes at {momentum_rate}");
@@ -114,7 +125,6 @@ fn chain_at_rest_keeps_its_pretension() {
     }
 }
 
-
 /// (b) The sprocket torques are (PCD/2)*sum(F_t)/eta_sp with the tooth forces computed here from the
 /// state; each element's acceleration is (T_i - T_{i-1} + F_t + gravity - friction)/m, all computed here.
 #[test]
@@ -125,7 +135,8 @@ fn sprocket_torque_is_the_sum_of_the_tooth_forces() {
     let (ox, ov) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"));
     for _ in 0..5 {
         let (xe, ve, theta) = engaged_state(n, &mut rng);
-        let (w_mg, w_tg) = (0.5 / (PCD / 2.0) + rng.range(-0.1, 0.1), 0.5 / (PCD / 2.0) + rng.range(-0.1, 0.1));
+        let (w_mg, w_tg) =
+            (0.5 / (PCD / 2.0) + rng.range(-0.1, 0.1), 0.5 / (PCD / 2.0) + rng.range(-0.1, 0.1));
         let th_tg = theta + rng.range(-1e-4, 1e-4);
         let mut x = vec![0.0; m.n_states()];
         x[ox..ox + n].copy_from_slice(&xe);
@@ -138,13 +149,24 @@ fn sprocket_torque_is_the_sum_of_the_tooth_forces() {
         let (fm, ft) = tooth_forces(&xe, &ve, theta, w_mg, th_tg, w_tg);
         let engaged_mg = fm.iter().filter(|f| **f != 0.0).count();
         let engaged_tg = ft.iter().filter(|f| **f != 0.0).count();
-        assert!(engaged_mg == 1 && engaged_tg == 1, "one element in each wrap: {engaged_mg} MG, {engaged_tg} TG");
+        assert!(
+            engaged_mg == 1 && engaged_tg == 1,
+            "one element in each wrap: {engaged_mg} MG, {engaged_tg} TG"
+        );
         let (sm, st): (f64, f64) = (fm.iter().sum(), ft.iter().sum());
         let t_mg = output(m.as_ref(), 0.0, &x, &u, "T_sp_MG");
         let t_tg = output(m.as_ref(), 0.0, &x, &u, "T_sp_TG");
         println!("F_t MG {sm:.1} N -> T_sp_MG {t_mg:.1} N m; F_t TG {st:.1} N -> T_sp_TG {t_tg:.1} N m");
-        assert!(close(t_mg, PCD / 2.0 * sm / ETA_SP, 1e-12, 1e-9), "T_sp_MG {t_mg} vs {}", PCD / 2.0 * sm / ETA_SP);
-        assert!(close(t_tg, PCD / 2.0 * st / ETA_SP, 1e-12, 1e-9), "T_sp_TG {t_tg} vs {}", PCD / 2.0 * st / ETA_SP);
+        assert!(
+            close(t_mg, PCD / 2.0 * sm / ETA_SP, 1e-12, 1e-9),
+            "T_sp_MG {t_mg} vs {}",
+            PCD / 2.0 * sm / ETA_SP
+        );
+        assert!(
+            close(t_tg, PCD / 2.0 * st / ETA_SP, 1e-12, 1e-9),
+            "T_sp_TG {t_tg} vs {}",
+            PCD / 2.0 * st / ETA_SP
+        );
         // Every element's equation of motion.
         let mut dx = vec![0.0; m.n_states()];
         m.rhs(0.0, &x, &u, &mut dx);
@@ -152,14 +174,25 @@ fn sprocket_torque_is_the_sum_of_the_tooth_forces() {
         let tension = |i: usize| {
             let j = (i + 1) % n;
             let e = xe[j] - xe[i] + if i == n - 1 { n as f64 * delta } else { 0.0 };
-            if e >= 0.0 { K * e + C * (ve[j] - ve[i]) } else { 0.0 }
+            if e >= 0.0 {
+                K * e + C * (ve[j] - ve[i])
+            } else {
+                0.0
+            }
         };
         let (sin_a, cos_a) = (GRAD / (1.0 + GRAD * GRAD).sqrt(), 1.0 / (1.0 + GRAD * GRAD).sqrt());
         let (l, lw, lc) = (l_chain() / n as f64, l_w(), l_chain());
         for i in 0..n {
             let xg = (i as f64 * l + xe[i]).rem_euclid(lc);
-            let d: f64 = if xg < L_AFC { 1.0 } else if xg >= L_AFC + lw && xg < lc - lw { -1.0 } else { 0.0 };
-            let f = tension(i) - tension((i + n - 1) % n) + fm[i] + ft[i] + d * M * G * sin_a - d.abs() * MU_C * M * G * cos_a * (ve[i] / V_EPS).tanh();
+            let d: f64 = if xg < L_AFC {
+                1.0
+            } else if xg >= L_AFC + lw && xg < lc - lw {
+                -1.0
+            } else {
+                0.0
+            };
+            let f = tension(i) - tension((i + n - 1) % n) + fm[i] + ft[i] + d * M * G * sin_a
+                - d.abs() * MU_C * M * G * cos_a * (ve[i] / V_EPS).tanh();
             assert!(close(dx[ov + i], f / M, 1e-9, 1e-6), "element {i}: {} vs {}", dx[ov + i], f / M);
             assert_eq!(dx[ox + i], ve[i]);
         }
@@ -178,7 +211,8 @@ fn coupled_conveyor_splits_the_mg_torque_between_two_drives() {
     let (ox, ov) = (offset(m.as_ref(), "chain.x"), offset(m.as_ref(), "chain.v"));
     let (oth_mg, oth_tg) = (offset(m.as_ref(), "theta_MG"), offset(m.as_ref(), "theta_TG"));
     let (owt_mg, owt_tg) = (offset(m.as_ref(), "mg.fc.theta_t") + 1, offset(m.as_ref(), "tg.fc.theta_t") + 1);
-    let (owm_mg, owm_tg) = (offset(m.as_ref(), "mg.motor.theta_m") + 1, offset(m.as_ref(), "tg.motor.theta_m") + 1);
+    let (owm_mg, owm_tg) =
+        (offset(m.as_ref(), "mg.motor.theta_m") + 1, offset(m.as_ref(), "tg.motor.theta_m") + 1);
     assert_eq!(m.states()[m.states().iter().position(|s| s.name == "mg.fc.w_t").unwrap()].name, "mg.fc.w_t");
     let n_gb = 30.14;
     let j_out = |share: f64| 5.0 + 1.33 + share * 182.0 / (n_gb * n_gb);
@@ -239,7 +273,9 @@ fn jacobians_match_central_differences() {
         let pre = if name == "chain_sprocket" { "" } else { "chain." };
         let sets = [(format!("{pre}n"), N_RED as f64)];
         let sets: Vec<(&str, f64)> = sets.iter().map(|(k, v)| (k.as_str(), *v)).collect();
-        let Some(mut m) = (if pre.is_empty() { Some(model(name, &sets)) } else { coupled(&sets) }) else { continue };
+        let Some(mut m) = (if pre.is_empty() { Some(model(name, &sets)) } else { coupled(&sets) }) else {
+            continue;
+        };
         // The loading terms too: a jam group, a blockage group, loads on every element (one of them
         // on the MG wrap, discharging) and the shearer at element 9.
         for i in [10usize, 11] {
@@ -249,7 +285,11 @@ fn jacobians_match_central_differences() {
             m.set(&format!("{pre}blk"), Some(i), 1.0).unwrap();
         }
         let n = N_RED;
-        let (ox, ov, om) = (offset(m.as_ref(), &format!("{pre}x")), offset(m.as_ref(), &format!("{pre}v")), offset(m.as_ref(), &format!("{pre}m_load")));
+        let (ox, ov, om) = (
+            offset(m.as_ref(), &format!("{pre}x")),
+            offset(m.as_ref(), &format!("{pre}v")),
+            offset(m.as_ref(), &format!("{pre}m_load")),
+        );
         let mut x = vec![0.0; m.n_states()];
         m.initial_state(&mut x);
         let (xe, ve, theta) = engaged_state(n, &mut rng);
@@ -290,7 +330,8 @@ fn jacobians_match_central_differences() {
                 dense[r * ns + col_idx[k]] = values[k];
             }
         }
-        let row_scale: Vec<f64> = (0..ns).map(|r| (0..ns).map(|c| dense[r * ns + c].abs()).fold(0.0, f64::max)).collect();
+        let row_scale: Vec<f64> =
+            (0..ns).map(|r| (0..ns).map(|c| dense[r * ns + c].abs()).fold(0.0, f64::max)).collect();
         let (mut fp, mut fm) = (vec![0.0; ns], vec![0.0; ns]);
         for c in 0..ns {
             let h = 1e-7 * x[c].abs().max(1e-3);
@@ -301,7 +342,11 @@ fn jacobians_match_central_differences() {
             m.rhs(0.3, &xm, &u, &mut fm);
             for r in 0..ns {
                 let fd = (fp[r] - fm[r]) / (2.0 * h);
-                assert!(close(fd, dense[r * ns + c], 1e-5, 1e-6 * row_scale[r] + 1e-9), "{name}: d der({r})/d x({c}): finite difference {fd:e}, generated {:e}", dense[r * ns + c]);
+                assert!(
+                    close(fd, dense[r * ns + c], 1e-5, 1e-6 * row_scale[r] + 1e-9),
+                    "{name}: d der({r})/d x({c}): finite difference {fd:e}, generated {:e}",
+                    dense[r * ns + c]
+                );
             }
         }
     }
@@ -361,7 +406,13 @@ fn chain_power_balance() {
         let mut p_ext = 0.0;
         for i in 0..n {
             let xg = (i as f64 * l + xe[i]).rem_euclid(lc);
-            let d: f64 = if xg < L_AFC { 1.0 } else if xg >= L_AFC + lw && xg < lc - lw { -1.0 } else { 0.0 };
+            let d: f64 = if xg < L_AFC {
+                1.0
+            } else if xg >= L_AFC + lw && xg < lc - lw {
+                -1.0
+            } else {
+                0.0
+            };
             let mu_l = if xg < L_AFC { MU_COAL } else { MU_CB };
             let m_l = mass(i) - M;
             let f_f = d.abs() * (MU_C * M + mu_l * m_l) * G * cos_a * (ve[i] / V_EPS).tanh();
@@ -369,9 +420,14 @@ fn chain_power_balance() {
             p_ext += ve[i] * (fm[i] + ft[i] + d * mass(i) * G * sin_a - f_f + f_ext);
         }
         let want = p_ext - damp;
-        println!("trial {trial}: {slack} slack links, dE/dt {de:.3} W, external {p_ext:.3} W, dampers {damp:.3} W");
+        println!(
+            "trial {trial}: {slack} slack links, dE/dt {de:.3} W, external {p_ext:.3} W, dampers {damp:.3} W"
+        );
         assert!(trial % 2 == 1 || slack >= 2, "links 10 and 30 are slack");
-        assert!(close(de, want, 1e-9, 1e-6 * p_ext.abs().max(1.0)), "dE/dt {de} vs external - damper power {want}");
+        assert!(
+            close(de, want, 1e-9, 1e-6 * p_ext.abs().max(1.0)),
+            "dE/dt {de} vs external - damper power {want}"
+        );
     }
 }
 
@@ -403,15 +459,25 @@ fn loading_conserves_the_mass_cut() {
         let u = inputs(m.as_ref(), &[("v_sh", v_sh)]);
         let (dt, steps) = (1e-5, 200_000);
         let l = l_chain() / n as f64;
-        let nearest = (0..n).min_by(|a, b| ((*a as f64 * l - 105.0).abs()).total_cmp(&(*b as f64 * l - 105.0).abs())).unwrap();
-        assert!((nearest as f64 * l - 105.0).abs() + v_sh.abs() * dt * (steps as f64) < l / 2.0, "the shearer stays nearest one element");
+        let nearest = (0..n)
+            .min_by(|a, b| ((*a as f64 * l - 105.0).abs()).total_cmp(&(*b as f64 * l - 105.0).abs()))
+            .unwrap();
+        assert!(
+            (nearest as f64 * l - 105.0).abs() + v_sh.abs() * dt * (steps as f64) < l / 2.0,
+            "the shearer stays nearest one element"
+        );
         for k in 0..steps {
             x = rk4_step(m.as_ref(), k as f64 * dt, &x, &|_| u.clone(), dt);
         }
         let t = dt * steps as f64;
         let r = shearing_rate(v_sh);
         let y = outputs(m.as_ref(), t, &x, &u);
-        println!("v_sh {v_sh} m/s: rate {:.2} kg/s (analytic {r:.2}), loaded {:.3} kg in {t} s (analytic {:.3})", y("r_load"), y("M_load"), r * t);
+        println!(
+            "v_sh {v_sh} m/s: rate {:.2} kg/s (analytic {r:.2}), loaded {:.3} kg in {t} s (analytic {:.3})",
+            y("r_load"),
+            y("M_load"),
+            r * t
+        );
         assert!(close(y("r_load"), r, 1e-12, 0.0));
         assert!(close(y("M_load"), r * t, 1e-10, 0.0), "loaded {} vs {}", y("M_load"), r * t);
         assert!(close(x[om + nearest], r * t, 1e-10, 0.0), "element {} carries it all", nearest + 1);
@@ -430,7 +496,15 @@ fn loading_conserves_the_mass_cut() {
 #[test]
 fn discharge_keeps_the_carry_back_fraction() {
     let n = N_RED;
-    let sets = [("n", n as f64), ("grad", 0.0), ("mu_c", 0.0), ("mu_coal", 0.0), ("mu_cb", 0.0), ("k_t", 0.0), ("c_t", 0.0)];
+    let sets = [
+        ("n", n as f64),
+        ("grad", 0.0),
+        ("mu_c", 0.0),
+        ("mu_coal", 0.0),
+        ("mu_cb", 0.0),
+        ("k_t", 0.0),
+        ("c_t", 0.0),
+    ];
     let m = model("chain_sprocket", &sets);
     let (ox, ov, om) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"), offset(m.as_ref(), "m_load"));
     let (l, delta) = (l_chain() / n as f64, F_PRE / K);
@@ -456,7 +530,10 @@ fn discharge_keeps_the_carry_back_fraction() {
             x = rk4_step(m.as_ref(), k as f64 * dt, &x, &|_| u.clone(), dt);
         }
         let kept = x[om + j] / 100.0;
-        println!("v0 {v0} m/s: element 20 keeps {kept:.6} of its load after the MG wrap (f_cb {F_CB}); speed {}", x[ov + j]);
+        println!(
+            "v0 {v0} m/s: element 20 keeps {kept:.6} of its load after the MG wrap (f_cb {F_CB}); speed {}",
+            x[ov + j]
+        );
         assert!(close(x[ov + j], v0, 1e-6, 0.0), "the free chain keeps its speed");
         assert!(close(kept, F_CB, 2e-4, 0.0), "kept {kept} vs f_cb {F_CB}");
         for i in (0..n).filter(|&i| i != j) {
@@ -498,7 +575,12 @@ fn loading_momentum_matches_the_hand_derivation() {
         for b in [5usize, 6] {
             m.set("blk", Some(b), 1.0).unwrap();
         }
-        let (ox, ov, om, osh) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"), offset(m.as_ref(), "m_load"), offset(m.as_ref(), "X_sh"));
+        let (ox, ov, om, osh) = (
+            offset(m.as_ref(), "x"),
+            offset(m.as_ref(), "v"),
+            offset(m.as_ref(), "m_load"),
+            offset(m.as_ref(), "X_sh"),
+        );
         let (l, delta) = (l_chain() / n as f64, F_PRE / K);
         let mut x = vec![0.0; m.n_states()];
         m.initial_state(&mut x);
@@ -540,7 +622,12 @@ fn loading_momentum_matches_the_hand_derivation() {
                 }
                 assert!(close(dx[om + i], dm, 1e-12, 0.0), "element {}: dm/dt {} vs {dm}", i + 1, dx[om + i]);
                 let want = base[ov + i] + f / mass(i);
-                assert!(close(dx[ov + i], want, 1e-12, 1e-12), "element {}: dv/dt {} vs {want}", i + 1, dx[ov + i]);
+                assert!(
+                    close(dx[ov + i], want, 1e-12, 1e-12),
+                    "element {}: dv/dt {} vs {want}",
+                    i + 1,
+                    dx[ov + i]
+                );
                 p_rate += mass(i) * dx[ov + i] + vi * dx[om + i];
             }
             if free {
@@ -594,7 +681,11 @@ fn jam_mass_adds_inertia_and_friction() {
     let tension = |i: usize| {
         let k = (i + 1) % n;
         let e = x[ox + k] - x[ox + i] + if i == n - 1 { n as f64 * delta } else { 0.0 };
-        if e >= 0.0 { K * e + C * (x[ov + k] - x[ov + i]) } else { 0.0 }
+        if e >= 0.0 {
+            K * e + C * (x[ov + k] - x[ov + i])
+        } else {
+            0.0
+        }
     };
     let (sin_a, cos_a) = (GRAD / (1.0 + GRAD * GRAD).sqrt(), 1.0 / (1.0 + GRAD * GRAD).sqrt());
     for i in 0..n {
@@ -603,11 +694,31 @@ fn jam_mass_adds_inertia_and_friction() {
             assert!(xg < L_AFC - 1.0, "element {} on the top race: X = {xg}", i + 1);
             let (ml, vi) = (x[om + i], x[ov + i]);
             let mass = M + ml + m_jam;
-            let f = tension(i) - tension((i + n - 1) % n) + mass * G * sin_a - (MU_C * M + MU_COAL * (ml + m_jam)) * G * cos_a * (vi / V_EPS).tanh();
-            println!("element {}: dv/dt {:.5} m/s2 without the jam, {:.5} with {m_jam} kg (hand {:.5})", i + 1, d0[ov + i], d1[ov + i], f / mass);
-            assert!(close(d1[ov + i], f / mass, 1e-9, 1e-9), "element {}: {} vs {}", i + 1, d1[ov + i], f / mass);
-            let f0 = tension(i) - tension((i + n - 1) % n) + (M + ml) * G * sin_a - (MU_C * M + MU_COAL * ml) * G * cos_a * (vi / V_EPS).tanh();
-            assert!(close(d0[ov + i], f0 / (M + ml), 1e-9, 1e-9), "element {} without the jam: {} vs {}", i + 1, d0[ov + i], f0 / (M + ml));
+            let f = tension(i) - tension((i + n - 1) % n) + mass * G * sin_a
+                - (MU_C * M + MU_COAL * (ml + m_jam)) * G * cos_a * (vi / V_EPS).tanh();
+            println!(
+                "element {}: dv/dt {:.5} m/s2 without the jam, {:.5} with {m_jam} kg (hand {:.5})",
+                i + 1,
+                d0[ov + i],
+                d1[ov + i],
+                f / mass
+            );
+            assert!(
+                close(d1[ov + i], f / mass, 1e-9, 1e-9),
+                "element {}: {} vs {}",
+                i + 1,
+                d1[ov + i],
+                f / mass
+            );
+            let f0 = tension(i) - tension((i + n - 1) % n) + (M + ml) * G * sin_a
+                - (MU_C * M + MU_COAL * ml) * G * cos_a * (vi / V_EPS).tanh();
+            assert!(
+                close(d0[ov + i], f0 / (M + ml), 1e-9, 1e-9),
+                "element {} without the jam: {} vs {}",
+                i + 1,
+                d0[ov + i],
+                f0 / (M + ml)
+            );
             assert!(d1[ov + i] < -3.0, "the jam's friction decelerates the element: {}", d1[ov + i]);
         } else {
             assert_eq!(d1[ov + i], d0[ov + i], "element {} is not jammed", i + 1);
@@ -653,7 +764,8 @@ fn blockage_loads_at_the_given_rate() {
 #[test]
 fn prefill_follows_the_shearer_position() {
     let n = N_RED;
-    let mut m = model("chain_sprocket", &[("n", n as f64), ("lam_coal", 800.0), ("lam_cb", 16.0), ("X_sh0", 120.0)]);
+    let mut m =
+        model("chain_sprocket", &[("n", n as f64), ("lam_coal", 800.0), ("lam_cb", 16.0), ("X_sh0", 120.0)]);
     m.set("m_load0", Some(3), 7.0).unwrap();
     let om = offset(m.as_ref(), "m_load");
     let mut x = vec![0.0; m.n_states()];
@@ -662,7 +774,8 @@ fn prefill_follows_the_shearer_position() {
     let mut total = 0.0;
     for i in 0..n {
         let xi = i as f64 * l;
-        let want = if (120.0..L_AFC).contains(&xi) { 800.0 * l } else { 16.0 * l } + if i == 2 { 7.0 } else { 0.0 };
+        let want =
+            if (120.0..L_AFC).contains(&xi) { 800.0 * l } else { 16.0 * l } + if i == 2 { 7.0 } else { 0.0 };
         assert!(close(x[om + i], want, 1e-12, 0.0), "element {}: {} vs {want}", i + 1, x[om + i]);
         total += want;
     }
@@ -697,19 +810,36 @@ fn snaking_force_on_the_flight_bars_in_the_snake() {
     let tension = |i: usize| {
         let k = (i + 1) % n;
         let e = x[ox + k] - x[ox + i] + if i == n - 1 { n as f64 * delta } else { 0.0 };
-        if e >= 0.0 { K * e + C * (x[ov + k] - x[ov + i]) } else { 0.0 }
+        if e >= 0.0 {
+            K * e + C * (x[ov + k] - x[ov + i])
+        } else {
+            0.0
+        }
     };
     let theta_p = 0.16f64.to_radians();
     let mut hit = 0;
     for i in 0..n {
         let xg = i as f64 * l + x[ox + i];
         let inside = (70.0..130.0).contains(&xg) && i % 4 == 0;
-        let want = if inside { -MU_C * theta_p * tension((i + n - 1) % n) * (x[ov + i] / V_EPS).tanh() / M } else { 0.0 };
+        let want = if inside {
+            -MU_C * theta_p * tension((i + n - 1) % n) * (x[ov + i] / V_EPS).tanh() / M
+        } else {
+            0.0
+        };
         if inside {
             hit += 1;
-            println!("element {} at X = {xg:.2} m: snaking changes dv/dt by {:.6} (hand {want:.6})", i + 1, d1[ov + i] - d0[ov + i]);
+            println!(
+                "element {} at X = {xg:.2} m: snaking changes dv/dt by {:.6} (hand {want:.6})",
+                i + 1,
+                d1[ov + i] - d0[ov + i]
+            );
         }
-        assert!(close(d1[ov + i] - d0[ov + i], want, 1e-9, 1e-12), "element {}: {} vs {want}", i + 1, d1[ov + i] - d0[ov + i]);
+        assert!(
+            close(d1[ov + i] - d0[ov + i], want, 1e-9, 1e-12),
+            "element {}: {} vs {want}",
+            i + 1,
+            d1[ov + i] - d0[ov + i]
+        );
     }
     assert_eq!(hit, 1, "one flight bar in the snake");
 }
@@ -735,14 +865,25 @@ fn smooth_peak_tension_is_finite_and_bounded_at_any_tension() {
         }
         let tensions: Vec<f64> = (0..n)
             .map(|i| {
-                let e = if i + 1 < n { xs[ox + i + 1] - xs[ox + i] } else { xs[ox] - xs[ox + i] + n as f64 * delta };
-                if e >= 0.0 { K * e } else { 0.0 }
+                let e = if i + 1 < n {
+                    xs[ox + i + 1] - xs[ox + i]
+                } else {
+                    xs[ox] - xs[ox + i] + n as f64 * delta
+                };
+                if e >= 0.0 {
+                    K * e
+                } else {
+                    0.0
+                }
             })
             .collect();
         let max = tensions.iter().cloned().fold(0.0, f64::max);
         let t_max = output(m.as_ref(), 0.0, &xs, &u, "T_max");
         let t_s = 5e3;
         assert!(t_max.is_finite(), "peak {peak}: T_max = {t_max}");
-        assert!(t_max >= max * (1.0 - 1e-12) && t_max <= max + t_s * (n as f64).ln() * (1.0 + 1e-9), "peak {peak}: T_max {t_max}, max {max}");
+        assert!(
+            t_max >= max * (1.0 - 1e-12) && t_max <= max + t_s * (n as f64).ln() * (1.0 + 1e-9),
+            "peak {peak}: T_max {t_max}, max {max}"
+        );
     }
 }

@@ -32,7 +32,6 @@ const J_T: f64 = 5.0;
 const J_E: f64 = 1.33;
 const N_GB: f64 = 30.14;
 
-
 fn reduced(name: &str, sets: &[(&str, f64)]) -> Box<dyn Model> {
     let mut m = model(name);
     m.set("chain.n", None, N_RED as f64).expect("chain.n");
@@ -47,8 +46,6 @@ fn reduced(name: &str, sets: &[(&str, f64)]) -> Box<dyn Model> {
 fn offset(m: &dyn Model, name: &str) -> usize {
     m.layout().0[state(m, name)]
 }
-
-
 
 /// The same chain pulled 1 m ahead of every tooth (no tooth force), element 1 moved out of the TG wrap.
 fn free_chain(xe: &[f64]) -> Vec<f64> {
@@ -123,7 +120,8 @@ fn cst_conveyor_splits_the_mg_torque_between_two_drives() {
     let mut rng = Rng::new(17);
     let (ox, ov) = (offset(m.as_ref(), "chain.x"), offset(m.as_ref(), "chain.v"));
     let (oth_mg, oth_tg) = (offset(m.as_ref(), "theta_MG"), offset(m.as_ref(), "theta_TG"));
-    let (ow1_mg, ow1_tg) = (offset(m.as_ref(), "mg.motor.theta_m") + 1, offset(m.as_ref(), "tg.motor.theta_m") + 1);
+    let (ow1_mg, ow1_tg) =
+        (offset(m.as_ref(), "mg.motor.theta_m") + 1, offset(m.as_ref(), "tg.motor.theta_m") + 1);
     let (owr_mg, owr_tg) = (offset(m.as_ref(), "mg.cst.q_r") + 1, offset(m.as_ref(), "tg.cst.q_r") + 1);
     let mut x = vec![0.0; m.n_states()];
     m.initial_state(&mut x);
@@ -155,7 +153,9 @@ fn cst_conveyor_splits_the_mg_torque_between_two_drives() {
     let y = outputs(m.as_ref(), 0.0, &x_eng, &u);
     assert!(close(y("T_sp_MG"), t_mg, 1e-12, 1e-9), "T_sp_MG {} vs {t_mg}", y("T_sp_MG"));
     assert!(close(y("T_sp_TG"), t_tg, 1e-12, 1e-9), "T_sp_TG {} vs {t_tg}", y("T_sp_TG"));
-    for (label, o1, or, share, t) in [("MG", ow1_mg, owr_mg, 0.5, t_mg / 2.0), ("TG", ow1_tg, owr_tg, 1.0, t_tg)] {
+    for (label, o1, or, share, t) in
+        [("MG", ow1_mg, owr_mg, 0.5, t_mg / 2.0), ("TG", ow1_tg, owr_tg, 1.0, t_tg)]
+    {
         let (a1, ar) = cst_response(share, t);
         let (d1, dr) = (d_eng[o1] - d_free[o1], d_eng[or] - d_free[or]);
         println!("{label}: load {t:.1} N m -> input shaft {d1:.6} (want {a1:.6}), ring {dr:.6} (want {ar:.6}) rad/s^2");
@@ -200,8 +200,16 @@ fn two_plus_two_variant_splits_the_tg_torque_and_counts_four_motors() {
     x_free[ox..ox + n].copy_from_slice(&free_chain(&xe));
     let u = inputs(m4.as_ref(), &[]);
     let owt = offset(m4.as_ref(), "tg.fc.theta_t") + 1;
-    let (fm, ft) = tooth_forces(&xe, &ve, theta, x[offset(m4.as_ref(), "mg.fc.theta_t") + 1] / N_GB, theta + 2e-5, x[owt] / N_GB);
-    let (t_mg, t_tg) = (PCD / 2.0 * fm.iter().sum::<f64>() / ETA_SP, PCD / 2.0 * ft.iter().sum::<f64>() / ETA_SP);
+    let (fm, ft) = tooth_forces(
+        &xe,
+        &ve,
+        theta,
+        x[offset(m4.as_ref(), "mg.fc.theta_t") + 1] / N_GB,
+        theta + 2e-5,
+        x[owt] / N_GB,
+    );
+    let (t_mg, t_tg) =
+        (PCD / 2.0 * fm.iter().sum::<f64>() / ETA_SP, PCD / 2.0 * ft.iter().sum::<f64>() / ETA_SP);
     assert!(t_mg > 1e3 && t_tg > 1e3, "both sprockets loaded: {t_mg} {t_tg}");
     let j_out = |share: f64| J_T + J_E + share * J_S / (N_GB * N_GB);
     for (m, n_tg) in [(&m4, 2.0), (&m3, 1.0)] {
@@ -219,7 +227,11 @@ fn two_plus_two_variant_splits_the_tg_torque_and_counts_four_motors() {
     let (p_mg, p_tg) = (y4("P_in_MG"), y4("P_in_TG"));
     assert!(p_mg.abs() > 1e4 && p_tg.abs() > 1e4, "the motors draw power: {p_mg} {p_tg}");
     assert_eq!((p_mg, p_tg), (y3("P_in_MG"), y3("P_in_TG")), "the same motor states draw the same power");
-    println!("P_in_MG {p_mg:.1} W, P_in_TG {p_tg:.1} W: P_total 2+2 {:.1} W, 2+1 {:.1} W", y4("P_total"), y3("P_total"));
+    println!(
+        "P_in_MG {p_mg:.1} W, P_in_TG {p_tg:.1} W: P_total 2+2 {:.1} W, 2+1 {:.1} W",
+        y4("P_total"),
+        y3("P_total")
+    );
     assert!(close(y4("P_total") - y3("P_total"), p_tg, 1e-12, 1e-6));
     assert!(close(y4("P_total"), 2.0 * p_mg + 2.0 * p_tg, 1e-12, 1e-6));
 }
@@ -292,12 +304,20 @@ fn cst_conveyor_start_up_brings_the_sprockets_to_the_reference() {
         assert!((ws - w).abs() < 0.02 * w, "{end} sprocket at {ws} rad/s, reference {w}");
     }
     let v_c = w * PCD / 2.0;
-    assert!((y[col("v_mean")] - v_c).abs() < 0.02 * v_c, "chain speed {} vs W*PCD/2 = {v_c}", y[col("v_mean")]);
+    assert!(
+        (y[col("v_mean")] - v_c).abs() < 0.02 * v_c,
+        "chain speed {} vs W*PCD/2 = {v_c}",
+        y[col("v_mean")]
+    );
     let cos_a = 1.0 / (1.0 + GRAD * GRAD).sqrt();
     let want = PCD / 2.0 / ETA_SP * 38.0 * MU_C * M_EL * G * cos_a;
     let got = y[col("T_sp_MG")] + y[col("T_sp_TG")];
     // The mean over the last 0.5 s: the teeth and the light chain ring at their contact frequencies.
-    let tail: Vec<f64> = samples.iter().filter(|(t, _)| *t >= t_end - 0.5 - 1e-9).map(|(_, y)| y[col("T_sp_MG")] + y[col("T_sp_TG")]).collect();
+    let tail: Vec<f64> = samples
+        .iter()
+        .filter(|(t, _)| *t >= t_end - 0.5 - 1e-9)
+        .map(|(_, y)| y[col("T_sp_MG")] + y[col("T_sp_TG")])
+        .collect();
     let mean = tail.iter().sum::<f64>() / tail.len() as f64;
     println!("sprocket torques {got:.1} N m (mean over the last 0.5 s {mean:.1}) vs the races' friction {want:.1} N m");
     assert!(close(mean, want, 0.01, 0.0), "sprocket torque {mean} vs friction {want}");

@@ -35,7 +35,6 @@ const K_T: f64 = 8500.0;
 const U_MAX: f64 = 27.5;
 const B_CL: f64 = 4e6;
 
-
 /// The chain share of the bench (fc_bench's arithmetic): 1/3 of 183 kg/m over 2*263 + 2*1.02 m at PCD/2.
 fn j_chain() -> f64 {
     183.0 * (2.0 * 263.0 + 2.0 * 1.02) * (0.648f64 / 2.0).powi(2) / 3.0
@@ -55,7 +54,6 @@ fn mass_matrix(j_on_output: f64) -> [[f64; 2]; 2] {
 fn b_c() -> f64 {
     (1.0 - ETA) * T_FL / W_FL
 }
-
 
 /// An applied event: its index and time.
 #[derive(Clone, Debug)]
@@ -181,11 +179,19 @@ impl Trace {
     }
     fn max_over(&self, name: &str, t0: f64, t1: f64) -> (f64, f64) {
         let c = self.col(name);
-        self.rows.iter().filter(|(t, _)| *t >= t0 && *t <= t1).map(|(t, v)| (v[c], *t)).fold((f64::MIN, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        self.rows
+            .iter()
+            .filter(|(t, _)| *t >= t0 && *t <= t1)
+            .map(|(t, v)| (v[c], *t))
+            .fold((f64::MIN, 0.0), |a, b| if b.0 > a.0 { b } else { a })
     }
     fn min_over(&self, name: &str, t0: f64, t1: f64) -> (f64, f64) {
         let c = self.col(name);
-        self.rows.iter().filter(|(t, _)| *t >= t0 && *t <= t1).map(|(t, v)| (v[c], *t)).fold((f64::MAX, 0.0), |a, b| if b.0 < a.0 { b } else { a })
+        self.rows
+            .iter()
+            .filter(|(t, _)| *t >= t0 && *t <= t1)
+            .map(|(t, v)| (v[c], *t))
+            .fold((f64::MAX, 0.0), |a, b| if b.0 < a.0 { b } else { a })
     }
     /// The first sample time at or after `t0` where `pred` holds.
     fn first(&self, name: &str, t0: f64, pred: impl Fn(f64) -> bool) -> Option<f64> {
@@ -194,8 +200,22 @@ impl Trace {
     }
 }
 
-const TRACED: [&str; 14] =
-    ["T_e", "i_s", "w_m", "w_r", "w_o", "w_s", "T_clutch", "T_hyd", "u", "err", "tripped", "saturated", "stuck", "T_sp"];
+const TRACED: [&str; 14] = [
+    "T_e",
+    "i_s",
+    "w_m",
+    "w_r",
+    "w_o",
+    "w_s",
+    "T_clutch",
+    "T_hyd",
+    "u",
+    "err",
+    "tripped",
+    "saturated",
+    "stuck",
+    "T_sp",
+];
 
 /// Runs the settled bench for `t_span` with the load schedule `load(t)` from t = 0, tracing outputs.
 fn run_load(load: impl Fn(f64) -> f64, t_span: f64) -> (Trace, Vec<Fired>, usize) {
@@ -231,9 +251,15 @@ fn mass_matrix_and_generalized_forces_are_model_md() {
     for (name, prefix, j_out) in [("cst_drive", "", 91.0), ("cst_bench", "drive.", 91.0 + j_chain())] {
         let m = model(name);
         let mm = mass_matrix(j_out);
-        let (w1, wr, tr) = (state(m.as_ref(), &format!("{prefix}motor.w_m")), state(m.as_ref(), &format!("{prefix}cst.w_r")), state(m.as_ref(), &format!("{prefix}clutch.T_r")));
+        let (w1, wr, tr) = (
+            state(m.as_ref(), &format!("{prefix}motor.w_m")),
+            state(m.as_ref(), &format!("{prefix}cst.w_r")),
+            state(m.as_ref(), &format!("{prefix}clutch.T_r")),
+        );
         println!("{name}: M_11 {:.4}, M_22 {:.4}, M_12 {:.4} kg m2 (J_5' = {:.1}), ring inertia det/M_11 = {:.2} kg m2", mm[0][0], mm[1][1], mm[0][1], J[4] + j_out, (mm[0][0] * mm[1][1] - mm[0][1] * mm[0][1]) / mm[0][0]);
-        for (w_1, w_r, t_r, load) in [(150.0, 0.5, 0.0, 0.0), (150.0, 0.5, 2e5, 0.0), (120.0, 1.0, 0.0, 1e5), (157.0, 2.0, 5e4, 2.5e5)] {
+        for (w_1, w_r, t_r, load) in
+            [(150.0, 0.5, 0.0, 0.0), (150.0, 0.5, 2e5, 0.0), (120.0, 1.0, 0.0, 1e5), (157.0, 2.0, 5e4, 2.5e5)]
+        {
             let mut x = vec![0.0; m.n_states()];
             m.initial_state(&mut x);
             x[w1] = w_1;
@@ -244,7 +270,11 @@ fn mass_matrix_and_generalized_forces_are_model_md() {
             m.rhs(0.0, &x, &u, &mut dx);
             let y = outputs(m.as_ref(), 0.0, &x, &u);
             assert_eq!(y("T_e"), 0.0);
-            assert!(close(y("T_clutch"), t_r, 1e-12, 0.0), "{name}: slipping clutch torque {} vs capacity {t_r}", y("T_clutch"));
+            assert!(
+                close(y("T_clutch"), t_r, 1e-12, 0.0),
+                "{name}: slipping clutch torque {} vs capacity {t_r}",
+                y("T_clutch")
+            );
             assert!(close(y("w_o"), w_1 / 30.0 - 0.75 * w_r, 1e-12, 1e-12), "{name}: w_o {}", y("w_o"));
             let q = [-load / 30.0 - b_c * w_1, 0.75 * load - t_r];
             for r in 0..2 {
@@ -263,7 +293,12 @@ fn mass_matrix_and_generalized_forces_are_model_md() {
             x[tr] = rng.range(-1e4, 3e5);
             let y = outputs(m.as_ref(), 0.0, &x, &inputs(m.as_ref(), &[]));
             let tc = y("T_clutch");
-            assert!(tc * x[wr] >= 0.0 && tc.abs() <= x[tr].max(0.0), "{name}: T_clutch {tc} at w_r {}, T_r {}", x[wr], x[tr]);
+            assert!(
+                tc * x[wr] >= 0.0 && tc.abs() <= x[tr].max(0.0),
+                "{name}: T_clutch {tc} at w_r {}, T_r {}",
+                x[wr],
+                x[tr]
+            );
             if x[tr].max(0.0) > (B_CL * x[wr]).abs() {
                 assert!(close(tc, B_CL * x[wr], 1e-12, 0.0) && y("stuck") == 1.0, "stick phase");
             }
@@ -289,7 +324,14 @@ fn bench_mechanical_power_balances() {
         x[w1] = rng.range(0.0, 165.0);
         x[wr] = rng.range(-1.0, 7.0);
         x[state(m.as_ref(), "drive.clutch.T_r")] = rng.range(0.0, 2.5e5);
-        let u = inputs(m.as_ref(), &[("V", rng.range(0.0, 3600.0)), ("w_ref", rng.range(0.0, 6.0)), ("T_load", rng.range(0.0, 3.0) * T_PU)]);
+        let u = inputs(
+            m.as_ref(),
+            &[
+                ("V", rng.range(0.0, 3600.0)),
+                ("w_ref", rng.range(0.0, 6.0)),
+                ("T_load", rng.range(0.0, 3.0) * T_PU),
+            ],
+        );
         let t = rng.range(0.0, 30.0);
         let mut dx = vec![0.0; m.n_states()];
         m.rhs(t, &x, &u, &mut dx);
@@ -299,7 +341,11 @@ fn bench_mechanical_power_balances() {
         let dke = a * (mm[0][0] * dx[w1] + mm[0][1] * dx[wr]) + b * (mm[1][0] * dx[w1] + mm[1][1] * dx[wr]);
         let p_out = b_c() * a * a + y("T_clutch") * b + y("T_sp") * y("w_s");
         let scale = p_in.abs().max(dke.abs()).max(p_out.abs()).max(1.0);
-        assert!(close(p_in, dke + p_out, 1e-9, 1e-9 * scale), "T_e w_1 {p_in} vs dKE/dt + losses + load {}", dke + p_out);
+        assert!(
+            close(p_in, dke + p_out, 1e-9, 1e-9 * scale),
+            "T_e w_1 {p_in} vs dKE/dt + losses + load {}",
+            dke + p_out
+        );
         assert!(close(y("w_s"), a / 30.0 - 0.75 * b, 1e-12, 1e-12));
     }
 }
@@ -346,8 +392,17 @@ fn ring_held_output_turns_at_w1_over_30() {
     assert!(close(y("w_r"), creep, 1e-9, 1e-9) && creep < 0.03, "ring creep {}", y("w_r"));
     assert!(close(y("w_o"), w_1 / 30.0 - 0.75 * creep, 1e-12, 1e-12));
     assert!((y("w_o") - w_1 / 30.0).abs() < 0.025, "output {} vs w_1/30 {}", y("w_o"), w_1 / 30.0);
-    assert!(close(y("T_clutch"), 0.75 * load, 1e-4, 0.0), "ring torque {} vs 3/4 T_o {}", y("T_clutch"), 0.75 * load);
-    assert!(close(y("T_e"), load / 30.0 + b_c() * w_1, 1e-3, 0.0), "motor torque {} vs T_o/30 + b_c w_1", y("T_e"));
+    assert!(
+        close(y("T_clutch"), 0.75 * load, 1e-4, 0.0),
+        "ring torque {} vs 3/4 T_o {}",
+        y("T_clutch"),
+        0.75 * load
+    );
+    assert!(
+        close(y("T_e"), load / 30.0 + b_c() * w_1, 1e-3, 0.0),
+        "motor torque {} vs T_o/30 + b_c w_1",
+        y("T_e")
+    );
 }
 
 /// Thesis §7.2, Fig. 7.5: after the 0.5 p.u. step "the ring gear accelerates, which decelerates the
@@ -412,7 +467,10 @@ fn large_step_trips_releases_the_ring_and_the_motor_returns_to_no_load() {
     assert!(t_trip > 0.0 && t_trip < 0.05, "trip at {t_trip} s");
     assert_eq!(tr.at("u", t_trip + 1e-4), 0.0, "hydraulics cut off");
     assert!(tr.at("tripped", 1.5) == 1.0 && tr.at("u", 1.5) == 0.0, "latched");
-    assert!(t_e.abs() < 0.1 * T_FL && close(t_e, b_c() * w_1, 0.01, 0.0), "motor torque after the trip {t_e}");
+    assert!(
+        t_e.abs() < 0.1 * T_FL && close(t_e, b_c() * w_1, 0.01, 0.0),
+        "motor torque after the trip {t_e}"
+    );
     assert!(close(w_r, w_1 / 22.5, 1e-3, 0.0), "ring at full speed: {w_r} vs {}", w_1 / 22.5);
     assert!(w_s.abs() < 1e-3, "sprocket stopped: {w_s}");
     assert!(tr.at("T_clutch", 1.5).abs() < 1.0, "ring released");
@@ -436,7 +494,12 @@ fn ramp_saturates_at_twice_full_load_current_then_trips() {
     // The ring slips at the capacity: saturated and no longer held.
     let c_sat = tr.col("saturated");
     let c_stuck = tr.col("stuck");
-    let t_slip = tr.rows.iter().find(|(t, v)| *t >= t_sat && v[c_sat] == 1.0 && v[c_stuck] == 0.0).map(|(t, _)| *t).expect("slip at capacity");
+    let t_slip = tr
+        .rows
+        .iter()
+        .find(|(t, v)| *t >= t_sat && v[c_sat] == 1.0 && v[c_stuck] == 0.0)
+        .map(|(t, _)| *t)
+        .expect("slip at capacity");
     let (i_max, i_max_t) = tr.max_over("i_s", 0.0, t_trip);
     let (i_lo, _) = tr.min_over("i_s", t_slip, t_trip - 1e-3);
     let (i_hi, _) = tr.max_over("i_s", t_slip, t_trip - 1e-3);
@@ -457,7 +520,10 @@ fn ramp_saturates_at_twice_full_load_current_then_trips() {
     assert!(close(tr.at("T_hyd", t_slip), K_T * U_MAX, 1e-3, 0.0), "capacity at the slip");
     assert!(i_lo > 0.97 * i2 && i_hi < 1.03 * i2, "current {i_lo}..{i_hi} A vs 2 I_FL {i2}");
     assert!(i_max < 1.03 * i2, "current before the trip at most {i_max}");
-    assert!(tr.at("w_s", 9.5).abs() < 1e-3 && tr.at("T_e", 9.5) < 0.1 * T_FL, "after the trip the sprocket stops and the motor is unloaded");
+    assert!(
+        tr.at("w_s", 9.5).abs() < 1e-3 && tr.at("T_e", 9.5) < 0.1 * T_FL,
+        "after the trip the sprocket stops and the motor is unloaded"
+    );
     // The controller held the speed within the critical error all the way up to saturation.
     assert!(tr.max_over("err", 0.0, t_sat).0 < 0.5 * DW_CRIT);
 }
@@ -471,9 +537,22 @@ fn load_sharing_lowers_the_reference_of_the_drive_carrying_more() {
     let mut m = model("cst_controller");
     let mut x = vec![0.0; m.n_states()];
     m.initial_state(&mut x);
-    let (iw, io, ii, iother) = (input(m.as_ref(), "w_ref"), input(m.as_ref(), "w_o"), input(m.as_ref(), "i_s"), input(m.as_ref(), "i_other"));
+    let (iw, io, ii, iother) = (
+        input(m.as_ref(), "w_ref"),
+        input(m.as_ref(), "w_o"),
+        input(m.as_ref(), "i_s"),
+        input(m.as_ref(), "i_other"),
+    );
     // own current minus the other's: 3 A for 1.5 s (too short), 0, 3 A from 3 s to 8 s, then -5 A (mirror).
-    let diff = |t: f64| if (0.5..2.0).contains(&t) || (3.0..8.0).contains(&t) { 3.0 } else if t >= 9.0 { -5.0 } else { 0.0 };
+    let diff = |t: f64| {
+        if (0.5..2.0).contains(&t) || (3.0..8.0).contains(&t) {
+            3.0
+        } else if t >= 9.0 {
+            -5.0
+        } else {
+            0.0
+        }
+    };
     let base = inputs(m.as_ref(), &[]);
     let u = move |t: f64| {
         let mut u = base.clone();
@@ -490,7 +569,14 @@ fn load_sharing_lowers_the_reference_of_the_drive_carrying_more() {
     });
     let at = |t: f64| m_at.iter().find(|(tt, _)| *tt >= t).unwrap().1;
     let t_low = m_at.iter().find(|(_, v)| *v < 1.0).map(|(t, _)| *t).expect("the modifier drops");
-    println!("load sharing: modifier 0.95 from {t_low:.4} s; m at 2.5 s {}, 4.9 s {}, 7.9 s {}, 8.5 s {}, 11 s {}", at(2.5), at(4.9), at(7.9), at(8.5), at(11.0));
+    println!(
+        "load sharing: modifier 0.95 from {t_low:.4} s; m at 2.5 s {}, 4.9 s {}, 7.9 s {}, 8.5 s {}, 11 s {}",
+        at(2.5),
+        at(4.9),
+        at(7.9),
+        at(8.5),
+        at(11.0)
+    );
     assert_eq!(at(2.5), 1.0, "1.5 s of difference is not enough");
     assert!((t_low - 5.0).abs() < 2e-3, "the modifier drops 2 s after the difference starts at 3 s: {t_low}");
     assert_eq!(at(7.9), 0.95);
@@ -509,7 +595,8 @@ fn safety_switch_is_latched_and_shared() {
     let mut m = model("cst_controller");
     let mut x = vec![0.0; m.n_states()];
     m.initial_state(&mut x);
-    let (iw, io, itrip) = (input(m.as_ref(), "w_ref"), input(m.as_ref(), "w_o"), input(m.as_ref(), "trip_in"));
+    let (iw, io, itrip) =
+        (input(m.as_ref(), "w_ref"), input(m.as_ref(), "w_o"), input(m.as_ref(), "trip_in"));
     let trip = trip_event(m.as_ref());
     let iz = state(m.as_ref(), "z");
     // 0-1 s: error 0.5 rad/s; 1-2 s: common trip raised elsewhere; 2-3 s: released again;
@@ -518,7 +605,14 @@ fn safety_switch_is_latched_and_shared() {
     let u = move |t: f64| {
         let mut u = base.clone();
         u[iw] = W_REF;
-        u[io] = W_REF - if (3.0..4.0).contains(&t) { 1.2 } else if t >= 4.0 { 0.2 } else { 0.5 };
+        u[io] = W_REF
+            - if (3.0..4.0).contains(&t) {
+                1.2
+            } else if t >= 4.0 {
+                0.2
+            } else {
+                0.5
+            };
         u[itrip] = if (1.0..2.0).contains(&t) { 1.0 } else { 0.0 };
         u
     };
@@ -530,7 +624,14 @@ fn safety_switch_is_latched_and_shared() {
     });
     let at = |t: f64| *rec.iter().find(|r| r.0 >= t).unwrap();
     let own: Vec<f64> = log.iter().filter(|f| f.k == trip).map(|f| f.t).collect();
-    println!("safety switch: own trip at {own:?}; u at 0.5 s {:.3} V, 1.5 s {}, 2.5 s {:.3}, 3.5 s {}, 4.5 s {}", at(0.5).1, at(1.5).1, at(2.5).1, at(3.5).1, at(4.5).1);
+    println!(
+        "safety switch: own trip at {own:?}; u at 0.5 s {:.3} V, 1.5 s {}, 2.5 s {:.3}, 3.5 s {}, 4.5 s {}",
+        at(0.5).1,
+        at(1.5).1,
+        at(2.5).1,
+        at(3.5).1,
+        at(4.5).1
+    );
     assert!(at(0.5).1 > 0.0 && at(0.5).2 == 0.0);
     assert!(at(1.5).1 == 0.0 && at(1.5).2 == 0.0 && at(1.5).3 == 1.0, "common trip: u = 0, own trip not set");
     assert_eq!(at(1.2).4, at(1.9).4, "the integrator stops while the hydraulics are off");

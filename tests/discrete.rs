@@ -34,7 +34,8 @@ fn fixture_path(name: &str) -> std::path::PathBuf {
 
 fn interpreted(name: &str) -> Interpreted {
     in_workspace(|| {
-        let c = codegen::compile_file(&fixture_path(name)).unwrap_or_else(|e| panic!("{name} does not compile:\n{e}"));
+        let c = codegen::compile_file(&fixture_path(name))
+            .unwrap_or_else(|e| panic!("{name} does not compile:\n{e}"));
         Interpreted::new(c.model).expect("structure")
     })
 }
@@ -216,7 +217,10 @@ fn simulate(sim: &mut dyn Sim, u: &dyn Fn(f64) -> Vec<f64>, h: f64, t_end: f64) 
 }
 
 fn event_index(sim: &dyn Model, starts_with: &str) -> usize {
-    sim.events().iter().position(|e| e.starts_with(starts_with)).unwrap_or_else(|| panic!("no event `{starts_with}`"))
+    sim.events()
+        .iter()
+        .position(|e| e.starts_with(starts_with))
+        .unwrap_or_else(|| panic!("no event `{starts_with}`"))
 }
 
 #[test]
@@ -227,7 +231,8 @@ fn latched_trip_at_two_and_timer_at_three_and_a_half() {
     let start = event_index(&*gen, "held(x > 3, 0.5) starts");
     let m = interpreted("discrete_demo");
     let p = m.default_params();
-    let mut sims: Vec<(&str, Box<dyn Sim>)> = vec![("interpreted", Box::new(Interp { m, p })), ("generated", Box::new(gen))];
+    let mut sims: Vec<(&str, Box<dyn Sim>)> =
+        vec![("interpreted", Box::new(Interp { m, p })), ("generated", Box::new(gen))];
     let mut logs = Vec::new();
     for (what, sim) in sims.iter_mut() {
         let (log, x) = simulate(&mut **sim, &|_| Vec::new(), 0.01, 5.0);
@@ -313,12 +318,15 @@ fn drives_trip_together_and_share_load() {
     for scenario in 0..2 {
         let m = interpreted("trip_system");
         let p = m.default_params();
-        let mut sims: Vec<(&str, Box<dyn Sim>)> =
-            vec![("interpreted", Box::new(Interp { m, p })), ("generated", Box::new(generated_fixture("trip_system")))];
+        let mut sims: Vec<(&str, Box<dyn Sim>)> = vec![
+            ("interpreted", Box::new(Interp { m, p })),
+            ("generated", Box::new(generated_fixture("trip_system"))),
+        ];
         for (what, sim) in sims.iter_mut() {
             if scenario == 0 {
                 let (log, x) = simulate(&mut **sim, &jam, 0.001, 3.0);
-                let b = log.iter().find(|f| f.k == b_trip).unwrap_or_else(|| panic!("{what}: b trips: {log:?}"));
+                let b =
+                    log.iter().find(|f| f.k == b_trip).unwrap_or_else(|| panic!("{what}: b trips: {log:?}"));
                 assert!(b.t > 2.0 && b.t < 2.05, "{what}: b trips soon after the jam, at {}", b.t);
                 assert!(!log.iter().any(|f| f.k == a_trip), "{what}: a does not trip by itself: {log:?}");
                 let y = sim.outputs(3.0, &x, &jam(3.0));
@@ -331,10 +339,18 @@ fn drives_trip_together_and_share_load() {
                 logs.push(log);
             } else {
                 let (log, x) = simulate(&mut **sim, &unequal, 0.001, 8.0);
-                let start = log.iter().find(|f| f.k == share_start).unwrap_or_else(|| panic!("{what}: the timer starts: {log:?}"));
+                let start = log
+                    .iter()
+                    .find(|f| f.k == share_start)
+                    .unwrap_or_else(|| panic!("{what}: the timer starts: {log:?}"));
                 let fired: Vec<&Fired> = log.iter().filter(|f| f.k == share_a).collect();
                 assert_eq!(fired.len(), 1, "{what}: the load-sharing rule fires once: {log:?}");
-                assert!((fired[0].t - start.t - 2.0).abs() < 1e-6, "{what}: after 2 s: {} and {}", start.t, fired[0].t);
+                assert!(
+                    (fired[0].t - start.t - 2.0).abs() < 1e-6,
+                    "{what}: after 2 s: {} and {}",
+                    start.t,
+                    fired[0].t
+                );
                 assert_eq!(sim.discrete("k_a"), 0.95, "{what}: a's reference is lowered");
                 assert_eq!(sim.discrete("k_b"), 1.0, "{what}: b's is not");
                 let y = sim.outputs(8.0, &x, &unequal(8.0));
@@ -401,7 +417,8 @@ fn every_fixture_compiles() {
         for entry in std::fs::read_dir("codegen/tests/fixtures").expect("fixtures") {
             let path = entry.expect("entry").path();
             if path.extension().is_some_and(|e| e == "model") {
-                let c = codegen::compile_file(&path).unwrap_or_else(|e| panic!("{} does not compile:\n{e}", path.display()));
+                let c = codegen::compile_file(&path)
+                    .unwrap_or_else(|e| panic!("{} does not compile:\n{e}", path.display()));
                 codegen::emit(&c).unwrap_or_else(|e| panic!("{} does not emit:\n{e}", path.display()));
             }
         }
@@ -420,8 +437,15 @@ fn the_language_guide_shows_the_fixtures() {
         let c = codegen::compile_file(&fixture_path("discrete_demo")).expect("compiles");
         let shown = codegen::show::show(&c.model);
         let events = &shown[shown.find("events (").expect("events")..];
-        assert!(guide.contains(events.trim_end()), "docs/language.md does not show the events of discrete_demo as `show` prints them:\n{events}");
-        let discretes = &shown[shown.find("discretes:").expect("discretes")..shown.find("\n\nequations").expect("equations")];
-        assert!(guide.contains(discretes), "docs/language.md does not show the discretes of discrete_demo:\n{discretes}");
+        assert!(
+            guide.contains(events.trim_end()),
+            "docs/language.md does not show the events of discrete_demo as `show` prints them:\n{events}"
+        );
+        let discretes = &shown
+            [shown.find("discretes:").expect("discretes")..shown.find("\n\nequations").expect("equations")];
+        assert!(
+            guide.contains(discretes),
+            "docs/language.md does not show the discretes of discrete_demo:\n{discretes}"
+        );
     });
 }

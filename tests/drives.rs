@@ -22,8 +22,6 @@ const T_PU: f64 = T_FL * N * ETA_GB;
 /// Table C.4: slip, torque at design fill and speed.
 const TABLE_C4: [(f64, f64); 4] = [(0.0, 0.0), (0.078, 5122.0), (0.75, 12930.0), (1.0, 11400.0)];
 
-
-
 /// The bench started at speed (motor near synchronous speed, turbine just below it, fluxes zero: a
 /// direct-on-line switch-on at speed), fill 1 and no load, run for `t_end`. Returns the state.
 fn settled_bench(m: &dyn Model, t_end: f64) -> Vec<f64> {
@@ -57,7 +55,11 @@ fn fluid_coupling_torque_is_table_c4_scaled_by_fill_and_speed_squared() {
                 let u = inputs(m.as_ref(), &[("fill", fill)]);
                 let y = outputs(m.as_ref(), 0.0, &x, &u);
                 let want = fill * t_d * speed * speed;
-                assert!(close(y("T_fc"), want, 1e-9, 1e-9), "fill {fill}, speed {speed}, slip {s}: T_fc {} want {want}", y("T_fc"));
+                assert!(
+                    close(y("T_fc"), want, 1e-9, 1e-9),
+                    "fill {fill}, speed {speed}, slip {s}: T_fc {} want {want}",
+                    y("T_fc")
+                );
                 assert!(close(y("slip"), s, 1e-12, 1e-12));
                 assert_eq!(y("slip_out_of_range"), 0.0);
                 let mut dx = vec![0.0; m.n_states()];
@@ -85,12 +87,21 @@ fn fluid_coupling_torque_is_table_c4_scaled_by_fill_and_speed_squared() {
         x[wi] = w_i;
         x[wt] = w_t;
         let y = outputs(m.as_ref(), 0.0, &x, &inputs(m.as_ref(), &[]));
-        assert!(y("slip").is_finite() && y("T_fc").abs() < 1e-9, "at rest: slip {} torque {}", y("slip"), y("T_fc"));
+        assert!(
+            y("slip").is_finite() && y("T_fc").abs() < 1e-9,
+            "at rest: slip {} torque {}",
+            y("slip"),
+            y("T_fc")
+        );
     }
     for (s, flag) in [(-0.05, 1.0), (0.5, 0.0), (1.2, 1.0)] {
         x[wi] = W_D;
         x[wt] = (1.0 - s) * W_D;
-        assert_eq!(outputs(m.as_ref(), 0.0, &x, &inputs(m.as_ref(), &[]))("slip_out_of_range"), flag, "slip {s}");
+        assert_eq!(
+            outputs(m.as_ref(), 0.0, &x, &inputs(m.as_ref(), &[]))("slip_out_of_range"),
+            flag,
+            "slip {s}"
+        );
     }
 }
 
@@ -179,9 +190,15 @@ fn ramp_passes_the_coupling_maximum_and_the_motor_torque_falls_after_it() {
          lowest motor speed {w_m_min:.3} rad/s; pull-out torque (equivalent circuit) {t_po:.1} N m"
     );
     assert!(t_stall.is_finite(), "the ramp never stalled the sprocket");
-    assert!(close(fc_max, fc_max_curve, 2e-3, 0.0), "coupling maximum {fc_max} vs 12930 (w_i/w_d)^2 = {fc_max_curve}");
+    assert!(
+        close(fc_max, fc_max_curve, 2e-3, 0.0),
+        "coupling maximum {fc_max} vs 12930 (w_i/w_d)^2 = {fc_max_curve}"
+    );
     assert!((fc_max_slip - 0.75).abs() < 0.02, "slip at the coupling maximum {fc_max_slip}");
-    assert!((te_max_t - fc_max_t).abs() < 0.3, "motor maximum at {te_max_t} s, coupling maximum at {fc_max_t} s");
+    assert!(
+        (te_max_t - fc_max_t).abs() < 0.3,
+        "motor maximum at {te_max_t} s, coupling maximum at {fc_max_t} s"
+    );
     assert!(te_stall < 0.95 * te_max, "motor torque at stall {te_stall} vs maximum {te_max}");
     assert!(falling, "the motor torque rose again after its maximum");
     assert!(te_max < t_po, "motor maximum {te_max} above the pull-out torque {t_po}");
@@ -206,11 +223,14 @@ fn bench_inertias() -> (f64, f64, f64) {
 fn lumped_inertias_match_the_hand_arithmetic() {
     let (j_motor, j_turbine, b_e) = bench_inertias();
     println!("bench: motor shaft {j_motor:.4} kg m2, turbine shaft {j_turbine:.4} kg m2, b_e {b_e:.5} N m s");
-    for (name, j_t, prefix) in [("fc_bench", j_turbine, "drive."), ("fc_drive", 5.0 + 1.33 + 91.0 / (N * N), "")] {
+    for (name, j_t, prefix) in
+        [("fc_bench", j_turbine, "drive."), ("fc_drive", 5.0 + 1.33 + 91.0 / (N * N), "")]
+    {
         let m = model(name);
         let mut x = vec![0.0; m.n_states()];
         m.initial_state(&mut x);
-        let (wm, wt) = (state(m.as_ref(), &format!("{prefix}motor.w_m")), state(m.as_ref(), &format!("{prefix}fc.w_t")));
+        let (wm, wt) =
+            (state(m.as_ref(), &format!("{prefix}motor.w_m")), state(m.as_ref(), &format!("{prefix}fc.w_t")));
         x[wm] = 120.0;
         x[wt] = 80.0;
         let t_load = 50_000.0;
@@ -247,7 +267,15 @@ fn bench_mechanical_power_balances() {
         }
         x[wm] = rng.range(0.0, 165.0);
         x[wt] = rng.range(-20.0, 165.0);
-        let u = inputs(m.as_ref(), &[("V", rng.range(0.0, 3600.0)), ("f", rng.range(10.0, 55.0)), ("fill", rng.range(0.0, 1.2)), ("T_load", rng.range(-2.0, 4.0) * T_PU)]);
+        let u = inputs(
+            m.as_ref(),
+            &[
+                ("V", rng.range(0.0, 3600.0)),
+                ("f", rng.range(10.0, 55.0)),
+                ("fill", rng.range(0.0, 1.2)),
+                ("T_load", rng.range(-2.0, 4.0) * T_PU),
+            ],
+        );
         let mut dx = vec![0.0; m.n_states()];
         let t = rng.range(0.0, 30.0);
         m.rhs(t, &x, &u, &mut dx);
@@ -257,7 +285,11 @@ fn bench_mechanical_power_balances() {
         let dke = j_motor * w_m * dx[wm] + j_turbine * w_t * dx[wt];
         let p_out = y("T_fc") * (w_m - w_t) + b_e * w_t * w_t + u[input(m.as_ref(), "T_load")] * y("w_s");
         let scale = p_in.abs().max(dke.abs()).max(p_out.abs()).max(1.0);
-        assert!(close(p_in, dke + p_out, 1e-9, 1e-9 * scale), "T_e w_m {p_in} vs dKE/dt + losses + load {}", dke + p_out);
+        assert!(
+            close(p_in, dke + p_out, 1e-9, 1e-9 * scale),
+            "T_e w_m {p_in} vs dKE/dt + losses + load {}",
+            dke + p_out
+        );
     }
 }
 
@@ -305,8 +337,16 @@ fn torque_limiter_slips_at_its_slip_torque() {
         );
         if enabled == 1.0 {
             assert!(peak <= t_slip * (1.0 + 1e-3), "slipping: peak T_tl {peak} above T_slip {t_slip}");
-            assert!(slip_03 > 1.0 && close(at_03, t_slip, 0.01, 0.0), "slipping: T_tl {at_03} at slip speed {slip_03} vs T_slip {t_slip}");
-            assert!(y("T_tl").abs() < 1e-3 * t_slip && y("w_slip").abs() < 1e-3, "after the load: T_tl {}, w_slip {}", y("T_tl"), y("w_slip"));
+            assert!(
+                slip_03 > 1.0 && close(at_03, t_slip, 0.01, 0.0),
+                "slipping: T_tl {at_03} at slip speed {slip_03} vs T_slip {t_slip}"
+            );
+            assert!(
+                y("T_tl").abs() < 1e-3 * t_slip && y("w_slip").abs() < 1e-3,
+                "after the load: T_tl {}, w_slip {}",
+                y("T_tl"),
+                y("w_slip")
+            );
         } else {
             assert!(peak > 1.5 * t_slip, "disabled: peak T_tl {peak}");
             assert!(y("w_slip").abs() < 1e-3, "disabled: w_slip {}", y("w_slip"));

@@ -16,7 +16,13 @@ fn start_up(frame_speed: f64) -> Vec<[f64; 3]> {
     let schedules: Vec<Schedule> = names
         .iter()
         .zip(&defaults)
-        .map(|(n, d)| if n == "fill" { Schedule::constant(1.0).expect("finite") } else { Schedule::constant(*d).expect("finite") })
+        .map(|(n, d)| {
+            if n == "fill" {
+                Schedule::constant(1.0).expect("finite")
+            } else {
+                Schedule::constant(*d).expect("finite")
+            }
+        })
         .collect();
     let inputs = Inputs::new(schedules);
     let mut x0 = vec![0.0; sys.n_states()];

@@ -46,7 +46,9 @@ fn the_power_balance_by_hand() {
         assert!((got - want).abs() < 1e-12, "{got} vs {want}");
     }
     assert!((rate - 1161.1).abs() < 0.1 && (m_l - 837.3).abs() < 0.1);
-    assert!((mu_chain - 0.2330).abs() < 1e-4 && (mu_coal - 0.4493).abs() < 1e-4 && (mu_cb - 0.3008).abs() < 1e-4);
+    assert!(
+        (mu_chain - 0.2330).abs() < 1e-4 && (mu_coal - 0.4493).abs() < 1e-4 && (mu_cb - 0.3008).abs() < 1e-4
+    );
 }
 
 #[test]
@@ -55,7 +57,11 @@ fn all_records_least_squares_is_reported() {
     let all = id.all_records.expect("four records, three unknowns: a least-squares fit");
     assert_eq!(all.equations.len(), 4);
     // The two chain-only records (417 kW and 376 kW) disagree; the fit splits the difference.
-    assert!((all.residual_kw[0] - 20.5).abs() < 0.01 && (all.residual_kw[2] + 20.5).abs() < 0.01, "{:?}", all.residual_kw);
+    assert!(
+        (all.residual_kw[0] - 20.5).abs() < 0.01 && (all.residual_kw[2] + 20.5).abs() < 0.01,
+        "{:?}",
+        all.residual_kw
+    );
 }
 
 fn error_of(from: &str, to: &str) -> String {
@@ -86,7 +92,10 @@ fn malformed_files_name_the_key_and_the_value() {
     assert!(e.contains("power_total_kw") && e.contains("471"), "{e}");
 
     let e = error_of("minus = \"recirculation_plus_one_cycle\"", "minus = \"recirculation_plus_two_cycles\"");
-    assert!(e.contains("equation[2]") && e.contains("minus") && e.contains("recirculation_plus_two_cycles"), "{e}");
+    assert!(
+        e.contains("equation[2]") && e.contains("minus") && e.contains("recirculation_plus_two_cycles"),
+        "{e}"
+    );
 
     let e = error_of("chain_speed_m_per_s = 1.67", "chain_sped_m_per_s = 1.67");
     assert!(e.contains("chain_sped_m_per_s"), "{e}");
@@ -104,7 +113,13 @@ fn the_command_writes_its_result_folder() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("identify");
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/identify_thesis.toml");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("identify").arg(&data).arg("--out").arg(&out).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .arg("identify")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("mu_coal") && stdout.contains("0.45"), "{stdout}");
@@ -115,7 +130,13 @@ fn the_command_writes_its_result_folder() {
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, shipped().replacen("eta_gearbox = 0.95", "eta_gearbox = 0", 1)).unwrap();
     let out2 = dir.path().join("bad_out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("identify").arg(&bad).arg("--out").arg(&out2).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .arg("identify")
+        .arg(&bad)
+        .arg("--out")
+        .arg(&out2)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("drive.eta_gearbox = 0"));
     assert!(!out2.exists());

@@ -23,7 +23,8 @@ fn random_params(m: &Interpreted, rng: &mut Rng) -> ParamValues {
 }
 
 fn param(m: &Interpreted, p: &ParamValues, name: &str) -> f64 {
-    let k = m.model.params.iter().position(|q| q.name == name).unwrap_or_else(|| panic!("no parameter {name}"));
+    let k =
+        m.model.params.iter().position(|q| q.name == name).unwrap_or_else(|| panic!("no parameter {name}"));
     p.scalars[k]
 }
 
@@ -118,7 +119,8 @@ fn cst_mass_matrix_and_forces_match_the_hand_derivation() {
         for (k, want) in [m11, m12, m12, m22].iter().enumerate() {
             assert!(close(got[k], *want, 1e-12, 0.0), "M entry {k}: derived {} hand {}", got[k], want);
         }
-        let (t_in, t_cl, t_o) = (u[input_index(&m, "T_in")], u[input_index(&m, "T_clutch")], u[input_index(&m, "T_o")]);
+        let (t_in, t_cl, t_o) =
+            (u[input_index(&m, "T_in")], u[input_index(&m, "T_clutch")], u[input_index(&m, "T_o")]);
         let q1 = eval_at(&m, info.generalized[0], &p, &x, &u);
         let qr = eval_at(&m, info.generalized[1], &p, &x, &u);
         assert!(close(q1, t_in - t_o * a_o, 1e-12, 1e-12), "Q_1 {q1}");
@@ -190,7 +192,8 @@ fn lagrangian_models_balance_energy() {
         let n_scalar = m.model.n_scalar_states();
         let arena = &mut m.model.arena;
         let e = arena.add(info.kinetic, info.potential);
-        let grads: Vec<_> = (0..n_scalar as u32).map(|s| codegen::diff::diff(arena, e, Var::State(s))).collect();
+        let grads: Vec<_> =
+            (0..n_scalar as u32).map(|s| codegen::diff::diff(arena, e, Var::State(s))).collect();
         let m = Interpreted::new(m.model).expect("structure");
         for _ in 0..10 {
             let p = m.default_params();
@@ -213,7 +216,11 @@ fn lagrangian_models_balance_energy() {
             let d = eval_at(&m, info.dissipation, &p, &x, &u);
             let want = power - 2.0 * d;
             let scale = power.abs().max(d.abs()).max(de.abs());
-            assert!(close(de, want, 1e-10, 1e-12 * scale), "{}: dE/dt {de} but Q.q' - 2D = {want}", m.model.name);
+            assert!(
+                close(de, want, 1e-10, 1e-12 * scale),
+                "{}: dE/dt {de} but Q.q' - 2D = {want}",
+                m.model.name
+            );
         }
         checked += 1;
     }

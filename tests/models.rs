@@ -30,7 +30,11 @@ fn rng_for(seed: u64, name: &str) -> Rng {
 
 /// A random point near the initial state: arrays are perturbed a little relative to their spacing so
 /// that piecewise terms (slack chain links) stay on one side of their switch.
-fn random_point(m: &codegen::interp::Interpreted, p: &codegen::interp::ParamValues, rng: &mut Rng) -> (Vec<f64>, Vec<f64>) {
+fn random_point(
+    m: &codegen::interp::Interpreted,
+    p: &codegen::interp::ParamValues,
+    rng: &mut Rng,
+) -> (Vec<f64>, Vec<f64>) {
     let (offsets, n) = m.layout(p);
     let mut x = vec![0.0; n];
     m.initial_state(p, &mut x);
@@ -46,7 +50,12 @@ fn random_point(m: &codegen::interp::Interpreted, p: &codegen::interp::ParamValu
             }
         }
     }
-    let u = m.model.inputs.iter().map(|i| i.default + rng.range(-1.0, 1.0) * (0.1 * i.default.abs() + 1.0)).collect();
+    let u = m
+        .model
+        .inputs
+        .iter()
+        .map(|i| i.default + rng.range(-1.0, 1.0) * (0.1 * i.default.abs() + 1.0))
+        .collect();
     (x, u)
 }
 
@@ -104,7 +113,8 @@ fn generated_jacobian_matches_central_differences() {
                     let scale = f0[r].abs().max(fd.abs()).max(dense[r * n + c].abs());
                     let row_scale: f64 = (0..n).map(|k| dense[r * n + k].abs()).fold(0.0, f64::max);
                     // Rounding in the differences: a few ulps of the function values over 2h.
-                    let rounding = 16.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs() + f0[r].abs()) / (2.0 * h);
+                    let rounding =
+                        16.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs() + f0[r].abs()) / (2.0 * h);
                     assert!(
                         close(fd, dense[r * n + c], 1e-5, 1e-7 * row_scale + 1e-9 * scale + rounding + 1e-12),
                         "{}: d der({})/d {}: finite difference {fd:e}, generated {:e}",
@@ -135,7 +145,13 @@ fn interpreted_and_generated_agree() {
         m.initial_state(&p, &mut xi);
         g.initial_state(&mut xg);
         for k in 0..n {
-            assert!(close(xi[k], xg[k], 1e-12, 1e-300), "{}: initial state {k}: {} vs {}", m.model.name, xi[k], xg[k]);
+            assert!(
+                close(xi[k], xg[k], 1e-12, 1e-300),
+                "{}: initial state {k}: {} vs {}",
+                m.model.name,
+                xi[k],
+                xg[k]
+            );
         }
         for _ in 0..5 {
             let (x, u) = random_point(&m, &p, &mut rng);
@@ -144,7 +160,13 @@ fn interpreted_and_generated_agree() {
             m.rhs(t, &x, &u, &p, &mut di);
             g.rhs(t, &x, &u, &mut dg);
             for k in 0..n {
-                assert!(close(di[k], dg[k], 1e-12, 1e-12 * di.iter().fold(0.0f64, |a, b| a.max(b.abs()))), "{}: rhs {k}: {} vs {}", m.model.name, di[k], dg[k]);
+                assert!(
+                    close(di[k], dg[k], 1e-12, 1e-12 * di.iter().fold(0.0f64, |a, b| a.max(b.abs()))),
+                    "{}: rhs {k}: {} vs {}",
+                    m.model.name,
+                    di[k],
+                    dg[k]
+                );
             }
             let nnz = g.jacobian_pattern().1.len();
             let (mut ji, mut jg) = (vec![0.0; nnz], vec![0.0; nnz]);
@@ -152,14 +174,26 @@ fn interpreted_and_generated_agree() {
             g.jacobian(t, &x, &u, &mut jg);
             let jscale = ji.iter().fold(0.0f64, |a, b| a.max(b.abs()));
             for k in 0..nnz {
-                assert!(close(ji[k], jg[k], 1e-12, 1e-14 * jscale), "{}: jacobian entry {k}: {} vs {}", m.model.name, ji[k], jg[k]);
+                assert!(
+                    close(ji[k], jg[k], 1e-12, 1e-14 * jscale),
+                    "{}: jacobian entry {k}: {} vs {}",
+                    m.model.name,
+                    ji[k],
+                    jg[k]
+                );
             }
             let no = m.model.outputs.len();
             let (mut yi, mut yg) = (vec![0.0; no], vec![0.0; no]);
             m.outputs(t, &x, &u, &p, &mut yi);
             g.eval_outputs(t, &x, &u, &mut yg);
             for k in 0..no {
-                assert!(close(yi[k], yg[k], 1e-12, 1e-300), "{}: output {k}: {} vs {}", m.model.name, yi[k], yg[k]);
+                assert!(
+                    close(yi[k], yg[k], 1e-12, 1e-300),
+                    "{}: output {k}: {} vs {}",
+                    m.model.name,
+                    yi[k],
+                    yg[k]
+                );
             }
         }
     }

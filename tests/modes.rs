@@ -108,11 +108,16 @@ fn the_command_writes_its_result_folder() {
     }
     let csv = std::fs::read_to_string(out.join("frequencies.csv")).unwrap();
     assert_eq!(csv.lines().count(), 21);
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["n"], 20);
     assert!(summary["max_relative_error_all"].as_f64().unwrap() < 1e-9);
     // A bad --set names the key.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).args(["modes", "--set", "nope=3", "--out"]).arg(&out).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .args(["modes", "--set", "nope=3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope"));
 }

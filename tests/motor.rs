@@ -104,7 +104,9 @@ fn motor_curve_command_writes_the_curve() {
         .status()
         .expect("afc runs");
     assert!(status.success());
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+            .expect("json");
     let worst = summary["largest_relative_difference_dynamic_vs_circuit"].as_f64().expect("number");
     assert!(worst < 1e-4, "dynamic vs circuit {worst}");
     let csv = std::fs::read_to_string(out.join("curve.csv")).expect("csv");

@@ -10,7 +10,6 @@
 
 mod common;
 
-
 use common::*;
 
 use codegen::interp::{Interpreted, ParamValues};
@@ -31,7 +30,10 @@ fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
 }
 
 fn compiled() -> codegen::Compiled {
-    in_workspace(|| codegen::compile_file(std::path::Path::new(FIXTURE_MODEL)).unwrap_or_else(|e| panic!("profile_demo does not compile:\n{e}")))
+    in_workspace(|| {
+        codegen::compile_file(std::path::Path::new(FIXTURE_MODEL))
+            .unwrap_or_else(|e| panic!("profile_demo does not compile:\n{e}"))
+    })
 }
 
 fn interpreted() -> Interpreted {
@@ -203,7 +205,14 @@ fn indexed_outputs_of_a_component_reach_the_system_under_its_path() {
         composed.array_output(k, 0.0, &x, &[3.0], &mut b);
         alone.array_output(k, 0.0, &x, &[3.0], &mut c);
         for i in 0..8 {
-            assert!(close(a[i], c[i], 1e-12, 1e-15) && close(b[i], c[i], 1e-12, 1e-15), "output {k}[{}]: {} {} vs {}", i + 1, a[i], b[i], c[i]);
+            assert!(
+                close(a[i], c[i], 1e-12, 1e-15) && close(b[i], c[i], 1e-12, 1e-15),
+                "output {k}[{}]: {} {} vs {}",
+                i + 1,
+                a[i],
+                b[i],
+                c[i]
+            );
         }
     }
 }
@@ -240,7 +249,8 @@ fn unindexed_output_in_a_loop_and_use_of_an_indexed_output() {
 }
 
 fn checker_diagnostic(source: &str) -> String {
-    let program = model_dsl::source::try_load_str("test.model", source, std::path::Path::new(".")).unwrap_or_else(|f| panic!("{}", f.render()));
+    let program = model_dsl::source::try_load_str("test.model", source, std::path::Path::new("."))
+        .unwrap_or_else(|f| panic!("{}", f.render()));
     let rendered = match model_dsl::sema::check(&program) {
         Ok(_) => "(checked without a diagnostic)".to_string(),
         Err(d) => model_dsl::diagnostic::render_all(&d, &program.sources),
@@ -296,8 +306,13 @@ fn run_profile(test: &str, profile: &str) -> (afc::run::Report, String, std::pat
     let dir = temp_dir(test);
     let path = scenario(&dir, profile);
     let out = dir.join("out");
-    let report = afc::run::run_scenario(path.to_str().expect("utf-8"), Default::default(), Some(&out), afc::run::ProgressMode::Hidden)
-        .unwrap_or_else(|e| panic!("{test}: {e}"));
+    let report = afc::run::run_scenario(
+        path.to_str().expect("utf-8"),
+        Default::default(),
+        Some(&out),
+        afc::run::ProgressMode::Hidden,
+    )
+    .unwrap_or_else(|e| panic!("{test}: {e}"));
     let csv = std::fs::read_to_string(out.join("profiles/T.csv")).expect("profiles/T.csv");
     (report, csv, out)
 }
@@ -317,7 +332,10 @@ fn profile_keeps_the_largest_value_per_position_bin() {
         "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nbase = 50.0\nmarks = [5.0, 10.0]\nmark_labels = [\"half way\", \"end\"]\ntitle = \"T along the loop\"",
     );
     let (header, rows) = rows(&csv);
-    assert_eq!(header, ["x_start [m]", "x_end [m]", "T max [N]", "T min [N]", "T max [pu]", "T min [pu]", "hits"]);
+    assert_eq!(
+        header,
+        ["x_start [m]", "x_end [m]", "T max [N]", "T min [N]", "T max [pu]", "T min [pu]", "hits"]
+    );
     assert_eq!(rows.len(), 10);
     // 31 samples (t = 0, 0.1, ..., 3) of 5 elements: every element passes 30 grid points of 0.1 m,
     // so every bin sees positions b + 0.05 ... b + 0.95.
@@ -327,7 +345,10 @@ fn profile_keeps_the_largest_value_per_position_bin() {
         assert!((r[0] - b).abs() < 1e-12 && (r[1] - (b + 1.0)).abs() < 1e-12, "bin {b}: {r:?}");
         assert!((r[2] - 100.0 * (b + 0.95)).abs() < 1e-6, "bin {b}: max {}", r[2]);
         assert!((r[3] - 100.0 * (b + 0.05)).abs() < 1e-6, "bin {b}: min {}", r[3]);
-        assert!((r[4] - 2.0 * (b + 0.95)).abs() < 1e-8 && (r[5] - 2.0 * (b + 0.05)).abs() < 1e-8, "bin {b}: pu {r:?}");
+        assert!(
+            (r[4] - 2.0 * (b + 0.95)).abs() < 1e-8 && (r[5] - 2.0 * (b + 0.05)).abs() < 1e-8,
+            "bin {b}: pu {r:?}"
+        );
         hits += r[6];
     }
     assert_eq!(hits, 31.0 * 5.0);
@@ -339,7 +360,12 @@ fn profile_keeps_the_largest_value_per_position_bin() {
     assert!((p["max"]["pu"].as_f64().unwrap() - 19.9).abs() < 1e-8, "{p}");
     assert!((p["max"]["position"].as_f64().unwrap() - 9.95).abs() < 1e-8, "{p}");
     let svg = std::fs::read_to_string(out.join("plots/profile_T.svg")).expect("profile plot");
-    assert!(svg.contains("T along the loop") && svg.contains("half way") && svg.contains("end") && svg.contains("X [m]"));
+    assert!(
+        svg.contains("T along the loop")
+            && svg.contains("half way")
+            && svg.contains("end")
+            && svg.contains("X [m]")
+    );
     assert!(svg.contains("largest T [pu]"));
     std::fs::remove_dir_all(out.parent().expect("dir")).ok();
 }
@@ -348,12 +374,14 @@ fn profile_keeps_the_largest_value_per_position_bin() {
 fn profile_from_skips_the_start() {
     // From t = 2.05 on, element i covers positions 2(i-1) + 2.15 ... 2(i-1) + 3.05: in each pair of
     // bins the even one sees b + 0.15 ... b + 0.95, the odd one only b + 0.05.
-    let (report, csv, out) = run_profile("from", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 2.05");
+    let (report, csv, out) =
+        run_profile("from", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 2.05");
     let (header, rows) = rows(&csv);
     assert_eq!(header, ["x_start [m]", "x_end [m]", "T max [N]", "T min [N]", "hits"]);
     for (b, r) in rows.iter().enumerate() {
         let bf = b as f64;
-        let (max, min, hits) = if b % 2 == 0 { (bf + 0.95, bf + 0.15, 9.0) } else { (bf + 0.05, bf + 0.05, 1.0) };
+        let (max, min, hits) =
+            if b % 2 == 0 { (bf + 0.95, bf + 0.15, 9.0) } else { (bf + 0.05, bf + 0.05, 1.0) };
         assert!((r[2] - 100.0 * max).abs() < 1e-6 && (r[3] - 100.0 * min).abs() < 1e-6, "bin {b}: {r:?}");
         assert_eq!(r[4], hits, "bin {b}");
     }
@@ -369,13 +397,24 @@ fn a_shorter_t_end_leaves_out_a_profile_that_would_start_after_it() {
     let path = scenario(&dir, "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 2.05");
     let overrides = afc::scenario::Overrides { t_end: Some(1.0), ..Default::default() };
     let out = dir.join("out");
-    let report = afc::run::run_scenario(path.to_str().expect("utf-8"), overrides, Some(&out), afc::run::ProgressMode::Hidden).expect("runs");
+    let report = afc::run::run_scenario(
+        path.to_str().expect("utf-8"),
+        overrides,
+        Some(&out),
+        afc::run::ProgressMode::Hidden,
+    )
+    .expect("runs");
     assert!(report.summary.get("profiles").is_none(), "{}", report.summary);
     assert!(!out.join("profiles").exists());
     let path = scenario(&dir, "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 5.0");
-    let err = afc::run::run_scenario(path.to_str().expect("utf-8"), Default::default(), Some(&dir.join("bad")), afc::run::ProgressMode::Hidden)
-        .err()
-        .expect("from after t_end is refused");
+    let err = afc::run::run_scenario(
+        path.to_str().expect("utf-8"),
+        Default::default(),
+        Some(&dir.join("bad")),
+        afc::run::ProgressMode::Hidden,
+    )
+    .err()
+    .expect("from after t_end is refused");
     assert!(err.contains("from = 5: the run ends at t_end = 3, so nothing would be recorded"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -397,7 +436,12 @@ fn profile_error(test: &str, profile: &str) -> String {
     let dir = temp_dir(test);
     let path = scenario(&dir, profile);
     let out = dir.join("out");
-    let e = match afc::run::run_scenario(path.to_str().expect("utf-8"), Default::default(), Some(&out), afc::run::ProgressMode::Hidden) {
+    let e = match afc::run::run_scenario(
+        path.to_str().expect("utf-8"),
+        Default::default(),
+        Some(&out),
+        afc::run::ProgressMode::Hidden,
+    ) {
         Ok(_) => panic!("{test}: the scenario ran, but it should not"),
         Err(e) => e,
     };
@@ -419,9 +463,11 @@ fn profile_errors_name_the_key() {
     assert!(e.contains("length = -1"), "{e}");
     let e = profile_error("base", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nbase = 0.0");
     assert!(e.contains("base = 0"), "{e}");
-    let e = profile_error("from_late", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 5.0");
+    let e =
+        profile_error("from_late", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nfrom = 5.0");
     assert!(e.contains("from = 5") && e.contains("t_end"), "{e}");
-    let e = profile_error("mark", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nmarks = [11.0]");
+    let e =
+        profile_error("mark", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nmarks = [11.0]");
     assert!(e.contains("marks = [.. 11 ..]"), "{e}");
     let e = profile_error("labels", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nmarks = [1.0]\nmark_labels = [\"a\", \"b\"]");
     assert!(e.contains("mark_labels"), "{e}");

@@ -40,7 +40,10 @@ fn write_synthetic(dir: &Path, edit: impl Fn(usize, f64) -> f64) {
     let mut s = String::from("time_s,w_m [rad/s],w_m [pu],T_e [N*m]\n");
     for i in 0..n {
         let t = i as f64 / FS;
-        let w = 150.0 + A1 * (2.0 * PI * 2.8 * t).sin() + A2 * (2.0 * PI * 5.4 * t + 0.3).sin() + NOISE * rng.normal();
+        let w = 150.0
+            + A1 * (2.0 * PI * 2.8 * t).sin()
+            + A2 * (2.0 * PI * 5.4 * t + 0.3).sin()
+            + NOISE * rng.normal();
         s.push_str(&format!("{},{},{},{}\n", edit(i, t), w, w / 157.0, 1000.0 + t));
     }
     std::fs::create_dir_all(dir).unwrap();
@@ -63,7 +66,11 @@ fn the_two_largest_peaks_are_the_two_sines() {
         opts.segment = segment;
         let p = analyse(&opts).unwrap();
         assert_eq!(p.column, "w_m [rad/s]", "the SI column");
-        assert!(p.window.default && (p.window.from - 30.0).abs() < 1e-9 && (p.window.to - 60.0).abs() < 1e-9, "{:?}", p.window);
+        assert!(
+            p.window.default && (p.window.from - 30.0).abs() < 1e-9 && (p.window.to - 60.0).abs() < 1e-9,
+            "{:?}",
+            p.window
+        );
         let df = p.spectrum.resolution;
         if let Some(s) = segment {
             assert!((df - 1.0 / s).abs() < 1e-12);
@@ -167,15 +174,26 @@ fn the_command_on_a_real_run() {
         .arg(&run)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("psd").arg(&run).args(["--signal", "w_m"]).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .arg("psd")
+        .arg(&run)
+        .args(["--signal", "w_m"])
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
     let out = run.join("psd_w_m");
     for f in ["psd.csv", "summary.json", "plots/psd.svg"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["column"], "w_m [rad/s]");
     assert_eq!(s["window"]["from_s"], 12.5);
     assert_eq!(s["window"]["to_s"], 25.0);
@@ -192,20 +210,38 @@ fn the_command_on_a_real_run() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
         .arg("psd")
         .arg(&run)
-        .args(["--signal", "w_m", "--from", "20.5", "--segment", "1", "--mark-modes", "--polygon", "5.0", "--out"])
+        .args([
+            "--signal",
+            "w_m",
+            "--from",
+            "20.5",
+            "--segment",
+            "1",
+            "--mark-modes",
+            "--polygon",
+            "5.0",
+            "--out",
+        ])
         .arg(&out2)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
-    let m: Vec<f64> = s["markers"]["model_chain_modes_Hz"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    let m: Vec<f64> = s["markers"]["model_chain_modes_Hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
     assert_eq!(m.len(), 10, "{m:?}");
     assert!((m[0] - 3.9528).abs() < 1e-3, "{m:?}");
     assert_eq!(s["markers"]["polygon_Hz"], 5.0);
     assert!((s["resolution_Hz"].as_f64().unwrap() - 1.0).abs() < 1e-9);
     assert!(std::fs::read_to_string(out2.join("plots/psd.svg")).unwrap().contains("model (afc modes)"));
     // A result folder without signals.csv is refused with exit code 1.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("psd").arg(dir.path()).output().unwrap();
+    let o =
+        std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("psd").arg(dir.path()).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
 }
 
@@ -215,17 +251,30 @@ fn a_scenario_psd_table_writes_the_spectrum_with_the_results() {
     // the signals.csv the same run wrote (the CSV holds every digit), and bad keys are refused
     // before the run with the key named.
     let dir = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(afc::scenario::builtin_dir().join("fc_bench_small_step.toml")).unwrap();
+    let base =
+        std::fs::read_to_string(afc::scenario::builtin_dir().join("fc_bench_small_step.toml")).unwrap();
     let scenario = dir.path().join("with_psd.toml");
     let text = format!("{base}\n[[psd]]\nsignal = \"w_m\"\nfrom = 20.5\nsegment = 1.0\npolygon = 5.0\n");
     std::fs::write(&scenario, text).unwrap();
     let run = dir.path().join("run");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("run").arg(&scenario).args(["--method", "adaptive", "--out"]).arg(&run).output().unwrap();
-    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .arg("run")
+        .arg(&scenario)
+        .args(["--method", "adaptive", "--out"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     for f in ["psd.csv", "summary.json", "plots/psd.svg"] {
         assert!(run.join("psd_w_m").join(f).is_file(), "psd_w_m/{f} missing");
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["psd"]["w_m"]["folder"], "psd_w_m");
     assert_eq!(summary["psd"]["w_m"]["markers"]["polygon_Hz"], 5.0);
     assert_eq!(summary["psd"]["w_m"]["window"]["from_s"], 20.5);
@@ -246,7 +295,13 @@ fn a_scenario_psd_table_writes_the_spectrum_with_the_results() {
 
     // A shorter trial run (--t-end before the window) leaves the spectrum out instead of failing.
     let short = dir.path().join("short");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("run").arg(&scenario).args(["--method", "adaptive", "--t-end", "10", "--out"]).arg(&short).output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .arg("run")
+        .arg(&scenario)
+        .args(["--method", "adaptive", "--t-end", "10", "--out"])
+        .arg(&short)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is left out: its window ends after --t-end 10"));
     assert!(short.join("summary.json").is_file() && !short.join("psd_w_m").exists());
@@ -259,7 +314,13 @@ fn a_scenario_psd_table_writes_the_spectrum_with_the_results() {
         ("signal = \"w_m\"\nbins = 3", "unknown field `bins`"),
     ] {
         std::fs::write(&scenario, format!("{base}\n[[psd]]\n{table}\n")).unwrap();
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc")).arg("run").arg(&scenario).args(["--out"]).arg(dir.path().join("bad")).output().unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+            .arg("run")
+            .arg(&scenario)
+            .args(["--out"])
+            .arg(dir.path().join("bad"))
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{table}: {err}");
         assert!(err.contains(expect), "{table}: expected `{expect}` in:\n{err}");

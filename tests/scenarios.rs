@@ -16,7 +16,8 @@ fn run(name: &str) -> Report {
 fn run_with_csv(name: &str) -> (Report, String) {
     let out: PathBuf = std::env::temp_dir().join(format!("afc-scenario-{name}-{}", std::process::id()));
     let overrides = Overrides { method: Some("adaptive".into()), ..Overrides::default() };
-    let report = run_scenario(name, overrides, Some(&out), ProgressMode::Hidden).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let report = run_scenario(name, overrides, Some(&out), ProgressMode::Hidden)
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
     assert!(out.join("summary.json").exists() && out.join("plots/overview.svg").exists());
     let csv = std::fs::read_to_string(out.join("signals.csv")).expect("signals.csv");
     std::fs::remove_dir_all(&out).ok();
@@ -27,7 +28,8 @@ fn run_with_csv(name: &str) -> (Report, String) {
 fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
     let mut lines = csv.lines();
     let names: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let k = names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
+    let k =
+        names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
     lines
         .map(|l| {
             let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
@@ -89,7 +91,10 @@ fn fc_ramp_passes_the_coupling_maximum() {
     let t_e_max = stat(&r, "T_e", "max");
     let t_e_final = stat(&r, "T_e", "final");
     assert!(t_fc_max > 0.9 * 12930.0 && t_fc_max < 12930.0, "coupling maximum {t_fc_max}");
-    assert!(t_fc_final < 0.95 * t_fc_max, "coupling torque falls past its maximum: {t_fc_final} of {t_fc_max}");
+    assert!(
+        t_fc_final < 0.95 * t_fc_max,
+        "coupling torque falls past its maximum: {t_fc_final} of {t_fc_max}"
+    );
     assert!(t_e_final < t_e_max, "motor torque falls after the maximum");
     assert!(stat(&r, "T_fc", "t_max") > 20.0, "the maximum comes during the ramp");
 }
@@ -114,7 +119,8 @@ fn cst_small_step_recovers_without_a_trip() {
     assert!(r.outcome.events.is_empty(), "{:?}", r.outcome.events);
     let w_s = stat(&r, "w_s", "final");
     assert!((w_s - 5.2).abs() < 0.05, "sprocket speed after the step {w_s}");
-    let after: Vec<(f64, f64)> = column(&csv, "w_s [rad/s]").into_iter().filter(|(t, _)| *t >= 30.0).collect();
+    let after: Vec<(f64, f64)> =
+        column(&csv, "w_s [rad/s]").into_iter().filter(|(t, _)| *t >= 30.0).collect();
     let (t_min, w_min) = after.iter().cloned().fold((0.0, f64::MAX), |a, b| if b.1 < a.1 { b } else { a });
     assert!(w_min > 5.2 - 1.0, "the speed error stays below the critical 1 rad/s: {w_min}");
     // Proportional then integral action: the dip is early, and the speed later recovers past the
@@ -145,12 +151,23 @@ fn cst_ramp_holds_twice_full_load_current_then_trips() {
     let t_trip = e.time;
     assert!(t_trip > 35.0 && t_trip < 41.0, "trip at {t_trip}");
     // The last 0.3 s before the trip: the clutch slips at its saturated torque.
-    let plateau: Vec<f64> = column(&csv, "i_s [A]").into_iter().filter(|(t, _)| *t > t_trip - 0.3 && *t < t_trip).map(|(_, i)| i).collect();
+    let plateau: Vec<f64> = column(&csv, "i_s [A]")
+        .into_iter()
+        .filter(|(t, _)| *t > t_trip - 0.3 && *t < t_trip)
+        .map(|(_, i)| i)
+        .collect();
     assert!(!plateau.is_empty());
     for i in plateau {
-        assert!((i - 2.0 * 162.3).abs() < 0.03 * 2.0 * 162.3, "current {i} A before the trip, not near 2 * 162.3 A");
+        assert!(
+            (i - 2.0 * 162.3).abs() < 0.03 * 2.0 * 162.3,
+            "current {i} A before the trip, not near 2 * 162.3 A"
+        );
     }
     // Before the ramp and after the start-up the current never exceeds that band.
-    let before: f64 = column(&csv, "i_s [A]").into_iter().filter(|(t, _)| *t > 26.0 && *t < t_trip - 0.3).map(|(_, i)| i).fold(0.0, f64::max);
+    let before: f64 = column(&csv, "i_s [A]")
+        .into_iter()
+        .filter(|(t, _)| *t > 26.0 && *t < t_trip - 0.3)
+        .map(|(_, i)| i)
+        .fold(0.0, f64::max);
     assert!(before < 1.03 * 2.0 * 162.3, "current {before} A above the saturation band before the trip");
 }

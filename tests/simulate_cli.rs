@@ -23,7 +23,11 @@ fn afc(dir: &Path, args: &[&str]) -> Output {
 
 fn ok(out: &Output) -> String {
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(out.status.success(), "afc failed:\nstdout:\n{stdout}\nstderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "afc failed:\nstdout:\n{stdout}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     stdout
 }
 
@@ -46,7 +50,11 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("`{v}` in `{l}`"))).collect()).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',').map(|v| v.parse::<f64>().unwrap_or_else(|_| panic!("`{v}` in `{l}`"))).collect()
+        })
+        .collect();
     (header, rows)
 }
 
@@ -59,7 +67,20 @@ fn simulate_writes_a_result_folder_matching_the_analytic_solution() {
     let dir = setup();
     let out = afc(
         dir.path(),
-        &["simulate", "decay.model", "--t-end", "1", "--set", "a=3", "--step", "1e-3", "--interval", "0.1", "--out", "res/decay"],
+        &[
+            "simulate",
+            "decay.model",
+            "--t-end",
+            "1",
+            "--set",
+            "a=3",
+            "--step",
+            "1e-3",
+            "--interval",
+            "0.1",
+            "--out",
+            "res/decay",
+        ],
     );
     let stdout = ok(&out);
     let res = dir.path().join("res/decay");
@@ -111,7 +132,20 @@ fn simulate_takes_input_schedules_and_the_adaptive_method() {
     let dir = setup();
     let out = afc(
         dir.path(),
-        &["simulate", "integ.model", "--t-end", "3", "--input", "u=1:0,1:2", "--method", "adaptive", "--interval", "0.5", "--out", "r"],
+        &[
+            "simulate",
+            "integ.model",
+            "--t-end",
+            "3",
+            "--input",
+            "u=1:0,1:2",
+            "--method",
+            "adaptive",
+            "--interval",
+            "0.5",
+            "--out",
+            "r",
+        ],
     );
     ok(&out);
     let (header, rows) = read_csv(&dir.path().join("r/signals.csv"));
@@ -122,10 +156,14 @@ fn simulate_takes_input_schedules_and_the_adaptive_method() {
     }
     assert_eq!(summary(&dir.path().join("r"))["integrator"]["method"], "adaptive");
     // A bad schedule on the command line is named.
-    let e = fails(&afc(dir.path(), &["simulate", "integ.model", "--t-end", "3", "--input", "u=1:0,0:2", "--out", "bad"]));
+    let e = fails(&afc(
+        dir.path(),
+        &["simulate", "integ.model", "--t-end", "3", "--input", "u=1:0,0:2", "--out", "bad"],
+    ));
     assert!(e.contains("--input `u=1:0,0:2`") && e.contains("must not decrease"), "{e}");
     assert!(!dir.path().join("bad").exists());
-    let e = fails(&afc(dir.path(), &["simulate", "integ.model", "--t-end", "3", "--set", "b=1", "--out", "bad"]));
+    let e =
+        fails(&afc(dir.path(), &["simulate", "integ.model", "--t-end", "3", "--set", "b=1", "--out", "bad"]));
     assert!(e.contains("`b`") && e.contains("u"), "{e}");
     assert!(!dir.path().join("bad").exists());
 }
@@ -159,7 +197,8 @@ fn run_writes_the_scenario_result() {
     let dir = setup();
     std::fs::create_dir(dir.path().join("sc")).unwrap();
     // The model path is relative to the scenario file.
-    std::fs::write(dir.path().join("sc/step.toml"), SCENARIO.replace("integ.model", "../integ.model")).unwrap();
+    std::fs::write(dir.path().join("sc/step.toml"), SCENARIO.replace("integ.model", "../integ.model"))
+        .unwrap();
     let out = afc(dir.path(), &["run", "sc/step.toml"]);
     let stdout = ok(&out);
     let res = dir.path().join("results/step");
@@ -183,10 +222,14 @@ fn run_writes_the_scenario_result() {
     for f in ["plots/01_integral.svg", "plots/02_integral_in_per_unit.svg", "plots/overview.svg"] {
         assert!(res.join(f).is_file(), "{f} is missing");
     }
-    assert_eq!(std::fs::read_to_string(res.join("scenario.toml")).unwrap(), SCENARIO.replace("integ.model", "../integ.model"));
+    assert_eq!(
+        std::fs::read_to_string(res.join("scenario.toml")).unwrap(),
+        SCENARIO.replace("integ.model", "../integ.model")
+    );
 
     // Overrides on the command line, into the same folder, which is replaced.
-    let out = afc(dir.path(), &["run", "sc/step.toml", "--t-end", "2", "--set", "u=1", "--method", "adaptive"]);
+    let out =
+        afc(dir.path(), &["run", "sc/step.toml", "--t-end", "2", "--set", "u=1", "--method", "adaptive"]);
     ok(&out);
     let s = summary(&res);
     assert_eq!(s["t_end"], 2.0);
@@ -264,7 +307,10 @@ fn a_folder_that_is_not_a_result_is_not_replaced() {
     let dir = setup();
     std::fs::create_dir(dir.path().join("notes")).unwrap();
     std::fs::write(dir.path().join("notes/keep.txt"), "keep").unwrap();
-    let e = fails(&afc(dir.path(), &["simulate", "decay.model", "--t-end", "0.1", "--step", "1e-3", "--out", "notes"]));
+    let e = fails(&afc(
+        dir.path(),
+        &["simulate", "decay.model", "--t-end", "0.1", "--step", "1e-3", "--out", "notes"],
+    ));
     assert!(e.contains("not an afc result folder"), "{e}");
     assert!(dir.path().join("notes/keep.txt").is_file());
 }

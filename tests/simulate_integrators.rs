@@ -132,7 +132,10 @@ fn adaptive_decay_meets_its_tolerance() {
     sys.set_param("a", None, 5.0).unwrap();
     for rtol in [1e-4, 1e-7, 1e-10] {
         let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &adaptive(rtol, 1e-14, 2.0, 0.01));
-        let worst = samples.iter().map(|(t, x)| ((x[0] - (-5.0 * t).exp()) / (-5.0 * t).exp()).abs()).fold(0.0, f64::max);
+        let worst = samples
+            .iter()
+            .map(|(t, x)| ((x[0] - (-5.0 * t).exp()) / (-5.0 * t).exp()).abs())
+            .fold(0.0, f64::max);
         // The global error of a well-conditioned decay stays within a small multiple of rtol.
         assert!(worst < 10.0 * rtol, "rtol {rtol}: worst relative error {worst}");
         assert!(out.stats.steps < 2000, "rtol {rtol}: {} steps", out.stats.steps);
@@ -162,7 +165,9 @@ fn harmonic_oscillator_keeps_its_energy() {
     let mut sys = load(dir.path(), "osc", OSC);
     let w0 = 2.0 * std::f64::consts::PI;
     let e0 = 0.5 * w0 * w0;
-    for (settings, drift_bound, phase_bound) in [(rk4(1e-3, 10.0, 0.01), 1e-9, 1e-7), (adaptive(1e-9, 1e-12, 10.0, 0.01), 1e-7, 1e-6)] {
+    for (settings, drift_bound, phase_bound) in
+        [(rk4(1e-3, 10.0, 0.01), 1e-9, 1e-7), (adaptive(1e-9, 1e-12, 10.0, 0.01), 1e-7, 1e-6)]
+    {
         let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &settings);
         let mut worst = 0.0f64;
         for (t, x) in &samples {
@@ -185,9 +190,21 @@ fn step_and_ramp_inputs_integrate_exactly() {
     let inputs = Inputs::new(vec![u.clone()]);
     for settings in [rk4(1e-3, 3.0, 0.05), rk4(0.25, 3.0, 0.25), adaptive(1e-6, 1e-9, 3.0, 0.05)] {
         let (out, samples) = run(&mut *sys, &inputs, &settings);
-        assert!((out.x[0] - exact(3.0)).abs() < 1e-12, "{:?}: {} vs {}", settings.method, out.x[0], exact(3.0));
+        assert!(
+            (out.x[0] - exact(3.0)).abs() < 1e-12,
+            "{:?}: {} vs {}",
+            settings.method,
+            out.x[0],
+            exact(3.0)
+        );
         for (t, x) in &samples {
-            assert!((x[0] - exact(*t)).abs() < 1e-12, "{:?} t = {t}: {} vs {}", settings.method, x[0], exact(*t));
+            assert!(
+                (x[0] - exact(*t)).abs() < 1e-12,
+                "{:?} t = {t}: {} vs {}",
+                settings.method,
+                x[0],
+                exact(*t)
+            );
         }
     }
     assert!((exact(3.0) - (2.0 + 0.5 * 0.5 * (2.0 - 1.0) - 0.5)).abs() < 1e-15);
@@ -280,16 +297,28 @@ impl System for Falling {
 #[test]
 fn falling_body_lands_at_the_analytic_time() {
     let t_star = (2.0f64 * 10.0 / 9.81).sqrt();
-    for settings in [rk4(1e-5, 3.0, 0.01), rk4(1e-3, 3.0, 0.01), rk4(0.1, 3.0, 0.1), adaptive(1e-6, 1e-9, 3.0, 0.01)] {
+    for settings in
+        [rk4(1e-5, 3.0, 0.01), rk4(1e-3, 3.0, 0.01), rk4(0.1, 3.0, 0.1), adaptive(1e-6, 1e-9, 3.0, 0.01)]
+    {
         let mut sys = Falling { g: 9.81, h0: 10.0, landed: false };
         let (out, samples) = run(&mut sys, &Inputs::constants(&[]), &settings);
         assert_eq!(out.events.len(), 1, "{:?}", settings.method);
         let e = &out.events[0];
-        assert!((e.time - t_star).abs() < 1e-8, "{:?}: landed at {} instead of {t_star}", settings.method, e.time);
+        assert!(
+            (e.time - t_star).abs() < 1e-8,
+            "{:?}: landed at {} instead of {t_star}",
+            settings.method,
+            e.time
+        );
         assert_eq!(e.description, "landed");
         assert_eq!(out.stats.events, 1);
         // It stays on the ground, and the samples before landing are on the parabola.
-        assert!(out.x[0].abs() < 1e-7 && (out.x[1] + 9.81 * t_star).abs() < 1e-6, "{:?}: {:?}", settings.method, out.x);
+        assert!(
+            out.x[0].abs() < 1e-7 && (out.x[1] + 9.81 * t_star).abs() < 1e-6,
+            "{:?}: {:?}",
+            settings.method,
+            out.x
+        );
         for (t, x) in samples.iter().filter(|(t, _)| *t < t_star) {
             assert!((x[0] - (10.0 - 0.5 * 9.81 * t * t)).abs() < 1e-9, "{:?} t = {t}", settings.method);
         }
@@ -358,13 +387,23 @@ impl System for Relay {
     }
     fn apply_event(&mut self, k: usize, _t: f64, _x: &[f64], _u: &[f64]) -> String {
         self.on = k == 1;
-        if self.on { "on".into() } else { "off".into() }
+        if self.on {
+            "on".into()
+        } else {
+            "off".into()
+        }
     }
 }
 
 #[test]
 fn relay_switches_repeatedly_at_the_right_times() {
-    for settings in [rk4(1e-3, 8.0, 0.01), rk4(0.3, 8.0, 0.3), adaptive(1e-6, 1e-9, 8.0, 0.01), verlet(1e-3, 8.0, 0.01), verlet(0.3, 8.0, 0.3)] {
+    for settings in [
+        rk4(1e-3, 8.0, 0.01),
+        rk4(0.3, 8.0, 0.3),
+        adaptive(1e-6, 1e-9, 8.0, 0.01),
+        verlet(1e-3, 8.0, 0.01),
+        verlet(0.3, 8.0, 0.3),
+    ] {
         let mut sys = Relay { on: true };
         let (out, samples) = run(&mut sys, &Inputs::constants(&[]), &settings);
         let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
@@ -389,30 +428,46 @@ fn bad_settings_are_errors_not_panics() {
     let x0 = [1.0];
     let mut rec = |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {};
     let mut prog = |_: f64| {};
-    let bad = [rk4(0.0, 1.0, 0.1), rk4(1e-3, -1.0, 0.1), rk4(1e-3, 1.0, 0.0), adaptive(0.0, 1e-6, 1.0, 0.1), adaptive(1e-6, -1.0, 1.0, 0.1)];
+    let bad = [
+        rk4(0.0, 1.0, 0.1),
+        rk4(1e-3, -1.0, 0.1),
+        rk4(1e-3, 1.0, 0.0),
+        adaptive(0.0, 1e-6, 1.0, 0.1),
+        adaptive(1e-6, -1.0, 1.0, 0.1),
+    ];
     for s in bad {
         let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &s, &mut rec, &mut prog).unwrap_err();
         assert!(!e.is_empty());
     }
-    let e = integrate(&mut *sys, &Inputs::constants(&[1.0]), &x0, &rk4(1e-3, 1.0, 0.1), &mut rec, &mut prog).unwrap_err();
+    let e = integrate(&mut *sys, &Inputs::constants(&[1.0]), &x0, &rk4(1e-3, 1.0, 0.1), &mut rec, &mut prog)
+        .unwrap_err();
     assert!(e.contains("inputs"), "{e}");
     // A diverging solution stops with the state and the time named.
     sys.set_param("a", None, -1e6).unwrap();
-    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &rk4(1e-2, 10.0, 0.1), &mut rec, &mut prog).unwrap_err();
+    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &rk4(1e-2, 10.0, 0.1), &mut rec, &mut prog)
+        .unwrap_err();
     assert!(e.contains("state `x`") && e.contains("t = "), "{e}");
 }
 
 #[test]
 fn events_reach_the_result_folder() {
     let dir = tempfile::tempdir().unwrap();
-    let prepared = afc::scenario::Prepared::new("relay", Box::new(Relay { on: true }), Inputs::constants(&[]), rk4(1e-3, 8.0, 0.4));
+    let prepared = afc::scenario::Prepared::new(
+        "relay",
+        Box::new(Relay { on: true }),
+        Inputs::constants(&[]),
+        rk4(1e-3, 8.0, 0.4),
+    );
     let out = dir.path().join("relay");
     let report = afc::run::execute(prepared, Some(&out), afc::run::ProgressMode::Hidden).unwrap();
     assert_eq!(report.outcome.stats.events, 4);
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let events = s["events"].as_array().unwrap();
     assert_eq!(events.len(), 4);
-    for (e, (t, what, k)) in events.iter().zip([(1.0, "off", 0), (3.0, "on", 1), (5.0, "off", 0), (7.0, "on", 1)]) {
+    for (e, (t, what, k)) in
+        events.iter().zip([(1.0, "off", 0), (3.0, "on", 1), (5.0, "off", 0), (7.0, "on", 1)])
+    {
         assert!((e["time"].as_f64().unwrap() - t).abs() < 1e-8, "{e}");
         assert_eq!(e["description"], what);
         assert_eq!(e["event"], k);
@@ -422,7 +477,10 @@ fn events_reach_the_result_folder() {
     let on: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
     // Samples every 0.4 s, never at a switching time: on until 1, off until 3, on until 5, off until
     // 7, then on.
-    let want: Vec<&str> = [("1", 3), ("0", 5), ("1", 5), ("0", 5), ("1", 3)].iter().flat_map(|(v, n)| std::iter::repeat_n(*v, *n)).collect();
+    let want: Vec<&str> = [("1", 3), ("0", 5), ("1", 5), ("0", 5), ("1", 3)]
+        .iter()
+        .flat_map(|(v, n)| std::iter::repeat_n(*v, *n))
+        .collect();
     assert_eq!(on, want);
 }
 
@@ -441,7 +499,10 @@ fn rk4_and_adaptive_agree_on_the_compiled_models() {
         let (b, _) = run(&mut *sys, &inputs, &adaptive(1e-10, 1e-12, 0.05, 0.01));
         let names = sys.state_names();
         for ((xa, xb), state) in a.x.iter().zip(&b.x).zip(&names) {
-            assert!((xa - xb).abs() < 1e-6 * (1.0 + xa.abs()), "{name}: state {state}: rk4 {xa} vs adaptive {xb}");
+            assert!(
+                (xa - xb).abs() < 1e-6 * (1.0 + xa.abs()),
+                "{name}: state {state}: rk4 {xa} vs adaptive {xb}"
+            );
         }
     }
 }
@@ -466,11 +527,17 @@ model two_rates "a slow and a fast decay" {
     let mut sys = load(dir.path(), "two_rates", TWO_RATES);
     let names = sys.state_names();
     let fast = names.iter().position(|n| n == "fast").unwrap();
-    let stiff = Settings::new(Method::Rodas(Adaptive { rtol: 1e-6, atol: 1e-12, ..Adaptive::default() }), 0.2, 0.01);
+    let stiff =
+        Settings::new(Method::Rodas(Adaptive { rtol: 1e-6, atol: 1e-12, ..Adaptive::default() }), 0.2, 0.01);
     for settings in [adaptive(1e-6, 1e-12, 0.2, 0.01), stiff] {
         let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &settings);
         let tests: u64 = out.step_limiters.iter().map(|l| l.tests).sum();
-        assert_eq!(tests, out.stats.steps + out.stats.rejected, "{:?}: one leader per error test", settings.method);
+        assert_eq!(
+            tests,
+            out.stats.steps + out.stats.rejected,
+            "{:?}: one leader per error test",
+            settings.method
+        );
         let first = &out.step_limiters[0];
         assert_eq!(first.state, fast, "{:?}: {:?}", settings.method, out.step_limiters);
         assert!(first.tests as f64 >= 0.95 * tests as f64, "{:?}: {:?}", settings.method, out.step_limiters);
@@ -503,7 +570,12 @@ fn verlet_is_stormer_verlet_on_the_oscillator() {
         let mut energy = (f64::INFINITY, f64::NEG_INFINITY);
         for (t, x) in &samples {
             let n = (t / h).round();
-            assert!((x[0] - (n * theta).cos()).abs() < 1e-10, "h {h}, t = {t}: {} vs {}", x[0], (n * theta).cos());
+            assert!(
+                (x[0] - (n * theta).cos()).abs() < 1e-10,
+                "h {h}, t = {t}: {} vs {}",
+                x[0],
+                (n * theta).cos()
+            );
             let e = 0.5 * x[1] * x[1] + 0.5 * w0 * w0 * x[0] * x[0];
             energy = (energy.0.min(e), energy.1.max(e));
         }
@@ -579,8 +651,15 @@ model scaled "a position whose speed is scaled by an input" {
     let ramp = Inputs::new(vec![Schedule::from_points(vec![(0.0, 1.0), (1.0, 2.0)]).unwrap()]);
     let mut x0 = vec![0.0; 2];
     sys.initial_state(&mut x0);
-    let e = integrate(&mut *sys, &ramp, &x0, &verlet(0.01, 1.0, 0.1), &mut |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {}, &mut |_| {})
-        .unwrap_err();
+    let e = integrate(
+        &mut *sys,
+        &ramp,
+        &x0,
+        &verlet(0.01, 1.0, 0.1),
+        &mut |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {},
+        &mut |_| {},
+    )
+    .unwrap_err();
     assert!(e.contains("`q`") && e.contains("`v`") && e.contains("verlet"), "{e}");
     // After the step q' = 2 v, v' = -q: q = q(0.5) cos(sqrt(2) tau) + sqrt(2) v(0.5) sin(sqrt(2) tau), tau = t - 0.5, from the state at
     // 0.5 s (q = sin 0.5, v = cos 0.5); a second-order method at h = 1e-3 is within 1e-5 of it.
@@ -597,7 +676,11 @@ model scaled "a position whose speed is scaled by an input" {
     let (out, samples) = run(&mut falling, &Inputs::constants(&[]), &verlet(1e-3, 3.0, 0.01));
     assert_eq!(out.events.len(), 1);
     // A constant acceleration is integrated exactly, so the landing time is located to event_tol.
-    assert!((out.events[0].time - t_star).abs() < 1e-8, "landed at {} instead of {t_star}", out.events[0].time);
+    assert!(
+        (out.events[0].time - t_star).abs() < 1e-8,
+        "landed at {} instead of {t_star}",
+        out.events[0].time
+    );
     assert!(out.x[0].abs() < 1e-7, "{:?}", out.x);
     for (t, x) in samples.iter().filter(|(t, _)| *t < t_star) {
         assert!((x[0] - (10.0 - 0.5 * 9.81 * t * t)).abs() < 1e-9, "t = {t}");
@@ -655,7 +738,10 @@ fn verlet_applies_each_event_once() {
         let times: Vec<f64> = out.events.iter().map(|e| e.time).collect();
         assert_eq!(times.len(), 10, "h {h}: {times:?}");
         for (k, (t, w)) in times.iter().zip(&want).enumerate() {
-            assert!((t - w).abs() < 2.0 * h + 10.0 * (h * w0).powi(2) / 24.0, "h {h}: event {k} at {t}, RK4 {w}");
+            assert!(
+                (t - w).abs() < 2.0 * h + 10.0 * (h * w0).powi(2) / 24.0,
+                "h {h}: event {k} at {t}, RK4 {w}"
+            );
         }
     }
 }

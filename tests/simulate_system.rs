@@ -64,7 +64,12 @@ fn compiled_and_loaded_agree_on_every_model() {
         c.outputs(0.1, &x, &u, &mut yc);
         l.outputs(0.1, &x, &u, &mut yl);
         for k in 0..m {
-            assert!((yc[k] - yl[k]).abs() <= 1e-12 * (1.0 + yc[k].abs()), "{name}: output {k}: {} vs {}", yc[k], yl[k]);
+            assert!(
+                (yc[k] - yl[k]).abs() <= 1e-12 * (1.0 + yc[k].abs()),
+                "{name}: output {k}: {} vs {}",
+                yc[k],
+                yl[k]
+            );
         }
         assert_eq!(c.jacobian_pattern(), l.jacobian_pattern(), "{name}");
     }

@@ -39,7 +39,9 @@ fn chain_derived_equations() {
 
 #[test]
 fn induction_motor_flattened_equations() {
-    in_workspace(|| insta::assert_snapshot!(snapshot_of("induction_motor.model", &show("induction_motor.model"))));
+    in_workspace(|| {
+        insta::assert_snapshot!(snapshot_of("induction_motor.model", &show("induction_motor.model")))
+    });
 }
 
 #[test]

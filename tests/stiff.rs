@@ -96,8 +96,15 @@ fn run(sys: &mut dyn System, settings: &Settings) -> (Outcome, Vec<(f64, Vec<f64
     let mut x0 = vec![0.0; sys.n_states()];
     sys.initial_state(&mut x0);
     let mut samples = Vec::new();
-    let out = integrate(sys, &Inputs::new(Vec::new()), &x0, settings, &mut |_, t, x, _| samples.push((t, x.to_vec())), &mut |_| {})
-        .expect("the run succeeds");
+    let out = integrate(
+        sys,
+        &Inputs::new(Vec::new()),
+        &x0,
+        settings,
+        &mut |_, t, x, _| samples.push((t, x.to_vec())),
+        &mut |_| {},
+    )
+    .expect("the run succeeds");
     (out, samples)
 }
 
@@ -187,7 +194,9 @@ fn fixed_step_orders(l: Lin, x0: [f64; 2], hs: &[f64]) -> (Vec<f64>, Vec<f64>) {
 /// L-stable method) and on the forced one the error falls by about 2^4 per halving of h.
 #[test]
 fn order_four_on_linear_systems() {
-    for (name, l, hs) in [("stiff", STIFF, [0.1, 0.05, 0.025, 0.0125]), ("forced", FORCED, [0.2, 0.1, 0.05, 0.025])] {
+    for (name, l, hs) in
+        [("stiff", STIFF, [0.1, 0.05, 0.025, 0.0125]), ("forced", FORCED, [0.2, 0.1, 0.05, 0.025])]
+    {
         let (errs, orders) = fixed_step_orders(l, [2.0, -1.0], &hs);
         eprintln!("{name}: errors {errs:?}, observed orders {orders:?}");
         assert!(orders.iter().all(|&p| p > 3.6 && p < 4.6), "{name}: orders {orders:?}");
@@ -208,7 +217,10 @@ fn error_control_on_the_stiff_linear_system() {
             (x[0] - e[0]).abs().max((x[1] - e[1]).abs())
         });
         let err = err.fold(0.0, f64::max);
-        eprintln!("rtol {rtol:e}: max error {err:e} in {} steps ({} rejected), {} LU", out.stats.steps, out.stats.rejected, out.stats.lu_factorisations);
+        eprintln!(
+            "rtol {rtol:e}: max error {err:e} in {} steps ({} rejected), {} LU",
+            out.stats.steps, out.stats.rejected, out.stats.lu_factorisations
+        );
         assert!(err < 30.0 * rtol, "rtol {rtol}: error {err}");
         assert!(out.stats.steps < 500, "{} steps", out.stats.steps);
         assert_eq!(out.stats.jac_evals, out.stats.steps, "one Jacobian per accepted step");
@@ -240,14 +252,26 @@ fn rober_jac(_t: f64, y: &[f64], _d: &[f64], j: &mut [f64]) {
 /// y = (0.7158270687, 9.185534765e-6, 0.2841637458).
 #[test]
 fn robertson_against_the_published_reference() {
-    let mut sys = Test { n: 3, x0: vec![1.0, 0.0, 0.0], f: rober_f, jac: rober_jac, d: vec![], n_events: 0, g: no_g, apply: no_apply };
+    let mut sys = Test {
+        n: 3,
+        x0: vec![1.0, 0.0, 0.0],
+        f: rober_f,
+        jac: rober_jac,
+        d: vec![],
+        n_events: 0,
+        g: no_g,
+        apply: no_apply,
+    };
     let (out, _) = run(&mut sys, &Settings::new(rodas(1e-8, 1e-14), 40.0, 40.0));
     let reference = [0.715_827_068_7, 9.185_534_765e-6, 0.284_163_745_8];
     for i in 0..3 {
         let rel = (out.x[i] - reference[i]).abs() / reference[i];
         assert!(rel < 1e-6, "y{} = {} against {}: relative error {rel:e}", i + 1, out.x[i], reference[i]);
     }
-    eprintln!("Robertson: {} steps, {} rejected, {} rhs", out.stats.steps, out.stats.rejected, out.stats.rhs_evals);
+    eprintln!(
+        "Robertson: {} steps, {} rejected, {} rhs",
+        out.stats.steps, out.stats.rejected, out.stats.rhs_evals
+    );
     assert!(out.stats.steps < 1000, "{} steps", out.stats.steps);
 }
 
@@ -280,7 +304,16 @@ fn thermo_apply(k: usize, d: &mut [f64]) {
 
 #[test]
 fn events_at_the_analytic_switching_times() {
-    let mut sys = Test { n: 2, x0: vec![0.0, 0.0], f: thermo_f, jac: thermo_jac, d: vec![1.0], n_events: 2, g: thermo_g, apply: thermo_apply };
+    let mut sys = Test {
+        n: 2,
+        x0: vec![0.0, 0.0],
+        f: thermo_f,
+        jac: thermo_jac,
+        d: vec![1.0],
+        n_events: 2,
+        g: thermo_g,
+        apply: thermo_apply,
+    };
     let (out, _) = run(&mut sys, &Settings::new(rodas(1e-9, 1e-12), 6.0, 0.01));
     let tau = 1e-4;
     let expected: Vec<f64> = (0..4).map(|k| 5f64.ln() + tau + k as f64 * (4f64.ln() + 1.25 * tau)).collect();
@@ -320,7 +353,11 @@ fn structured_lu_matches_a_dense_solve_on_the_conveyor_pattern() {
             dense[(r, r)] += c;
         }
         let b: Vec<f64> = (0..n).map(|_| rnd()).collect();
-        let reference = dense.clone().lu().solve(&nalgebra::DVector::from_vec(b.clone())).expect("the random matrix is regular");
+        let reference = dense
+            .clone()
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(b.clone()))
+            .expect("the random matrix is regular");
         lu.factor(c, &vals).expect("regular");
         let mut x = b.clone();
         lu.solve(&mut x);
@@ -363,11 +400,17 @@ fn fc_bench_start_up_agrees_with_the_adaptive_method() {
         .unwrap();
         (out, rows, names)
     };
-    let (oa, ra, names) = run_with(Method::Adaptive(Adaptive { rtol: 1e-9, atol: 1e-9, ..Adaptive::default() }));
+    let (oa, ra, names) =
+        run_with(Method::Adaptive(Adaptive { rtol: 1e-9, atol: 1e-9, ..Adaptive::default() }));
     let (os, rs, _) = run_with(rodas(1e-6, 1e-6));
     eprintln!(
         "fc_bench 8 s: adaptive {} steps {} rhs; rodas {} steps ({} rejected) {} rhs {} Jacobians",
-        oa.stats.steps, oa.stats.rhs_evals, os.stats.steps, os.stats.rejected, os.stats.rhs_evals, os.stats.jac_evals
+        oa.stats.steps,
+        oa.stats.rhs_evals,
+        os.stats.steps,
+        os.stats.rejected,
+        os.stats.rhs_evals,
+        os.stats.jac_evals
     );
     assert_eq!(ra.len(), rs.len());
     for name in ["w_m", "w_s", "T_e", "i_s"] {
@@ -404,7 +447,10 @@ fn decaying_border_columns_match_the_dense_lu() {
     }
     let mut lu = Lu::analyse_with(n, &rp, &ci, 0);
     let shape = lu.describe();
-    assert!(shape.starts_with("band") && shape.contains("border"), "the structured path with a border is taken: {shape}");
+    assert!(
+        shape.starts_with("band") && shape.contains("border"),
+        "the structured path with a border is taken: {shape}"
+    );
     let c = 1e3;
     for coupled in [1usize, 300, 599] {
         let mut vals = vec![0.0; ci.len()];
@@ -412,9 +458,19 @@ fn decaying_border_columns_match_the_dense_lu() {
             for p in rp[r]..rp[r + 1] {
                 let col = ci[p];
                 vals[p] = if r == 0 {
-                    if col == coupled { 2.0 } else if col == 0 { -5.0 } else { 0.0 }
+                    if col == coupled {
+                        2.0
+                    } else if col == 0 {
+                        -5.0
+                    } else {
+                        0.0
+                    }
                 } else if col == 0 {
-                    if r == coupled { 3.0 } else { 0.0 }
+                    if r == coupled {
+                        3.0
+                    } else {
+                        0.0
+                    }
                 } else if col != r {
                     1.0 + 0.1 * ((r + col) % 7) as f64
                 } else {
@@ -445,7 +501,10 @@ fn decaying_border_columns_match_the_dense_lu() {
         let reference = dense.clone().lu().solve(&nalgebra::DVector::from_vec(e0.clone())).expect("regular");
         lu.solve(&mut e0);
         let diff = (0..n).map(|i| (e0[i] - reference[i]).abs()).fold(0.0, f64::max);
-        assert!(diff <= 1e-15 * reference.amax() * 10.0, "unit border rhs, coupled to {coupled}: difference {diff}");
+        assert!(
+            diff <= 1e-15 * reference.amax() * 10.0,
+            "unit border rhs, coupled to {coupled}: difference {diff}"
+        );
         assert!(e0.iter().all(|v| !v.is_subnormal()), "no subnormal values in the unit solution");
     }
 }

@@ -9,7 +9,6 @@
 
 mod common;
 
-
 use common::*;
 
 use codegen::interp::{Interpreted, ParamValues};
@@ -33,7 +32,10 @@ fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
 }
 
 fn compiled() -> codegen::Compiled {
-    in_workspace(|| codegen::compile_file(std::path::Path::new(FIXTURE_MODEL)).unwrap_or_else(|e| panic!("sum_demo does not compile:\n{e}")))
+    in_workspace(|| {
+        codegen::compile_file(std::path::Path::new(FIXTURE_MODEL))
+            .unwrap_or_else(|e| panic!("sum_demo does not compile:\n{e}"))
+    })
 }
 
 fn interpreted() -> Interpreted {
@@ -115,7 +117,12 @@ fn interpreted_and_generated_agree() {
             g.rhs(t, &x, &u, &mut dg);
             let scale = di.iter().fold(0.0f64, |a, b| a.max(b.abs()));
             for k in 0..ns {
-                assert!(close(di[k], dg[k], 1e-12, 1e-12 * scale), "n = {n}: rhs {k}: {} vs {}", di[k], dg[k]);
+                assert!(
+                    close(di[k], dg[k], 1e-12, 1e-12 * scale),
+                    "n = {n}: rhs {k}: {} vs {}",
+                    di[k],
+                    dg[k]
+                );
             }
             let nnz = g.jacobian_pattern().1.len();
             let (mut ji, mut jg) = (vec![0.0; nnz], vec![0.0; nnz]);
@@ -123,14 +130,25 @@ fn interpreted_and_generated_agree() {
             g.jacobian(t, &x, &u, &mut jg);
             let jscale = ji.iter().fold(0.0f64, |a, b| a.max(b.abs()));
             for k in 0..nnz {
-                assert!(close(ji[k], jg[k], 1e-12, 1e-12 * jscale), "n = {n}: jacobian {k}: {} vs {}", ji[k], jg[k]);
+                assert!(
+                    close(ji[k], jg[k], 1e-12, 1e-12 * jscale),
+                    "n = {n}: jacobian {k}: {} vs {}",
+                    ji[k],
+                    jg[k]
+                );
             }
             let no = m.model.outputs.len();
             let (mut yi, mut yg) = (vec![0.0; no], vec![0.0; no]);
             m.outputs(t, &x, &u, &p, &mut yi);
             g.eval_outputs(t, &x, &u, &mut yg);
             for k in 0..no {
-                assert!(close(yi[k], yg[k], 1e-12, 1e-12), "n = {n}: output {}: {} vs {}", m.model.outputs[k].name, yi[k], yg[k]);
+                assert!(
+                    close(yi[k], yg[k], 1e-12, 1e-12),
+                    "n = {n}: output {}: {} vs {}",
+                    m.model.outputs[k].name,
+                    yi[k],
+                    yg[k]
+                );
             }
         }
     }

@@ -38,7 +38,12 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
     let sweep = write_sweep(dir.path(), GRID);
     let out = dir.path().join("out");
     let o = afc().arg("sweep").arg(&sweep).arg("--out").arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     let rows = read_csv(&out.join("sweep.csv"));
     assert_eq!(rows[0][..3], ["run", "drive.J_s", "drive.fc.J_i"]);
     assert_eq!(rows[0][3], "T_e max [N*m]");
@@ -48,7 +53,8 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
     // The grid order: the last key (sorted) varies fastest.
     let combos: Vec<(&str, &str)> = rows[1..].iter().map(|r| (r[1].as_str(), r[2].as_str())).collect();
     assert_eq!(combos, [("100.0", "2.0"), ("100.0", "4.0"), ("300.0", "2.0"), ("300.0", "4.0")]);
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["runs"], 4);
     assert_eq!(summary["jobs"], 2);
     // Runs 2 and 3 again, alone: every metric equals the sweep's row to the last digit.
@@ -65,7 +71,8 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
         let t_e_max = s["signals"]["T_e"]["max"].as_f64().unwrap();
         let w_s_final = s["signals"]["w_s"]["final"].as_f64().unwrap();
         assert_eq!(row[3].parse::<f64>().unwrap(), t_e_max, "run {}: T_e max", row[0]);
@@ -80,7 +87,10 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
 #[test]
 fn each_mode_varies_one_parameter_at_a_time() {
     let dir = tempfile::tempdir().unwrap();
-    let body = GRID.replace("mode = \"grid\"", "mode = \"each\"").replace("[2.0, 4.0]", "[2.0, 4.0, 6.0]").replace("t_end = 8.0", "t_end = 2.0");
+    let body = GRID
+        .replace("mode = \"grid\"", "mode = \"each\"")
+        .replace("[2.0, 4.0]", "[2.0, 4.0, 6.0]")
+        .replace("t_end = 8.0", "t_end = 2.0");
     let sweep = write_sweep(dir.path(), &body);
     let out = dir.path().join("out");
     let o = afc().arg("sweep").arg(&sweep).args(["--jobs", "1", "--out"]).arg(&out).output().unwrap();
@@ -100,7 +110,10 @@ fn bad_sweeps_are_refused_before_any_run() {
         (GRID.replace("[\"T_e\", \"w_s\"]", "[\"T_e\", \"torque\"]"), "metrics: `torque` is not recorded"),
         (GRID.replace("[100.0, 300.0]", "[]"), "\"drive.J_s\" = []: give at least one value"),
         (GRID.replace("mode = \"grid\"", "mode = \"random\""), "unknown variant `random`"),
-        (GRID.replace("jobs = 2", "jobs = 2\nset = [\"drive.J_s=5\"]"), "\"drive.J_s\" is also fixed in `set`"),
+        (
+            GRID.replace("jobs = 2", "jobs = 2\nset = [\"drive.J_s=5\"]"),
+            "\"drive.J_s\" is also fixed in `set`",
+        ),
     ] {
         let sweep = write_sweep(dir.path(), &body);
         let out = dir.path().join("bad");

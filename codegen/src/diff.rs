@@ -150,7 +150,14 @@ fn rule(arena: &mut Arena, memo: &IdMap<ExprId>, id: ExprId, wrt: Var, zero: Exp
     }
 }
 
-fn func_rule(arena: &mut Arena, d: &dyn Fn(ExprId) -> ExprId, id: ExprId, f: Func, args: &[ExprId], zero: ExprId) -> ExprId {
+fn func_rule(
+    arena: &mut Arena,
+    d: &dyn Fn(ExprId) -> ExprId,
+    id: ExprId,
+    f: Func,
+    args: &[ExprId],
+    zero: ExprId,
+) -> ExprId {
     if matches!(f, Func::Min | Func::Max) {
         return min_max_rule(arena, d, f, args, zero);
     }
@@ -234,7 +241,13 @@ fn func_rule(arena: &mut Arena, d: &dyn Fn(ExprId) -> ExprId, id: ExprId, f: Fun
 
 /// `min(a1, ..., an)' = if a1 <= min(a2..an) { a1' } else { min(a2..an)' }`, and likewise for
 /// `max` with `>=`.
-fn min_max_rule(arena: &mut Arena, d: &dyn Fn(ExprId) -> ExprId, f: Func, args: &[ExprId], zero: ExprId) -> ExprId {
+fn min_max_rule(
+    arena: &mut Arena,
+    d: &dyn Fn(ExprId) -> ExprId,
+    f: Func,
+    args: &[ExprId],
+    zero: ExprId,
+) -> ExprId {
     let Some((&last, init)) = args.split_last() else {
         return zero;
     };

@@ -132,7 +132,9 @@ impl Printer<'_> {
             Node::Add(ts) => self.sum(ts),
             Node::Mul(fs) => {
                 let (c, rest) = match fs.split_first() {
-                    Some((&f, rest)) if arena.as_const(f).is_some() => (arena.as_const(f).unwrap_or(1.0), rest),
+                    Some((&f, rest)) if arena.as_const(f).is_some() => {
+                        (arena.as_const(f).unwrap_or(1.0), rest)
+                    }
                     _ => (1.0, &fs[..]),
                 };
                 if c < 0.0 {
@@ -182,7 +184,8 @@ impl Printer<'_> {
                 let (sc, pc) = self.expr(*c);
                 let (sa, _) = self.expr(*a);
                 let (sb, _) = self.expr(*b);
-                let else_part = if matches!(arena.node(*b), Node::Select(..)) { sb } else { format!("{{ {sb} }}") };
+                let else_part =
+                    if matches!(arena.node(*b), Node::Select(..)) { sb } else { format!("{{ {sb} }}") };
                 (format!("if {} {{ {sa} }} else {else_part}", wrap(sc, pc, OR)), 0)
             }
         }
@@ -247,7 +250,8 @@ impl Printer<'_> {
                 None => num.push(self.expr(f)),
             }
         }
-        let join = |v: Vec<(String, u8)>| v.into_iter().map(|(s, p)| wrap(s, p, POW)).collect::<Vec<_>>().join("*");
+        let join =
+            |v: Vec<(String, u8)>| v.into_iter().map(|(s, p)| wrap(s, p, POW)).collect::<Vec<_>>().join("*");
         let (num_text, num_prec) = match num.len() {
             0 => ("1".to_string(), ATOM),
             1 => num.pop().unwrap_or_default(),

@@ -31,10 +31,11 @@ pub fn rust_ident(name: &str) -> Ident {
     let s: String = name.replace('.', "__");
     const STRICT: &[&str] = &["self", "Self", "super", "crate", "_"];
     const KEYWORDS: &[&str] = &[
-        "as", "break", "const", "continue", "else", "enum", "extern", "false", "fn", "for", "if", "impl", "in", "let", "loop",
-        "match", "mod", "move", "mut", "pub", "ref", "return", "static", "struct", "trait", "true", "type", "unsafe", "use",
-        "where", "while", "async", "await", "dyn", "abstract", "become", "box", "do", "final", "macro", "override", "priv",
-        "typeof", "unsized", "virtual", "yield", "try", "gen",
+        "as", "break", "const", "continue", "else", "enum", "extern", "false", "fn", "for", "if", "impl",
+        "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "static", "struct",
+        "trait", "true", "type", "unsafe", "use", "where", "while", "async", "await", "dyn", "abstract",
+        "become", "box", "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield",
+        "try", "gen",
     ];
     if STRICT.contains(&s.as_str()) {
         format_ident!("{}_", s)
@@ -235,7 +236,8 @@ impl<'a, 'm> Emitter<'a, 'm> {
                 _ => continue,
             };
             let minus_one = |f: ExprId| self.arena.as_const(f) == Some(-1.0);
-            let (inv, var): (Vec<ExprId>, Vec<ExprId>) = ops.iter().partition(|f| !variant.contains(f) && !(is_mul && minus_one(**f)));
+            let (inv, var): (Vec<ExprId>, Vec<ExprId>) =
+                ops.iter().partition(|f| !variant.contains(f) && !(is_mul && minus_one(**f)));
             let divides = is_mul
                 && inv.iter().any(|&f| matches!(self.arena.node(f), Node::Pow(_, ex) if self.arena.as_const(*ex).is_some_and(|k| k < 0.0)));
             if var.is_empty() || !(inv.len() >= 2 || divides) {
@@ -266,7 +268,10 @@ impl<'a, 'm> Emitter<'a, 'm> {
         for &f in factors {
             match self.arena.node(f) {
                 Node::Const(b) if f64::from_bits(*b) == -1.0 => sign = !sign,
-                Node::Pow(base, ex) if !self.bound.contains_key(&f) && self.arena.as_const(*ex).is_some_and(|k| k < 0.0 && k.fract() == 0.0) => {
+                Node::Pow(base, ex)
+                    if !self.bound.contains_key(&f)
+                        && self.arena.as_const(*ex).is_some_and(|k| k < 0.0 && k.fract() == 0.0) =>
+                {
                     let k = -self.arena.as_const(*ex).unwrap_or(-1.0);
                     den.push(self.power(*base, k));
                 }
@@ -309,7 +314,12 @@ impl<'a, 'm> Emitter<'a, 'm> {
 
     /// Binds every non-leaf node used more than once under `roots` (and not yet bound) to a local,
     /// in dependency order; `keep` selects which nodes may be bound here.
-    fn bind_shared(&mut self, roots: &[ExprId], keep: &dyn Fn(ExprId) -> bool, force: &HashSet<ExprId>) -> Vec<TokenStream> {
+    fn bind_shared(
+        &mut self,
+        roots: &[ExprId],
+        keep: &dyn Fn(ExprId) -> bool,
+        force: &HashSet<ExprId>,
+    ) -> Vec<TokenStream> {
         let order = self.arena.topo_order(roots);
         let counts = self.arena.use_counts(roots);
         let mut out = Vec::new();
@@ -471,7 +481,8 @@ impl<'a, 'm> Emitter<'a, 'm> {
                 let x = format_ident!("TABLE_{}_X", *id as usize);
                 let y = format_ident!("TABLE_{}_Y", *id as usize);
                 let d = format_ident!("TABLE_{}_D", *id as usize);
-                let pchip = matches!(self.ctx.model.tables[*id as usize].data.interp, crate::table::Interp::Pchip);
+                let pchip =
+                    matches!(self.ctx.model.tables[*id as usize].data.interp, crate::table::Interp::Pchip);
                 let order = proc_macro2::Literal::u8_unsuffixed(*order);
                 let a = self.expr(*arg);
                 quote!(::codegen::table::eval_table(&#x, &#y, &#d, #pchip, #order, #a))
@@ -541,7 +552,12 @@ fn variant_nodes(arena: &Arena, roots: &[ExprId]) -> HashSet<ExprId> {
     let mut variant = HashSet::new();
     for e in arena.topo_order(roots) {
         let v = match arena.node(e) {
-            Node::Var(Var::StateElem(_, Index::Loop(_)) | Var::ParamElem(_, Index::Loop(_)) | Var::LoopIndexAt(_) | Var::LoopIndex) => true,
+            Node::Var(
+                Var::StateElem(_, Index::Loop(_))
+                | Var::ParamElem(_, Index::Loop(_))
+                | Var::LoopIndexAt(_)
+                | Var::LoopIndex,
+            ) => true,
             Node::Const(_) | Node::Var(_) => false,
             n => children(n).iter().any(|c| variant.contains(c)),
         };
@@ -603,7 +619,13 @@ fn peeled(kmin: i32, kmax: i32) -> Vec<Row> {
 ///
 /// Offsets wrap whether or not the sum was written `cyclic`: a sum that is not reads offsets only
 /// through lets defined in a cyclic loop, where the wrap is what the let means.
-fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn Fn(&Emitter) -> TokenStream) -> TokenStream {
+fn elem_loop(
+    ctx: &Ctx,
+    arena: &Arena,
+    size: u32,
+    roots: &[ExprId],
+    stmt: &dyn Fn(&Emitter) -> TokenStream,
+) -> TokenStream {
     let mut acc = (0, 0);
     for &r in roots {
         crate::sparsity::loop_offsets(arena, r, &mut acc);
@@ -659,7 +681,13 @@ fn elem_loop(ctx: &Ctx, arena: &Arena, size: u32, roots: &[ExprId], stmt: &dyn F
 /// any loop that uses it.
 /// The straight-line block that stores `roots[k]` into `target[k]` for every `k` (outputs, event
 /// values): the shared preamble, and one assignment each, with the doc comment `doc(k)` if any.
-fn slot_assigns(ctx: &Ctx, model: &FlatModel, roots: &[ExprId], target: &str, doc: &dyn Fn(usize) -> Option<String>) -> (TokenStream, Vec<TokenStream>) {
+fn slot_assigns(
+    ctx: &Ctx,
+    model: &FlatModel,
+    roots: &[ExprId],
+    target: &str,
+    doc: &dyn Fn(usize) -> Option<String>,
+) -> (TokenStream, Vec<TokenStream>) {
     let (em, pre) = preamble(ctx, model, roots, roots);
     let target = format_ident!("{}", target);
     let assigns = roots
@@ -692,7 +720,12 @@ fn discrete_stores(model: &FlatModel, discretes: impl Iterator<Item = u32>) -> V
 /// An emitter for straight-line code, with its preamble: the sums that `sum_roots` read, then the
 /// subexpressions shared under `roots` bound to locals once. The roots themselves are emitted with
 /// the returned emitter after the preamble.
-fn preamble<'a, 'm>(ctx: &'a Ctx<'m>, model: &'a FlatModel, sum_roots: &[ExprId], roots: &[ExprId]) -> (Emitter<'a, 'm>, TokenStream) {
+fn preamble<'a, 'm>(
+    ctx: &'a Ctx<'m>,
+    model: &'a FlatModel,
+    sum_roots: &[ExprId],
+    roots: &[ExprId],
+) -> (Emitter<'a, 'm>, TokenStream) {
     let mut em = Emitter::new(&model.arena, ctx);
     let sums = sum_defs(ctx, model, sum_roots);
     let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
@@ -725,7 +758,10 @@ pub fn emit_module(model: &FlatModel, st: &Structure) -> Result<String, String> 
         let line = text.lines().nth(at.line.saturating_sub(1)).unwrap_or("");
         let lo = at.column.saturating_sub(120);
         let snippet: String = line.chars().skip(lo).take(240).collect();
-        format!("internal error: the code generated for `{}` does not parse: {e}\n  near: {snippet}\n", model.name)
+        format!(
+            "internal error: the code generated for `{}` does not parse: {e}\n  near: {snippet}\n",
+            model.name
+        )
     })?;
     // Statement comments travel as doc attributes with a marker; they become plain comments here.
     Ok(prettyplease::unparse(&file).replace("///@@", "// "))
@@ -743,14 +779,21 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // Locals for sizes and offsets.
     let mut size_locals = BTreeMap::new();
     for s in model.states.iter().filter_map(|s| s.size).chain(model.params.iter().filter_map(|p| p.size)) {
-        size_locals.entry(s).or_insert_with(|| format_ident!("n_{}", rust_ident(&model.params[s as usize].name).to_string().trim_start_matches("r#")));
+        size_locals.entry(s).or_insert_with(|| {
+            format_ident!(
+                "n_{}",
+                rust_ident(&model.params[s as usize].name).to_string().trim_start_matches("r#")
+            )
+        });
     }
     let mut offset_locals = BTreeMap::new();
     for (i, s) in model.array_states() {
-        offset_locals.insert(i, format_ident!("off_{}", rust_ident(&s.name).to_string().trim_start_matches("r#")));
+        offset_locals
+            .insert(i, format_ident!("off_{}", rust_ident(&s.name).to_string().trim_start_matches("r#")));
     }
     let scalar_offsets: Vec<usize> = (0..model.states.len()).collect();
-    let ctx = Ctx { model, size_locals: size_locals.clone(), offset_locals: offset_locals.clone(), scalar_offsets };
+    let ctx =
+        Ctx { model, size_locals: size_locals.clone(), offset_locals: offset_locals.clone(), scalar_offsets };
 
     let size_decls: Vec<TokenStream> = size_locals
         .iter()
@@ -1077,7 +1120,11 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // rhs.
     let rhs_body = {
         let roots: Vec<ExprId> = model.equations.iter().map(|e| e.rhs).collect();
-        let all: Vec<ExprId> = roots.iter().copied().chain(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs))).collect();
+        let all: Vec<ExprId> = roots
+            .iter()
+            .copied()
+            .chain(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs)))
+            .collect();
         let (mut em, pre) = preamble(&ctx, model, &all, &roots);
         let assigns: Vec<TokenStream> = model
             .equations
@@ -1140,8 +1187,11 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
             .flat_map(|r| r.entries.iter().map(|e| e.1))
             .collect();
         // Dense entries (a scalar row reading an array through a sum) are loops of their own.
-        let roots: Vec<ExprId> =
-            st.scalar_rows.iter().flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1)).collect();
+        let roots: Vec<ExprId> = st
+            .scalar_rows
+            .iter()
+            .flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1))
+            .collect();
         let (mut em, pre) = preamble(&ctx, model, &all, &roots);
         let mut assigns = Vec::new();
         // The position of the next value: a constant plus the sizes of the dense blocks before it.
@@ -1165,7 +1215,10 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
                             let v = em.expr(d);
                             quote!(values[#pos + i] = #v;)
                         });
-                        let c = format!("@@d der({}) / d {}[i]", model.states[r.state as usize].name, model.states[a as usize].name);
+                        let c = format!(
+                            "@@d der({}) / d {}[i]",
+                            model.states[r.state as usize].name, model.states[a as usize].name
+                        );
                         assigns.push(quote!(#[doc = #c] { #lp }));
                         let n = &ctx.size_locals[&size];
                         dense.push(quote!(#n));
@@ -1250,7 +1303,9 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
         }
         let mut array_rows = Vec::new();
         for (i, _s) in model.array_states() {
-            let Some((lr, r)) = st.loops.iter().find_map(|lr| lr.rows.iter().find(|r| r.state == i).map(|r| (lr, r))) else {
+            let Some((lr, r)) =
+                st.loops.iter().find_map(|lr| lr.rows.iter().find(|r| r.state == i).map(|r| (lr, r)))
+            else {
                 continue;
             };
             let n = &ctx.size_locals[&lr.size];
@@ -1336,7 +1391,8 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // Events.
     let event_values_body = {
         let roots: Vec<ExprId> = model.events.iter().map(|e| e.g).collect();
-        let (pre, assigns) = slot_assigns(&ctx, model, &roots, "g", &|k| Some(format!("@@{}", model.events[k].description)));
+        let (pre, assigns) =
+            slot_assigns(&ctx, model, &roots, "g", &|k| Some(format!("@@{}", model.events[k].description)));
         if model.events.is_empty() {
             quote!()
         } else {
@@ -1398,7 +1454,11 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     // Initial state.
     let init_body = {
         let roots: Vec<ExprId> = model.inits.iter().map(|o| o.rhs).collect();
-        let all: Vec<ExprId> = roots.iter().copied().chain(model.loops.iter().flat_map(|l| l.inits.iter().map(|e| e.rhs))).collect();
+        let all: Vec<ExprId> = roots
+            .iter()
+            .copied()
+            .chain(model.loops.iter().flat_map(|l| l.inits.iter().map(|e| e.rhs)))
+            .collect();
         let (em, pre) = preamble(&ctx, model, &all, &roots);
         let assigns: Vec<TokenStream> = model
             .inits
@@ -1437,13 +1497,17 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
     let n_inputs = model.inputs.len();
     let file = &model.origin.file;
     let mdoc = doc_attr(&format!(" {} (generated from {}).", model.doc, model.origin));
-    let rhs_doc = doc_attr(&format!(" The right-hand side `dx = f(t, x, u, p)` of `{}` ({}).", model.name, model.origin));
+    let rhs_doc = doc_attr(&format!(
+        " The right-hand side `dx = f(t, x, u, p)` of `{}` ({}).",
+        model.name, model.origin
+    ));
     let jac_doc = doc_attr(&format!(
         " The Jacobian `df/dx` of `{}` ({}) in the CSR order of [`jacobian_pattern`].",
         model.name, model.origin
     ));
     let name = &model.name;
-    let input_defaults: Vec<TokenStream> = model.inputs.iter().map(|i| float_literal_tokens(i.default)).collect();
+    let input_defaults: Vec<TokenStream> =
+        model.inputs.iter().map(|i| float_literal_tokens(i.default)).collect();
     quote! {
         #mdoc
         #[allow(non_snake_case, unused_variables, unused_mut, unused_parens, clippy::all)]
@@ -1784,7 +1848,8 @@ fn loop_tokens(
     em.row = Row::None;
     let starts = copies.iter().filter(|(r, _)| matches!(r, Row::Start(_))).map(|(_, t)| t);
     let ends = copies.iter().filter(|(r, _)| matches!(r, Row::End(_))).map(|(_, t)| t);
-    let doc = format!("@@Loop over 1..{} ({}).", model.params[lr.size as usize].name, model.loops[lr.lp].origin);
+    let doc =
+        format!("@@Loop over 1..{} ({}).", model.params[lr.size as usize].name, model.loops[lr.lp].origin);
     quote! {
         #[doc = #doc]
         {

@@ -86,7 +86,10 @@ pub struct SumInfo {
 pub fn is_loop_relative(v: Var) -> bool {
     matches!(
         v,
-        Var::StateElem(_, Index::Loop(_)) | Var::ParamElem(_, Index::Loop(_)) | Var::LoopIndex | Var::LoopIndexAt(_)
+        Var::StateElem(_, Index::Loop(_))
+            | Var::ParamElem(_, Index::Loop(_))
+            | Var::LoopIndex
+            | Var::LoopIndexAt(_)
     )
 }
 
@@ -701,7 +704,9 @@ impl Arena {
         let one = order_bits(1.0);
         let plain = |rank: u8| SortKey { rank, lead: Lead::Hash(hash), exp: one, hash };
         match node {
-            Node::Const(b) => SortKey { rank: 0, lead: Lead::Num(order_bits(f64::from_bits(*b))), exp: one, hash },
+            Node::Const(b) => {
+                SortKey { rank: 0, lead: Lead::Num(order_bits(f64::from_bits(*b))), exp: one, hash }
+            }
             Node::Var(v) => SortKey { rank: 1, lead: Lead::Var(*v), exp: one, hash },
             Node::Func(..) => plain(2),
             Node::Table(..) => plain(3),
@@ -1069,7 +1074,12 @@ pub fn eval(arena: &Arena, e: ExprId, vars: &mut dyn FnMut(Var) -> f64, tables: 
 }
 
 /// [`eval`] of several roots sharing the evaluation of common nodes.
-pub fn eval_many(arena: &Arena, roots: &[ExprId], vars: &mut dyn FnMut(Var) -> f64, tables: &[TableData]) -> Vec<f64> {
+pub fn eval_many(
+    arena: &Arena,
+    roots: &[ExprId],
+    vars: &mut dyn FnMut(Var) -> f64,
+    tables: &[TableData],
+) -> Vec<f64> {
     let order = arena.topo_order(roots);
     let mut vals: IdMap<f64> = IdMap::with_capacity_and_hasher(order.len(), Default::default());
     for id in order {

@@ -110,10 +110,18 @@ impl Interpreted {
         let structure = sparsity::analyse(&mut model)?;
         let arena = &model.arena;
         let scalar_rhs = Tape::new(arena, &model.equations.iter().map(|e| e.rhs).collect::<Vec<_>>());
-        let loop_rhs = model.loops.iter().map(|l| Tape::new(arena, &l.equations.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
+        let loop_rhs = model
+            .loops
+            .iter()
+            .map(|l| Tape::new(arena, &l.equations.iter().map(|e| e.rhs).collect::<Vec<_>>()))
+            .collect();
         let scalar_jac = Tape::new(
             arena,
-            &structure.scalar_rows.iter().flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1)).collect::<Vec<ExprId>>(),
+            &structure
+                .scalar_rows
+                .iter()
+                .flat_map(|r| r.entries.iter().filter(|e| !matches!(e.0, Col::Range(_))).map(|e| e.1))
+                .collect::<Vec<ExprId>>(),
         );
         let range_jac: Vec<(u32, u32, Tape)> = structure
             .scalar_rows
@@ -126,13 +134,29 @@ impl Interpreted {
             })
             .map(|(s, a, e)| (s, a, Tape::new(arena, &[e])))
             .collect();
-        let sum_tapes = (0..arena.n_sums() as u32).map(|k| Tape::new(arena, &[arena.sum_info(k).body])).collect();
+        let sum_tapes =
+            (0..arena.n_sums() as u32).map(|k| Tape::new(arena, &[arena.sum_info(k).body])).collect();
         let all = |roots: Vec<ExprId>| arena.sums_needed(&roots);
-        let sums_rhs = all(model.equations.iter().chain(model.loops.iter().flat_map(|l| l.equations.iter())).map(|e| e.rhs).collect());
-        let sums_jac = all(structure.scalar_rows.iter().chain(structure.loops.iter().flat_map(|l| l.rows.iter())).flat_map(|r| r.entries.iter().map(|e| e.1)).collect());
+        let sums_rhs = all(model
+            .equations
+            .iter()
+            .chain(model.loops.iter().flat_map(|l| l.equations.iter()))
+            .map(|e| e.rhs)
+            .collect());
+        let sums_jac = all(structure
+            .scalar_rows
+            .iter()
+            .chain(structure.loops.iter().flat_map(|l| l.rows.iter()))
+            .flat_map(|r| r.entries.iter().map(|e| e.1))
+            .collect());
         let sums_outputs = all(model.outputs.iter().map(|o| o.expr).collect());
         let sums_array_outputs = model.array_outputs.iter().map(|o| arena.sums_needed(&[o.expr])).collect();
-        let sums_inits = all(model.inits.iter().chain(model.loops.iter().flat_map(|l| l.inits.iter())).map(|e| e.rhs).collect());
+        let sums_inits = all(model
+            .inits
+            .iter()
+            .chain(model.loops.iter().flat_map(|l| l.inits.iter()))
+            .map(|e| e.rhs)
+            .collect());
         let sums_events = all(model
             .events
             .iter()
@@ -142,18 +166,32 @@ impl Interpreted {
         let loop_jac = structure
             .loops
             .iter()
-            .map(|lr| Tape::new(arena, &lr.rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect::<Vec<_>>()))
+            .map(|lr| {
+                Tape::new(
+                    arena,
+                    &lr.rows.iter().flat_map(|r| r.entries.iter().map(|e| e.1)).collect::<Vec<_>>(),
+                )
+            })
             .collect();
         let outputs = Tape::new(arena, &model.outputs.iter().map(|o| o.expr).collect::<Vec<_>>());
         let array_outputs = model.array_outputs.iter().map(|o| Tape::new(arena, &[o.expr])).collect();
         let inits = Tape::new(arena, &model.inits.iter().map(|o| o.rhs).collect::<Vec<_>>());
-        let loop_inits = model.loops.iter().map(|l| Tape::new(arena, &l.inits.iter().map(|e| e.rhs).collect::<Vec<_>>())).collect();
+        let loop_inits = model
+            .loops
+            .iter()
+            .map(|l| Tape::new(arena, &l.inits.iter().map(|e| e.rhs).collect::<Vec<_>>()))
+            .collect();
         let tables = model.tables.iter().map(|t| t.data.clone()).collect();
         let event_g = Tape::new(arena, &model.events.iter().map(|e| e.g).collect::<Vec<_>>());
         let event_apply = model
             .events
             .iter()
-            .map(|e| Tape::new(arena, &e.guard.iter().copied().chain(e.assigns.iter().map(|a| a.1)).collect::<Vec<_>>()))
+            .map(|e| {
+                Tape::new(
+                    arena,
+                    &e.guard.iter().copied().chain(e.assigns.iter().map(|a| a.1)).collect::<Vec<_>>(),
+                )
+            })
             .collect();
         let starts = Tape::new(arena, &model.starts.iter().map(|s| s.1).collect::<Vec<_>>());
         Ok(Interpreted {
@@ -201,7 +239,13 @@ impl Interpreted {
 
     /// Sets a parameter or a discrete variable by name; `index` is 1-based for an array element,
     /// `None` sets all elements.
-    pub fn set_param(&self, pv: &mut ParamValues, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
+    pub fn set_param(
+        &self,
+        pv: &mut ParamValues,
+        name: &str,
+        index: Option<usize>,
+        value: f64,
+    ) -> Result<(), String> {
         if let Some(d) = self.model.discretes.iter().position(|d| d.name == name) {
             if index.is_some() {
                 return Err(format!("`{name}` is not an array"));
@@ -255,7 +299,10 @@ impl Interpreted {
         for (&size, &min) in &self.structure.min_size {
             let v = pv.scalars[size as usize];
             if !(v >= min as f64 && v.fract() == 0.0) {
-                return Err(format!("`{}` must be an integer of at least {}, not {}", self.model.params[size as usize].name, min, v));
+                return Err(format!(
+                    "`{}` must be an integer of at least {}, not {}",
+                    self.model.params[size as usize].name, min, v
+                ));
             }
         }
         Ok(())
@@ -269,14 +316,32 @@ impl Interpreted {
         self.layout(pv).1
     }
 
-    fn env<'a>(&'a self, offsets: &'a [usize], t: f64, x: &'a [f64], u: &'a [f64], p: &'a ParamValues, sums: &'a [f64]) -> Env<'a> {
+    fn env<'a>(
+        &'a self,
+        offsets: &'a [usize],
+        t: f64,
+        x: &'a [f64],
+        u: &'a [f64],
+        p: &'a ParamValues,
+        sums: &'a [f64],
+    ) -> Env<'a> {
         Env { model: &self.model, offsets, t, x, u, p, i: 0, n: 0, sums }
     }
 
     /// Evaluates the sums `needed` (in that order) into `sums`, each as a loop over its range in
     /// increasing element order, as the generated code does.
     #[allow(clippy::too_many_arguments)]
-    fn eval_sums(&self, needed: &[u32], offsets: &[usize], t: f64, x: &[f64], u: &[f64], p: &ParamValues, regs: &mut Vec<f64>, sums: &mut Vec<f64>) {
+    fn eval_sums(
+        &self,
+        needed: &[u32],
+        offsets: &[usize],
+        t: f64,
+        x: &[f64],
+        u: &[f64],
+        p: &ParamValues,
+        regs: &mut Vec<f64>,
+        sums: &mut Vec<f64>,
+    ) {
         if sums.len() < self.sum_tapes.len() {
             sums.resize(self.sum_tapes.len(), f64::NAN);
         }
@@ -413,7 +478,12 @@ impl Interpreted {
     /// there is no indexed output `k` or `y` is too short.
     pub fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], p: &ParamValues, y: &mut [f64]) {
         let n = self.array_output_len(k, p);
-        assert!(y.len() >= n, "indexed output `{}` has {n} elements, but `y` has room for {}", self.model.array_outputs[k].name, y.len());
+        assert!(
+            y.len() >= n,
+            "indexed output `{}` has {n} elements, but `y` has room for {}",
+            self.model.array_outputs[k].name,
+            y.len()
+        );
         let (offsets, _) = self.layout(p);
         let mut scratch = self.scratch.borrow_mut();
         let (regs, _) = &mut *scratch;

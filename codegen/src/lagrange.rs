@@ -155,7 +155,9 @@ pub fn derive(
     let scale = m.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
     let mut perm: Vec<usize> = (0..n).collect();
     for col in 0..n {
-        let best = (col..n).max_by(|&a, &b| m[perm[a] * n + col].abs().total_cmp(&m[perm[b] * n + col].abs())).unwrap_or(col);
+        let best = (col..n)
+            .max_by(|&a, &b| m[perm[a] * n + col].abs().total_cmp(&m[perm[b] * n + col].abs()))
+            .unwrap_or(col);
         perm.swap(col, best);
         let pr = perm[col];
         let pv = m[pr * n + col];

@@ -44,7 +44,8 @@ pub struct Compiled {
 pub fn compile_program(program: &Program) -> Result<Compiled, String> {
     model_dsl::sema::check(program).map_err(|d| render_all(&d, &program.sources))?;
     let mut model = lower::lower(program).map_err(|d| render_all(&d, &program.sources))?;
-    let structure = sparsity::analyse(&mut model).map_err(|e| format!("error: {e}\n --> {}\n", model.origin))?;
+    let structure =
+        sparsity::analyse(&mut model).map_err(|e| format!("error: {e}\n --> {}\n", model.origin))?;
     Ok(Compiled { model, structure })
 }
 

@@ -216,7 +216,8 @@ impl<'p> Lowerer<'p> {
         self.lower_items()?;
         let lag = std::mem::take(&mut self.lagrangian);
         if !lag.coords.is_empty() {
-            let (states, params, inputs, discretes) = (&self.states, &self.params, &self.inputs, &self.discretes);
+            let (states, params, inputs, discretes) =
+                (&self.states, &self.params, &self.inputs, &self.discretes);
             let names = |v: Var| match v {
                 Var::Discrete(d) => discretes[d as usize].name.clone(),
                 Var::State(s) => states[s as usize].name.clone(),
@@ -252,8 +253,14 @@ impl<'p> Lowerer<'p> {
         for item in &m.items {
             match item {
                 Item::Component { name, model: mname, .. } => {
-                    let Some(idx) = self.program.models.iter().position(|lm| lm.model.name.name == mname.name) else {
-                        return Err(self.err(id, mname.span, format!("no model named `{}` is loaded", mname.name)));
+                    let Some(idx) =
+                        self.program.models.iter().position(|lm| lm.model.name.name == mname.name)
+                    else {
+                        return Err(self.err(
+                            id,
+                            mname.span,
+                            format!("no model named `{}` is loaded", mname.name),
+                        ));
                     };
                     let child = self.make_instance(idx, format!("{prefix}{}.", name.name), Some(id))?;
                     self.instances[id].components.insert(name.name.clone(), child);
@@ -284,11 +291,9 @@ impl<'p> Lowerer<'p> {
         if path.parts.len() != 2 {
             return Err(self.err(inst, path.span, "expected `component.member`"));
         }
-        self.instances[inst]
-            .components
-            .get(&path.parts[0].name)
-            .copied()
-            .ok_or_else(|| self.err(inst, path.parts[0].span, format!("no component named `{}`", path.parts[0].name)))
+        self.instances[inst].components.get(&path.parts[0].name).copied().ok_or_else(|| {
+            self.err(inst, path.parts[0].span, format!("no component named `{}`", path.parts[0].name))
+        })
     }
 
     /// First pass: every declaration gets its global id, states in layout order.
@@ -368,7 +373,10 @@ impl<'p> Lowerer<'p> {
                     }
                     Item::Lagrangian(lag) => {
                         for c in &lag.coords {
-                            let k = coord_keys.iter().position(|(i, n)| *i == inst && *n == c.coord.name).unwrap_or(0);
+                            let k = coord_keys
+                                .iter()
+                                .position(|(i, n)| *i == inst && *n == c.coord.name)
+                                .unwrap_or(0);
                             let root = find(&mut parent, k);
                             if root != k {
                                 continue;
@@ -486,7 +494,9 @@ impl<'p> Lowerer<'p> {
                     }
                     Item::Let { target, value, .. } => {
                         let name = target.name.parts[0].name.clone();
-                        self.instances[inst].names.insert(name, Sym::Let(LetRef { value: value.clone(), looped: None }));
+                        self.instances[inst]
+                            .names
+                            .insert(name, Sym::Let(LetRef { value: value.clone(), looped: None }));
                     }
                     Item::Output { decl, value, .. } => {
                         self.instances[inst].names.insert(decl.name.name.clone(), Sym::Output(value.clone()));
@@ -516,7 +526,10 @@ impl<'p> Lowerer<'p> {
                             let name = target.name.parts[0].name.clone();
                             self.instances[inst].names.insert(
                                 name,
-                                Sym::Let(LetRef { value: value.clone(), looped: Some((f.var.name.clone(), size, f.cyclic)) }),
+                                Sym::Let(LetRef {
+                                    value: value.clone(),
+                                    looped: Some((f.var.name.clone(), size, f.cyclic)),
+                                }),
                             );
                         }
                     }
@@ -550,7 +563,11 @@ impl<'p> Lowerer<'p> {
         match s {
             ast::Size::Param(id) => match self.instances[inst].names.get(&id.name) {
                 Some(Sym::Param(p)) => Ok(*p),
-                _ => Err(self.err(inst, id.span, format!("the size `{}` must be a parameter declared before it", id.name))),
+                _ => Err(self.err(
+                    inst,
+                    id.span,
+                    format!("the size `{}` must be a parameter declared before it", id.name),
+                )),
             },
             ast::Size::Literal(v, span) => {
                 // A literal size becomes a hidden parameter so that all sizes are handled alike.
@@ -577,7 +594,11 @@ impl<'p> Lowerer<'p> {
         let lo = self.lin(inst, &f.lo, None)?;
         let hi = self.lin(inst, &f.hi, None)?;
         if lo.i != 0 || lo.n != 0 || lo.c != 1 || hi.i != 0 || hi.n != 1 || hi.c != 0 {
-            return Err(self.err(inst, f.lo.span.to(f.hi.span), "expected a loop range `1..SIZE` with SIZE a size parameter"));
+            return Err(self.err(
+                inst,
+                f.lo.span.to(f.hi.span),
+                "expected a loop range `1..SIZE` with SIZE a size parameter",
+            ));
         }
         hi.size.ok_or_else(|| self.err(inst, f.hi.span, "expected a size parameter"))
     }
@@ -587,9 +608,16 @@ impl<'p> Lowerer<'p> {
         let v = match &e.kind {
             ExprKind::Number(v) => *v,
             ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == "pi" => std::f64::consts::PI,
-            ExprKind::Name(p) if p.parts.len() == 1 => match self.instances[inst].names.get(&p.parts[0].name) {
+            ExprKind::Name(p) if p.parts.len() == 1 => match self.instances[inst].names.get(&p.parts[0].name)
+            {
                 Some(Sym::Param(id)) => self.params[*id as usize].default,
-                _ => return Err(self.err(inst, e.span, "expected a constant: a number or a parameter declared before this one")),
+                _ => {
+                    return Err(self.err(
+                        inst,
+                        e.span,
+                        "expected a constant: a number or a parameter declared before this one",
+                    ))
+                }
             },
             ExprKind::Unary(UnOp::Neg, a) => -self.const_eval(inst, a)?,
             ExprKind::Binary(op, a, b) => {
@@ -630,13 +658,19 @@ impl<'p> Lowerer<'p> {
                     return Ok(match l.binding {
                         Binding::Loop(k) => Lin { i: 1, c: k as i64, ..Lin::default() },
                         Binding::At(Index::Const(c)) => Lin { c, ..Lin::default() },
-                        Binding::At(Index::End(o)) => Lin { n: 1, c: o, size: Some(l.size), ..Lin::default() },
+                        Binding::At(Index::End(o)) => {
+                            Lin { n: 1, c: o, size: Some(l.size), ..Lin::default() }
+                        }
                         Binding::At(Index::Loop(k)) => Lin { i: 1, c: k as i64, ..Lin::default() },
                     });
                 }
                 match self.instances[inst].names.get(name) {
                     Some(Sym::Param(id)) => Ok(Lin { n: 1, size: Some(*id), ..Lin::default() }),
-                    _ => Err(self.err(inst, e.span, "expected an index: the loop variable, an integer or a size parameter")),
+                    _ => Err(self.err(
+                        inst,
+                        e.span,
+                        "expected an index: the loop variable, an integer or a size parameter",
+                    )),
                 }
             }
             ExprKind::Unary(UnOp::Neg, a) => {
@@ -662,25 +696,39 @@ impl<'p> Lowerer<'p> {
         let cyclic = lp.map(|l| l.cyclic).unwrap_or(false);
         if let Some(s) = l.size {
             if s != size && l.n != 0 {
-                return Err(self.err(inst, e.span, "this index uses a different size parameter than the array's"));
+                return Err(self.err(
+                    inst,
+                    e.span,
+                    "this index uses a different size parameter than the array's",
+                ));
             }
         }
         let idx = match (l.i, l.n) {
             (1, 0) => {
                 if let Some(lp) = lp {
                     if lp.size != size {
-                        return Err(self.err(inst, e.span, "the loop runs over a different size than this array's"));
+                        return Err(self.err(
+                            inst,
+                            e.span,
+                            "the loop runs over a different size than this array's",
+                        ));
                     }
                 }
                 Index::Loop(l.c as i32)
             }
             (0, 0) => Index::Const(l.c),
             (0, 1) => Index::End(l.c),
-            _ => return Err(self.err(inst, e.span, "expected an index: `i`, `i + K`, an integer or `n - K`")),
+            _ => {
+                return Err(self.err(inst, e.span, "expected an index: `i`, `i + K`, an integer or `n - K`"))
+            }
         };
         Ok(match idx {
             Index::Loop(k) if !cyclic && k != 0 => {
-                return Err(self.err(inst, e.span, format!("index out of range: `i{k:+}` leaves 1..n in a loop that is not cyclic")))
+                return Err(self.err(
+                    inst,
+                    e.span,
+                    format!("index out of range: `i{k:+}` leaves 1..n in a loop that is not cyclic"),
+                ))
             }
             Index::Const(c) if c < 1 => {
                 if cyclic {
@@ -717,7 +765,8 @@ impl<'p> Lowerer<'p> {
             for item in &m.items {
                 let Item::For(f) = item else { continue };
                 let size = self.loop_size(inst, f)?;
-                let env = LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
+                let env =
+                    LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
                 for it in &f.items {
                     if let Item::Output { decl, value, .. } = it {
                         let expr = self.expr(inst, value, Some(&env))?;
@@ -776,7 +825,11 @@ impl<'p> Lowerer<'p> {
                 _ => continue,
             };
             return Err(self
-                .err(inst, span, format!("an initial value may use only parameters, but this one uses {what}"))
+                .err(
+                    inst,
+                    span,
+                    format!("an initial value may use only parameters, but this one uses {what}"),
+                )
                 .with_label("initial values are computed from parameters before the run starts"));
         }
         Ok(())
@@ -785,7 +838,14 @@ impl<'p> Lowerer<'p> {
     fn lower_item(&mut self, inst: usize, item: &Item, lp: Option<&LoopEnv>) -> Res<()> {
         match item {
             Item::State { decl, init: Some(init) } if decl.size.is_none() => {
-                let s = self.state_of(inst, &ast::Target { name: ast::Path { parts: vec![decl.name.clone()], span: decl.span }, index: None, span: decl.span })?;
+                let s = self.state_of(
+                    inst,
+                    &ast::Target {
+                        name: ast::Path { parts: vec![decl.name.clone()], span: decl.span },
+                        index: None,
+                        span: decl.span,
+                    },
+                )?;
                 let rhs = self.expr(inst, init, None)?;
                 self.check_initial(inst, rhs, init.span)?;
                 self.inits.push(Equation { state: s, rhs, origin: self.origin(inst, decl.span) });
@@ -815,18 +875,33 @@ impl<'p> Lowerer<'p> {
             Item::When(w) if lp.is_none() => self.lower_when(inst, w)?,
             Item::For(f) => {
                 let size = self.loop_size(inst, f)?;
-                self.loops.push(Loop { size, cyclic: f.cyclic, equations: vec![], inits: vec![], origin: self.origin(inst, f.span) });
-                let env = LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
+                self.loops.push(Loop {
+                    size,
+                    cyclic: f.cyclic,
+                    equations: vec![],
+                    inits: vec![],
+                    origin: self.origin(inst, f.span),
+                });
+                let env =
+                    LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
                 for it in &f.items {
                     self.lower_item(inst, it, Some(&env))?;
                 }
             }
             Item::Lagrangian(lag) => {
                 for c in &lag.coords {
-                    let Some(Sym::State(q)) = self.instances[inst].names.get(&c.coord.name).cloned() else { continue };
-                    let Some(Sym::State(w)) = self.instances[inst].names.get(&c.speed.name).cloned() else { continue };
+                    let Some(Sym::State(q)) = self.instances[inst].names.get(&c.coord.name).cloned() else {
+                        continue;
+                    };
+                    let Some(Sym::State(w)) = self.instances[inst].names.get(&c.speed.name).cloned() else {
+                        continue;
+                    };
                     if !self.lagrangian.coords.iter().any(|cd| cd.q == q) {
-                        self.lagrangian.coords.push(lagrange::CoordRef { q, w, origin: self.origin(inst, c.span) });
+                        self.lagrangian.coords.push(lagrange::CoordRef {
+                            q,
+                            w,
+                            origin: self.origin(inst, c.span),
+                        });
                     }
                 }
                 for e in &lag.kinetic {
@@ -872,7 +947,8 @@ impl<'p> Lowerer<'p> {
     fn lower_when(&mut self, inst: usize, w: &ast::When) -> Res<()> {
         let origin = self.origin(inst, w.span);
         let prefix = self.instances[inst].prefix.clone();
-        let who = if prefix.is_empty() { String::new() } else { format!("{}: ", prefix.trim_end_matches('.')) };
+        let who =
+            if prefix.is_empty() { String::new() } else { format!("{}: ", prefix.trim_end_matches('.')) };
         let cond = w.trigger.cond();
         let mut atoms: Vec<&ast::Expr> = Vec::new();
         fn flatten<'e>(e: &'e ast::Expr, out: &mut Vec<&'e ast::Expr>) {
@@ -905,7 +981,8 @@ impl<'p> Lowerer<'p> {
         // none of the others already holds.
         let mut guards = Vec::with_capacity(m);
         for j in 0..m {
-            let others: Vec<ExprId> = parts.iter().enumerate().filter(|(i, _)| *i != j).map(|(_, p)| p.1).collect();
+            let others: Vec<ExprId> =
+                parts.iter().enumerate().filter(|(i, _)| *i != j).map(|(_, p)| p.1).collect();
             guards.push(match others.split_first() {
                 None => None,
                 Some((&first, rest)) => {
@@ -920,7 +997,11 @@ impl<'p> Lowerer<'p> {
                 return Err(self.err(inst, a.target.span, "expected a discrete variable of this model"));
             };
             let Some(Sym::Discrete(d)) = self.instances[inst].names.get(&target.name).cloned() else {
-                return Err(self.err(inst, target.span, format!("`{}` is not a discrete variable of this model", target.name)));
+                return Err(self.err(
+                    inst,
+                    target.span,
+                    format!("`{}` is not a discrete variable of this model", target.name),
+                ));
             };
             let v = self.expr(inst, &a.value, None)?;
             assigns.push((d, v));
@@ -934,7 +1015,13 @@ impl<'p> Lowerer<'p> {
                     } else {
                         format!("{who}when {cond_text}: {text} ({origin})")
                     };
-                    self.events.push(EventInfo { g: *g, guard: guards[j], assigns: assigns.clone(), origin: origin.clone(), description });
+                    self.events.push(EventInfo {
+                        g: *g,
+                        guard: guards[j],
+                        assigns: assigns.clone(),
+                        origin: origin.clone(),
+                        description,
+                    });
                 }
             }
             ast::Trigger::Held { duration, span, .. } => {
@@ -962,7 +1049,13 @@ impl<'p> Lowerer<'p> {
                     } else {
                         format!("{who}{held_text} starts: {text} ({origin})")
                     };
-                    self.events.push(EventInfo { g: *g, guard: guards[j], assigns: vec![(s, t)], origin: origin.clone(), description });
+                    self.events.push(EventInfo {
+                        g: *g,
+                        guard: guards[j],
+                        assigns: vec![(s, t)],
+                        origin: origin.clone(),
+                        description,
+                    });
                 }
                 for (j, (g, _, text)) in parts.iter().enumerate() {
                     let description = if m == 1 {
@@ -971,7 +1064,13 @@ impl<'p> Lowerer<'p> {
                         format!("{who}{held_text} stops: {text} no longer holds ({origin})")
                     };
                     let fall = self.arena.neg(*g);
-                    self.events.push(EventInfo { g: fall, guard: guards[j], assigns: vec![(s, inf)], origin: origin.clone(), description });
+                    self.events.push(EventInfo {
+                        g: fall,
+                        guard: guards[j],
+                        assigns: vec![(s, inf)],
+                        origin: origin.clone(),
+                        description,
+                    });
                 }
                 let d = self.expr(inst, duration, None)?;
                 let elapsed = self.arena.sub(t, since);
@@ -1040,17 +1139,33 @@ impl<'p> Lowerer<'p> {
             ExprKind::Call(f, args) => self.call(inst, f, args, lp, e.span)?,
             ExprKind::Sum(sum) => {
                 if lp.is_some() {
-                    return Err(self.err(inst, e.span, "a `sum` cannot be nested inside a `for` loop or another `sum`"));
+                    return Err(self.err(
+                        inst,
+                        e.span,
+                        "a `sum` cannot be nested inside a `for` loop or another `sum`",
+                    ));
                 }
                 let size = self.loop_size(inst, &sum.range)?;
-                let env = LoopEnv { var: sum.range.var.name.clone(), size, cyclic: sum.range.cyclic, binding: Binding::Loop(0) };
+                let env = LoopEnv {
+                    var: sum.range.var.name.clone(),
+                    size,
+                    cyclic: sum.range.cyclic,
+                    binding: Binding::Loop(0),
+                };
                 let body = self.expr(inst, &sum.body, Some(&env))?;
                 self.arena.sum(size, sum.range.cyclic, body)
             }
         })
     }
 
-    fn call(&mut self, inst: usize, f: &ast::Ident, args: &[ast::Expr], lp: Option<&LoopEnv>, span: ast::Span) -> Res<ExprId> {
+    fn call(
+        &mut self,
+        inst: usize,
+        f: &ast::Ident,
+        args: &[ast::Expr],
+        lp: Option<&LoopEnv>,
+        span: ast::Span,
+    ) -> Res<ExprId> {
         if f.name == "delta" {
             if args.len() != 1 {
                 return Err(self.err(inst, span, "`delta` takes one argument"));
@@ -1067,10 +1182,18 @@ impl<'p> Lowerer<'p> {
                         let ds = self.arena.var(Var::Sym(sym));
                         terms.push(self.arena.mul(d, ds));
                     } else {
-                        return Err(self.err(inst, args[0].span, "`delta` may only be taken of generalized coordinates and expressions of them"));
+                        return Err(self.err(
+                            inst,
+                            args[0].span,
+                            "`delta` may only be taken of generalized coordinates and expressions of them",
+                        ));
                     }
                 } else if matches!(v, Var::StateElem(..) | Var::Input(_) | Var::Time) {
-                    return Err(self.err(inst, args[0].span, "`delta` may only be taken of generalized coordinates and expressions of them"));
+                    return Err(self.err(
+                        inst,
+                        args[0].span,
+                        "`delta` may only be taken of generalized coordinates and expressions of them",
+                    ));
                 }
             }
             return Ok(self.arena.add_all(terms));
@@ -1132,13 +1255,24 @@ impl<'p> Lowerer<'p> {
         Ok(self.arena.func(func, xs))
     }
 
-    fn name(&mut self, inst: usize, p: &ast::Path, idx: Option<&ast::Expr>, lp: Option<&LoopEnv>, span: ast::Span) -> Res<ExprId> {
+    fn name(
+        &mut self,
+        inst: usize,
+        p: &ast::Path,
+        idx: Option<&ast::Expr>,
+        lp: Option<&LoopEnv>,
+        span: ast::Span,
+    ) -> Res<ExprId> {
         // Component members resolve in the component with no loop binding.
         if p.parts.len() == 2 {
             let child = self.component_of(inst, p)?;
             let member = ast::Path { parts: vec![p.parts[1].clone()], span: p.parts[1].span };
             if idx.is_some() {
-                return Err(self.err(inst, span, "indexing a component's array from outside is not supported"));
+                return Err(self.err(
+                    inst,
+                    span,
+                    "indexing a component's array from outside is not supported",
+                ));
             }
             return self.name(child, &member, None, None, span);
         }
@@ -1158,7 +1292,9 @@ impl<'p> Lowerer<'p> {
             });
         }
         match name.as_str() {
-            "pi" if !self.instances[inst].names.contains_key("pi") => return Ok(self.arena.constant(std::f64::consts::PI)),
+            "pi" if !self.instances[inst].names.contains_key("pi") => {
+                return Ok(self.arena.constant(std::f64::consts::PI))
+            }
             "t" if !self.instances[inst].names.contains_key("t") => return Ok(self.arena.var(Var::Time)),
             _ => {}
         }
@@ -1168,7 +1304,11 @@ impl<'p> Lowerer<'p> {
                 let parent = self.instances[inst].parent.unwrap_or(0);
                 let key = (inst, format!("<input>{name}"));
                 if !self.in_progress.insert(key.clone()) {
-                    return Err(self.err(inst, span, format!("algebraic loop: the input `{name}` depends on itself")));
+                    return Err(self.err(
+                        inst,
+                        span,
+                        format!("algebraic loop: the input `{name}` depends on itself"),
+                    ));
                 }
                 let r = self.expr(parent, &from, None);
                 self.in_progress.remove(&key);
@@ -1194,11 +1334,17 @@ impl<'p> Lowerer<'p> {
                 }
                 _ => Err(self.err(inst, span, format!("`{name}` is used with the wrong number of indices"))),
             },
-            Sym::Table(_) => Err(self.err(inst, span, format!("the table `{name}` must be called: `{name}(x)`"))),
+            Sym::Table(_) => {
+                Err(self.err(inst, span, format!("the table `{name}` must be called: `{name}(x)`")))
+            }
             Sym::Output(value) => self.let_value(inst, name, &LetRef { value, looped: None }, None, span),
             Sym::Discrete(d) => {
                 if idx.is_some() {
-                    return Err(self.err(inst, span, format!("the discrete variable `{name}` is not an array")));
+                    return Err(self.err(
+                        inst,
+                        span,
+                        format!("the discrete variable `{name}` is not an array"),
+                    ));
                 }
                 Ok(self.arena.var(Var::Discrete(d)))
             }
@@ -1217,14 +1363,27 @@ impl<'p> Lowerer<'p> {
                         }
                         other => Binding::At(other),
                     }),
-                    _ => return Err(self.err(inst, span, format!("`{name}` is used with the wrong number of indices"))),
+                    _ => {
+                        return Err(self.err(
+                            inst,
+                            span,
+                            format!("`{name}` is used with the wrong number of indices"),
+                        ))
+                    }
                 };
                 self.let_value(inst, name, &l, binding, span)
             }
         }
     }
 
-    fn let_value(&mut self, inst: usize, name: &str, l: &LetRef, binding: Option<Binding>, span: ast::Span) -> Res<ExprId> {
+    fn let_value(
+        &mut self,
+        inst: usize,
+        name: &str,
+        l: &LetRef,
+        binding: Option<Binding>,
+        span: ast::Span,
+    ) -> Res<ExprId> {
         let key = (inst, name.to_string(), binding);
         if let Some(&e) = self.let_memo.get(&key) {
             return Ok(e);
@@ -1279,7 +1438,11 @@ impl<'p> Lowerer<'p> {
                     _ => None,
                 });
                 if bad {
-                    return Err(self.err(inst, e.span, "index out of range: the shifted reference leaves 1..n in a loop that is not cyclic"));
+                    return Err(self.err(
+                        inst,
+                        e.span,
+                        "index out of range: the shifted reference leaves 1..n in a loop that is not cyclic",
+                    ));
                 }
                 Ok(shifted)
             }

@@ -104,7 +104,12 @@ pub fn show(model: &FlatModel) -> String {
         let size = &model.params[lp.size as usize].name;
         let _ = writeln!(s, "  for i in 1..{}{}:", size, if lp.cyclic { " cyclic" } else { "" });
         for eq in &lp.equations {
-            let _ = writeln!(s, "    der({}[i]) = {}", model.states[eq.state as usize].name, display(&model.arena, eq.rhs, &name));
+            let _ = writeln!(
+                s,
+                "    der({}[i]) = {}",
+                model.states[eq.state as usize].name,
+                display(&model.arena, eq.rhs, &name)
+            );
         }
     }
     if !model.outputs.is_empty() {
@@ -119,7 +124,14 @@ pub fn show(model: &FlatModel) -> String {
             let size = &model.params[o.size as usize].name;
             let cyclic = if o.cyclic { " cyclic" } else { "" };
             let _ = writeln!(s, "  for i in 1..{size}{cyclic}:");
-            let _ = writeln!(s, "    {}[i]: {} = {}  {}", o.name, o.unit, display(&model.arena, o.expr, &name), o.doc);
+            let _ = writeln!(
+                s,
+                "    {}[i]: {} = {}  {}",
+                o.name,
+                o.unit,
+                display(&model.arena, o.expr, &name),
+                o.doc
+            );
         }
     }
     if !model.events.is_empty() {
@@ -131,14 +143,20 @@ pub fn show(model: &FlatModel) -> String {
                 let _ = writeln!(s, "      only if {}", display(&model.arena, guard, &name));
             }
             for (d, v) in &e.assigns {
-                let _ = writeln!(s, "      {} = {}", model.discretes[*d as usize].name, display(&model.arena, *v, &name));
+                let _ = writeln!(
+                    s,
+                    "      {} = {}",
+                    model.discretes[*d as usize].name,
+                    display(&model.arena, *v, &name)
+                );
             }
         }
     }
     if !model.starts.is_empty() {
         let _ = writeln!(s, "\nat the start of a run, after the discretes are reset:");
         for (d, v) in &model.starts {
-            let _ = writeln!(s, "  {} = {}", model.discretes[*d as usize].name, display(&model.arena, *v, &name));
+            let _ =
+                writeln!(s, "  {} = {}", model.discretes[*d as usize].name, display(&model.arena, *v, &name));
         }
     }
     s

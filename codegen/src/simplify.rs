@@ -566,7 +566,11 @@ impl Arena {
             let v = matches!(op, CmpOp::Le | CmpOp::Ge | CmpOp::Eq);
             return self.constant(bool_f64(v));
         }
-        let (a, b) = if matches!(op, CmpOp::Eq | CmpOp::Ne) && self.cmp_canonical(b, a).is_lt() { (b, a) } else { (a, b) };
+        let (a, b) = if matches!(op, CmpOp::Eq | CmpOp::Ne) && self.cmp_canonical(b, a).is_lt() {
+            (b, a)
+        } else {
+            (a, b)
+        };
         self.intern(Node::Cmp(op, a, b))
     }
 

@@ -99,7 +99,12 @@ pub fn shift(arena: &mut Arena, e: ExprId, k: i32) -> ExprId {
 /// an expression relative to a running index `i` over the array: the sums' bodies contribute their
 /// derivative at every offset they read (shifted so that it is taken at the element that reads
 /// `a[i]`), and the fixed elements `f` reads directly contribute where `i` is that element.
-fn range_derivative(model: &mut FlatModel, f: ExprId, a: u32, dif: &mut Differentiator) -> Result<ExprId, StructureError> {
+fn range_derivative(
+    model: &mut FlatModel,
+    f: ExprId,
+    a: u32,
+    dif: &mut Differentiator,
+) -> Result<ExprId, StructureError> {
     let size = model.states[a as usize].size.unwrap_or(0);
     let arena = &mut model.arena;
     let mut terms = Vec::new();
@@ -217,7 +222,8 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
         let mut entries = Vec::new();
         let mut dif = Differentiator::default();
         for (&a, _) in &summed {
-            let d = range_derivative(model, eq.rhs, a, &mut dif).map_err(|e| format!("the equation of `{}`: {e}", model.states[eq.state as usize].name))?;
+            let d = range_derivative(model, eq.rhs, a, &mut dif)
+                .map_err(|e| format!("the equation of `{}`: {e}", model.states[eq.state as usize].name))?;
             if !model.arena.is_const(d, 0.0) {
                 entries.push((Col::Range(a), d));
             }
@@ -228,7 +234,10 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
                 Var::State(s) => Col::Scalar(s),
                 Var::StateElem(a, idx) => {
                     if let Index::Loop(_) = idx {
-                        return Err(format!("the scalar equation of `{}` reads an array relative to a loop index", model.states[eq.state as usize].name));
+                        return Err(format!(
+                            "the scalar equation of `{}` reads an array relative to a loop index",
+                            model.states[eq.state as usize].name
+                        ));
                     }
                     let size = model.states[a as usize].size.unwrap_or(0);
                     let need = match idx {

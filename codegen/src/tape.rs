@@ -132,7 +132,13 @@ impl Tape {
     /// Evaluates every root into `out` (extra outputs are left alone, missing ones dropped).
     /// `vars` gives each variable's value (called once per distinct variable), `tables[id]` is table
     /// `id` (NaN for a missing one), and `scratch` holds the registers between calls.
-    pub fn eval(&self, vars: &mut dyn FnMut(Var) -> f64, tables: &[TableData], scratch: &mut Vec<f64>, out: &mut [f64]) {
+    pub fn eval(
+        &self,
+        vars: &mut dyn FnMut(Var) -> f64,
+        tables: &[TableData],
+        scratch: &mut Vec<f64>,
+        out: &mut [f64],
+    ) {
         self.run(&mut |k| vars(self.vars[k as usize]), tables, scratch, out);
     }
 
@@ -142,7 +148,13 @@ impl Tape {
         self.run(&mut |k| values.get(k as usize).copied().unwrap_or(f64::NAN), tables, scratch, out);
     }
 
-    fn run(&self, var: &mut dyn FnMut(u32) -> f64, tables: &[TableData], scratch: &mut Vec<f64>, out: &mut [f64]) {
+    fn run(
+        &self,
+        var: &mut dyn FnMut(u32) -> f64,
+        tables: &[TableData],
+        scratch: &mut Vec<f64>,
+        out: &mut [f64],
+    ) {
         if scratch.len() < self.insts.len() {
             scratch.resize(self.insts.len(), 0.0);
         }

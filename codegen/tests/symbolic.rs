@@ -44,7 +44,8 @@ enum T {
 
 fn tables() -> Vec<TableData> {
     vec![
-        TableData::new(vec![-2.0, -1.0, 0.0, 0.5, 2.0], vec![1.0, 0.5, 0.7, 2.0, 1.5], Interp::Pchip).unwrap(),
+        TableData::new(vec![-2.0, -1.0, 0.0, 0.5, 2.0], vec![1.0, 0.5, 0.7, 2.0, 1.5], Interp::Pchip)
+            .unwrap(),
         TableData::new(vec![-1.0, 0.0, 1.5], vec![0.0, 2.0, 1.0], Interp::Linear).unwrap(),
     ]
 }

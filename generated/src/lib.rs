@@ -71,8 +71,6 @@ pub mod meta {
     }
 }
 
-
-
 /// A compiled model that owns its parameters: the object-safe face of every generated module.
 pub trait Model: Send + Sync + std::fmt::Debug {
     fn name(&self) -> &'static str;

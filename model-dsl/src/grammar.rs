@@ -133,9 +133,7 @@ pub fn describe(rule: Rule) -> &'static str {
         Rule::op_pow | Rule::unit_pow => "`^`",
         Rule::unit_exp => "an integer exponent",
         Rule::unit_one => "`1`",
-        Rule::lex_scan | Rule::lex_open | Rule::lex_close | Rule::lex_other | Rule::lex_token => {
-            "a token"
-        }
+        Rule::lex_scan | Rule::lex_open | Rule::lex_close | Rule::lex_other | Rule::lex_token => "a token",
         Rule::file => "a model file",
         Rule::model => "a model block",
         Rule::param_item => "a `param` item",
@@ -406,8 +404,7 @@ pub fn syntax_error(file: FileId, text: &str, err: pest::error::Error<Rule>) -> 
             (format!("unexpected {}", join_or(&unexpected)), "not allowed here".to_string())
         }
     } else {
-        let expected =
-            if list.len() == 1 { list[0].clone() } else { format!("one of: {}", join_or(&list)) };
+        let expected = if list.len() == 1 { list[0].clone() } else { format!("one of: {}", join_or(&list)) };
         let label = if found.at_eof {
             "the file ends here".to_string()
         } else if list.len() == 1 {
@@ -438,17 +435,14 @@ pub fn syntax_error(file: FileId, text: &str, err: pest::error::Error<Rule>) -> 
         notes.push("a unit's exponent is an integer, such as `m^2` or `s^-1`".to_string());
     }
     if rules == [Rule::kw_else] {
-        notes.push(
-            "an `if` expression needs an `else` branch, so that it always has a value".to_string(),
-        );
+        notes.push("an `if` expression needs an `else` branch, so that it always has a value".to_string());
     }
     if rules.contains(&Rule::assign) && (found.is_number || found.is_ident) {
         notes.push(format!("is a `=` missing before {}?", found.text));
     }
     if rules.contains(&Rule::EOI) && rules.len() == 1 {
         notes.push(
-            "a file holds exactly one `model` block, and nothing may follow its closing `}`"
-                .to_string(),
+            "a file holds exactly one `model` block, and nothing may follow its closing `}`".to_string(),
         );
     }
     if found.at_eof {

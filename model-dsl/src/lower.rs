@@ -20,8 +20,8 @@ use pest::iterators::{Pair, Pairs};
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 
 use crate::ast::{
-    Assign, BinOp, Coord, Decl, Expr, ExprKind, File, ForBlock, Ident, Interp, Item, Lagrangian,
-    Model, Path, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
+    Assign, BinOp, Coord, Decl, Expr, ExprKind, File, ForBlock, Ident, Interp, Item, Lagrangian, Model, Path,
+    Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::grammar::{parse_rule, unterminated_string, Rule};
@@ -157,8 +157,7 @@ fn is_noise(rule: Rule) -> bool {
 }
 
 /// The children of a pair without the noise, as an iterator.
-type Meaningful<'i> =
-    std::iter::Peekable<std::iter::Filter<Pairs<'i, Rule>, fn(&Pair<'i, Rule>) -> bool>>;
+type Meaningful<'i> = std::iter::Peekable<std::iter::Filter<Pairs<'i, Rule>, fn(&Pair<'i, Rule>) -> bool>>;
 
 /// The meaningful children of a pair, read in order, each checked against the rule expected.
 struct Kids<'i> {
@@ -246,20 +245,16 @@ impl<'t> Lowerer<'t> {
     }
 
     fn too_deep(&self, span: Span, limit: usize, what: &str) -> Diagnostic {
-        self.error(span, "expression is nested too deeply").with_label("this expression").with_note(
-            format!("{what} may be nested at most {limit} levels deep; split it with `let`"),
-        )
+        self.error(span, "expression is nested too deeply")
+            .with_label("this expression")
+            .with_note(format!("{what} may be nested at most {limit} levels deep; split it with `let`"))
     }
 
     /// Runs `f` one recursion level deeper, or fails if the budget is spent.
     fn nested<T>(&self, span: Span, cost: usize, f: impl FnOnce() -> Res<T>) -> Res<T> {
         let left = self.budget.get();
         if left < cost {
-            return Err(self.too_deep(
-                span,
-                MAX_NESTING,
-                "parentheses, calls, `if`, `-`, `not` and `^`",
-            ));
+            return Err(self.too_deep(span, MAX_NESTING, "parentheses, calls, `if`, `-`, `not` and `^`"));
         }
         self.budget.set(left - cost);
         let out = f();
@@ -291,8 +286,8 @@ impl<'t> Lowerer<'t> {
     fn item(&self, pair: Pair<'_, Rule>) -> Res<Item> {
         let span = span_of(&pair);
         let rule = pair.as_rule();
-        let has_cyclic = rule == Rule::for_item
-            && pair.clone().into_inner().any(|p| p.as_rule() == Rule::kw_cyclic);
+        let has_cyclic =
+            rule == Rule::for_item && pair.clone().into_inner().any(|p| p.as_rule() == Rule::kw_cyclic);
         let mut k = self.kids(pair);
         Ok(match rule {
             Rule::param_item => {
@@ -405,7 +400,13 @@ impl<'t> Lowerer<'t> {
                 match (args.next(), args.next(), n) {
                     (Some(cond), Some(duration), 2) => Ok(Trigger::Held { cond, duration, span }),
                     _ => Err(self
-                        .error(span, format!("`held` takes 2 arguments but {n} {} given", if n == 1 { "was" } else { "were" }))
+                        .error(
+                            span,
+                            format!(
+                                "`held` takes 2 arguments but {n} {} given",
+                                if n == 1 { "was" } else { "were" }
+                            ),
+                        )
                         .with_label("expected `held(CONDITION, DURATION)`")
                         .with_note("`when held(x > 3, 0.5) { ... }` fires when `x > 3` has held for 0.5 s")),
                 }
@@ -461,9 +462,7 @@ impl<'t> Lowerer<'t> {
                 Rule::kinetic_item => lag.kinetic.push(self.expr(mk.expect(Rule::expr)?)?),
                 Rule::potential_item => lag.potential.push(self.expr(mk.expect(Rule::expr)?)?),
                 Rule::dissipation_item => lag.dissipation.push(self.expr(mk.expect(Rule::expr)?)?),
-                Rule::virtual_work_item => {
-                    lag.virtual_work.push(self.expr(mk.expect(Rule::expr)?)?)
-                }
+                Rule::virtual_work_item => lag.virtual_work.push(self.expr(mk.expect(Rule::expr)?)?),
                 Rule::force_item => {
                     let coord = self.ident(mk.expect(Rule::ident)?);
                     let value = self.expr(mk.expect(Rule::expr)?)?;
@@ -799,16 +798,9 @@ impl<'t> Lowerer<'t> {
         Ok(out)
     }
 
-    fn chained_comparison(
-        &self,
-        lhs: &Lowered,
-        op: BinOp,
-        op_span: Span,
-        rhs: &Lowered,
-    ) -> Diagnostic {
-        let mut diag = self
-            .error(op_span, "comparison operators cannot be chained")
-            .with_label("a second comparison");
+    fn chained_comparison(&self, lhs: &Lowered, op: BinOp, op_span: Span, rhs: &Lowered) -> Diagnostic {
+        let mut diag =
+            self.error(op_span, "comparison operators cannot be chained").with_label("a second comparison");
         if let ExprKind::Binary(_, _, middle) = &lhs.expr.kind {
             diag = diag.with_note(format!(
                 "to test both, write `{} and {} {} {}`",
@@ -835,9 +827,7 @@ impl<'t> Lowerer<'t> {
                         return Err(self
                             .error(path.span, "a component member cannot be called")
                             .with_label("not a function or table of this model")
-                            .with_note(
-                                "only built-in functions and this model's tables can be called",
-                            ))
+                            .with_note("only built-in functions and this model's tables can be called"))
                     }
                     _ => None,
                 };

@@ -415,19 +415,10 @@ impl<'a> Checker<'a> {
     }
 
     fn into_scope(self) -> Scope {
-        Scope {
-            model_name: self.model.name.name.clone(),
-            syms: self.syms,
-            components: self.components,
-        }
+        Scope { model_name: self.model.name.name.clone(), syms: self.syms, components: self.components }
     }
 
-    fn error(
-        &mut self,
-        span: Span,
-        message: impl Into<String>,
-        label: impl Into<String>,
-    ) -> &mut Diagnostic {
+    fn error(&mut self, span: Span, message: impl Into<String>, label: impl Into<String>) -> &mut Diagnostic {
         self.diags.push(Diagnostic::error(self.file, span, message).with_label(label));
         let last = self.diags.len() - 1;
         &mut self.diags[last]
@@ -442,11 +433,7 @@ impl<'a> Checker<'a> {
     /// The source text of a span, for quoting in messages.
     fn snippet(&self, span: Span) -> String {
         let text = self.program.sources.text(self.file);
-        text.get(span.start..span.end)
-            .unwrap_or("")
-            .split_whitespace()
-            .collect::<Vec<_>>()
-            .join(" ")
+        text.get(span.start..span.end).unwrap_or("").split_whitespace().collect::<Vec<_>>().join(" ")
     }
 
     /// The 1-based line of a byte offset in this model's file.
@@ -525,9 +512,7 @@ impl<'a> Checker<'a> {
                                     format!("the array size `{}` has unit {found}", id.name),
                                     "expected a dimensionless parameter",
                                 );
-                                self.note(
-                                    "an array size is a count, declared like `param n: 1 = 10`",
-                                );
+                                self.note("an array size is a count, declared like `param n: 1 = 10`");
                             }
                         }
                     }
@@ -548,11 +533,7 @@ impl<'a> Checker<'a> {
         let name = &p.name.name;
         if name == "pi" || name == "t" {
             let what = if name == "pi" { "the number pi" } else { "the time, in s" };
-            self.error(
-                p.name.span,
-                format!("`{name}` is a built-in name"),
-                format!("`{name}` is {what}"),
-            );
+            self.error(p.name.span, format!("`{name}` is a built-in name"), format!("`{name}` is {what}"));
             self.note("choose another name");
             return false;
         }
@@ -584,11 +565,7 @@ impl<'a> Checker<'a> {
 
     fn declare_component(&mut self, name: &Ident, target: &Ident, span: Span) {
         if name.name == "pi" || name.name == "t" {
-            self.error(
-                name.span,
-                format!("`{}` is a built-in name", name.name),
-                "choose another name",
-            );
+            self.error(name.span, format!("`{}` is a built-in name", name.name), "choose another name");
             return;
         }
         if let Some(first) = self.syms.get(&name.name) {
@@ -625,8 +602,7 @@ impl<'a> Checker<'a> {
     /// Resolves a written unit, reporting an invalid one.
     fn resolve(&mut self, unit: &UnitExpr) -> Option<Unit> {
         let syms = &self.syms;
-        let is_base =
-            |b: &str| matches!(syms.get(b).map(|s| s.kind), Some(Kind::Param | Kind::Let));
+        let is_base = |b: &str| matches!(syms.get(b).map(|s| s.kind), Some(Kind::Param | Kind::Let));
         match resolve_unit(self.file, unit, &is_base) {
             Ok(u) => Some(u),
             Err(d) => {
@@ -641,55 +617,47 @@ impl<'a> Checker<'a> {
         match size {
             Size::Literal(n, span) => {
                 if *n < 1 {
-                    self.error(
-                        *span,
-                        format!("an array cannot have {n} elements"),
-                        "expected at least 1",
-                    );
+                    self.error(*span, format!("an array cannot have {n} elements"), "expected at least 1");
                     SizeRef::Unknown
                 } else {
                     SizeRef::Literal(*n)
                 }
             }
-            Size::Param(id) => {
-                match self.syms.get(&id.name) {
-                    Some(sym) if sym.kind == Kind::Param => {
-                        if sym.size.is_some() {
-                            self.error(
-                                id.span,
-                                format!("the array size `{}` is itself an array", id.name),
-                                "expected a scalar parameter",
-                            );
-                            SizeRef::Unknown
-                        } else {
-                            SizeRef::Param(id.name.clone())
-                        }
-                    }
-                    Some(sym) => {
-                        let kind = sym.kind.describe();
+            Size::Param(id) => match self.syms.get(&id.name) {
+                Some(sym) if sym.kind == Kind::Param => {
+                    if sym.size.is_some() {
                         self.error(
                             id.span,
-                            format!("the array size `{}` is {kind}", id.name),
-                            "expected a parameter",
+                            format!("the array size `{}` is itself an array", id.name),
+                            "expected a scalar parameter",
                         );
-                        self.note("an array size is a parameter, like `n` in `param n: 1 = 10`, or a number");
                         SizeRef::Unknown
-                    }
-                    None => {
-                        self.undefined(&id.name, id.span, None);
-                        SizeRef::Unknown
+                    } else {
+                        SizeRef::Param(id.name.clone())
                     }
                 }
-            }
+                Some(sym) => {
+                    let kind = sym.kind.describe();
+                    self.error(
+                        id.span,
+                        format!("the array size `{}` is {kind}", id.name),
+                        "expected a parameter",
+                    );
+                    self.note("an array size is a parameter, like `n` in `param n: 1 = 10`, or a number");
+                    SizeRef::Unknown
+                }
+                None => {
+                    self.undefined(&id.name, id.span, None);
+                    SizeRef::Unknown
+                }
+            },
         }
     }
 
     /// The size a `for` block runs over, without reporting anything.
     fn loop_size(&self, f: &ForBlock) -> SizeRef {
         match &f.hi.kind {
-            ExprKind::Name(p)
-                if p.parts.len() == 1 && self.size_params.contains(&p.parts[0].name) =>
-            {
+            ExprKind::Name(p) if p.parts.len() == 1 && self.size_params.contains(&p.parts[0].name) => {
                 SizeRef::Param(p.parts[0].name.clone())
             }
             ExprKind::Number(x) if x.fract() == 0.0 && *x >= 1.0 && *x < 1e15 => {
@@ -721,13 +689,9 @@ impl<'a> Checker<'a> {
                 "this state has no `der` equation",
             );
             if is_array {
-                self.note(format!(
-                    "add `der({name}[i]) = ...` inside a `for i` loop over its size"
-                ));
+                self.note(format!("add `der({name}[i]) = ...` inside a `for i` loop over its size"));
             } else {
-                self.note(format!(
-                    "add `der({name}) = ...`, or make `{name}` a parameter if it is constant"
-                ));
+                self.note(format!("add `der({name}) = ...`, or make `{name}` a parameter if it is constant"));
             }
         }
     }
@@ -817,22 +781,15 @@ impl<'a> Checker<'a> {
         message: impl FnOnce(String) -> String,
     ) {
         if v.boolean {
-            self.error(
-                span,
-                "a condition is not a number",
-                "expected a number, found a comparison",
-            );
+            self.error(span, "a condition is not a number", "expected a number, found a comparison");
             return;
         }
         let Some(dim) = v.dim else { return };
         if dim == expected || v.is_zero() || (literal_ok && v.konst.is_some()) {
             return;
         }
-        let found = if v.konst.is_some() {
-            "a plain number".to_string()
-        } else {
-            format!("in {}", fmt_dim(dim))
-        };
+        let found =
+            if v.konst.is_some() { "a plain number".to_string() } else { format!("in {}", fmt_dim(dim)) };
         self.error(span, message(found), format!("expected {}", fmt_dim(expected)));
         if v.konst.is_some() {
             self.note("a number other than 0 has no unit; multiply it by a parameter that has one");
@@ -850,12 +807,8 @@ impl<'a> Checker<'a> {
         for node in &mut nodes {
             node.primary = self.syms.get(&node.name).is_some_and(|s| s.span == node.name_span);
         }
-        let index: HashMap<&str, usize> = nodes
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| n.primary)
-            .map(|(i, n)| (n.name.as_str(), i))
-            .collect();
+        let index: HashMap<&str, usize> =
+            nodes.iter().enumerate().filter(|(_, n)| n.primary).map(|(i, n)| (n.name.as_str(), i)).collect();
 
         // The definitions each node uses; a node's use of itself is reported here and dropped.
         let mut deps: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); nodes.len()];
@@ -871,11 +824,8 @@ impl<'a> Checker<'a> {
                 let cx = Cx::any(node.lp);
                 match (node.indexed, idx.map(|e| self.classify_index(e, cx))) {
                     (true, Some(IndexForm::Loop(0))) | (false, _) => {
-                        let shown = if node.indexed {
-                            format!("{}[i]", node.name)
-                        } else {
-                            node.name.clone()
-                        };
+                        let shown =
+                            if node.indexed { format!("{}[i]", node.name) } else { node.name.clone() };
                         self.error(
                             span,
                             format!("cyclic definition: `{shown}` is defined in terms of itself"),
@@ -979,8 +929,7 @@ impl<'a> Checker<'a> {
             for &i in &cycle {
                 reported[i] = true;
             }
-            let mut chain: Vec<String> =
-                cycle.iter().map(|&i| format!("`{}`", nodes[i].name)).collect();
+            let mut chain: Vec<String> = cycle.iter().map(|&i| format!("`{}`", nodes[i].name)).collect();
             chain.push(format!("`{}`", nodes[start].name));
             let first = &nodes[start];
             let through = nodes[cycle.get(1).copied().unwrap_or(start)].name.clone();
@@ -1003,9 +952,7 @@ impl<'a> Checker<'a> {
                 })
                 .collect();
             self.note(uses.join(", "));
-            self.note(
-                "a let or output cannot use its own value, directly or through other definitions",
-            );
+            self.note("a let or output cannot use its own value, directly or through other definitions");
         }
     }
 
@@ -1057,9 +1004,7 @@ impl<'a> Checker<'a> {
                 let var = &f.var.name;
                 self.error(
                     node.name_span,
-                    format!(
-                        "an output inside a `for` block must be indexed by the loop variable `{var}`"
-                    ),
+                    format!("an output inside a `for` block must be indexed by the loop variable `{var}`"),
                     format!("expected `{}[{var}]`", node.name),
                 );
                 self.note("a scalar output is declared outside loops; use a `sum` there to reduce an array");
@@ -1072,10 +1017,15 @@ impl<'a> Checker<'a> {
     /// Inside `for i in ...`, an indexed let or output (`what`) named `name` must define element `i`:
     /// its index is the loop variable itself.
     fn check_loop_element(&mut self, f: &ForBlock, idx: &Expr, what: &str, name: &str) {
-        let is_var = matches!(&idx.kind, ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == f.var.name);
+        let is_var =
+            matches!(&idx.kind, ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == f.var.name);
         if !is_var {
             let var = &f.var.name;
-            self.error(idx.span, format!("{what} inside a `for` block defines element `{var}`"), format!("expected `{name}[{var}]`"));
+            self.error(
+                idx.span,
+                format!("{what} inside a `for` block defines element `{var}`"),
+                format!("expected `{name}[{var}]`"),
+            );
         }
     }
 
@@ -1090,17 +1040,13 @@ impl<'a> Checker<'a> {
                     format!("`{}` is indexed outside a `for` block", node.name),
                     "expected no index here",
                 );
-                self.note(
-                    "an indexed let, `let x[i] = ...`, is defined inside `for i in 1..n { ... }`",
-                );
+                self.note("an indexed let, `let x[i] = ...`, is defined inside `for i in 1..n { ... }`");
             }
             (Some(f), None) => {
                 let var = &f.var.name;
                 self.error(
                     node.name_span,
-                    format!(
-                        "a let inside a `for` block must be indexed by the loop variable `{var}`"
-                    ),
+                    format!("a let inside a `for` block must be indexed by the loop variable `{var}`"),
                     format!("expected `{}[{var}]`", node.name),
                 );
             }
@@ -1111,13 +1057,7 @@ impl<'a> Checker<'a> {
 
     // Equations: `der` and `init`.
 
-    fn check_der(
-        &mut self,
-        target: &'a Target,
-        value: &'a Expr,
-        _span: Span,
-        lp: Option<&'a ForBlock>,
-    ) {
+    fn check_der(&mut self, target: &'a Target, value: &'a Expr, _span: Span, lp: Option<&'a ForBlock>) {
         let cx = Cx::any(lp);
         let v = self.eval(value, cx);
         let Some(name) = self.own_target(target, "der") else { return };
@@ -1210,10 +1150,7 @@ impl<'a> Checker<'a> {
                     ),
                     "expected an element of an array",
                 );
-                self.note(format!(
-                    "`{}` is a scalar; move this equation out of the loop",
-                    name.name
-                ));
+                self.note(format!("`{}` is a scalar; move this equation out of the loop", name.name));
                 false
             }
             (Some(size), None, idx) => {
@@ -1226,7 +1163,10 @@ impl<'a> Checker<'a> {
                 let size = size.text();
                 self.error(
                     target.span,
-                    format!("`{}` is an array state; its `{what}` must be inside a `for` loop over its size", name.name),
+                    format!(
+                        "`{}` is an array state; its `{what}` must be inside a `for` loop over its size",
+                        name.name
+                    ),
                     format!("expected `{what}({}[i])` inside `for i in 1..{size}`", name.name),
                 );
                 false
@@ -1253,8 +1193,7 @@ impl<'a> Checker<'a> {
                     return false;
                 }
                 let loop_size = self.loop_size(f);
-                if loop_size != SizeRef::Unknown && *size != SizeRef::Unknown && loop_size != *size
-                {
+                if loop_size != SizeRef::Unknown && *size != SizeRef::Unknown && loop_size != *size {
                     self.error(
                         idx.span,
                         format!(
@@ -1283,9 +1222,7 @@ impl<'a> Checker<'a> {
                     format!("`{what}` of a component's state `{}.{}`", comp.name, member.name),
                     "expected a state of this model",
                 );
-                self.note(
-                    "a component's states get their `der` equations in the component's own model",
-                );
+                self.note("a component's states get their `der` equations in the component's own model");
                 None
             }
             _ => {
@@ -1295,13 +1232,7 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn check_init(
-        &mut self,
-        target: &'a Target,
-        value: &'a Expr,
-        _span: Span,
-        lp: Option<&'a ForBlock>,
-    ) {
+    fn check_init(&mut self, target: &'a Target, value: &'a Expr, _span: Span, lp: Option<&'a ForBlock>) {
         let cx = Cx::any(lp);
         let v = self.eval(value, cx);
         let (sym, shown) = match target.name.parts.as_slice() {
@@ -1314,10 +1245,7 @@ impl<'a> Checker<'a> {
             }
             [comp, member] => {
                 let Some(sym) = self.member(comp, member) else { return };
-                let shown = Ident {
-                    name: format!("{}.{}", comp.name, member.name),
-                    span: target.name.span,
-                };
+                let shown = Ident { name: format!("{}.{}", comp.name, member.name), span: target.name.span };
                 (sym, shown)
             }
             _ => {
@@ -1341,17 +1269,11 @@ impl<'a> Checker<'a> {
                     format!("`init` of the array `{}` of a component", shown.name),
                     "expected a scalar",
                 );
-                self.note(
-                    "set the initial values of a component's array in the component's own model",
-                );
+                self.note("set the initial values of a component's array in the component's own model");
                 return;
             }
             if let Some(idx) = &target.index {
-                self.error(
-                    idx.span,
-                    format!("`{}` is not an array", shown.name),
-                    "expected no index",
-                );
+                self.error(idx.span, format!("`{}` is not an array", shown.name), "expected no index");
                 return;
             }
         } else if !self.check_element_target(target, &shown, &sym, lp, "init") {
@@ -1477,18 +1399,12 @@ impl<'a> Checker<'a> {
             if let Some(d) = arg_dim {
                 let arg = t.arg.name.clone();
                 self.expect_unit(vx, d, x.span, true, |found| {
-                    format!(
-                        "this x value of table `{}` is {found}, not in the unit of `{arg}`",
-                        t.name.name
-                    )
+                    format!("this x value of table `{}` is {found}, not in the unit of `{arg}`", t.name.name)
                 });
             }
             if let Some(d) = dim {
                 self.expect_unit(vy, d, y.span, true, |found| {
-                    format!(
-                        "this y value of table `{}` is {found}, not in the table's unit",
-                        t.name.name
-                    )
+                    format!("this y value of table `{}` is {found}, not in the table's unit", t.name.name)
                 });
             }
             if increasing {
@@ -1497,10 +1413,7 @@ impl<'a> Checker<'a> {
                         increasing = false;
                         self.error(
                             x.span,
-                            format!(
-                                "the x values of table `{}` must increase strictly",
-                                t.name.name
-                            ),
+                            format!("the x values of table `{}` must increase strictly", t.name.name),
                             format!("expected a value greater than {}", fmt_num(p)),
                         );
                     }
@@ -1577,14 +1490,12 @@ impl<'a> Checker<'a> {
 
     /// Adds a note listing this model's coordinates.
     fn coords_note(&mut self) {
-        let coords: Vec<String> = self
-            .syms
-            .iter()
-            .filter(|(_, s)| s.kind == Kind::Coord)
-            .map(|(n, _)| format!("`{n}`"))
-            .collect();
+        let coords: Vec<String> =
+            self.syms.iter().filter(|(_, s)| s.kind == Kind::Coord).map(|(n, _)| format!("`{n}`")).collect();
         if coords.is_empty() {
-            self.note("this model declares no coordinates; declare one with `coord q -> w: rad` in `lagrangian`");
+            self.note(
+                "this model declares no coordinates; declare one with `coord q -> w: rad` in `lagrangian`",
+            );
         } else {
             self.note(format!("the coordinates of this model are {}", coords.join(", ")));
         }
@@ -1611,10 +1522,7 @@ impl<'a> Checker<'a> {
                 [comp, member] => {
                     self.error(
                         a.target.span,
-                        format!(
-                            "`when` assigns `{}.{}`, a member of a component",
-                            comp.name, member.name
-                        ),
+                        format!("`when` assigns `{}.{}`, a member of a component", comp.name, member.name),
                         "expected a discrete variable of this model",
                     );
                     self.note(
@@ -1787,13 +1695,8 @@ impl<'a> Checker<'a> {
             );
             return;
         }
-        let suggestion =
-            suggest(&comp.name, self.components.keys().map(String::as_str)).map(str::to_string);
-        self.error(
-            comp.span,
-            format!("unknown component `{}`", comp.name),
-            "not a component of this model",
-        );
+        let suggestion = suggest(&comp.name, self.components.keys().map(String::as_str)).map(str::to_string);
+        self.error(comp.span, format!("unknown component `{}`", comp.name), "not a component of this model");
         match suggestion {
             Some(s) => self.note(format!("did you mean `{s}`?")),
             None => self.note(format!(
@@ -1852,11 +1755,7 @@ impl<'a> Checker<'a> {
         }
         if let Some(first) = self.set_seen.get(&shown).copied() {
             let line = self.line(first);
-            self.error(
-                target.span,
-                format!("`{shown}` is set twice"),
-                "expected one `set` per parameter",
-            );
+            self.error(target.span, format!("`{shown}` is set twice"), "expected one `set` per parameter");
             self.note(format!("the first `set` is on line {line}"));
             return;
         }
@@ -1999,7 +1898,9 @@ impl<'a> Checker<'a> {
                     return Val::unknown();
                 }
                 let dim = self.same_dims(va, vb, b.span, |l, r| {
-                    format!("the branches of this `if` have different units: the first is {l}, the second {r}")
+                    format!(
+                        "the branches of this `if` have different units: the first is {l}, the second {r}"
+                    )
                 });
                 Val::of(dim)
             }
@@ -2035,11 +1936,7 @@ impl<'a> Checker<'a> {
     /// Reports a condition used as a number; returns whether `v` is a number.
     fn need_number(&mut self, v: Val, span: Span) -> bool {
         if v.boolean {
-            self.error(
-                span,
-                "a condition is not a number",
-                "expected a number, found a comparison",
-            );
+            self.error(span, "a condition is not a number", "expected a number, found a comparison");
             self.note("use `if COND { a } else { b }` to choose a value by a condition");
             return false;
         }
@@ -2048,11 +1945,7 @@ impl<'a> Checker<'a> {
 
     fn need_condition(&mut self, v: Val, span: Span, op: &str) {
         if !v.boolean && v.dim.is_some() {
-            self.error(
-                span,
-                format!("{op} needs a condition"),
-                "expected a comparison like `x > 0`",
-            );
+            self.error(span, format!("{op} needs a condition"), "expected a comparison like `x > 0`");
         }
     }
 
@@ -2105,12 +1998,11 @@ impl<'a> Checker<'a> {
             | BinOp::Eq
             | BinOp::Ne => {
                 // When the left side is a plain number other than 0, it is the culprit.
-                let (blame, left, right) =
-                    if va.konst.is_some() && !va.is_zero() && vb.konst.is_none() {
-                        (a.span, vb, va)
-                    } else {
-                        (b.span, va, vb)
-                    };
+                let (blame, left, right) = if va.konst.is_some() && !va.is_zero() && vb.konst.is_none() {
+                    (a.span, vb, va)
+                } else {
+                    (b.span, va, vb)
+                };
                 let swapped = blame != b.span;
                 let dim = self.same_dims(left, right, blame, |l, r| {
                     let (l, r) = if swapped { (r, l) } else { (l, r) };
@@ -2164,10 +2056,7 @@ impl<'a> Checker<'a> {
             if vb.dim.is_some() {
                 self.error(
                     b.span,
-                    format!(
-                        "the exponent of a quantity in {} must be a constant number",
-                        fmt_dim(base)
-                    ),
+                    format!("the exponent of a quantity in {} must be a constant number", fmt_dim(base)),
                     "expected a number like `2`",
                 );
                 self.note(format!(
@@ -2199,11 +2088,7 @@ impl<'a> Checker<'a> {
             for a in args {
                 self.eval(a, cx);
             }
-            self.error(
-                span,
-                "`held(..)` is only allowed as the condition of `when`",
-                "not a function",
-            );
+            self.error(span, "`held(..)` is only allowed as the condition of `when`", "not a function");
             self.note("`when held(x > 3, 0.5) { ... }` fires when `x > 3` has held for 0.5 s");
             return Val::unknown();
         }
@@ -2226,7 +2111,9 @@ impl<'a> Checker<'a> {
                     "`delta(..)` is only allowed in `virtual_work`",
                     "not inside `virtual_work`",
                 );
-                self.note("`delta(q)` is the virtual displacement of `q`, used in `virtual_work = T*delta(q)`");
+                self.note(
+                    "`delta(q)` is the virtual displacement of `q`, used in `virtual_work = T*delta(q)`",
+                );
                 return Val::unknown();
             }
             if !arity.accepts(args.len()) {
@@ -2276,8 +2163,7 @@ impl<'a> Checker<'a> {
                 );
                 return Val::unknown();
             }
-            if let (Some(arg_unit), Some(v), Some(a)) = (&sym.arg_unit, vals.first(), args.first())
-            {
+            if let (Some(arg_unit), Some(v), Some(a)) = (&sym.arg_unit, vals.first(), args.first()) {
                 if self.need_number(*v, a.span) {
                     self.expect_unit(*v, arg_unit.dim, a.span, false, |found| {
                         format!("the argument of table `{}` is {found}", f.name)
@@ -2301,8 +2187,7 @@ impl<'a> Checker<'a> {
         match suggestion {
             Some(s) => self.note(format!("did you mean `{s}`?")),
             None => {
-                let names: Vec<&str> =
-                    FUNCTIONS.iter().map(|(n, _)| *n).filter(|n| *n != "delta").collect();
+                let names: Vec<&str> = FUNCTIONS.iter().map(|(n, _)| *n).filter(|n| *n != "delta").collect();
                 self.note(format!("the built-in functions are {}", names.join(", ")));
             }
         }
@@ -2314,8 +2199,8 @@ impl<'a> Checker<'a> {
     fn builtin_unit(&mut self, f: &Ident, args: &[Expr], vals: &[Val]) -> Val {
         let name = f.name.as_str();
         match name {
-            "sin" | "cos" | "tan" | "asin" | "acos" | "atan" | "sinh" | "cosh" | "tanh" | "exp"
-            | "ln" | "log" | "log10" => {
+            "sin" | "cos" | "tan" | "asin" | "acos" | "atan" | "sinh" | "cosh" | "tanh" | "exp" | "ln"
+            | "log" | "log10" => {
                 if let (Some(v), Some(a)) = (vals.first(), args.first()) {
                     self.expect_unit(*v, Dim::ONE, a.span, false, |found| {
                         format!("`{name}` needs a dimensionless argument, but this one is {found}")
@@ -2361,14 +2246,20 @@ impl<'a> Checker<'a> {
                         format!("`floor` needs a dimensionless argument, but this one is {found}")
                     });
                 }
-                Val { dim: Some(Dim::ONE), konst: vals.first().and_then(|v| v.konst).map(f64::floor), boolean: false }
+                Val {
+                    dim: Some(Dim::ONE),
+                    konst: vals.first().and_then(|v| v.konst).map(f64::floor),
+                    boolean: false,
+                }
             }
             "mod" => {
                 let (Some(x), Some(y), Some(ya)) = (vals.first(), vals.get(1), args.get(1)) else {
                     return Val::unknown();
                 };
                 let dim = self.same_dims(*x, *y, ya.span, |l, r| {
-                    format!("the arguments of `mod` must have the same unit: the first is {l}, the second {r}")
+                    format!(
+                        "the arguments of `mod` must have the same unit: the first is {l}, the second {r}"
+                    )
                 });
                 Val::of(dim)
             }
@@ -2378,11 +2269,7 @@ impl<'a> Checker<'a> {
                     let dim = self.same_dims(acc, *v, a.span, |l, r| {
                         format!("the arguments of `{name}` must have the same unit: one is {l}, another {r}")
                     });
-                    acc = Val {
-                        dim,
-                        konst: if acc.is_zero() { v.konst } else { acc.konst },
-                        boolean: false,
-                    };
+                    acc = Val { dim, konst: if acc.is_zero() { v.konst } else { acc.konst }, boolean: false };
                     if dim.is_none() {
                         return Val::unknown();
                     }
@@ -2400,19 +2287,11 @@ impl<'a> Checker<'a> {
     fn not_constant(&mut self, span: Span, rule: Rule, what: &str) {
         match rule {
             Rule::ParamDefault(_) => {
-                self.error(
-                    span,
-                    "a parameter's default must be constant",
-                    format!("{what} is not constant"),
-                );
+                self.error(span, "a parameter's default must be constant", format!("{what} is not constant"));
                 self.note("a default may use numbers, `pi` and parameters declared before it");
             }
             Rule::Constant(place) => {
-                self.error(
-                    span,
-                    format!("{place} must be constant"),
-                    format!("{what} is not constant"),
-                );
+                self.error(span, format!("{place} must be constant"), format!("{what} is not constant"));
                 self.note("a constant may use numbers, `pi` and parameters");
             }
             Rule::Any => {}
@@ -2473,16 +2352,11 @@ impl<'a> Checker<'a> {
             Rule::Any => {}
             Rule::ParamDefault(order) => {
                 if sym.kind != Kind::Param {
-                    self.not_constant(
-                        id.span,
-                        cx.rule,
-                        &format!("`{}`, {},", id.name, sym.kind.describe()),
-                    );
+                    self.not_constant(id.span, cx.rule, &format!("`{}`, {},", id.name, sym.kind.describe()));
                     return Val::unknown();
                 }
                 if sym.order >= order {
-                    let what =
-                        if sym.order == order { "itself" } else { "a parameter declared after it" };
+                    let what = if sym.order == order { "itself" } else { "a parameter declared after it" };
                     self.error(
                         id.span,
                         format!("a parameter's default cannot use {what}"),
@@ -2494,11 +2368,7 @@ impl<'a> Checker<'a> {
             }
             Rule::Constant(_) => {
                 if sym.kind != Kind::Param {
-                    self.not_constant(
-                        id.span,
-                        cx.rule,
-                        &format!("`{}`, {},", id.name, sym.kind.describe()),
-                    );
+                    self.not_constant(id.span, cx.rule, &format!("`{}`, {},", id.name, sym.kind.describe()));
                     return Val::unknown();
                 }
             }
@@ -2578,7 +2448,9 @@ impl<'a> Checker<'a> {
         }
         if sym.kind == Kind::Table {
             self.error(span, format!("`{shown}` is a table of a component"), "expected a value");
-            self.note("a table can only be called in the model that declares it; give the component an output");
+            self.note(
+                "a table can only be called in the model that declares it; give the component an output",
+            );
             return Val::unknown();
         }
         match (&sym.size, index) {
@@ -2663,12 +2535,8 @@ impl<'a> Checker<'a> {
                 Some(Linear { c: 0, terms: BTreeMap::from([(name.clone(), 1)]) })
             }
             ExprKind::Unary(UnOp::Neg, a) => Some(self.linear(a, var)?.scale(-1)),
-            ExprKind::Binary(BinOp::Add, a, b) => {
-                Some(self.linear(a, var)?.add(self.linear(b, var)?, 1))
-            }
-            ExprKind::Binary(BinOp::Sub, a, b) => {
-                Some(self.linear(a, var)?.add(self.linear(b, var)?, -1))
-            }
+            ExprKind::Binary(BinOp::Add, a, b) => Some(self.linear(a, var)?.add(self.linear(b, var)?, 1)),
+            ExprKind::Binary(BinOp::Sub, a, b) => Some(self.linear(a, var)?.add(self.linear(b, var)?, -1)),
             ExprKind::Binary(BinOp::Mul, a, b) => {
                 if let Some(k) = int_literal(a) {
                     Some(self.linear(b, var)?.scale(k))
@@ -2691,15 +2559,12 @@ impl<'a> Checker<'a> {
                 if foreign && !matches!(size, SizeRef::Literal(_)) {
                     self.error(
                         idx.span,
-                        format!(
-                            "`{name}` is a component's array; its size is not this loop's size"
-                        ),
+                        format!("`{name}` is a component's array; its size is not this loop's size"),
                         "expected a constant index",
                     );
                     return;
                 }
-                if loop_size != SizeRef::Unknown && *size != SizeRef::Unknown && loop_size != *size
-                {
+                if loop_size != SizeRef::Unknown && *size != SizeRef::Unknown && loop_size != *size {
                     self.error(
                         idx.span,
                         format!(
@@ -2756,14 +2621,7 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn check_const_index(
-        &mut self,
-        name: &str,
-        size: &SizeRef,
-        idx: &Expr,
-        lin: &Linear,
-        foreign: bool,
-    ) {
+    fn check_const_index(&mut self, name: &str, size: &SizeRef, idx: &Expr, lin: &Linear, foreign: bool) {
         let shown = self.snippet(idx.span);
         let range = format!("`{name}` has the indices 1 to {}", size.text());
         if lin.terms.is_empty() {
@@ -2789,9 +2647,7 @@ impl<'a> Checker<'a> {
         if foreign {
             self.error(
                 idx.span,
-                format!(
-                    "`{name}` is a component's array; it cannot be indexed with this model's sizes"
-                ),
+                format!("`{name}` is a component's array; it cannot be indexed with this model's sizes"),
                 "expected a whole number",
             );
             return;
@@ -2805,9 +2661,7 @@ impl<'a> Checker<'a> {
                     format!("expected at most `{p}`"),
                 );
                 self.note(range);
-            } else if lin.terms.get(p).is_some_and(|k| *k < 0)
-                || lin.terms.get(p).is_some_and(|k| *k > 1)
-            {
+            } else if lin.terms.get(p).is_some_and(|k| *k < 0) || lin.terms.get(p).is_some_and(|k| *k > 1) {
                 self.error(
                     idx.span,
                     format!("index `{shown}` of `{name}` is out of range for some `{p}`"),
@@ -2941,9 +2795,7 @@ fn collect_defs<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out: &mut Vec<D
 /// The target of the let whose name is at `span`.
 fn find_let_target(items: &[Item], span: Span) -> Option<&Target> {
     items.iter().find_map(|item| match item {
-        Item::Let { target, .. } if target.name.parts.first().is_some_and(|p| p.span == span) => {
-            Some(target)
-        }
+        Item::Let { target, .. } if target.name.parts.first().is_some_and(|p| p.span == span) => Some(target),
         Item::For(f) => find_let_target(&f.items, span),
         _ => None,
     })
@@ -2959,11 +2811,7 @@ fn find_output_index(items: &[Item], span: Span) -> Option<Option<&Expr>> {
 }
 
 /// Collects the plain names an expression uses (not the loop variable), with their index and span.
-fn collect_refs<'e>(
-    e: &'e Expr,
-    lp: Option<&ForBlock>,
-    out: &mut Vec<(String, Option<&'e Expr>, Span)>,
-) {
+fn collect_refs<'e>(e: &'e Expr, lp: Option<&ForBlock>, out: &mut Vec<(String, Option<&'e Expr>, Span)>) {
     let var = lp.map(|f| f.var.name.as_str());
     match &e.kind {
         ExprKind::Number(_) => {}

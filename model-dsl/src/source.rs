@@ -43,8 +43,7 @@ impl SourceMap {
 
     /// Adds a file and returns its id. The path is kept as given, for display.
     pub fn add(&mut self, path: impl Into<PathBuf>, text: String) -> FileId {
-        let line_starts =
-            std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+        let line_starts = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
         let id = FileId(u32::try_from(self.files.len()).unwrap_or(u32::MAX));
         self.files.push(SourceFile { path: path.into(), text, line_starts });
         id
@@ -314,12 +313,9 @@ impl Loader {
                 self.load_file(path, text, &sub_dir, Some(&target.name));
             }
             Err(err) => {
-                let mut diag = Diagnostic::error(
-                    from,
-                    target.span,
-                    format!("no model file `{}`", path.display()),
-                )
-                .with_label(format!("`{}` is not a model beside this file", target.name));
+                let mut diag =
+                    Diagnostic::error(from, target.span, format!("no model file `{}`", path.display()))
+                        .with_label(format!("`{}` is not a model beside this file", target.name));
                 if err.kind() != io::ErrorKind::NotFound {
                     diag = diag.with_note(format!("reading it failed: {err}"));
                 }

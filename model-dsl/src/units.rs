@@ -285,10 +285,7 @@ pub fn resolve_unit(
             return Err(Diagnostic::error(
                 file,
                 base.span,
-                format!(
-                    "`pu({})`: `{}` is not a parameter or let of this model",
-                    base.name, base.name
-                ),
+                format!("`pu({})`: `{}` is not a parameter or let of this model", base.name, base.name),
             )
             .with_label("expected the name of a parameter or let")
             .with_note(
@@ -309,13 +306,9 @@ fn resolve_dim(file: FileId, unit: &UnitExpr) -> Result<Dim, Diagnostic> {
         UnitExpr::Mul(a, b, _) => Ok(resolve_dim(file, a)? * resolve_dim(file, b)?),
         UnitExpr::Div(a, b, _) => Ok(resolve_dim(file, a)? / resolve_dim(file, b)?),
         UnitExpr::Pow(a, k, _) => Ok(resolve_dim(file, a)?.powi(*k)),
-        UnitExpr::PerUnit(_, span) => {
-            Err(Diagnostic::error(file, *span, "`pu(..)` must be the whole unit")
-                .with_label("expected `pu(BASE)` alone")
-                .with_note(
-                    "a per-unit quantity is dimensionless; it cannot be multiplied by another unit",
-                ))
-        }
+        UnitExpr::PerUnit(_, span) => Err(Diagnostic::error(file, *span, "`pu(..)` must be the whole unit")
+            .with_label("expected `pu(BASE)` alone")
+            .with_note("a per-unit quantity is dimensionless; it cannot be multiplied by another unit")),
     }
 }
 
@@ -324,8 +317,7 @@ fn unknown_unit(file: FileId, id: &Ident) -> Diagnostic {
     let mut diag = Diagnostic::error(file, id.span, format!("unknown unit `{}`", id.name))
         .with_label("not a unit of the language");
     if let Some(split) = split_product(&id.name) {
-        diag = diag
-            .with_note(format!("did you mean `{split}`? products of units are written with `*`"));
+        diag = diag.with_note(format!("did you mean `{split}`? products of units are written with `*`"));
     } else if let Some(close) = closest_unit(&id.name) {
         diag = diag.with_note(format!("did you mean `{close}`?"));
     } else {

@@ -5,9 +5,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use model_dsl::ast::{
-    BinOp, Expr, ExprKind, File, Interp, Item, Size, Span, Target, UnOp, UnitExpr,
-};
+use model_dsl::ast::{BinOp, Expr, ExprKind, File, Interp, Item, Size, Span, Target, UnOp, UnitExpr};
 use model_dsl::diagnostic::{render_all, Diagnostic};
 use model_dsl::lower::{parse, parse_expr, parse_unit};
 use model_dsl::source::{self, FileId, SourceMap};
@@ -325,9 +323,7 @@ fn every_item_kind_parses() {
     assert_eq!(items.len(), 20);
     assert!(matches!(&items[2], Item::Param { decl, .. }
         if matches!(decl.size, Some(Size::Literal(4, _)))));
-    assert!(
-        matches!(&items[4], Item::State { init: None, decl } if decl.doc.as_deref() == Some("position"))
-    );
+    assert!(matches!(&items[4], Item::State { init: None, decl } if decl.doc.as_deref() == Some("position")));
     assert!(matches!(&items[11], Item::Init { target: Target { name, index: None, .. }, .. }
         if sexp_path(name) == "motor.theta"));
     let Item::Table(table) = &items[13] else { panic!("not a table") };
@@ -486,9 +482,7 @@ fn check_item_spans(text: &str, item: &Item) {
             check_expr_spans(text, value);
         }
         Item::For(block) => {
-            assert!(
-                item_text(block.span).starts_with("for") && item_text(block.span).ends_with('}')
-            );
+            assert!(item_text(block.span).starts_with("for") && item_text(block.span).ends_with('}'));
             block.items.iter().for_each(|i| check_item_spans(text, i));
         }
         Item::Lagrangian(lag) => {
@@ -559,10 +553,7 @@ fn no_prefix_of_a_model_file_panics() {
             if let Err(diag) = parse(id, prefix) {
                 let rendered = diag.render(&sources);
                 assert!(rendered.starts_with("error: "));
-                assert!(
-                    !rendered.contains("Rule::") && !rendered.contains("internal error"),
-                    "{rendered}"
-                );
+                assert!(!rendered.contains("Rule::") && !rendered.contains("internal error"), "{rendered}");
             }
         }
     }
@@ -650,10 +641,7 @@ fn render_handles_edges() {
     let end = Diagnostic::error(file, Span::new(text.len(), text.len()), "at the end");
     assert_eq!(
         end.render(&sources),
-        format!(
-            "error: at the end\n --> edge.model:3:10\n  |\n3 | last line\n  | {}^\n",
-            " ".repeat(9)
-        )
+        format!("error: at the end\n --> edge.model:3:10\n  |\n3 | last line\n  | {}^\n", " ".repeat(9))
     );
     // Columns count characters; tabs are shown as spaces and the carets stay aligned.
     let plus = text.find('+').expect("present");
@@ -807,9 +795,7 @@ fn error_missing_equals_after_param() {
 fn error_unterminated_string() {
     insta::assert_snapshot!(
         "unterminated_string",
-        syntax_error(
-            "model m {\n    param k: N/m = 2.6e9 \"stiffness\n    param c: N*s/m = 350\n}\n"
-        )
+        syntax_error("model m {\n    param k: N/m = 2.6e9 \"stiffness\n    param c: N*s/m = 350\n}\n")
     );
 }
 
@@ -823,10 +809,7 @@ fn error_unterminated_string_that_swallows_the_brace() {
 
 #[test]
 fn error_bad_unit_exponent() {
-    insta::assert_snapshot!(
-        "bad_unit_exponent",
-        syntax_error("model m {\n    param a: m^x = 1\n}\n")
-    );
+    insta::assert_snapshot!("bad_unit_exponent", syntax_error("model m {\n    param a: m^x = 1\n}\n"));
 }
 
 #[test]
@@ -846,9 +829,7 @@ fn error_chained_comparison() {
 fn error_range_without_upper_bound() {
     insta::assert_snapshot!(
         "range_without_upper_bound",
-        syntax_error(
-            "model m {\n    state x[n]: m\n    for i in 1.. {\n        der(x[i]) = 0\n    }\n}\n"
-        )
+        syntax_error("model m {\n    state x[n]: m\n    for i in 1.. {\n        der(x[i]) = 0\n    }\n}\n")
     );
 }
 
@@ -885,10 +866,7 @@ fn error_missing_operand() {
 
 #[test]
 fn error_if_without_else() {
-    insta::assert_snapshot!(
-        "if_without_else",
-        syntax_error("model m {\n    let a = if x > 0 { x }\n}\n")
-    );
+    insta::assert_snapshot!("if_without_else", syntax_error("model m {\n    let a = if x > 0 { x }\n}\n"));
 }
 
 #[test]
@@ -906,10 +884,7 @@ fn error_text_after_the_model() {
 
 #[test]
 fn error_unknown_escape() {
-    insta::assert_snapshot!(
-        "unknown_escape",
-        syntax_error("model m {\n    param a: 1 = 1 \"a\\tb\"\n}\n")
-    );
+    insta::assert_snapshot!("unknown_escape", syntax_error("model m {\n    param a: 1 = 1 \"a\\tb\"\n}\n"));
 }
 
 #[test]
@@ -919,10 +894,7 @@ fn error_missing_colon_before_unit() {
 
 #[test]
 fn error_call_of_a_member() {
-    insta::assert_snapshot!(
-        "call_of_member",
-        syntax_error("model m {\n    let a = em.T_d(s)\n}\n")
-    );
+    insta::assert_snapshot!("call_of_member", syntax_error("model m {\n    let a = em.T_d(s)\n}\n"));
 }
 
 #[test]
@@ -932,10 +904,7 @@ fn error_empty_file() {
 
 #[test]
 fn error_missing_member_name() {
-    insta::assert_snapshot!(
-        "missing_member_name",
-        syntax_error("model m {\n    set motor. = 1\n}\n")
-    );
+    insta::assert_snapshot!("missing_member_name", syntax_error("model m {\n    set motor. = 1\n}\n"));
 }
 
 #[test]
@@ -955,7 +924,10 @@ fn when_block_with_a_bad_assignment() {
 #[test]
 fn sums_parse() {
     assert_eq!(sexp(&expr("sum(i in 1..n, F_t[i])")), "(sum i 1 n F_t[i])");
-    assert_eq!(sexp(&expr("PCD/2*sum(i in 1..n cyclic, x[i+1] - x[i])/eta")), "(/ (* (/ PCD 2) (sum i 1 n cyclic (- x[(+ i 1)] x[i]))) eta)");
+    assert_eq!(
+        sexp(&expr("PCD/2*sum(i in 1..n cyclic, x[i+1] - x[i])/eta")),
+        "(/ (* (/ PCD 2) (sum i 1 n cyclic (- x[(+ i 1)] x[i]))) eta)"
+    );
     assert_eq!(sexp(&expr("sum(j in 1..n, j)^2")), "(^ (sum j 1 n j) 2)");
     // `sum` is not reserved: without `in` after the first name it is a call or a name.
     assert_eq!(sexp(&expr("sum(a, b) + sum")), "(+ sum(a, b) sum)");

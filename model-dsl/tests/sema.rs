@@ -81,11 +81,7 @@ fn real_models_check_clean() {
             Err(failure) => panic!("{} does not load:\n{}", path.display(), failure.render()),
         };
         if let Err(diags) = sema::check(&program) {
-            panic!(
-                "{} does not check clean:\n{}",
-                path.display(),
-                render_all(&diags, &program.sources)
-            );
+            panic!("{} does not check clean:\n{}", path.display(), render_all(&diags, &program.sources));
         }
     }
 }
@@ -113,10 +109,7 @@ fn inferred_let_unit() {
         "model m \"\" {\n    param k: N/m = 2\n    param x0: m = 1\n    let f = k*x0\n    output y: N = f\n}\n",
     );
     let checked = sema::check(&program).expect("check");
-    assert_eq!(
-        checked.get("m", "f").map(|d| d.unit.dim.to_string()).as_deref(),
-        Some("kg*m/s^2 (N)")
-    );
+    assert_eq!(checked.get("m", "f").map(|d| d.unit.dim.to_string()).as_deref(), Some("kg*m/s^2 (N)"));
 }
 
 #[test]
@@ -724,8 +717,7 @@ fn mutated_models_do_not_panic() {
         .filter(|p| p.extension().is_some_and(|x| x == "model"))
         .collect();
     paths.sort();
-    let replacements =
-        ["1", "0", "x", "n", "i", "w_1", "T[2]", "q_1", "der(x)", "delta(q_1)", "pi", "t"];
+    let replacements = ["1", "0", "x", "n", "i", "w_1", "T[2]", "q_1", "der(x)", "delta(q_1)", "pi", "t"];
     let mut checked = 0;
     for path in paths {
         let text = fs::read_to_string(&path).expect("read a model");

@@ -28,7 +28,14 @@ pub fn l_chain() -> f64 {
 }
 
 /// Tooth forces on each element, computed from the state: (MG, TG), MODEL.md §8.
-pub fn tooth_forces(x: &[f64], v: &[f64], th_mg: f64, w_mg: f64, th_tg: f64, w_tg: f64) -> (Vec<f64>, Vec<f64>) {
+pub fn tooth_forces(
+    x: &[f64],
+    v: &[f64],
+    th_mg: f64,
+    w_mg: f64,
+    th_tg: f64,
+    w_tg: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let n = x.len();
     let (l, lc, lw) = (l_chain() / n as f64, l_chain(), l_w());
     let delta = F_PRE / K;

@@ -48,8 +48,10 @@ pub fn check_events_agree(m: &Interpreted, p0: &ParamValues, gen: &mut dyn Model
     let compiled: Vec<String> = gen.events().iter().map(|e| e.replace(root, "")).collect();
     assert_eq!(interpreted, compiled, "{name}: event descriptions");
     assert_eq!(m.n_events(), gen.n_events());
-    let metas: Vec<(String, String, f64, bool)> = m.model.discretes.iter().map(|d| (d.name.clone(), d.unit.clone(), d.init, d.hidden)).collect();
-    let gmetas: Vec<(String, String, f64, bool)> = gen.discretes().iter().map(|d| (d.name.to_string(), d.unit.to_string(), d.init, d.hidden)).collect();
+    let metas: Vec<(String, String, f64, bool)> =
+        m.model.discretes.iter().map(|d| (d.name.clone(), d.unit.clone(), d.init, d.hidden)).collect();
+    let gmetas: Vec<(String, String, f64, bool)> =
+        gen.discretes().iter().map(|d| (d.name.to_string(), d.unit.to_string(), d.init, d.hidden)).collect();
     assert_eq!(metas, gmetas, "{name}: discrete variables");
     let n = m.n_states(p0);
     let ne = m.n_events();
@@ -60,7 +62,12 @@ pub fn check_events_agree(m: &Interpreted, p0: &ParamValues, gen: &mut dyn Model
         for v in x.iter_mut() {
             *v += rng.range(-3.0, 3.0) * (1.0 + 0.1 * v.abs());
         }
-        let u: Vec<f64> = m.model.inputs.iter().map(|i| i.default + rng.range(-1.0, 1.0) * (0.1 * i.default.abs() + 100.0)).collect();
+        let u: Vec<f64> = m
+            .model
+            .inputs
+            .iter()
+            .map(|i| i.default + rng.range(-1.0, 1.0) * (0.1 * i.default.abs() + 100.0))
+            .collect();
         let t = rng.range(0.0, 5.0);
         let ds = random_discretes(m, t, rng);
         let mut p = p0.clone();
@@ -79,7 +86,13 @@ pub fn check_events_agree(m: &Interpreted, p0: &ParamValues, gen: &mut dyn Model
         m.event_values(t, &x, &u, &p, &mut gi);
         gen.event_values(t, &x, &u, &mut gg);
         for k in 0..ne {
-            assert!(same(gi[k], gg[k], 1e-12), "{name}: event {k} ({}): g {} vs {}", m.events()[k], gi[k], gg[k]);
+            assert!(
+                same(gi[k], gg[k], 1e-12),
+                "{name}: event {k} ({}): g {} vs {}",
+                m.events()[k],
+                gi[k],
+                gg[k]
+            );
         }
         let (mut di, mut dg) = (vec![0.0; n], vec![0.0; n]);
         m.rhs(t, &x, &u, &p, &mut di);

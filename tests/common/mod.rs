@@ -48,7 +48,8 @@ pub fn model_files() -> Vec<PathBuf> {
 }
 
 pub fn interpret(path: &Path) -> Interpreted {
-    let c = codegen::compile_file(path).unwrap_or_else(|e| panic!("{} does not compile:\n{e}", path.display()));
+    let c =
+        codegen::compile_file(path).unwrap_or_else(|e| panic!("{} does not compile:\n{e}", path.display()));
     Interpreted::new(c.model).expect("structure")
 }
 
@@ -99,9 +100,16 @@ pub fn inputs(m: &dyn generated::Model, set: &[(&str, f64)]) -> Vec<f64> {
 }
 
 /// One classical RK4 step of a compiled model, with the inputs evaluated at the stage times.
-pub fn rk4_step(m: &dyn generated::Model, t: f64, x: &[f64], u: &dyn Fn(f64) -> Vec<f64>, h: f64) -> Vec<f64> {
+pub fn rk4_step(
+    m: &dyn generated::Model,
+    t: f64,
+    x: &[f64],
+    u: &dyn Fn(f64) -> Vec<f64>,
+    h: f64,
+) -> Vec<f64> {
     let n = x.len();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     m.rhs(t, x, &u(t), &mut k1);
     for i in 0..n {
         tmp[i] = x[i] + 0.5 * h * k1[i];
