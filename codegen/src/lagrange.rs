@@ -15,7 +15,7 @@
 
 use model_dsl::ast::Span;
 use model_dsl::diagnostic::Diagnostic;
-use model_dsl::source::FileId;
+use model_dsl::files::FileId;
 
 use crate::diff::diff;
 use crate::display::display;

@@ -18,10 +18,10 @@ pub mod diff;
 pub mod display;
 pub mod emit;
 pub mod expr;
+pub mod flatten;
 pub mod interp;
 pub mod ir;
 pub mod lagrange;
-pub mod lower;
 pub mod runtime;
 pub mod show;
 pub mod simplify;
@@ -43,7 +43,7 @@ pub struct Compiled {
 /// Checks and lowers a loaded program; on failure, the rendered diagnostics.
 pub fn compile_program(program: &Program) -> Result<Compiled, String> {
     model_dsl::sema::check(program).map_err(|d| render_all(&d, &program.sources))?;
-    let mut model = lower::lower(program).map_err(|d| render_all(&d, &program.sources))?;
+    let mut model = flatten::flatten(program).map_err(|d| render_all(&d, &program.sources))?;
     let structure =
         sparsity::analyse(&mut model).map_err(|e| format!("error: {e}\n --> {}\n", model.origin))?;
     Ok(Compiled { model, structure })

@@ -20,7 +20,7 @@
 use std::fmt;
 
 use crate::ast::Span;
-use crate::source::{FileId, SourceMap};
+use crate::files::{FileId, SourceMap};
 
 /// The width a tab is shown with in a rendered source line.
 const TAB_WIDTH: usize = 4;

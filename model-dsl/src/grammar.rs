@@ -4,7 +4,7 @@
 //! structure in `syntax.pest`), the human description of every rule ([`describe`]), and the
 //! conversion of a pest error into a [`Diagnostic`] that names what was expected and what was found
 //! in words, never as `Rule::` names. Turning successful parses into the syntax tree is the job of
-//! [`crate::lower`].
+//! [`crate::parse`].
 
 use pest::error::{ErrorVariant, InputLocation};
 use pest::iterators::Pairs;
@@ -12,7 +12,7 @@ use pest::Parser;
 
 use crate::ast::Span;
 use crate::diagnostic::Diagnostic;
-use crate::source::FileId;
+use crate::files::FileId;
 
 /// The parser generated from `lexical.pest` and `syntax.pest`.
 #[derive(pest_derive::Parser)]

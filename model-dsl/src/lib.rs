@@ -12,8 +12,9 @@
 
 pub mod ast;
 pub mod diagnostic;
+pub mod files;
 pub mod grammar;
-pub mod lower;
+pub mod parse;
 pub mod sema;
 pub mod source;
 pub mod units;

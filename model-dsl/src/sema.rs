@@ -23,7 +23,8 @@ use crate::ast::{
     Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
-use crate::source::{FileId, Program};
+use crate::files::FileId;
+use crate::source::Program;
 use crate::units::{edit_distance, resolve_unit, Dim, Unit};
 
 /// What a declared name is.

@@ -11,7 +11,7 @@ use std::ops::{Div, Mul};
 
 use crate::ast::{Ident, UnitExpr};
 use crate::diagnostic::Diagnostic;
-use crate::source::FileId;
+use crate::files::FileId;
 
 /// The symbols of the SI base dimensions, in the order [`Dim`] stores their exponents.
 pub const BASE_SYMBOLS: [&str; 7] = ["kg", "m", "s", "A", "K", "mol", "cd"];

@@ -7,8 +7,9 @@ use std::path::{Path, PathBuf};
 
 use model_dsl::ast::{BinOp, Expr, ExprKind, File, Interp, Item, Size, Span, Target, UnOp, UnitExpr};
 use model_dsl::diagnostic::{render_all, Diagnostic};
-use model_dsl::lower::{parse, parse_expr, parse_unit};
-use model_dsl::source::{self, FileId, SourceMap};
+use model_dsl::files::{FileId, SourceMap};
+use model_dsl::parse::{parse, parse_expr, parse_unit};
+use model_dsl::source;
 
 // ----- Helpers -----
 

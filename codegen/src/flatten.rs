@@ -11,15 +11,16 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 
 use model_dsl::ast::{self, BinOp, ExprKind, Item, UnOp};
 use model_dsl::diagnostic::Diagnostic;
-use model_dsl::source::{FileId, Program};
+use model_dsl::files::FileId;
+use model_dsl::source::Program;
 
 use crate::expr::{Arena, CmpOp, ExprId, Func, Index, Var};
 use crate::ir::*;
 use crate::lagrange;
 use crate::table::{Interp, TableData};
 
-/// Lowers the root model of a checked program.
-pub fn lower(program: &Program) -> Result<FlatModel, Vec<Diagnostic>> {
+/// Flattens the root model of a checked program.
+pub fn flatten(program: &Program) -> Result<FlatModel, Vec<Diagnostic>> {
     let mut l = Lowerer::new(program);
     l.run().map_err(|d| vec![d])?;
     Ok(l.finish())
@@ -951,16 +952,16 @@ impl<'p> Lowerer<'p> {
             if prefix.is_empty() { String::new() } else { format!("{}: ", prefix.trim_end_matches('.')) };
         let cond = w.trigger.cond();
         let mut atoms: Vec<&ast::Expr> = Vec::new();
-        fn flatten<'e>(e: &'e ast::Expr, out: &mut Vec<&'e ast::Expr>) {
+        fn disjuncts<'e>(e: &'e ast::Expr, out: &mut Vec<&'e ast::Expr>) {
             match &e.kind {
                 ExprKind::Binary(BinOp::Or, a, b) => {
-                    flatten(a, out);
-                    flatten(b, out);
+                    disjuncts(a, out);
+                    disjuncts(b, out);
                 }
                 _ => out.push(e),
             }
         }
-        flatten(cond, &mut atoms);
+        disjuncts(cond, &mut atoms);
         // Each comparison: its event function (>= 0 where it holds), its truth value, its text.
         let mut parts: Vec<(ExprId, ExprId, String)> = Vec::new();
         for a in &atoms {

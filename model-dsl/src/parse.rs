@@ -1,4 +1,4 @@
-//! The lowering of pest pairs into the syntax tree of [`crate::ast`].
+//! The parse stage: pest pairs into the syntax tree of [`crate::ast`].
 //!
 //! This module owns every step from a successful pest parse to an [`crate::ast::File`]: reading the pairs
 //! of each item, applying the operator precedence table of the language with pest's Pratt parser,
@@ -24,8 +24,8 @@ use crate::ast::{
     Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
+use crate::files::FileId;
 use crate::grammar::{parse_rule, unterminated_string, Rule};
-use crate::source::FileId;
 
 /// The deepest expression or unit tree the lowering builds. Later stages walk the tree
 /// recursively, so a limit here keeps every stage's stack small.
