@@ -1,0 +1,395 @@
+//! The semantic checks of loaded models: names, arity, indices, units and cyclic definitions.
+//!
+//! This module owns [`check`], which takes a loaded [`Program`] and either returns the resolved
+//! declarations of every model ([`Checked`]: each declared name with its kind, unit and array size)
+//! or every problem it found as a [`Diagnostic`], sorted by file and position. The rules are those
+//! of docs/language.md; the unit algebra itself is in [`crate::units`].
+//!
+//! Models are checked in the program's dependency order, so that when a model names a component its
+//! declarations (with the units of its lets already inferred) are known. Each model is checked in
+//! two passes: the first collects every declaration (names are visible in the whole model, whatever
+//! the order of the items), the second checks every expression. Lets and outputs are checked first
+//! in the second pass, in the order of their dependencies, so that a let without a written unit has
+//! its unit inferred before anything uses it.
+//!
+//! A bare number assigned to something with a unit (a default, an initial value, a `set`, a table
+//! point) is taken to be in that unit: `param m: kg = 55.6`. Inside an expression a number other than
+//! `0` is dimensionless, and `0` is compatible with any unit.
+//!
+//! The checks are one `Checker` per model, its methods split by what they check: the first pass
+//! in `declarations`, the second in `body` (which hands each item to `lets`, `equations`,
+//! `discrete` or `composition`), and the expressions and indices those use in `expressions` and
+//! `indices`.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
+
+use crate::ast::{
+    BinOp, Expr, ExprKind, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span, SumExpr, Table,
+    Target, Trigger, UnOp, UnitExpr, When,
+};
+use crate::diagnostic::Diagnostic;
+use crate::files::FileId;
+use crate::source::Program;
+use crate::units::{edit_distance, resolve_unit, Dim, Unit};
+
+mod body;
+mod composition;
+mod declarations;
+mod discrete;
+mod equations;
+mod expressions;
+mod indices;
+mod lets;
+
+/// What a declared name is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kind {
+    Param,
+    Input,
+    State,
+    Let,
+    Output,
+    /// A generalized coordinate of a `lagrangian` block.
+    Coord,
+    /// The generalized speed of a coordinate.
+    Speed,
+    Table,
+    /// A discrete variable: constant between events, assigned by `when` blocks.
+    Discrete,
+}
+
+impl Kind {
+    /// The kind in words, with an article: "a parameter", "an input".
+    pub fn describe(self) -> &'static str {
+        match self {
+            Kind::Param => "a parameter",
+            Kind::Input => "an input",
+            Kind::State => "a state",
+            Kind::Let => "a let",
+            Kind::Output => "an output",
+            Kind::Coord => "a coordinate",
+            Kind::Speed => "a speed",
+            Kind::Table => "a table",
+            Kind::Discrete => "a discrete variable",
+        }
+    }
+}
+
+/// The size of an array: a parameter of the same model or an integer literal.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub enum ArraySize {
+    Param(String),
+    Literal(i64),
+}
+
+/// A declared name after the checks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Declared {
+    pub kind: Kind,
+    /// The unit of the value; for a table, the unit of its result.
+    pub unit: Unit,
+    /// The size for an array, `None` for a scalar.
+    pub size: Option<ArraySize>,
+    /// The unit of a table's argument; `None` for everything else.
+    pub arg_unit: Option<Unit>,
+    /// The span of the name where it is declared.
+    pub span: Span,
+}
+
+/// The declarations of one checked model.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CheckedModel {
+    /// Every declared name of the model (not its components' names).
+    pub names: BTreeMap<String, Declared>,
+    /// Each component's name with the name of its model.
+    pub components: BTreeMap<String, String>,
+}
+
+/// The result of a successful check: the declarations of every model, by model name.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Checked {
+    pub models: BTreeMap<String, CheckedModel>,
+}
+
+impl Checked {
+    /// The declarations of the model with the given name.
+    pub fn model(&self, name: &str) -> Option<&CheckedModel> {
+        self.models.get(name)
+    }
+
+    /// A declared name of a model.
+    pub fn get(&self, model: &str, name: &str) -> Option<&Declared> {
+        self.models.get(model).and_then(|m| m.names.get(name))
+    }
+}
+
+/// Checks every model of the program.
+///
+/// On failure the diagnostics are sorted by file and by the start of their span.
+pub fn check(program: &Program) -> Result<Checked, Vec<Diagnostic>> {
+    let mut diags = Vec::new();
+    let mut scopes: Vec<Scope> = Vec::new();
+    for loaded in &program.models {
+        let mut checker = Checker::new(program, loaded.file, &loaded.model, &scopes);
+        checker.declare();
+        checker.check_body();
+        diags.append(&mut checker.diags);
+        let scope = checker.into_scope();
+        scopes.push(scope);
+    }
+    if !diags.is_empty() {
+        diags.sort_by_key(|d| (d.file, d.span.start));
+        diags.dedup();
+        return Err(diags);
+    }
+    let mut checked = Checked::default();
+    for scope in scopes {
+        let names = scope
+            .syms
+            .into_iter()
+            .map(|(name, sym)| {
+                let declared = Declared {
+                    kind: sym.kind,
+                    unit: sym.unit.unwrap_or_else(|| Unit::of(Dim::ONE)),
+                    size: sym.size.and_then(|s| match s {
+                        SizeRef::Param(p) => Some(ArraySize::Param(p)),
+                        SizeRef::Literal(n) => Some(ArraySize::Literal(n)),
+                        SizeRef::Unknown => None,
+                    }),
+                    arg_unit: sym.arg_unit,
+                    span: sym.span,
+                };
+                (name, declared)
+            })
+            .collect();
+        let components = scope.components.into_iter().map(|(n, c)| (n, c.model)).collect();
+        checked.models.insert(scope.model_name, CheckedModel { names, components });
+    }
+    Ok(checked)
+}
+
+/// The size of an array as the checks see it; `Unknown` when the written size was invalid.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum SizeRef {
+    Param(String),
+    Literal(i64),
+    Unknown,
+}
+
+impl SizeRef {
+    fn text(&self) -> String {
+        match self {
+            SizeRef::Param(p) => p.clone(),
+            SizeRef::Literal(n) => n.to_string(),
+            SizeRef::Unknown => "?".to_string(),
+        }
+    }
+}
+
+/// A declared name while the checks run.
+#[derive(Clone, Debug)]
+struct Sym {
+    kind: Kind,
+    /// `None` while a let's unit is not yet inferred, or when the written unit was invalid.
+    unit: Option<Unit>,
+    /// The unit as written, to quote it in messages (the symbol may be in another file).
+    unit_text: Option<String>,
+    size: Option<SizeRef>,
+    arg_unit: Option<Unit>,
+    span: Span,
+    /// The position of the declaration in the model, to tell earlier parameters from later ones.
+    order: usize,
+    /// Whether a state has an initial value in its declaration.
+    has_init: bool,
+}
+
+/// A component item: the model it instantiates.
+#[derive(Clone, Debug)]
+struct CompRef {
+    model: String,
+    span: Span,
+}
+
+/// The declarations of a model once it has been checked, for the models that use it as a component.
+#[derive(Clone, Debug)]
+struct Scope {
+    model_name: String,
+    syms: BTreeMap<String, Sym>,
+    components: BTreeMap<String, CompRef>,
+}
+
+/// A value as the checks see it: its dimension (`None` when an error was already reported), its
+/// numeric value when it is computed from number literals and `pi` alone, and whether it is a
+/// condition rather than a number.
+#[derive(Clone, Copy, Debug)]
+struct Val {
+    dim: Option<Dim>,
+    konst: Option<f64>,
+    boolean: bool,
+}
+
+impl Val {
+    fn unknown() -> Val {
+        Val { dim: None, konst: None, boolean: false }
+    }
+
+    fn of(dim: Option<Dim>) -> Val {
+        Val { dim, konst: None, boolean: false }
+    }
+
+    fn number(x: f64) -> Val {
+        Val { dim: Some(Dim::ONE), konst: Some(x), boolean: false }
+    }
+
+    fn condition() -> Val {
+        Val { dim: None, konst: None, boolean: true }
+    }
+
+    fn is_zero(&self) -> bool {
+        self.konst == Some(0.0)
+    }
+}
+
+/// What may appear in an expression, by where it stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Rule {
+    /// Anything declared.
+    Any,
+    /// A parameter's default: numbers, `pi`, and the parameters declared before the one at this
+    /// position.
+    ParamDefault(usize),
+    /// Another constant (an input's default, a `set` value, a table point): numbers, `pi` and
+    /// parameters. The text names the place, for messages.
+    Constant(&'static str),
+}
+
+/// The context of an expression.
+#[derive(Clone, Copy, Debug)]
+struct Cx<'a> {
+    /// The `for` block the expression is in, if any.
+    lp: Option<&'a ForBlock>,
+    /// Whether `delta(..)` is allowed (inside `virtual_work`).
+    delta_ok: bool,
+    rule: Rule,
+}
+
+impl<'a> Cx<'a> {
+    fn any(lp: Option<&'a ForBlock>) -> Cx<'a> {
+        Cx { lp, delta_ok: false, rule: Rule::Any }
+    }
+
+    fn constant(what: &'static str) -> Cx<'a> {
+        Cx { lp: None, delta_ok: false, rule: Rule::Constant(what) }
+    }
+}
+
+/// The checks of one model.
+struct Checker<'a> {
+    program: &'a Program,
+    file: FileId,
+    model: &'a Model,
+    /// The models checked before this one, which its components may name.
+    done: &'a [Scope],
+    syms: BTreeMap<String, Sym>,
+    components: BTreeMap<String, CompRef>,
+    /// The parameters used as array sizes.
+    size_params: BTreeSet<String>,
+    /// Every loop variable of the model, to explain a use outside its loop.
+    loop_vars: BTreeSet<String>,
+    /// The span of the first `der` equation of each state.
+    der_seen: HashMap<String, Span>,
+    /// The span of the first `init` of each scalar target, by its written path.
+    init_seen: HashMap<String, Span>,
+    set_seen: HashMap<String, Span>,
+    connect_seen: HashMap<String, Span>,
+    lagrangian_seen: Option<Span>,
+    diags: Vec<Diagnostic>,
+}
+
+impl<'a> Checker<'a> {
+    fn new(program: &'a Program, file: FileId, model: &'a Model, done: &'a [Scope]) -> Self {
+        Checker {
+            program,
+            file,
+            model,
+            done,
+            syms: BTreeMap::new(),
+            components: BTreeMap::new(),
+            size_params: BTreeSet::new(),
+            loop_vars: BTreeSet::new(),
+            der_seen: HashMap::new(),
+            init_seen: HashMap::new(),
+            set_seen: HashMap::new(),
+            connect_seen: HashMap::new(),
+            lagrangian_seen: None,
+            diags: Vec::new(),
+        }
+    }
+
+    fn into_scope(self) -> Scope {
+        Scope { model_name: self.model.name.name.clone(), syms: self.syms, components: self.components }
+    }
+
+    fn error(&mut self, span: Span, message: impl Into<String>, label: impl Into<String>) -> &mut Diagnostic {
+        self.diags.push(Diagnostic::error(self.file, span, message).with_label(label));
+        let last = self.diags.len() - 1;
+        &mut self.diags[last]
+    }
+
+    fn note(&mut self, note: impl Into<String>) {
+        if let Some(last) = self.diags.last_mut() {
+            last.notes.push(note.into());
+        }
+    }
+
+    /// The source text of a span, for quoting in messages.
+    fn snippet(&self, span: Span) -> String {
+        let text = self.program.sources.text(self.file);
+        text.get(span.start..span.end).unwrap_or("").split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+
+    /// The 1-based line of a byte offset in this model's file.
+    fn line(&self, span: Span) -> usize {
+        self.program.sources.line_col(self.file, span.start).0
+    }
+}
+
+/// A value described for a message: "in `m`", or "a plain number" for one made of numbers alone.
+fn describe(v: Val) -> String {
+    match (v.konst, v.dim) {
+        (Some(_), _) => "a plain number".to_string(),
+        (None, Some(d)) => format!("in {}", fmt_dim(d)),
+        (None, None) => "of unknown unit".to_string(),
+    }
+}
+
+/// A dimension quoted for a message: `` `kg*m^2/s^2` (J or N*m) ``, `` `1` (dimensionless) ``.
+fn fmt_dim(d: Dim) -> String {
+    if d.is_dimensionless() {
+        return "`1` (dimensionless)".to_string();
+    }
+    match d.common_name() {
+        Some(name) => format!("`{}` ({name})", d.base_form()),
+        None => format!("`{}`", d.base_form()),
+    }
+}
+
+/// A number for a message, without a needless fraction.
+fn fmt_num(x: f64) -> String {
+    if x.fract() == 0.0 && x.abs() < 1e15 {
+        format!("{}", x as i64)
+    } else {
+        format!("{x}")
+    }
+}
+
+/// The candidate closest to `name` by edit distance, if it is within 2 and shorter than the name.
+fn suggest<'s>(name: &str, candidates: impl Iterator<Item = &'s str>) -> Option<&'s str> {
+    let len = name.chars().count();
+    candidates
+        .filter(|c| *c != name)
+        .map(|c| (edit_distance(name, c), c))
+        .filter(|&(d, _)| d <= 2 && d < len)
+        .min()
+        .map(|(_, c)| c)
+}
