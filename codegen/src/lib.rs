@@ -3,7 +3,7 @@
 //! This crate turns checked model files (from `model-dsl`) into equations and code: the hash-consed
 //! symbolic expression DAG with value-preserving simplification and differentiation ([`expr`],
 //! [`simplify`], [`diff`]), monotone tables ([`table`]), the flattening of composed systems and
-//! Lagrange's equations ([`lower`], [`lagrange`]), the Jacobian's sparsity ([`sparsity`]), the
+//! Lagrange's equations ([`flatten`], [`lagrange`]), the Jacobian's sparsity ([`sparsity`]), the
 //! run-time evaluator that also serves as the test oracle ([`interp`]), and Rust emission with
 //! proc-macro2 and quote ([`emit`]).
 //!
@@ -40,16 +40,16 @@ pub struct Compiled {
     pub structure: sparsity::Structure,
 }
 
-/// Checks and lowers a loaded program; on failure, the rendered diagnostics.
+/// Checks and flattens a loaded program; on failure, the rendered diagnostics.
 pub fn compile_program(program: &Program) -> Result<Compiled, String> {
-    model_dsl::sema::check(program).map_err(|d| render_all(&d, &program.sources))?;
-    let mut model = flatten::flatten(program).map_err(|d| render_all(&d, &program.sources))?;
+    let checked = model_dsl::sema::check(program).map_err(|d| render_all(&d, &program.sources))?;
+    let mut model = flatten::flatten(&checked).map_err(|d| render_all(&d, &program.sources))?;
     let structure =
         sparsity::analyse(&mut model).map_err(|e| format!("error: {e}\n --> {}\n", model.origin))?;
     Ok(Compiled { model, structure })
 }
 
-/// Loads, checks and lowers the model file at `path` and the component files it names.
+/// Loads, checks and flattens the model file at `path` and the component files it names.
 pub fn compile_file(path: &Path) -> Result<Compiled, String> {
     let program = model_dsl::source::try_load(path).map_err(|f| f.render())?;
     compile_program(&program)

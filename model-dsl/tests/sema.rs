@@ -100,7 +100,7 @@ fn checked_units_and_kinds() {
     let motor = checked.model("induction_motor").expect("the root is checked");
     assert_eq!(motor.names["w_m"].kind, Kind::Speed);
     assert_eq!(motor.names["w_m"].unit.dim.to_string(), "1/s (rad/s or Hz)");
-    assert_eq!(motor.components["em"], "induction_motor_em");
+    assert_eq!(motor.component("em").map(|c| c.model.as_str()), Some("induction_motor_em"));
 }
 
 #[test]

@@ -231,7 +231,7 @@ impl<'a> Checker<'a> {
 
 /// One declaration found by the first pass.
 pub(super) struct Pending<'a> {
-    name: &'a Ident,
+    pub(super) name: &'a Ident,
     kind: Kind,
     unit: Option<&'a UnitExpr>,
     size: Option<&'a Size>,
@@ -241,11 +241,12 @@ pub(super) struct Pending<'a> {
     /// Whether it is an indexed let.
     indexed: bool,
     has_init: bool,
+    pub(super) definition: Definition<'a>,
 }
 
 /// Collects the declarations of `items` in source order, descending into `for` and `lagrangian`.
 pub(super) fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out: &mut Vec<Pending<'a>>) {
-    let plain = |name, kind, unit, size| Pending {
+    let plain = |name, kind, unit, size, definition| Pending {
         name,
         kind,
         unit,
@@ -254,47 +255,72 @@ pub(super) fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out
         lp: None,
         indexed: false,
         has_init: false,
+        definition,
     };
     for item in items {
         match item {
-            Item::Param { decl, .. } => {
-                out.push(plain(&decl.name, Kind::Param, decl.unit.as_ref(), decl.size.as_ref()))
-            }
-            Item::Input { decl, .. } => {
-                out.push(plain(&decl.name, Kind::Input, decl.unit.as_ref(), decl.size.as_ref()))
-            }
+            Item::Param { decl, default } => out.push(plain(
+                &decl.name,
+                Kind::Param,
+                decl.unit.as_ref(),
+                decl.size.as_ref(),
+                Definition::Param { decl, default },
+            )),
+            Item::Input { decl, default } => out.push(plain(
+                &decl.name,
+                Kind::Input,
+                decl.unit.as_ref(),
+                decl.size.as_ref(),
+                Definition::Input { decl, default },
+            )),
             Item::State { decl, init } => out.push(Pending {
                 has_init: init.is_some(),
-                ..plain(&decl.name, Kind::State, decl.unit.as_ref(), decl.size.as_ref())
+                ..plain(
+                    &decl.name,
+                    Kind::State,
+                    decl.unit.as_ref(),
+                    decl.size.as_ref(),
+                    Definition::State { decl, init: init.as_ref() },
+                )
             }),
-            Item::Output { decl, index, .. } => out.push(Pending {
+            Item::Output { decl, index, value } => out.push(Pending {
                 lp,
                 indexed: index.is_some() && lp.is_some(),
-                ..plain(&decl.name, Kind::Output, decl.unit.as_ref(), decl.size.as_ref())
+                ..plain(
+                    &decl.name,
+                    Kind::Output,
+                    decl.unit.as_ref(),
+                    decl.size.as_ref(),
+                    Definition::Output { decl, value, lp },
+                )
             }),
-            Item::Let { target, unit, .. } => {
+            Item::Let { target, unit, value, .. } => {
                 if let Some(name) = target.name.parts.first() {
                     out.push(Pending {
                         lp,
                         indexed: target.index.is_some() && lp.is_some(),
-                        ..plain(name, Kind::Let, unit.as_ref(), None)
+                        ..plain(name, Kind::Let, unit.as_ref(), None, Definition::Let { value, lp })
                     });
                 }
             }
             Item::For(f) => collect_decls(&f.items, Some(f), out),
             Item::Table(t) => out.push(Pending {
                 arg_unit: t.arg_unit.as_ref(),
-                ..plain(&t.name, Kind::Table, t.unit.as_ref(), None)
+                ..plain(&t.name, Kind::Table, t.unit.as_ref(), None, Definition::Table(t))
             }),
             Item::Lagrangian(l) => {
                 for c in &l.coords {
-                    out.push(plain(&c.coord, Kind::Coord, c.unit.as_ref(), None));
-                    out.push(plain(&c.speed, Kind::Speed, c.unit.as_ref(), None));
+                    out.push(plain(&c.coord, Kind::Coord, c.unit.as_ref(), None, Definition::Coord(c)));
+                    out.push(plain(&c.speed, Kind::Speed, c.unit.as_ref(), None, Definition::Speed(c)));
                 }
             }
-            Item::Discrete { decl, .. } => {
-                out.push(plain(&decl.name, Kind::Discrete, decl.unit.as_ref(), None))
-            }
+            Item::Discrete { decl, init } => out.push(plain(
+                &decl.name,
+                Kind::Discrete,
+                decl.unit.as_ref(),
+                None,
+                Definition::Discrete { decl, init },
+            )),
             Item::When(_)
             | Item::Der { .. }
             | Item::Init { .. }

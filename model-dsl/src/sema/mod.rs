@@ -24,15 +24,16 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 
 use crate::ast::{
-    BinOp, Expr, ExprKind, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span, SumExpr, Table,
-    Target, Trigger, UnOp, UnitExpr, When,
+    BinOp, Coord, Decl, Expr, ExprKind, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span, SumExpr,
+    Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
-use crate::source::Program;
+use crate::source::{LoadedModel, Program};
 use crate::units::{edit_distance, resolve_unit, Dim, Unit};
 
 mod body;
+mod checked;
 mod composition;
 mod declarations;
 mod discrete;
@@ -84,7 +85,7 @@ pub enum ArraySize {
 
 /// A declared name after the checks.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Declared {
+pub struct Declared<'p> {
     pub kind: Kind,
     /// The unit of the value; for a table, the unit of its result.
     pub unit: Unit,
@@ -94,39 +95,173 @@ pub struct Declared {
     pub arg_unit: Option<Unit>,
     /// The span of the name where it is declared.
     pub span: Span,
+    /// The declaration in the syntax tree, with its value.
+    pub definition: Definition<'p>,
 }
 
-/// The declarations of one checked model.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct CheckedModel {
+/// The declaration a name resolves to, with the expressions that give it a value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Definition<'p> {
+    Param {
+        decl: &'p Decl,
+        default: &'p Expr,
+    },
+    Input {
+        decl: &'p Decl,
+        default: &'p Expr,
+    },
+    State {
+        decl: &'p Decl,
+        init: Option<&'p Expr>,
+    },
+    /// A let, with the `for` block it is declared in.
+    Let {
+        value: &'p Expr,
+        lp: Option<&'p ForBlock>,
+    },
+    /// An output, with the `for` block of an indexed one.
+    Output {
+        decl: &'p Decl,
+        value: &'p Expr,
+        lp: Option<&'p ForBlock>,
+    },
+    /// A coordinate or its speed: both name the same `coord` line.
+    Coord(&'p Coord),
+    Speed(&'p Coord),
+    Table(&'p Table),
+    Discrete {
+        decl: &'p Decl,
+        init: &'p Expr,
+    },
+}
+
+/// A name of this model (`component` is `None`) or a member of one of its components.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MemberRef {
+    pub component: Option<String>,
+    pub name: String,
+    pub span: Span,
+}
+
+/// A `component NAME = MODEL` item.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Component {
+    pub name: String,
+    /// The name of its model.
+    pub model: String,
+    /// The index of its model in [`Checked::models`] (and in the program's models).
+    pub model_index: usize,
+}
+
+/// A `connect FROM -> COMPONENT.INPUT` item: the component's input is `from`, an expression of this
+/// model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Connection<'p> {
+    pub component: String,
+    pub input: String,
+    pub from: &'p Expr,
+}
+
+/// A `set COMPONENT.PARAM = VALUE` item: a constant of this model replaces the parameter's default.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamSet<'p> {
+    pub component: String,
+    pub param: String,
+    pub value: &'p Expr,
+}
+
+/// What a model's equations say, in source order, with the state each equation is for resolved.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Statement<'p> {
+    /// The initial value written in a scalar state's declaration.
+    StateInit {
+        decl: &'p Decl,
+        value: &'p Expr,
+    },
+    /// `der(STATE) = VALUE`.
+    Der {
+        state: MemberRef,
+        value: &'p Expr,
+        span: Span,
+    },
+    /// `init STATE = VALUE`.
+    Init {
+        state: MemberRef,
+        value: &'p Expr,
+        span: Span,
+    },
+    When(&'p When),
+    For {
+        block: &'p ForBlock,
+        body: Vec<Statement<'p>>,
+    },
+    Lagrangian(&'p Lagrangian),
+}
+
+/// One model after the checks: its declarations, its components and how they are connected, and
+/// its statements. References point into the program's syntax tree.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckedModel<'p> {
+    pub name: String,
+    pub file: FileId,
+    /// The model's syntax tree, for its name, doc string and span.
+    pub syntax: &'p Model,
     /// Every declared name of the model (not its components' names).
-    pub names: BTreeMap<String, Declared>,
-    /// Each component's name with the name of its model.
-    pub components: BTreeMap<String, String>,
+    pub names: BTreeMap<String, Declared<'p>>,
+    /// The components, in source order.
+    pub components: Vec<Component>,
+    pub connections: Vec<Connection<'p>>,
+    pub sets: Vec<ParamSet<'p>>,
+    /// Each `rigid` item: the coordinates it joins.
+    pub rigid: Vec<Vec<MemberRef>>,
+    pub statements: Vec<Statement<'p>>,
 }
 
-/// The result of a successful check: the declarations of every model, by model name.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Checked {
-    pub models: BTreeMap<String, CheckedModel>,
+impl<'p> CheckedModel<'p> {
+    /// The declarations in source order.
+    pub fn declarations(&self) -> Vec<(&str, &Declared<'p>)> {
+        let mut all: Vec<(&str, &Declared<'p>)> = self.names.iter().map(|(n, d)| (n.as_str(), d)).collect();
+        all.sort_by_key(|(_, d)| d.span.start);
+        all
+    }
+
+    /// The component with the given name.
+    pub fn component(&self, name: &str) -> Option<&Component> {
+        self.components.iter().find(|c| c.name == name)
+    }
 }
 
-impl Checked {
-    /// The declarations of the model with the given name.
-    pub fn model(&self, name: &str) -> Option<&CheckedModel> {
-        self.models.get(name)
+/// The result of a successful check: every model of the program, checked.
+#[derive(Clone, Debug)]
+pub struct Checked<'p> {
+    pub program: &'p Program,
+    /// The models in the program's dependency order: index `k` is `program.models[k]`.
+    pub models: Vec<CheckedModel<'p>>,
+    /// The index of the root model.
+    pub root: usize,
+}
+
+impl<'p> Checked<'p> {
+    /// The checked model with the given name.
+    pub fn model(&self, name: &str) -> Option<&CheckedModel<'p>> {
+        self.models.iter().find(|m| m.name == name)
     }
 
     /// A declared name of a model.
-    pub fn get(&self, model: &str, name: &str) -> Option<&Declared> {
-        self.models.get(model).and_then(|m| m.names.get(name))
+    pub fn get(&self, model: &str, name: &str) -> Option<&Declared<'p>> {
+        self.model(model).and_then(|m| m.names.get(name))
+    }
+
+    /// The model that the others are components of.
+    pub fn root_model(&self) -> &CheckedModel<'p> {
+        &self.models[self.root]
     }
 }
 
-/// Checks every model of the program.
+/// Checks every model of the program and, if they pass, gives the checked models.
 ///
 /// On failure the diagnostics are sorted by file and by the start of their span.
-pub fn check(program: &Program) -> Result<Checked, Vec<Diagnostic>> {
+pub fn check(program: &Program) -> Result<Checked<'_>, Vec<Diagnostic>> {
     let mut diags = Vec::new();
     let mut scopes: Vec<Scope> = Vec::new();
     for loaded in &program.models {
@@ -142,30 +277,13 @@ pub fn check(program: &Program) -> Result<Checked, Vec<Diagnostic>> {
         diags.dedup();
         return Err(diags);
     }
-    let mut checked = Checked::default();
-    for scope in scopes {
-        let names = scope
-            .syms
-            .into_iter()
-            .map(|(name, sym)| {
-                let declared = Declared {
-                    kind: sym.kind,
-                    unit: sym.unit.unwrap_or_else(|| Unit::of(Dim::ONE)),
-                    size: sym.size.and_then(|s| match s {
-                        SizeRef::Param(p) => Some(ArraySize::Param(p)),
-                        SizeRef::Literal(n) => Some(ArraySize::Literal(n)),
-                        SizeRef::Unknown => None,
-                    }),
-                    arg_unit: sym.arg_unit,
-                    span: sym.span,
-                };
-                (name, declared)
-            })
-            .collect();
-        let components = scope.components.into_iter().map(|(n, c)| (n, c.model)).collect();
-        checked.models.insert(scope.model_name, CheckedModel { names, components });
-    }
-    Ok(checked)
+    let models = program
+        .models
+        .iter()
+        .zip(scopes)
+        .map(|(loaded, scope)| checked::assemble(program, loaded, scope))
+        .collect();
+    Ok(Checked { program, models, root: program.root.min(program.models.len().saturating_sub(1)) })
 }
 
 /// The size of an array as the checks see it; `Unknown` when the written size was invalid.
@@ -215,7 +333,6 @@ struct CompRef {
 struct Scope {
     model_name: String,
     syms: BTreeMap<String, Sym>,
-    components: BTreeMap<String, CompRef>,
 }
 
 /// A value as the checks see it: its dimension (`None` when an error was already reported), its
@@ -327,7 +444,7 @@ impl<'a> Checker<'a> {
     }
 
     fn into_scope(self) -> Scope {
-        Scope { model_name: self.model.name.name.clone(), syms: self.syms, components: self.components }
+        Scope { model_name: self.model.name.name.clone(), syms: self.syms }
     }
 
     fn error(&mut self, span: Span, message: impl Into<String>, label: impl Into<String>) -> &mut Diagnostic {

@@ -1,0 +1,197 @@
+//! Constants and indices: parameter defaults and other constant values, array sizes (a literal size
+//! becomes a hidden parameter), loop ranges, and the linear index forms `i + K`, `K` and `n - K`
+//! resolved against an array's size.
+
+use model_dsl::ast::{BinOp, ExprKind, UnOp};
+
+use super::*;
+
+impl<'p> Lowerer<'p> {
+    pub(super) fn size_param(&mut self, inst: usize, s: &ast::Size) -> Res<u32> {
+        match s {
+            ast::Size::Param(id) => match self.instances[inst].ids.get(&id.name) {
+                Some(Sym::Param(p)) => Ok(*p),
+                _ => Err(self.err(
+                    inst,
+                    id.span,
+                    format!("the size `{}` must be a parameter declared before it", id.name),
+                )),
+            },
+            ast::Size::Literal(v, span) => {
+                // A literal size becomes a hidden parameter so that all sizes are handled alike.
+                let name = format!("{}__size{}", self.instances[inst].prefix, v);
+                if let Some(p) = self.params.iter().position(|p| p.name == name) {
+                    return Ok(p as u32);
+                }
+                let id = self.params.len() as u32;
+                self.params.push(ParamInfo {
+                    name,
+                    unit: "1".into(),
+                    doc: "array size".into(),
+                    default: *v as f64,
+                    size: None,
+                    is_size: true,
+                    origin: self.origin(inst, *span),
+                });
+                Ok(id)
+            }
+        }
+    }
+
+    pub(super) fn loop_size(&mut self, inst: usize, f: &ast::ForBlock) -> Res<u32> {
+        let lo = self.lin(inst, &f.lo, None)?;
+        let hi = self.lin(inst, &f.hi, None)?;
+        if lo.i != 0 || lo.n != 0 || lo.c != 1 || hi.i != 0 || hi.n != 1 || hi.c != 0 {
+            return Err(self.err(
+                inst,
+                f.lo.span.to(f.hi.span),
+                "expected a loop range `1..SIZE` with SIZE a size parameter",
+            ));
+        }
+        hi.size.ok_or_else(|| self.err(inst, f.hi.span, "expected a size parameter"))
+    }
+
+    /// A constant expression: numbers, `pi` and other parameters' defaults.
+    pub(super) fn const_eval(&self, inst: usize, e: &ast::Expr) -> Res<f64> {
+        let v = match &e.kind {
+            ExprKind::Number(v) => *v,
+            ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == "pi" => std::f64::consts::PI,
+            ExprKind::Name(p) if p.parts.len() == 1 => match self.instances[inst].ids.get(&p.parts[0].name) {
+                Some(Sym::Param(id)) => self.params[*id as usize].default,
+                _ => {
+                    return Err(self.err(
+                        inst,
+                        e.span,
+                        "expected a constant: a number or a parameter declared before this one",
+                    ))
+                }
+            },
+            ExprKind::Unary(UnOp::Neg, a) => -self.const_eval(inst, a)?,
+            ExprKind::Binary(op, a, b) => {
+                let (a, b) = (self.const_eval(inst, a)?, self.const_eval(inst, b)?);
+                match op {
+                    BinOp::Add => a + b,
+                    BinOp::Sub => a - b,
+                    BinOp::Mul => a * b,
+                    BinOp::Div => a / b,
+                    BinOp::Pow => a.powf(b),
+                    _ => return Err(self.err(inst, e.span, "expected an arithmetic constant")),
+                }
+            }
+            ExprKind::Call(f, args) if args.len() == 1 => {
+                let a = self.const_eval(inst, &args[0])?;
+                match f.name.as_str() {
+                    "sqrt" => a.sqrt(),
+                    "exp" => a.exp(),
+                    "ln" | "log" => a.ln(),
+                    "sin" => a.sin(),
+                    "cos" => a.cos(),
+                    "abs" => a.abs(),
+                    _ => return Err(self.err(inst, e.span, "expected a constant expression")),
+                }
+            }
+            _ => return Err(self.err(inst, e.span, "expected a constant expression")),
+        };
+        Ok(v)
+    }
+
+    /// The linear index form of an index expression.
+    pub(super) fn lin(&self, inst: usize, e: &ast::Expr, lp: Option<&LoopEnv>) -> Res<Lin> {
+        match &e.kind {
+            ExprKind::Number(v) if v.fract() == 0.0 => Ok(Lin { c: *v as i64, ..Lin::default() }),
+            ExprKind::Name(p) if p.parts.len() == 1 => {
+                let name = &p.parts[0].name;
+                if let Some(l) = lp.filter(|l| &l.var == name) {
+                    return Ok(match l.binding {
+                        Binding::Loop(k) => Lin { i: 1, c: k as i64, ..Lin::default() },
+                        Binding::At(Index::Const(c)) => Lin { c, ..Lin::default() },
+                        Binding::At(Index::End(o)) => {
+                            Lin { n: 1, c: o, size: Some(l.size), ..Lin::default() }
+                        }
+                        Binding::At(Index::Loop(k)) => Lin { i: 1, c: k as i64, ..Lin::default() },
+                    });
+                }
+                match self.instances[inst].ids.get(name) {
+                    Some(Sym::Param(id)) => Ok(Lin { n: 1, size: Some(*id), ..Lin::default() }),
+                    _ => Err(self.err(
+                        inst,
+                        e.span,
+                        "expected an index: the loop variable, an integer or a size parameter",
+                    )),
+                }
+            }
+            ExprKind::Unary(UnOp::Neg, a) => {
+                let a = self.lin(inst, a, lp)?;
+                Ok(Lin { i: -a.i, n: -a.n, c: -a.c, size: a.size })
+            }
+            ExprKind::Binary(op @ (BinOp::Add | BinOp::Sub), a, b) => {
+                let a = self.lin(inst, a, lp)?;
+                let b = self.lin(inst, b, lp)?;
+                let s = if *op == BinOp::Add { 1 } else { -1 };
+                if a.size.is_some() && b.size.is_some() && a.size != b.size {
+                    return Err(self.err(inst, e.span, "an index may use only one size parameter"));
+                }
+                Ok(Lin { i: a.i + s * b.i, n: a.n + s * b.n, c: a.c + s * b.c, size: a.size.or(b.size) })
+            }
+            _ => Err(self.err(inst, e.span, "expected an index: `i`, `i + K`, an integer or `n - K`")),
+        }
+    }
+
+    /// Resolves an index into an array of size `size`, wrapping in a cyclic loop.
+    pub(super) fn index(&self, inst: usize, e: &ast::Expr, size: u32, lp: Option<&LoopEnv>) -> Res<Index> {
+        let l = self.lin(inst, e, lp)?;
+        let cyclic = lp.map(|l| l.cyclic).unwrap_or(false);
+        if let Some(s) = l.size {
+            if s != size && l.n != 0 {
+                return Err(self.err(
+                    inst,
+                    e.span,
+                    "this index uses a different size parameter than the array's",
+                ));
+            }
+        }
+        let idx = match (l.i, l.n) {
+            (1, 0) => {
+                if let Some(lp) = lp {
+                    if lp.size != size {
+                        return Err(self.err(
+                            inst,
+                            e.span,
+                            "the loop runs over a different size than this array's",
+                        ));
+                    }
+                }
+                Index::Loop(l.c as i32)
+            }
+            (0, 0) => Index::Const(l.c),
+            (0, 1) => Index::End(l.c),
+            _ => {
+                return Err(self.err(inst, e.span, "expected an index: `i`, `i + K`, an integer or `n - K`"))
+            }
+        };
+        Ok(match idx {
+            Index::Loop(k) if !cyclic && k != 0 => {
+                return Err(self.err(
+                    inst,
+                    e.span,
+                    format!("index out of range: `i{k:+}` leaves 1..n in a loop that is not cyclic"),
+                ))
+            }
+            Index::Const(c) if c < 1 => {
+                if cyclic {
+                    Index::End(c)
+                } else {
+                    return Err(self.err(inst, e.span, format!("index out of range: {c} is below 1")));
+                }
+            }
+            Index::End(o) if o > 0 => {
+                if cyclic {
+                    Index::Const(o)
+                } else {
+                    return Err(self.err(inst, e.span, format!("index out of range: n{o:+} is above n")));
+                }
+            }
+            other => other,
+        })
+    }
+}

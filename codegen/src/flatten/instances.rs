@@ -1,0 +1,308 @@
+//! The component tree and the global ids: every instance of a model, and every declaration of every
+//! instance numbered in the flat model's layout (scalar states and coordinates first, in declaration
+//! order, then parameters, inputs, tables and discrete variables, then array states).
+
+use model_dsl::sema::{Definition, MemberRef, Statement};
+
+use super::*;
+use crate::table::{Interp, TableData};
+
+/// The generalized coordinates of all instances and the rigid connections between them, as a
+/// union-find forest: the earliest declaration of a merged shaft is its representative.
+struct Shafts<'p> {
+    /// Each coordinate with the instance declaring it.
+    coords: Vec<(usize, &'p ast::Coord)>,
+    parent: Vec<usize>,
+}
+
+impl<'p> Shafts<'p> {
+    fn find(&mut self, i: usize) -> usize {
+        let mut r = i;
+        while self.parent[r] != r {
+            r = self.parent[r];
+        }
+        self.parent[i] = r;
+        r
+    }
+
+    fn position(&self, inst: usize, coord: &str) -> Option<usize> {
+        self.coords.iter().position(|(i, c)| *i == inst && c.coord.name == coord)
+    }
+
+    fn join(&mut self, a: usize, b: usize) {
+        let (a, b) = (self.find(a), self.find(b));
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        self.parent[hi] = lo;
+    }
+}
+
+/// A state declared as an array, allocated after every scalar state.
+struct ArrayState<'p> {
+    inst: usize,
+    info: StateInfo,
+    name: String,
+    size: &'p ast::Size,
+}
+
+impl<'p> Lowerer<'p> {
+    /// Instantiates a model and, depth first, its components; returns the instance's id.
+    pub(super) fn make_instance(&mut self, model: usize, prefix: String, parent: Option<usize>) -> usize {
+        let id = self.instances.len();
+        self.instances.push(Instance {
+            prefix: prefix.clone(),
+            model,
+            parent,
+            components: BTreeMap::new(),
+            connections: HashMap::new(),
+            sets: HashMap::new(),
+            ids: HashMap::new(),
+        });
+        let checked = self.model_of(id);
+        for c in &checked.components {
+            let child = self.make_instance(c.model_index, format!("{prefix}{}.", c.name), Some(id));
+            self.instances[id].components.insert(c.name.clone(), child);
+        }
+        for c in &checked.connections {
+            let child = self.component(id, &c.component);
+            self.instances[child].connections.insert(c.input.clone(), c.from);
+        }
+        for s in &checked.sets {
+            let child = self.component(id, &s.component);
+            self.instances[child].sets.insert(s.param.clone(), s.value);
+        }
+        id
+    }
+
+    /// The instance of a component of `inst`; the checks made sure that it exists.
+    pub(super) fn component(&self, inst: usize, name: &str) -> usize {
+        self.instances[inst].components[name]
+    }
+
+    /// The instance that declares a member: `inst` itself, or one of its components.
+    pub(super) fn scope_of(&self, inst: usize, member: &MemberRef) -> usize {
+        match &member.component {
+            Some(c) => self.component(inst, c),
+            None => inst,
+        }
+    }
+
+    /// Gives every declaration of every instance its global id, states in layout order.
+    pub(super) fn allocate(&mut self) -> Res<()> {
+        let mut shafts = self.shafts();
+        let arrays = self.allocate_states(&mut shafts);
+        for inst in 0..self.instances.len() {
+            self.allocate_values(inst)?;
+        }
+        self.allocate_arrays(arrays)?;
+        for s in self.states.iter().filter_map(|s| s.size).collect::<Vec<_>>() {
+            self.params[s as usize].is_size = true;
+        }
+        for p in self.params.iter().filter_map(|p| p.size).collect::<Vec<_>>() {
+            self.params[p as usize].is_size = true;
+        }
+        Ok(())
+    }
+
+    /// The coordinates of all instances, joined by the `rigid` items.
+    fn shafts(&self) -> Shafts<'p> {
+        let mut coords = Vec::new();
+        for inst in 0..self.instances.len() {
+            for (_, d) in self.model_of(inst).declarations() {
+                if let Definition::Coord(c) = d.definition {
+                    coords.push((inst, c));
+                }
+            }
+        }
+        let mut shafts = Shafts { parent: (0..coords.len()).collect(), coords };
+        for inst in 0..self.instances.len() {
+            for rigid in &self.model_of(inst).rigid {
+                let ids: Vec<usize> = rigid
+                    .iter()
+                    .filter_map(|member| shafts.position(self.scope_of(inst, member), &member.name))
+                    .collect();
+                for w in ids.windows(2) {
+                    shafts.join(w[0], w[1]);
+                }
+            }
+        }
+        shafts
+    }
+
+    /// Allocates the scalar states (plain states and coordinates with their speeds, in declaration
+    /// order) and binds every coordinate and speed name, merged ones too; returns the array states.
+    fn allocate_states(&mut self, shafts: &mut Shafts<'p>) -> Vec<ArrayState<'p>> {
+        let mut scalar: Vec<(usize, StateInfo, Option<String>)> = Vec::new();
+        let mut arrays = Vec::new();
+        let mut coord_state: HashMap<usize, (usize, usize)> = HashMap::new();
+        for inst in 0..self.instances.len() {
+            let prefix = self.instances[inst].prefix.clone();
+            for (name, d) in self.model_of(inst).declarations() {
+                match d.definition {
+                    Definition::State { decl, .. } => {
+                        let info = StateInfo {
+                            name: format!("{prefix}{name}"),
+                            unit: unit_text(&decl.unit),
+                            doc: decl.doc.clone().unwrap_or_default(),
+                            size: None,
+                            kind: StateKind::Plain,
+                            origin: self.origin(inst, decl.span),
+                        };
+                        match &decl.size {
+                            Some(size) => {
+                                arrays.push(ArrayState { inst, info, name: name.to_string(), size })
+                            }
+                            None => scalar.push((inst, info, Some(name.to_string()))),
+                        }
+                    }
+                    Definition::Coord(c) => {
+                        let k = shafts.position(inst, &c.coord.name).unwrap_or(0);
+                        if shafts.find(k) != k {
+                            continue;
+                        }
+                        let origin = self.origin(inst, c.span);
+                        coord_state.insert(k, (scalar.len(), scalar.len() + 1));
+                        let state = |name: &ast::Ident, unit: String, kind, origin| StateInfo {
+                            name: format!("{prefix}{}", name.name),
+                            unit,
+                            doc: c.doc.clone().unwrap_or_default(),
+                            size: None,
+                            kind,
+                            origin,
+                        };
+                        scalar.push((
+                            inst,
+                            state(&c.coord, unit_text(&c.unit), StateKind::Coord, origin.clone()),
+                            None,
+                        ));
+                        scalar.push((
+                            inst,
+                            state(&c.speed, speed_unit(&c.unit), StateKind::Speed, origin),
+                            None,
+                        ));
+                    }
+                    _ => {}
+                }
+            }
+        }
+        for k in 0..shafts.coords.len() {
+            let (inst, c) = shafts.coords[k];
+            let (qs, ws) = coord_state[&shafts.find(k)];
+            self.instances[inst].ids.insert(c.coord.name.clone(), Sym::State(qs as u32));
+            self.instances[inst].ids.insert(c.speed.name.clone(), Sym::State(ws as u32));
+        }
+        for (i, (inst, info, name)) in scalar.into_iter().enumerate() {
+            if let Some(name) = name {
+                self.instances[inst].ids.insert(name, Sym::State(i as u32));
+            }
+            self.states.push(info);
+        }
+        arrays
+    }
+
+    /// Allocates the parameters, inputs, tables and discrete variables of an instance and binds its
+    /// lets and outputs.
+    fn allocate_values(&mut self, inst: usize) -> Res<()> {
+        let prefix = self.instances[inst].prefix.clone();
+        let model = self.model_of(inst);
+        for (name, d) in model.declarations() {
+            let sym = match d.definition {
+                Definition::Param { decl, default } => {
+                    let value = match self.instances[inst].sets.get(name).copied() {
+                        Some(set) => {
+                            let parent = self.instances[inst].parent.unwrap_or(inst);
+                            self.const_eval(parent, set)?
+                        }
+                        None => self.const_eval(inst, default)?,
+                    };
+                    let size = match &decl.size {
+                        None => None,
+                        Some(s) => Some(self.size_param(inst, s)?),
+                    };
+                    self.params.push(ParamInfo {
+                        name: format!("{prefix}{name}"),
+                        unit: unit_text(&decl.unit),
+                        doc: decl.doc.clone().unwrap_or_default(),
+                        default: value,
+                        size,
+                        is_size: false,
+                        origin: self.origin(inst, decl.span),
+                    });
+                    Sym::Param(self.params.len() as u32 - 1)
+                }
+                Definition::Input { decl, default } => {
+                    if self.instances[inst].connections.contains_key(name) {
+                        continue;
+                    }
+                    let value = self.const_eval(inst, default)?;
+                    self.inputs.push(InputInfo {
+                        name: format!("{prefix}{name}"),
+                        unit: unit_text(&decl.unit),
+                        doc: decl.doc.clone().unwrap_or_default(),
+                        default: value,
+                        origin: self.origin(inst, decl.span),
+                    });
+                    Sym::Input(self.inputs.len() as u32 - 1)
+                }
+                Definition::Table(t) => {
+                    let mut xs = Vec::new();
+                    let mut ys = Vec::new();
+                    for (x, y) in &t.points {
+                        xs.push(self.const_eval(inst, x)?);
+                        ys.push(self.const_eval(inst, y)?);
+                    }
+                    let interp = match t.interp {
+                        ast::Interp::Linear => Interp::Linear,
+                        ast::Interp::Pchip => Interp::Pchip,
+                    };
+                    let data = TableData::new(xs, ys, interp).map_err(|e| self.err(inst, t.span, e))?;
+                    self.tables.push(TableInfo {
+                        name: format!("{prefix}{name}"),
+                        data,
+                        origin: self.origin(inst, t.span),
+                    });
+                    Sym::Table(self.tables.len() as u32 - 1)
+                }
+                Definition::Let { value, lp: None } => Sym::Let(LetRef { value, looped: None }),
+                Definition::Output { value, lp: None, .. } => Sym::Output(value),
+                Definition::Discrete { decl, init } => {
+                    let value = self.const_eval(inst, init)?;
+                    self.discretes.push(DiscreteInfo {
+                        name: format!("{prefix}{name}"),
+                        unit: unit_text(&decl.unit),
+                        doc: decl.doc.clone().unwrap_or_default(),
+                        init: value,
+                        hidden: false,
+                        origin: self.origin(inst, decl.span),
+                    });
+                    Sym::Discrete(self.discretes.len() as u32 - 1)
+                }
+                _ => continue,
+            };
+            self.instances[inst].ids.insert(name.to_string(), sym);
+        }
+        // Lets inside loops, which need the loop's size.
+        for statement in &model.statements {
+            let Statement::For { block, .. } = statement else { continue };
+            let size = self.loop_size(inst, block)?;
+            for (name, d) in model.declarations() {
+                if let Definition::Let { value, lp: Some(lp) } = d.definition {
+                    if std::ptr::eq(lp, *block) {
+                        let looped = Some((block.var.name.clone(), size, block.cyclic));
+                        self.instances[inst].ids.insert(name.to_string(), Sym::Let(LetRef { value, looped }));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Allocates the array states after all scalar states.
+    fn allocate_arrays(&mut self, arrays: Vec<ArrayState<'p>>) -> Res<()> {
+        for ArrayState { inst, mut info, name, size } in arrays {
+            info.size = Some(self.size_param(inst, size)?);
+            self.states.push(info);
+            self.instances[inst].ids.insert(name, Sym::State(self.states.len() as u32 - 1));
+        }
+        Ok(())
+    }
+}
