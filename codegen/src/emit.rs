@@ -463,7 +463,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
                     Func::Log10 => quote!(#x.log10()),
                     Func::Sqrt => quote!(#x.sqrt()),
                     Func::Abs => quote!(#x.abs()),
-                    Func::Sign => quote!(::codegen::runtime::sign(#x)),
+                    Func::Sign => quote!(::afc_runtime::sign(#x)),
                     Func::Floor => quote!(#x.floor()),
                     // Variadic after simplification (`max(max(a, b), c)` is `max(a, b, c)`): a
                     // left fold, as every evaluator computes it.
@@ -485,7 +485,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
                     matches!(self.ctx.model.tables[*id as usize].data.interp, crate::table::Interp::Pchip);
                 let order = proc_macro2::Literal::u8_unsuffixed(*order);
                 let a = self.expr(*arg);
-                quote!(::codegen::table::eval_table(&#x, &#y, &#d, #pchip, #order, #a))
+                quote!(::afc_runtime::eval_table(&#x, &#y, &#d, #pchip, #order, #a))
             }
             Node::Cmp(..) | Node::And(..) | Node::Or(..) | Node::Not(..) => {
                 let c = self.cond(e);

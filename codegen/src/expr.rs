@@ -960,18 +960,9 @@ pub fn pow_f64(b: f64, e: f64) -> f64 {
     }
 }
 
-/// The sign of `x`: -1, 0 or 1 (0 at zero and, like `crate::runtime::sign` that generated code
-/// calls, 0 for NaN).
-#[inline(always)]
-pub fn sign_f64(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
+/// The sign of `x`: -1, 0 or 1 (0 at zero and for NaN). The simplifier folds constants with it and
+/// the interpreter evaluates with it; it is the run-time crate's function that generated code calls.
+pub use afc_runtime::sign as sign_f64;
 
 /// A one-operand function; NaN for `Atan2`, and `Min`/`Max` of one operand is the operand.
 #[inline]

@@ -22,7 +22,6 @@ pub mod interp;
 pub mod ir;
 pub mod lagrange;
 pub mod lower;
-pub mod runtime;
 pub mod show;
 pub mod simplify;
 pub mod sparsity;

@@ -1,9 +1,9 @@
 //! Interpolation tables: `table NAME(x) = linear [...]` and `= pchip [...]`.
 //!
-//! This module owns the table data, its validation, the knot slopes of monotone piecewise cubic
-//! Hermite interpolation (PCHIP), and the evaluation of a table and of its derivatives. The
-//! evaluation is a free function over slices, [`eval_table`], so that generated code can call it
-//! on static arrays without allocating, and the interpreter calls the very same function.
+//! This module owns the table data, its validation and the knot slopes of monotone piecewise cubic
+//! Hermite interpolation (PCHIP). The evaluation of a table and of its derivatives is
+//! [`eval_table`], defined in the run-time crate `afc_runtime` because generated code calls it on
+//! static arrays; the interpreter calls the very same function through [`TableData::eval`].
 //!
 //! - `Linear`: straight segments between knots. The slope at a knot is that of the segment to its
 //!   right (to its left at the last knot). Derivatives of order 2 and more are 0.
@@ -16,6 +16,9 @@
 //!
 //! Outside `[x0, xn]` both kinds extrapolate linearly with the end slope, so value and first
 //! derivative are continuous there and orders 2 and more are 0. A NaN argument gives NaN.
+
+pub use afc_runtime::eval_table;
+use afc_runtime::sign;
 
 /// How a table interpolates between its knots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -78,24 +81,13 @@ fn linear_slopes(xs: &[f64], ys: &[f64]) -> Vec<f64> {
     (0..n).map(|k| m.get(k).or(m.last()).copied().unwrap_or(0.0)).collect()
 }
 
-/// `np.sign`: -1, 0 or 1.
-fn sgn(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
-
 /// SciPy's `PchipInterpolator._edge_case`: the one-sided three-point slope at an end, with
 /// `h0, m0` the end interval and `h1, m1` its neighbour.
 fn pchip_edge(h0: f64, h1: f64, m0: f64, m1: f64) -> f64 {
     let d = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1);
-    if sgn(d) != sgn(m0) {
+    if sign(d) != sign(m0) {
         0.0
-    } else if sgn(m0) != sgn(m1) && d.abs() > 3.0 * m0.abs() {
+    } else if sign(m0) != sign(m1) && d.abs() > 3.0 * m0.abs() {
         3.0 * m0
     } else {
         d
@@ -116,7 +108,7 @@ pub fn pchip_slopes(xs: &[f64], ys: &[f64]) -> Vec<f64> {
     let mut d = vec![0.0; n];
     for k in 1..n - 1 {
         let (m0, m1) = (m[k - 1], m[k]);
-        if sgn(m0) != sgn(m1) || m0 == 0.0 || m1 == 0.0 {
+        if sign(m0) != sign(m1) || m0 == 0.0 || m1 == 0.0 {
             d[k] = 0.0;
         } else {
             let w1 = 2.0 * h[k] + h[k - 1];
@@ -128,59 +120,4 @@ pub fn pchip_slopes(xs: &[f64], ys: &[f64]) -> Vec<f64> {
     d[0] = pchip_edge(h[0], h[1], m[0], m[1]);
     d[n - 1] = pchip_edge(h[n - 2], h[n - 3], m[n - 2], m[n - 3]);
     d
-}
-
-/// The derivative of order `order` of a table at `x`, over the knots `xs`, values `ys` and (for
-/// PCHIP) knot slopes `ds`; see the module documentation for the conventions. Binary search, no
-/// allocation. Slices of unequal length are cut to the shortest; no knots give NaN, one knot the
-/// constant value.
-pub fn eval_table(xs: &[f64], ys: &[f64], ds: &[f64], pchip: bool, order: u8, x: f64) -> f64 {
-    let n = if pchip { xs.len().min(ys.len()).min(ds.len()) } else { xs.len().min(ys.len()) };
-    if x.is_nan() || n == 0 {
-        return f64::NAN;
-    }
-    if n == 1 {
-        return if order == 0 { ys[0] } else { 0.0 };
-    }
-    let (xs, ys) = (&xs[..n], &ys[..n]);
-    let secant = |k: usize| (ys[k + 1] - ys[k]) / (xs[k + 1] - xs[k]);
-    // Outside the knots the table extrapolates linearly.
-    let outside = if x < xs[0] {
-        Some((xs[0], ys[0], if pchip { ds[0] } else { secant(0) }))
-    } else if x > xs[n - 1] {
-        Some((xs[n - 1], ys[n - 1], if pchip { ds[n - 1] } else { secant(n - 2) }))
-    } else {
-        None
-    };
-    if let Some((x0, y0, d0)) = outside {
-        return match order {
-            0 => y0 + d0 * (x - x0),
-            1 => d0,
-            _ => 0.0,
-        };
-    }
-    // The segment is k with xs[k] <= x < xs[k+1], or the last one at the last knot.
-    let k = xs.partition_point(|&v| v <= x).saturating_sub(1).min(n - 2);
-    let s = x - xs[k];
-    if !pchip {
-        let m = secant(k);
-        return match order {
-            0 => ys[k] + m * s,
-            1 => m,
-            _ => 0.0,
-        };
-    }
-    let h = xs[k + 1] - xs[k];
-    let delta = (ys[k + 1] - ys[k]) / h;
-    let (d0, d1) = (ds[k], ds[k + 1]);
-    // On this segment p(s) = y0 + d0*s + c2*s^2 + c3*s^3 with s = x - xs[k].
-    let c2 = (3.0 * delta - 2.0 * d0 - d1) / h;
-    let c3 = (d0 + d1 - 2.0 * delta) / (h * h);
-    match order {
-        0 => ys[k] + s * (d0 + s * (c2 + s * c3)),
-        1 => d0 + s * (2.0 * c2 + 3.0 * c3 * s),
-        2 => 2.0 * c2 + 6.0 * c3 * s,
-        3 => 6.0 * c3,
-        _ => 0.0,
-    }
 }
