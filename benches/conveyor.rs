@@ -9,8 +9,8 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
-use afc::integrate::{integrate, Method};
 use afc::scenario::{load, prepare, Overrides};
+use afc::solve::{integrate, Method};
 
 fn main() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/afc_fc_startup.toml");
@@ -23,7 +23,7 @@ fn main() {
     // The right-hand side alone, at the initial state with the scenario's inputs at t = 0.
     let n = p.system.n_states();
     let mut u = vec![0.0; p.system.input_names().len()];
-    p.inputs.eval(0.0, afc::schedule::Side::Right, &mut u);
+    p.inputs.eval(0.0, afc::solve::Side::Right, &mut u);
     let mut dx = vec![0.0; n];
     let reps = 2000;
     let mut best = f64::MAX;

@@ -10,8 +10,8 @@
 use std::path::Path;
 use std::time::Instant;
 
-use afc::integrate::{integrate, Adaptive, Method};
 use afc::scenario::{load, prepare, Overrides};
+use afc::solve::{integrate, Adaptive, Method};
 
 fn run(method: Method) -> (f64, f64, u64) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fc_bench_startup.toml");

@@ -17,8 +17,8 @@
 use std::path::Path;
 use std::time::Instant;
 
-use afc::integrate::{integrate, Adaptive, Method, Outcome};
 use afc::scenario::{load, prepare, Overrides};
+use afc::solve::{integrate, Adaptive, Method, Outcome};
 
 struct Run {
     label: String,
@@ -122,7 +122,7 @@ fn report(scenario: &str, t_end: f64, peak_of: &str, runs: &[Run]) {
 /// The cost of one factorisation and one solve of the conveyor's iteration matrix at the initial
 /// state (full chain), and of one Jacobian and one right-hand side evaluation.
 fn lu_timing() {
-    use afc::schedule::Side;
+    use afc::solve::Side;
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/afc_fc_startup.toml");
     let (file, source) = load(&path).expect("the scenario loads");
     let p = prepare(file, source, Overrides::default()).expect("the scenario is valid");
@@ -132,7 +132,7 @@ fn lu_timing() {
     p.inputs.eval(0.0, Side::Right, &mut u);
     let mut jac = vec![0.0; ci.len()];
     let t0 = Instant::now();
-    let mut lu = afc::sparse::Lu::analyse(n, &rp, &ci);
+    let mut lu = afc::solve::sparse::Lu::analyse(n, &rp, &ci);
     let t_analyse = t0.elapsed().as_secs_f64();
     let reps = 200;
     let time = |f: &mut dyn FnMut()| {

@@ -5,21 +5,23 @@
 //! compiled in at build time, and the run-time evaluator of `codegen` for model files that were not
 //! compiled in; [`system`] puts both behind one trait.
 //!
+//! The modules form layers, each using only those below it:
+//!
+//! - [`cli`]: the command line, parsing arguments and printing;
+//! - [`scenario`], [`run`], [`sweep`]: scenario files, running them, sensitivity sweeps;
+//! - [`analysis`]: modes, spectra, identification, motor curves;
+//! - [`output`]: recording, CSV, result folders, plots;
+//! - [`solve`]: the integrators, the sparse LU and the input schedules;
+//! - [`system`]: compiled and loaded models behind one trait, and the `NAME=VALUE` parser.
+//!
 //! Invariant: the simulator never parses model text itself; loading a model file goes through
 //! `model-dsl` and `codegen`.
 
-pub mod identify;
-pub mod integrate;
-pub mod model_cmd;
-pub mod modes;
-pub mod motor_curve;
-pub mod plot;
-pub mod psd;
-pub mod results;
+pub mod analysis;
+pub mod cli;
+pub mod output;
 pub mod run;
 pub mod scenario;
-pub mod schedule;
-pub mod sparse;
-pub mod stiff;
+pub mod solve;
 pub mod sweep;
 pub mod system;

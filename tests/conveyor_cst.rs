@@ -8,8 +8,8 @@
 
 mod common;
 
-use afc::integrate::{integrate, Method, Settings};
-use afc::schedule::{Inputs, Schedule};
+use afc::solve::{integrate, Method, Settings};
+use afc::solve::{Inputs, Schedule};
 use afc::system::{Compiled, System};
 use common::chain::*;
 use common::*;

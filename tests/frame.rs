@@ -4,8 +4,8 @@
 //! frame and an arbitrary one. The frames differ only by a rotation of the qd variables (Krause), so
 //! any difference is integration error, which at RK4 with 1e-5 s is far below the tolerance used.
 
-use afc::integrate::{integrate, Method, Settings};
-use afc::schedule::{Inputs, Schedule};
+use afc::solve::{integrate, Method, Settings};
+use afc::solve::{Inputs, Schedule};
 use afc::system::{Compiled, System};
 
 fn start_up(frame_speed: f64) -> Vec<[f64; 3]> {

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use afc::identify::{identify, load, parse};
+use afc::analysis::identify::{identify, load, parse};
 
 fn shipped() -> String {
     std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/identify_thesis.toml")).unwrap()

@@ -4,7 +4,7 @@
 
 use std::f64::consts::PI;
 
-use afc::modes::{analyse, open_chain_frequencies, ring_frequencies, Modes, ModesOptions};
+use afc::analysis::modes::{analyse, open_chain_frequencies, ring_frequencies, Modes, ModesOptions};
 
 fn chain(sets: &[String]) -> Modes {
     let mut opts = ModesOptions::new("chain");

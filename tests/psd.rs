@@ -6,7 +6,7 @@
 use std::f64::consts::PI;
 use std::path::Path;
 
-use afc::psd::{analyse, hann, welch, PsdOptions};
+use afc::analysis::psd::{analyse, hann, welch, PsdOptions};
 
 /// A deterministic generator: xorshift64*, uniform in (0, 1).
 struct Rng(u64);

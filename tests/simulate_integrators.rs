@@ -11,8 +11,8 @@ mod common;
 use common::DECAY;
 use std::path::Path;
 
-use afc::integrate::{integrate, Adaptive, Method, Outcome, Settings};
-use afc::schedule::{Inputs, Schedule};
+use afc::solve::{integrate, Adaptive, Method, Outcome, Settings};
+use afc::solve::{Inputs, Schedule};
 use afc::system::{self, System};
 
 const OSC: &str = r#"
@@ -590,7 +590,7 @@ fn verlet_is_stormer_verlet_on_the_oscillator() {
     }
     // Asked for a step beyond the stability limit h w0 = 2, it takes VERLET_SAFETY of the bound 2/w0 (the
     // Jacobian's one entry -w0^2 is its own Gershgorin bound) and stays on the closed form.
-    let h_cap = afc::integrate::VERLET_SAFETY * 2.0 / w0;
+    let h_cap = afc::solve::VERLET_SAFETY * 2.0 / w0;
     let t_end = 1000.0 * h_cap;
     let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(2.1 / w0, t_end, t_end));
     let bound = out.stability_bound.unwrap();
@@ -702,7 +702,7 @@ fn verlet_caps_its_step_at_the_chains_stability_bound() {
     let got = out.stability_bound.unwrap();
     assert!((got - bound).abs() < 1e-12 * bound, "bound {got} vs {bound}");
     let h = out.fixed_step.unwrap();
-    assert!((h - afc::integrate::VERLET_SAFETY * bound).abs() < 1e-15, "step {h}");
+    assert!((h - afc::solve::VERLET_SAFETY * bound).abs() < 1e-15, "step {h}");
     assert_eq!(out.stats.steps, (0.01 / h).ceil() as u64);
     // A step below the cap is taken as asked.
     let (out, _) = run(&mut sys, &Inputs::constants(&[]), &verlet(1e-6, 0.001, 0.001));

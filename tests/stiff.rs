@@ -5,10 +5,10 @@
 
 use std::path::Path;
 
-use afc::integrate::{integrate, Adaptive, Method, Outcome, Settings};
 use afc::scenario::{load, prepare, Overrides};
-use afc::schedule::Inputs;
-use afc::sparse::Lu;
+use afc::solve::sparse::Lu;
+use afc::solve::Inputs;
+use afc::solve::{integrate, Adaptive, Method, Outcome, Settings};
 use afc::system::{Compiled, System};
 
 /// A test system given by closures: a right-hand side, a dense Jacobian, and optional events.

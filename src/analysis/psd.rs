@@ -26,9 +26,9 @@ use plotters::prelude::*;
 use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 
-use crate::modes::{THESIS_POLYGON_HZ, THESIS_TABLE_7_2_HZ};
-use crate::plot::{draw_legend, err};
-use crate::results::write_atomically;
+use super::modes::{THESIS_POLYGON_HZ, THESIS_TABLE_7_2_HZ};
+use crate::output::plot::{draw_legend, err};
+use crate::output::write_atomically;
 
 /// The number of peaks reported.
 pub const PEAK_COUNT: usize = 10;
@@ -457,8 +457,8 @@ impl Psd {
         for (f, p) in self.spectrum.freqs.iter().zip(&self.spectrum.psd) {
             s.push_str(&format!(
                 "{},{}\n",
-                crate::results::format_number(*f),
-                crate::results::format_number(*p)
+                crate::output::format::format_number(*f),
+                crate::output::format::format_number(*p)
             ));
         }
         s
@@ -518,7 +518,7 @@ impl Psd {
             self.window.from,
             self.window.to,
             self.window.samples,
-            crate::plot::format_tick(self.fs()),
+            crate::output::plot::format_tick(self.fs()),
             if self.window.default { "; the last half of the run" } else { "" },
             self.mean,
             self.unit,
@@ -529,7 +529,7 @@ impl Psd {
             "  Welch: {} Hann segment{} of {} s ({} samples), 50 % overlap, resolution {:.4} Hz; integral of PSD / variance = {:.4}\n",
             sp.segments,
             if sp.segments == 1 { "" } else { "s" },
-            crate::plot::format_tick(sp.segment_len as f64 * self.window.dt),
+            crate::output::plot::format_tick(sp.segment_len as f64 * self.window.dt),
             sp.segment_len,
             sp.resolution,
             self.parseval_ratio()
@@ -603,7 +603,7 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
             if len > window.samples {
                 return Err(format!(
                     "--segment {s} s is longer than the window ({} s, {} samples); choose a shorter segment or a longer window",
-                    crate::plot::format_tick(duration),
+                    crate::output::plot::format_tick(duration),
                     window.samples
                 ));
             }
@@ -620,7 +620,7 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
     }
     let peaks = peaks(&spectrum, opts.max_freq, PEAK_COUNT);
     let (model_hz, model_note) = if opts.mark_modes {
-        let modes = crate::modes::analyse(&crate::modes::ModesOptions::new("chain"))?;
+        let modes = super::modes::analyse(&super::modes::ModesOptions::new("chain"))?;
         let f: Vec<f64> = modes.harmonics(modes.n).into_iter().filter(|f| *f <= opts.max_freq).collect();
         (
             Some(f),
@@ -670,10 +670,10 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
         let title = format!(
             "PSD of {} ({} s to {} s, Welch, {} segments of {} s)",
             psd.column,
-            crate::plot::format_tick(psd.window.from),
-            crate::plot::format_tick(psd.window.to),
+            crate::output::plot::format_tick(psd.window.from),
+            crate::output::plot::format_tick(psd.window.to),
             sp.segments,
-            crate::plot::format_tick(sp.segment_len as f64 * psd.window.dt)
+            crate::output::plot::format_tick(sp.segment_len as f64 * psd.window.dt)
         );
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 18))
@@ -682,11 +682,11 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
             .y_label_area_size(90)
             .build_cartesian_2d(0.0..psd.max_freq, (lo..hi).log_scale())
             .map_err(err)?;
-        let fmt = |v: &f64| crate::plot::format_tick(*v);
+        let fmt = |v: &f64| crate::output::plot::format_tick(*v);
         // Decades as 1e-4 rather than 1.000e-4.
         let log_fmt = |v: &f64| {
             if (1e-3..1e5).contains(&v.abs()) {
-                crate::plot::format_tick(*v)
+                crate::output::plot::format_tick(*v)
             } else {
                 format!("{v:e}")
             }
@@ -758,7 +758,7 @@ pub fn run(opts: &PsdOptions) -> Result<String, String> {
 
 /// The folder name of a signal's PSD inside a result folder: `psd_<signal>`.
 pub fn default_folder(signal: &str) -> String {
-    format!("psd_{}", crate::results::slug(signal))
+    format!("psd_{}", crate::output::format::slug(signal))
 }
 
 /// The rendered files of one PSD: `psd.csv`, `summary.json` and `plots/psd.svg`.
@@ -771,9 +771,9 @@ pub struct PsdFiles {
 impl PsdFiles {
     /// Writes the three files under `dir` (a folder being written atomically).
     pub fn write(&self, dir: &Path) -> Result<(), String> {
-        crate::results::write_file(dir, "psd.csv", &self.csv)?;
-        crate::results::write_file(dir, "summary.json", &self.summary)?;
-        crate::results::write_file(dir, "plots/psd.svg", &self.svg)
+        crate::output::write_file(dir, "psd.csv", &self.csv)?;
+        crate::output::write_file(dir, "summary.json", &self.summary)?;
+        crate::output::write_file(dir, "plots/psd.svg", &self.svg)
     }
 }
 

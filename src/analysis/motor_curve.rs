@@ -9,9 +9,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::integrate::{integrate, Method, Settings};
-use crate::results::write_atomically;
-use crate::schedule::{Inputs, Schedule};
+use crate::output::write_atomically;
+use crate::solve::{integrate, Method, Settings};
+use crate::solve::{Inputs, Schedule};
 use crate::system::{open, System};
 
 /// One point of the curve.
@@ -189,22 +189,22 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
             "full_load_torque_N_m": 5122.0, "full_load_speed_rpm": 1491.0, "full_load_current_A": 162.3
         }
     });
-    let line = |label: &str, f: &dyn Fn(&Point) -> f64| crate::plot::Line {
+    let line = |label: &str, f: &dyn Fn(&Point) -> f64| crate::output::plot::Line {
         label: label.to_string(),
         points: points.iter().map(|p| (p.speed * rpm, f(p))).collect(),
     };
-    let torque = crate::plot::Panel {
+    let torque = crate::output::plot::Panel {
         title: "Torque-speed curve: settled dynamic model and equivalent circuit".into(),
         y_label: "T_e [N*m]".into(),
         lines: vec![line("dynamic model", &|p| p.torque), line("equivalent circuit", &|p| p.torque_ec)],
     };
-    let current = crate::plot::Panel {
+    let current = crate::output::plot::Panel {
         title: "Stator current".into(),
         y_label: "i_s [A]".into(),
         lines: vec![line("dynamic model", &|p| p.current), line("equivalent circuit", &|p| p.current_ec)],
     };
-    let torque_svg = crate::plot::xy_panel_svg(&torque, (900, 500), "rotor speed [rpm]")?;
-    let current_svg = crate::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;
+    let torque_svg = crate::output::plot::xy_panel_svg(&torque, (900, 500), "rotor speed [rpm]")?;
+    let current_svg = crate::output::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;
     let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     write_atomically(&dest, |dir| {
         let w = |name: &str, text: &str| {

@@ -1,25 +1,51 @@
-//! Result folders: the recorded signals, a summary, plots and a copy of the scenario.
-//!
-//! A run writes one folder (default `results/<scenario name>/`):
-//!
-//! - `signals.csv`: a `time_s` column, then one column per recorded signal named with its unit, like
-//!   `T_e [N*m]`, each followed by `T_e [pu]` when the signal has a per-unit base;
-//! - `summary.json`: the scenario, the system, the integrator settings, the work counters, per signal
-//!   the minimum, the maximum, their times and the final value, and the event log;
-//! - `plots/*.svg`: one file per plot panel and `plots/overview.svg` with all panels stacked;
-//! - for each `[[profile]]`, `profiles/NAME.csv` (per position bin the largest and smallest value
-//!   of an indexed output over the run, see [`Profile`]) and `plots/profile_NAME.svg`;
-//! - `scenario.toml`: the scenario as given.
-//!
-//! The folder is written atomically: everything goes into a temporary sibling folder, which is then
-//! renamed into place, replacing an older result. A folder that exists but does not hold an afc
-//! result (no `summary.json`) and is not empty is never replaced.
+//! Recording a run in memory: the recorded signals ([`Signal`]), their samples ([`Recording`]),
+//! their statistics, and the extremes along the chain of `[[profile]]` tables ([`Profile`]).
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
-use crate::scenario::{ProfileSpec, Signal, SignalSource};
+use super::format::{csv_field, format_number};
 use crate::system::System;
+
+/// Where a recorded signal comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignalSource {
+    Output(usize),
+    State(usize),
+    Input(usize),
+}
+
+/// A recorded signal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Signal {
+    pub name: String,
+    pub unit: String,
+    pub source: SignalSource,
+    /// Per-unit base in SI units.
+    pub base: Option<f64>,
+}
+
+/// A checked `[[profile]]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProfileSpec {
+    /// The file name stem of its results.
+    pub name: String,
+    pub title: String,
+    /// The indexed outputs of the value and of the positions, by index into the system's.
+    pub value: usize,
+    pub position: usize,
+    pub value_name: String,
+    pub position_name: String,
+    pub value_unit: String,
+    pub position_unit: String,
+    /// The number of elements of both outputs.
+    pub size: usize,
+    pub length: f64,
+    pub bins: usize,
+    pub base: Option<f64>,
+    pub from: f64,
+    /// (position, label) of each mark.
+    pub marks: Vec<(f64, String)>,
+}
 
 /// Recorded samples, row by row.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -285,166 +311,9 @@ impl Profile {
     }
 }
 
-/// A number for the CSV file: the shortest text that reads back to the same value, in scientific
-/// notation only for very small or very large magnitudes.
-pub fn format_number(v: f64) -> String {
-    let a = v.abs();
-    if v == 0.0 || (1e-4..1e15).contains(&a) || !v.is_finite() {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
-
-/// The CSV column name of a signal: `name [unit]`, or just the name when the unit is unknown.
-pub fn column_name(s: &Signal) -> String {
-    if s.unit.is_empty() {
-        s.name.clone()
-    } else {
-        format!("{} [{}]", s.name, s.unit)
-    }
-}
-
-/// The text of `signals.csv`.
-pub fn csv(signals: &[Signal], rec: &Recording) -> String {
-    let mut out = String::with_capacity(rec.len() * (signals.len() + 1) * 14 + 64);
-    out.push_str("time_s");
-    for s in signals {
-        out.push(',');
-        out.push_str(&csv_field(&column_name(s)));
-        if s.base.is_some() {
-            out.push(',');
-            out.push_str(&csv_field(&format!("{} [pu]", s.name)));
-        }
-    }
-    out.push('\n');
-    for r in 0..rec.len() {
-        out.push_str(&format_number(rec.times[r]));
-        for (k, s) in signals.iter().enumerate() {
-            let v = rec.value(r, k);
-            let _ = write!(out, ",{}", format_number(v));
-            if let Some(b) = s.base {
-                let _ = write!(out, ",{}", format_number(v / b));
-            }
-        }
-        out.push('\n');
-    }
-    out
-}
-
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
-/// Writes a folder atomically: `fill` writes into a fresh temporary sibling of `dest`, which then
-/// replaces `dest`. On any error the temporary folder is removed and `dest` is left as it was.
-pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
-    let parent = match dest.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let leaf = dest
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .ok_or_else(|| format!("`{}` cannot be a result folder: it has no name", dest.display()))?;
-    if dest.exists() {
-        if !dest.is_dir() {
-            return Err(format!("`{}` exists and is not a folder; choose another --out", dest.display()));
-        }
-        let empty = std::fs::read_dir(dest).map(|mut d| d.next().is_none()).unwrap_or(false);
-        if !empty && !dest.join("summary.json").is_file() {
-            return Err(format!(
-                "`{}` exists and is not an afc result folder (it has no summary.json); refusing to replace it, choose another --out",
-                dest.display()
-            ));
-        }
-    }
-    std::fs::create_dir_all(&parent)
-        .map_err(|e| format!("cannot create the folder `{}`: {e}", parent.display()))?;
-    let stamp = format!(
-        "{}-{}",
-        std::process::id(),
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
-    );
-    let tmp = parent.join(format!(".{leaf}.tmp-{stamp}"));
-    std::fs::create_dir(&tmp).map_err(|e| format!("cannot create the folder `{}`: {e}", tmp.display()))?;
-    if let Err(e) = fill(&tmp) {
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(e);
-    }
-    let old = parent.join(format!(".{leaf}.old-{stamp}"));
-    let had_old = dest.exists();
-    if had_old {
-        if let Err(e) = std::fs::rename(dest, &old) {
-            let _ = std::fs::remove_dir_all(&tmp);
-            return Err(format!("cannot move the older result `{}` aside: {e}", dest.display()));
-        }
-    }
-    if let Err(e) = std::fs::rename(&tmp, dest) {
-        if had_old {
-            let _ = std::fs::rename(&old, dest);
-        }
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(format!("cannot move the result into `{}`: {e}", dest.display()));
-    }
-    if had_old {
-        let _ = std::fs::remove_dir_all(&old);
-    }
-    Ok(())
-}
-
-/// Writes `text` to `dir/name`, naming the file in the error.
-pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), String> {
-    let p = dir.join(name);
-    if let Some(parent) = p.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create `{}`: {e}", parent.display()))?;
-    }
-    std::fs::write(&p, text).map_err(|e| format!("cannot write `{}`: {e}", p.display()))
-}
-
-/// A file name from a title: lower-case letters, digits and `_`, other characters dropped or turned
-/// into `_`.
-pub fn slug(title: &str) -> String {
-    let mut s = String::new();
-    for c in title.chars() {
-        if c.is_ascii_alphanumeric() {
-            s.push(c.to_ascii_lowercase());
-        } else if !s.ends_with('_') && !s.is_empty() {
-            s.push('_');
-        }
-    }
-    let s = s.trim_end_matches('_').to_string();
-    if s.is_empty() {
-        "panel".to_string()
-    } else {
-        s.chars().take(48).collect()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn sig(name: &str, unit: &str, base: Option<f64>) -> Signal {
-        Signal { name: name.into(), unit: unit.into(), source: SignalSource::State(0), base }
-    }
-
-    #[test]
-    fn csv_has_units_and_per_unit_columns() {
-        let signals = vec![sig("T_e", "N*m", Some(2.0)), sig("w", "rad/s", None)];
-        let mut rec = Recording::new(2);
-        rec.push(0.0, &[1.0, 2.0]);
-        rec.push(0.001, &[3.0, 1e-7]);
-        let text = csv(&signals, &rec);
-        let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], "time_s,T_e [N*m],T_e [pu],w [rad/s]");
-        assert_eq!(lines[1], "0,1,0.5,2");
-        assert_eq!(lines[2], "0.001,3,1.5,1e-7");
-    }
 
     #[test]
     fn stats_find_extremes() {
@@ -457,31 +326,5 @@ mod tests {
             (s.min, s.t_min, s.max, s.t_max, s.final_value, s.non_finite),
             (-2.0, 3.0, 5.0, 1.0, 0.5, 1)
         );
-    }
-
-    #[test]
-    fn atomic_writes_replace_results_but_not_other_folders() {
-        let dir = tempfile::tempdir().unwrap();
-        let dest = dir.path().join("a/run");
-        write_atomically(&dest, |d| write_file(d, "summary.json", "{}")).unwrap();
-        write_atomically(&dest, |d| write_file(d, "summary.json", "{\"v\":2}")).unwrap();
-        assert_eq!(std::fs::read_to_string(dest.join("summary.json")).unwrap(), "{\"v\":2}");
-        // A failing fill leaves the older result alone and no temporary folder behind.
-        assert!(write_atomically(&dest, |_| Err("boom".into())).is_err());
-        assert_eq!(std::fs::read_to_string(dest.join("summary.json")).unwrap(), "{\"v\":2}");
-        assert_eq!(std::fs::read_dir(dir.path().join("a")).unwrap().count(), 1);
-        // A folder with other content is never replaced.
-        let other = dir.path().join("other");
-        std::fs::create_dir(&other).unwrap();
-        std::fs::write(other.join("notes.txt"), "keep").unwrap();
-        let e = write_atomically(&other, |d| write_file(d, "summary.json", "{}")).unwrap_err();
-        assert!(e.contains("not an afc result folder"), "{e}");
-        assert!(other.join("notes.txt").is_file());
-    }
-
-    #[test]
-    fn slugs() {
-        assert_eq!(slug("Motor torque (T_e)"), "motor_torque_t_e");
-        assert_eq!(slug("***"), "panel");
     }
 }

@@ -22,8 +22,8 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::DMatrix;
 
-use crate::results::write_atomically;
-use crate::scenario::parse_key;
+use crate::output::write_atomically;
+use crate::system::parse_key;
 use crate::system::{open, System};
 
 /// Table 7.2 of the thesis: the first ten "analytically determined" natural frequencies, Hz.
@@ -209,7 +209,7 @@ fn apply_sets(sys: &mut dyn System, sets: &[String]) -> Result<Vec<(String, f64)
             return Err(format!(
                 "--set `{text}`: `{}` has no parameter or state named `{name}`; its parameters are: {}",
                 sys.name(),
-                crate::scenario::list_names(&names)
+                crate::output::format::list_names(&names)
             ));
         }
     }
@@ -584,45 +584,45 @@ pub fn run(opts: &ModesOptions, count: usize, out: Option<&Path>) -> Result<Stri
     let summary = serde_json::to_string_pretty(&modes.summary(count)).map_err(|e| e.to_string())?;
     let csv = modes.csv();
     let h = modes.harmonics(count.max(10));
-    let harm = crate::plot::Panel {
+    let harm = crate::output::plot::Panel {
         title: "Chain natural frequencies by harmonic j".into(),
         y_label: "f [Hz]".into(),
         lines: vec![
-            crate::plot::Line {
+            crate::output::plot::Line {
                 label: "model (eigen-analysis)".into(),
                 points: h.iter().enumerate().map(|(j, f)| ((j + 1) as f64, *f)).collect(),
             },
-            crate::plot::Line {
+            crate::output::plot::Line {
                 label: "continuous string j c/L".into(),
                 points: (1..=h.len()).map(|j| (j as f64, modes.string_frequency(j))).collect(),
             },
-            crate::plot::Line {
+            crate::output::plot::Line {
                 label: "thesis Table 7.2".into(),
                 points: THESIS_TABLE_7_2_HZ.iter().enumerate().map(|(j, f)| ((j + 1) as f64, *f)).collect(),
             },
         ],
     };
-    let spectrum = crate::plot::Panel {
+    let spectrum = crate::output::plot::Panel {
         title: "All natural frequencies: model and discrete ring formula".into(),
         y_label: "f [Hz]".into(),
         lines: vec![
-            crate::plot::Line {
+            crate::output::plot::Line {
                 label: "model".into(),
                 points: modes.frequencies_hz.iter().enumerate().map(|(i, f)| (i as f64, *f)).collect(),
             },
-            crate::plot::Line {
+            crate::output::plot::Line {
                 label: "ring formula".into(),
                 points: modes.analytic_hz.iter().enumerate().map(|(i, f)| (i as f64, *f)).collect(),
             },
         ],
     };
-    let harm_svg = crate::plot::xy_panel_svg(&harm, (900, 500), "harmonic j")?;
-    let spec_svg = crate::plot::xy_panel_svg(&spectrum, (900, 500), "mode number")?;
+    let harm_svg = crate::output::plot::xy_panel_svg(&harm, (900, 500), "harmonic j")?;
+    let spec_svg = crate::output::plot::xy_panel_svg(&spectrum, (900, 500), "mode number")?;
     write_atomically(&dest, |dir| {
-        crate::results::write_file(dir, "frequencies.csv", &csv)?;
-        crate::results::write_file(dir, "summary.json", &summary)?;
-        crate::results::write_file(dir, "plots/harmonics.svg", &harm_svg)?;
-        crate::results::write_file(dir, "plots/spectrum.svg", &spec_svg)
+        crate::output::write_file(dir, "frequencies.csv", &csv)?;
+        crate::output::write_file(dir, "summary.json", &summary)?;
+        crate::output::write_file(dir, "plots/harmonics.svg", &harm_svg)?;
+        crate::output::write_file(dir, "plots/spectrum.svg", &spec_svg)
     })?;
     let mut report = modes.report(count);
     report.push_str(&format!("\nwrote {}\n", dest.display()));

@@ -9,7 +9,7 @@
 //! inputs, which are linear between breakpoints). When a probe at the start shows that the model
 //! does not read `t` itself, `df/dt` is zero on steps over which the inputs are constant, and the
 //! two extra right-hand sides of the difference are skipped. The six stages solve linear systems with the one
-//! matrix `I/(h gamma) - J`, factored by [`crate::sparse::Lu`]: its symbolic analysis (border,
+//! matrix `I/(h gamma) - J`, factored by [`super::sparse::Lu`]: its symbolic analysis (border,
 //! band ordering) is done once per run and only the values are refactored. A Rosenbrock method
 //! needs the exact Jacobian, so it is evaluated once per accepted step; a rejected step keeps it
 //! and only refactors with the smaller step.
@@ -29,7 +29,7 @@
 //! error test lets the step grow.
 //!
 //! Steps end at input breakpoints and at `t_end`; stages at a step's end see the inputs from the
-//! left, as in the other methods ([`crate::integrate`]). Event functions are checked at every
+//! left, as in the other methods ([`super`]). Event functions are checked at every
 //! accepted step's end, crossings are located on the dense output by the Illinois method and the
 //! events are applied there; the step after an event starts with a fresh Jacobian.
 //!
@@ -40,9 +40,10 @@
 // Index loops over several state vectors at once read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use crate::integrate::{clip_step, err_norm, err_test, locate_and_apply, Adaptive, Core, G};
-use crate::schedule::Side;
-use crate::sparse::Lu;
+use super::core::{clip_step, err_norm, err_test, locate_and_apply, Core, G};
+use super::schedule::Side;
+use super::settings::Adaptive;
+use super::sparse::Lu;
 
 // RODAS (rodas.f, METH = 1): the transformed coefficients a_ij (stage arguments), c_ij (stage
 // couplings, divided by h), the stage times c_i, d_i (the time-derivative coefficients, sums of

@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 
-use crate::results::write_atomically;
+use crate::output::write_atomically;
 
 /// The names of the three coefficients, in the order of the unknown vector.
 pub const COEFFICIENTS: [&str; 3] = ["mu_chain", "mu_coal", "mu_carry_back"];
@@ -560,9 +560,9 @@ pub fn run(file: &Path, out: Option<&Path>) -> Result<String, String> {
     let summary = serde_json::to_string_pretty(&id.summary()).map_err(|e| e.to_string())?;
     let csv = id.csv();
     write_atomically(&dest, |dir| {
-        crate::results::write_file(dir, "coefficients.csv", &csv)?;
-        crate::results::write_file(dir, "summary.json", &summary)?;
-        crate::results::write_file(dir, "input.toml", &text)
+        crate::output::write_file(dir, "coefficients.csv", &csv)?;
+        crate::output::write_file(dir, "summary.json", &summary)?;
+        crate::output::write_file(dir, "input.toml", &text)
     })?;
     let mut r = id.report();
     r.push_str(&format!("\nwrote {}\n", dest.display()));

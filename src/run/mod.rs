@@ -7,10 +7,10 @@ use std::time::Instant;
 
 use serde_json::json;
 
-use crate::integrate::{self, Method, Outcome};
-use crate::plot::{self, Line, Panel};
-use crate::results::{self, Recording};
+use crate::output::plot::{self, Line, Panel};
+use crate::output::{self, csv, format, Profile, Recording};
 use crate::scenario::{Prepared, ScenarioFile, Source};
+use crate::solve::{self, Method, Outcome};
 
 /// What a finished run reports.
 #[derive(Clone, Debug)]
@@ -118,7 +118,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
     let signals = p.signals.clone();
     let mut rec = Recording::new(signals.len());
-    let mut profiles: Vec<results::Profile> = p.profiles.iter().map(results::Profile::new).collect();
+    let mut profiles: Vec<Profile> = p.profiles.iter().map(Profile::new).collect();
     let mut row = vec![0.0; signals.len()];
     let mut y = Vec::new();
     let start = Instant::now();
@@ -127,7 +127,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let label = p.name.clone();
     let outcome = {
         let mut record = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
-            results::sample(&signals, sys, t, x, u, &mut y, &mut row);
+            output::record::sample(&signals, sys, t, x, u, &mut y, &mut row);
             rec.push(t, &row);
             for prof in profiles.iter_mut() {
                 prof.sample(sys, t, x, u);
@@ -157,8 +157,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
                 b.set_position((frac * 1000.0) as u64);
             }
         };
-        let r =
-            integrate::integrate(&mut *p.system, &p.inputs, &p.x0, &p.settings, &mut record, &mut progress);
+        let r = solve::integrate(&mut *p.system, &p.inputs, &p.x0, &p.settings, &mut record, &mut progress);
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
@@ -168,7 +167,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
 
     let mut sig_json = serde_json::Map::new();
     for (k, s) in signals.iter().enumerate() {
-        let st = results::stats(&rec, k);
+        let st = output::record::stats(&rec, k);
         sig_json.insert(
             s.name.clone(),
             json!({
@@ -237,11 +236,11 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         })
         .collect::<Result<_, _>>()?;
     // Spectra of recorded signals ([[psd]]), from the recording in memory, into `psd_<signal>/`.
-    let mut psd_files: Vec<(String, crate::psd::PsdFiles)> = Vec::new();
+    let mut psd_files: Vec<(String, crate::analysis::psd::PsdFiles)> = Vec::new();
     let mut psd_json = serde_json::Map::new();
     for spec in &p.psds {
         let s = &signals[spec.signal];
-        let series = crate::psd::Series {
+        let series = crate::analysis::psd::Series {
             column: format!("{} [{}]", s.name, s.unit),
             unit: s.unit.clone(),
             times: rec.times.clone(),
@@ -249,9 +248,9 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         };
         let mut options = spec.options.clone();
         options.result_dir = out_dir.clone();
-        let psd = crate::psd::analyse_series(&options, series)
+        let psd = crate::analysis::psd::analyse_series(&options, series)
             .map_err(|e| format!("{}: [[psd]] \"{}\": {e}", p.source.origin, s.name))?;
-        let folder = crate::psd::default_folder(&s.name);
+        let folder = crate::analysis::psd::default_folder(&s.name);
         let mut entry = psd.summary();
         entry["folder"] = json!(folder);
         psd_json.insert(s.name.clone(), entry);
@@ -262,45 +261,41 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     }
     let summary_text =
         serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
-    let csv = results::csv(&signals, &rec);
+    let csv = csv::csv(&signals, &rec);
     let panels = panels(&p, &rec);
     let copy = scenario_copy(&p);
     let title = if p.description.is_empty() {
         p.name.clone()
     } else {
-        format!("{}: {}", p.name, shorten(&p.description, 90))
+        format!("{}: {}", p.name, format::shorten(&p.description, 90))
     };
-    results::write_atomically(&out_dir, |dir| {
-        results::write_file(dir, "signals.csv", &csv)?;
-        results::write_file(dir, "scenario.toml", &copy)?;
+    output::write_atomically(&out_dir, |dir| {
+        output::write_file(dir, "signals.csv", &csv)?;
+        output::write_file(dir, "scenario.toml", &copy)?;
         for (k, panel) in panels.iter().enumerate() {
             let svg = plot::panel_svg(panel, (900, 420))?;
-            results::write_file(
-                dir,
-                &format!("plots/{:02}_{}.svg", k + 1, results::slug(&panel.title)),
-                &svg,
-            )?;
+            output::write_file(dir, &format!("plots/{:02}_{}.svg", k + 1, format::slug(&panel.title)), &svg)?;
         }
         if !panels.is_empty() {
             let svg = plot::overview_svg(&title, &panels, 1000, 260)?;
-            results::write_file(dir, "plots/overview.svg", &svg)?;
+            output::write_file(dir, "plots/overview.svg", &svg)?;
         }
         for (name, csv, svg) in &profile_files {
-            results::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
-            results::write_file(dir, &format!("plots/profile_{name}.svg"), svg)?;
+            output::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
+            output::write_file(dir, &format!("plots/profile_{name}.svg"), svg)?;
         }
         for (folder, files) in &psd_files {
             files.write(&dir.join(folder))?;
         }
         // The summary goes last: a folder with summary.json is a complete result.
-        results::write_file(dir, "summary.json", &summary_text)
+        output::write_file(dir, "summary.json", &summary_text)
     })?;
     Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
 }
 
 /// The SVG of a profile: the largest value in each bin (per unit when the profile has a base)
 /// against the bin's middle position, with the marks.
-pub fn profile_plot(pr: &results::Profile) -> Result<String, String> {
+pub fn profile_plot(pr: &Profile) -> Result<String, String> {
     let s = &pr.spec;
     let scale = s.base.unwrap_or(1.0);
     let points: Vec<(f64, f64)> = (0..s.bins)
@@ -326,90 +321,6 @@ pub fn profile_plot(pr: &results::Profile) -> Result<String, String> {
         format!("{} [{}]", s.position_name, s.position_unit)
     };
     plot::profile_svg(&panel, (1000, 420), &x_label, s.length, &s.marks)
-}
-
-/// The text cut at a word boundary to at most about `max` characters, with an ellipsis if cut.
-pub fn shorten(text: &str, max: usize) -> String {
-    let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
-    if text.chars().count() <= max {
-        return text;
-    }
-    let mut out = String::new();
-    for word in text.split(' ') {
-        if out.chars().count() + word.chars().count() + 1 > max {
-            break;
-        }
-        if !out.is_empty() {
-            out.push(' ');
-        }
-        out.push_str(word);
-    }
-    if out.is_empty() {
-        out = text.chars().take(max).collect();
-    }
-    out.push_str(" ...");
-    out
-}
-
-/// A few lines for the terminal at the end of a run.
-pub fn describe(report: &Report) -> String {
-    let s = &report.summary;
-    let mut out = format!(
-        "wrote {}\n  {} samples to t = {} s in {:.2} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
-        report.out_dir.display(),
-        report.samples,
-        s["t_end"],
-        report.wall_time,
-        report.outcome.stats.steps,
-        report.outcome.stats.rejected,
-        report.outcome.stats.rhs_evals,
-        report.outcome.stats.events
-    );
-    // Verlet's step, when its stability bound made it smaller than the one asked for.
-    if let (Some(h), Some(step), Some("verlet")) =
-        (report.outcome.fixed_step, s["integrator"]["step"].as_f64(), s["integrator"]["method"].as_str())
-    {
-        if h < step {
-            let bound = report.outcome.stability_bound.unwrap_or(f64::NAN);
-            out.push_str(&format!(
-                "  verlet step {h:.3e} s, not the {step:e} s asked for: {} of the stability bound {bound:.3e} s (from the Jacobian at the start)\n",
-                crate::integrate::VERLET_SAFETY
-            ));
-        }
-    }
-    if let Some(sig) = s["signals"].as_object() {
-        let shown = 8;
-        for (name, v) in sig.iter().take(shown) {
-            let unit = v["unit"].as_str().filter(|u| *u != "1").unwrap_or("");
-            let f = |k: &str| v[k].as_f64().map_or("-".to_string(), results::format_number);
-            out.push_str(&format!(
-                "  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n",
-                f("final"),
-                f("min"),
-                f("max"),
-                f("t_max")
-            ));
-            if let Some(bad) = v["non_finite"].as_u64().filter(|&b| b > 0) {
-                out.push_str(&format!(
-                    "  {:<16} warning: {bad} samples are not finite (left out of min and max)\n",
-                    ""
-                ));
-            }
-        }
-        if sig.len() > shown {
-            out.push_str(&format!("  ... and {} more signals in summary.json\n", sig.len() - shown));
-        }
-    }
-    // Events are what an engineer looks for first (a trip, the slip leaving its range): list them.
-    let events = &report.outcome.events;
-    let shown = 10;
-    for e in events.iter().take(shown) {
-        out.push_str(&format!("  event at t = {} s: {}\n", results::format_number(e.time), e.description));
-    }
-    if events.len() > shown {
-        out.push_str(&format!("  ... and {} more events in summary.json\n", events.len() - shown));
-    }
-    out
 }
 
 /// Loads `afc run`'s scenario, applies the overrides and runs it.
@@ -460,7 +371,7 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, Strin
         let (name, sched) = text
             .split_once('=')
             .ok_or_else(|| format!("--input `{text}`: expected NAME=t0:v0,t1:v1,... or NAME=VALUE"))?;
-        let s = crate::schedule::Schedule::parse_cli(sched).map_err(|e| format!("--input `{text}`: {e}"))?;
+        let s = crate::solve::Schedule::parse_cli(sched).map_err(|e| format!("--input `{text}`: {e}"))?;
         file.inputs.insert(name.trim().to_string(), crate::scenario::schedule_value(&s));
     }
     if let Some(m) = &args.method {

@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use serde::Deserialize;
 use serde_json::json;
 
-use crate::results;
+use crate::output;
 use crate::run::{self, ProgressMode};
 use crate::scenario::{self, Overrides};
 
@@ -187,7 +187,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                     return Err(format!(
                         "{origin}: metrics: `{m}` is not recorded by scenario `{}`; its recorded signals are: {}",
                         file.scenario,
-                        scenario::list_names(&recorded)
+                        output::format::list_names(&recorded)
                     ));
                 }
             }
@@ -205,7 +205,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     let done = AtomicUsize::new(0);
     let total = specs.len();
     let mut rows: Vec<(RunSpec, serde_json::Value)> = Vec::new();
-    results::write_atomically(&out_dir, |dir| {
+    output::write_atomically(&out_dir, |dir| {
         let outcomes: Vec<Result<serde_json::Value, String>> = pool.install(|| {
             specs
                 .par_iter()
@@ -236,7 +236,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
             rows.push((r.clone(), o?));
         }
         let csv = table(&file, &rows);
-        results::write_file(dir, "sweep.csv", &csv)?;
+        output::write_file(dir, "sweep.csv", &csv)?;
         let wall = start.elapsed().as_secs_f64();
         let run_sum: f64 = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
         let summary = json!({
@@ -260,7 +260,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
             })).collect::<Vec<_>>(),
         });
         let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
-        results::write_file(dir, "summary.json", &text)
+        output::write_file(dir, "summary.json", &text)
     })?;
     let wall_time = start.elapsed().as_secs_f64();
     let run_wall_sum = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
@@ -288,7 +288,7 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
         header.push(format!("{m} non_finite [samples]"));
     }
     header.push("wall_time [s]".into());
-    let mut out = header.iter().map(|h| results::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
+    let mut out = header.iter().map(|h| output::format::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
     for (k, (r, s)) in rows.iter().enumerate() {
         let mut f: Vec<String> = vec![format!("{:03}", k + 1)];
         for key in file.values.keys() {
@@ -308,19 +308,4 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
         out.push('\n');
     }
     out
-}
-
-/// What the command prints.
-pub fn describe(r: &SweepReport) -> String {
-    format!(
-        "wrote {}\n  {} runs on {} worker{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
-        r.out_dir.display(),
-        r.runs,
-        r.jobs,
-        if r.jobs == 1 { "" } else { "s" },
-        r.wall_time,
-        r.run_wall_sum,
-        if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 },
-        r.csv
-    )
 }

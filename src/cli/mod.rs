@@ -1,0 +1,293 @@
+//! The `afc` command line: the arguments (clap), the dispatch to the commands, and the one place
+//! where errors are rendered for the user.
+//!
+//! This folder is the top of the simulator: it may depend on every other module.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::run::ProgressMode;
+
+pub mod model;
+pub mod report;
+
+#[derive(Parser)]
+#[command(
+    name = "afc",
+    version,
+    about = "Dynamic simulation of longwall armoured face conveyors and their drives"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The torque-speed curve of a motor model, settled at each speed, against the equivalent circuit.
+    MotorCurve {
+        /// A compiled motor model with the rotor speed as an input, or a path to a .model file.
+        #[arg(long, default_value = "induction_motor_em")]
+        model: String,
+        /// Number of speeds from standstill to synchronous speed.
+        #[arg(long, default_value_t = 40)]
+        points: usize,
+        /// Simulated time to settle at each speed, in seconds.
+        #[arg(long, default_value_t = 30.0)]
+        settle: f64,
+        /// The result folder (default `results/motor_curve`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Natural frequencies of the chain from an eigen-analysis of the linearised model (Table 7.2).
+    Modes {
+        /// A compiled model name or a path to a .model file.
+        #[arg(long, default_value = "chain")]
+        model: String,
+        /// Override a parameter or a state's initial value: `NAME=VALUE`, e.g. `n=20` or `x[3]=0.1`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Number of lowest modes to print.
+        #[arg(long, default_value_t = 21)]
+        count: usize,
+        /// Loop length L in m for the continuous-string estimate (default 2*263 + 2*1.02).
+        #[arg(long = "loop-length", value_name = "L")]
+        loop_length: Option<f64>,
+        /// The result folder (default `results/modes`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Friction coefficients from the no-load, recirculation and coal-load tests (thesis Appendix B).
+    Identify {
+        /// The test data, e.g. data/identify_thesis.toml.
+        file: PathBuf,
+        /// The result folder (default `results/identify`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Power spectral density of a recorded signal (Welch), with the polygon and chain frequencies marked.
+    Psd {
+        /// A result folder of `afc run` or `afc simulate` (it holds signals.csv).
+        result_dir: PathBuf,
+        /// The signal (its SI column), or a full column name such as `w_m [pu]`.
+        #[arg(long, default_value = "w_m")]
+        signal: String,
+        /// Start of the time window in s (default: the middle of the run).
+        #[arg(long, value_name = "T0")]
+        from: Option<f64>,
+        /// End of the time window in s (default: the end of the run).
+        #[arg(long, value_name = "T1")]
+        to: Option<f64>,
+        /// Welch segment length in s (default: a quarter of the window, seven half-overlapping segments).
+        #[arg(long, value_name = "SECONDS")]
+        segment: Option<f64>,
+        /// Also mark the chain natural frequencies of the model (the eigen-analysis of `afc modes`).
+        #[arg(long = "mark-modes")]
+        mark_modes: bool,
+        /// The polygon frequency marker in Hz (Table 7.2).
+        #[arg(long, value_name = "HZ", default_value_t = crate::analysis::modes::THESIS_POLYGON_HZ)]
+        polygon: f64,
+        /// Upper frequency of the plot and of the peak search, in Hz.
+        #[arg(long = "max-freq", value_name = "HZ", default_value_t = crate::analysis::psd::DEFAULT_MAX_FREQ_HZ)]
+        max_freq: f64,
+        /// The output folder (default `RESULT_DIR/psd_<signal>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Work with model files: check, show the derived equations, emit Rust, evaluate.
+    Model {
+        #[command(subcommand)]
+        command: ModelCommand,
+    },
+    /// Run a scenario (a built-in name or a .toml file) and write its result folder.
+    Run {
+        /// A built-in scenario name (see --list) or a path to a scenario .toml file.
+        #[arg(required_unless_present = "list")]
+        scenario: Option<String>,
+        /// List the built-in scenarios with their descriptions.
+        #[arg(long, conflicts_with_all = ["scenario", "out", "set", "t_end", "method"])]
+        list: bool,
+        /// The result folder (default `results/<scenario name>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`,
+        /// array elements as `x[3]=VALUE`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Override the end time, in seconds.
+        #[arg(long = "t-end", value_name = "T")]
+        t_end: Option<f64>,
+        /// Override the integration method: rk4, verlet, adaptive or rodas (stiff). A fixed step
+        /// given in the file for another method is not carried over.
+        #[arg(long, value_name = "rk4|verlet|adaptive|rodas")]
+        method: Option<String>,
+    },
+    /// Run a sensitivity sweep: one scenario with parameters changed, the runs in parallel.
+    Sweep {
+        /// The sweep file, e.g. sweeps/table_7_3.toml.
+        file: PathBuf,
+        /// Runs at once (default: the file's `jobs`, else every core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The result folder (default `results/<sweep name>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Simulate a model file loaded at run time and write a result folder.
+    Simulate {
+        /// The model file.
+        file: PathBuf,
+        /// End time in seconds.
+        #[arg(long = "t-end", value_name = "T")]
+        t_end: f64,
+        /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// An input schedule: `NAME=t0:v0,t1:v1,...` (piecewise linear; equal times make a step) or
+        /// `NAME=VALUE`.
+        #[arg(long = "input", value_name = "NAME=SCHEDULE")]
+        input: Vec<String>,
+        /// The integration method: rk4 (default), verlet, adaptive or rodas (stiff).
+        #[arg(long, value_name = "rk4|verlet|adaptive|rodas")]
+        method: Option<String>,
+        /// RK4 or Verlet step in seconds (default 1e-5 for RK4, 1e-4 for Verlet).
+        #[arg(long)]
+        step: Option<f64>,
+        /// Relative tolerance of the adaptive method (default 1e-6).
+        #[arg(long)]
+        rtol: Option<f64>,
+        /// Absolute tolerance of the adaptive method (default 1e-8).
+        #[arg(long)]
+        atol: Option<f64>,
+        /// Seconds between recorded samples (default t_end/1000).
+        #[arg(long)]
+        interval: Option<f64>,
+        /// The result folder (default `results/<model name>`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum ModelCommand {
+    /// Check model files; exit 1 with diagnostics if any is invalid.
+    Check {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Show the derived first-order equations with the state, input, parameter and output lists.
+    Show { file: PathBuf },
+    /// Print the generated Rust of a model file.
+    Emit { file: PathBuf },
+    /// Load a model file at run time and evaluate the right-hand side, the Jacobian and the outputs.
+    Eval {
+        file: PathBuf,
+        /// Override a parameter, input or state: `NAME=VALUE`, array elements as `x[3]=VALUE`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Time at which to evaluate.
+        #[arg(long, default_value_t = 0.0)]
+        t: f64,
+    },
+}
+
+fn finished(report: &crate::run::Report) -> ExitCode {
+    print!("{}", report::describe_run(report));
+    ExitCode::SUCCESS
+}
+
+/// Parses the command line, runs the command and renders its error, if any, on stderr.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Model { command } => match command {
+            ModelCommand::Check { files } => model::check(&files),
+            ModelCommand::Show { file } => model::show(&file),
+            ModelCommand::Emit { file } => model::emit(&file),
+            ModelCommand::Eval { file, set, json, t } => model::eval(&file, &set, json, t),
+        },
+        Command::Run { scenario, list, out, set, t_end, method } => {
+            if list {
+                report::list_scenarios()
+            } else {
+                let overrides = crate::scenario::Overrides { sets: set, t_end, method };
+                let name = scenario.unwrap_or_default();
+                crate::run::run_scenario(&name, overrides, out.as_deref(), ProgressMode::Auto)
+                    .map(|r| finished(&r))
+            }
+        }
+        Command::Sweep { file, jobs, out } => crate::sweep::run(&file, out.as_deref(), jobs).map(|r| {
+            print!("{}", report::describe_sweep(&r));
+            ExitCode::SUCCESS
+        }),
+        Command::MotorCurve { model, points, settle, out } => {
+            crate::analysis::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
+                print!("{r}");
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Modes { model, set, count, loop_length, out } => {
+            let opts = crate::analysis::modes::ModesOptions {
+                model,
+                sets: set,
+                loop_length,
+                base_dir: PathBuf::from("."),
+            };
+            crate::analysis::modes::run(&opts, count, out.as_deref()).map(|r| {
+                print!("{r}");
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Psd { result_dir, signal, from, to, segment, mark_modes, polygon, max_freq, out } => {
+            let opts = crate::analysis::psd::PsdOptions {
+                result_dir,
+                signal,
+                from,
+                to,
+                segment,
+                mark_modes,
+                polygon_hz: polygon,
+                max_freq,
+                out,
+            };
+            crate::analysis::psd::run(&opts).map(|r| {
+                print!("{r}");
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Identify { file, out } => crate::analysis::identify::run(&file, out.as_deref()).map(|r| {
+            print!("{r}");
+            ExitCode::SUCCESS
+        }),
+        Command::Simulate { file, t_end, set, input, method, step, rtol, atol, interval, out } => {
+            let args = crate::run::SimulateArgs {
+                file,
+                t_end,
+                sets: set,
+                inputs: input,
+                method,
+                step,
+                rtol,
+                atol,
+                interval,
+                out,
+            };
+            crate::run::simulate(&args, ProgressMode::Auto).map(|r| finished(&r))
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(message) => {
+            eprint!("{message}");
+            if !message.ends_with('\n') {
+                eprintln!();
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,65 @@
+//! The text of `signals.csv`.
+
+use std::fmt::Write as _;
+
+use super::format::{csv_field, format_number};
+use super::record::{Recording, Signal};
+
+/// The CSV column name of a signal: `name [unit]`, or just the name when the unit is unknown.
+pub fn column_name(s: &Signal) -> String {
+    if s.unit.is_empty() {
+        s.name.clone()
+    } else {
+        format!("{} [{}]", s.name, s.unit)
+    }
+}
+
+/// The text of `signals.csv`.
+pub fn csv(signals: &[Signal], rec: &Recording) -> String {
+    let mut out = String::with_capacity(rec.len() * (signals.len() + 1) * 14 + 64);
+    out.push_str("time_s");
+    for s in signals {
+        out.push(',');
+        out.push_str(&csv_field(&column_name(s)));
+        if s.base.is_some() {
+            out.push(',');
+            out.push_str(&csv_field(&format!("{} [pu]", s.name)));
+        }
+    }
+    out.push('\n');
+    for r in 0..rec.len() {
+        out.push_str(&format_number(rec.times[r]));
+        for (k, s) in signals.iter().enumerate() {
+            let v = rec.value(r, k);
+            let _ = write!(out, ",{}", format_number(v));
+            if let Some(b) = s.base {
+                let _ = write!(out, ",{}", format_number(v / b));
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::record::SignalSource;
+
+    fn sig(name: &str, unit: &str, base: Option<f64>) -> Signal {
+        Signal { name: name.into(), unit: unit.into(), source: SignalSource::State(0), base }
+    }
+
+    #[test]
+    fn csv_has_units_and_per_unit_columns() {
+        let signals = vec![sig("T_e", "N*m", Some(2.0)), sig("w", "rad/s", None)];
+        let mut rec = Recording::new(2);
+        rec.push(0.0, &[1.0, 2.0]);
+        rec.push(0.001, &[3.0, 1e-7]);
+        let text = csv(&signals, &rec);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "time_s,T_e [N*m],T_e [pu],w [rad/s]");
+        assert_eq!(lines[1], "0,1,0.5,2");
+        assert_eq!(lines[2], "0.001,3,1.5,1e-7");
+    }
+}

@@ -1,0 +1,109 @@
+//! Result folders: the recorded signals, a summary, plots and a copy of the scenario.
+//!
+//! A run writes one folder (default `results/<scenario name>/`):
+//!
+//! - `signals.csv`: a `time_s` column, then one column per recorded signal named with its unit, like
+//!   `T_e [N*m]`, each followed by `T_e [pu]` when the signal has a per-unit base;
+//! - `summary.json`: the scenario, the system, the integrator settings, the work counters, per signal
+//!   the minimum, the maximum, their times and the final value, and the event log;
+//! - `plots/*.svg`: one file per plot panel and `plots/overview.svg` with all panels stacked;
+//! - for each `[[profile]]`, `profiles/NAME.csv` (per position bin the largest and smallest value
+//!   of an indexed output over the run, see [`Profile`]) and `plots/profile_NAME.svg`;
+//! - `scenario.toml`: the scenario as given.
+//!
+//! The folder is written atomically: everything goes into a temporary sibling folder, which is then
+//! renamed into place, replacing an older result. A folder that exists but does not hold an afc
+//! result (no `summary.json`) and is not empty is never replaced.
+
+use std::path::{Path, PathBuf};
+
+/// Writes a folder atomically: `fill` writes into a fresh temporary sibling of `dest`, which then
+/// replaces `dest`. On any error the temporary folder is removed and `dest` is left as it was.
+pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
+    let parent = match dest.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let leaf = dest
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| format!("`{}` cannot be a result folder: it has no name", dest.display()))?;
+    if dest.exists() {
+        if !dest.is_dir() {
+            return Err(format!("`{}` exists and is not a folder; choose another --out", dest.display()));
+        }
+        let empty = std::fs::read_dir(dest).map(|mut d| d.next().is_none()).unwrap_or(false);
+        if !empty && !dest.join("summary.json").is_file() {
+            return Err(format!(
+                "`{}` exists and is not an afc result folder (it has no summary.json); refusing to replace it, choose another --out",
+                dest.display()
+            ));
+        }
+    }
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| format!("cannot create the folder `{}`: {e}", parent.display()))?;
+    let stamp = format!(
+        "{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
+    );
+    let tmp = parent.join(format!(".{leaf}.tmp-{stamp}"));
+    std::fs::create_dir(&tmp).map_err(|e| format!("cannot create the folder `{}`: {e}", tmp.display()))?;
+    if let Err(e) = fill(&tmp) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e);
+    }
+    let old = parent.join(format!(".{leaf}.old-{stamp}"));
+    let had_old = dest.exists();
+    if had_old {
+        if let Err(e) = std::fs::rename(dest, &old) {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(format!("cannot move the older result `{}` aside: {e}", dest.display()));
+        }
+    }
+    if let Err(e) = std::fs::rename(&tmp, dest) {
+        if had_old {
+            let _ = std::fs::rename(&old, dest);
+        }
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(format!("cannot move the result into `{}`: {e}", dest.display()));
+    }
+    if had_old {
+        let _ = std::fs::remove_dir_all(&old);
+    }
+    Ok(())
+}
+
+/// Writes `text` to `dir/name`, naming the file in the error.
+pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), String> {
+    let p = dir.join(name);
+    if let Some(parent) = p.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create `{}`: {e}", parent.display()))?;
+    }
+    std::fs::write(&p, text).map_err(|e| format!("cannot write `{}`: {e}", p.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_writes_replace_results_but_not_other_folders() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("a/run");
+        write_atomically(&dest, |d| write_file(d, "summary.json", "{}")).unwrap();
+        write_atomically(&dest, |d| write_file(d, "summary.json", "{\"v\":2}")).unwrap();
+        assert_eq!(std::fs::read_to_string(dest.join("summary.json")).unwrap(), "{\"v\":2}");
+        // A failing fill leaves the older result alone and no temporary folder behind.
+        assert!(write_atomically(&dest, |_| Err("boom".into())).is_err());
+        assert_eq!(std::fs::read_to_string(dest.join("summary.json")).unwrap(), "{\"v\":2}");
+        assert_eq!(std::fs::read_dir(dir.path().join("a")).unwrap().count(), 1);
+        // A folder with other content is never replaced.
+        let other = dir.path().join("other");
+        std::fs::create_dir(&other).unwrap();
+        std::fs::write(other.join("notes.txt"), "keep").unwrap();
+        let e = write_atomically(&other, |d| write_file(d, "summary.json", "{}")).unwrap_err();
+        assert!(e.contains("not an afc result folder"), "{e}");
+        assert!(other.join("notes.txt").is_file());
+    }
+}

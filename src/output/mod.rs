@@ -1,0 +1,14 @@
+//! What a run leaves behind: the recorded signals in memory ([`record`]), `signals.csv` ([`csv`]),
+//! the result folder written atomically ([`folder`]), the SVG plots ([`plot`]) and numbers and
+//! names as text ([`format`]).
+//!
+//! This folder may depend on [`crate::solve`] and [`crate::system`] only.
+
+pub mod csv;
+pub mod folder;
+pub mod format;
+pub mod plot;
+pub mod record;
+
+pub use folder::{write_atomically, write_file};
+pub use record::{Profile, ProfileSpec, Recording, Signal, SignalSource};

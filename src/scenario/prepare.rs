@@ -1,0 +1,509 @@
+//! A scenario checked against its system and ready to run ([`Prepared`]).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::checks::{check_profiles, check_psds, PsdSpec};
+use super::file::{MethodName, Overrides, ScenarioFile, Source};
+use super::inputs::{schedule_of, value_text};
+use crate::output::format::list_names;
+use crate::output::record::{ProfileSpec, Signal, SignalSource};
+use crate::solve::{
+    Adaptive, Inputs, Method, Schedule, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP,
+};
+use crate::system::{self, parse_key, System};
+
+/// The largest number of recorded samples a run may ask for.
+pub const MAX_SAMPLES: f64 = 1e7;
+
+/// A plot panel with its signals as indices into [`Prepared::signals`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotSpec {
+    pub title: String,
+    pub signals: Vec<usize>,
+    pub per_unit: bool,
+}
+
+/// A checked scenario with its system, ready to run.
+pub struct Prepared {
+    pub name: String,
+    pub description: String,
+    /// The system as written in the scenario.
+    pub system_spec: String,
+    /// The model file of a system loaded at run time.
+    pub system_path: Option<PathBuf>,
+    pub system: Box<dyn System>,
+    pub inputs: Inputs,
+    pub x0: Vec<f64>,
+    pub settings: Settings,
+    pub signals: Vec<Signal>,
+    pub plots: Vec<PlotSpec>,
+    pub profiles: Vec<ProfileSpec>,
+    pub psds: Vec<PsdSpec>,
+    /// The scenario with the overrides merged in.
+    pub effective: ScenarioFile,
+    pub source: Source,
+    pub overrides: Overrides,
+}
+
+impl Prepared {
+    /// A run of `system` from its initial state without a scenario file: every output recorded,
+    /// one plot panel per output. For tests and for programs that build systems themselves.
+    pub fn new(name: &str, system: Box<dyn System>, inputs: Inputs, settings: Settings) -> Prepared {
+        let mut x0 = vec![0.0; system.n_states()];
+        system.initial_state(&mut x0);
+        let units = system.output_units();
+        let signals: Vec<Signal> = system
+            .output_names()
+            .into_iter()
+            .enumerate()
+            .map(|(k, n)| Signal {
+                name: n,
+                unit: units.get(k).cloned().unwrap_or_default(),
+                source: SignalSource::Output(k),
+                base: None,
+            })
+            .collect();
+        let plots = signals
+            .iter()
+            .enumerate()
+            .map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false })
+            .collect();
+        let effective = ScenarioFile {
+            name: Some(name.to_string()),
+            system: system.name().to_string(),
+            t_end: settings.t_end,
+            ..Default::default()
+        };
+        Prepared {
+            name: name.to_string(),
+            description: String::new(),
+            system_spec: system.name().to_string(),
+            system_path: None,
+            system,
+            inputs,
+            x0,
+            settings,
+            signals,
+            plots,
+            profiles: Vec::new(),
+            psds: Vec::new(),
+            effective,
+            source: Source {
+                origin: name.to_string(),
+                base_dir: PathBuf::from("."),
+                stem: name.to_string(),
+                text: String::new(),
+            },
+            overrides: Overrides::default(),
+        }
+    }
+}
+
+fn positive(origin: &str, key: &str, v: f64) -> Result<f64, String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{origin}: {key} = {v}: must be a positive number of seconds"))
+    }
+}
+
+/// Where a `--set NAME=VALUE` goes.
+enum SetTarget {
+    Param,
+    Input,
+    State,
+}
+
+/// Merges the overrides into the scenario, deciding for each `--set` whether it names a parameter,
+/// an input or a state of `sys`. Returns the parameter keys that came from `--set`, with the
+/// argument as given, so that a later error can name the argument rather than the file.
+fn merge_overrides(
+    file: &mut ScenarioFile,
+    ov: &Overrides,
+    sys: &dyn System,
+) -> Result<BTreeMap<String, String>, String> {
+    let mut from_cli = BTreeMap::new();
+    if let Some(t) = ov.t_end {
+        file.t_end = t;
+    }
+    if let Some(m) = &ov.method {
+        let method = MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?;
+        // A fixed step belongs to the file's method: `--method rk4` on a Verlet scenario takes
+        // RK4's default step (the thesis' 1e-5 s), not Verlet's.
+        if file.integrator.method.unwrap_or_default() != method {
+            file.integrator.step = None;
+        }
+        file.integrator.method = Some(method);
+    }
+    let params: Vec<String> = sys.params().into_iter().map(|p| p.name).collect();
+    let inputs = sys.input_names();
+    let states = sys.state_names();
+    let state_bases: Vec<&str> = states.iter().map(|s| s.split('[').next().unwrap_or(s)).collect();
+    for text in &ov.sets {
+        let (lhs, rhs) = text.split_once('=').ok_or_else(|| {
+            format!("--set `{text}`: expected NAME=VALUE, for example `J=40` or `x[3]=0.1`")
+        })?;
+        let value: f64 = rhs
+            .trim()
+            .parse()
+            .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
+        let (name, _) = parse_key(lhs).map_err(|e| format!("--set `{text}`: {e}"))?;
+        let target = if params.contains(&name) {
+            SetTarget::Param
+        } else if inputs.contains(&name) {
+            SetTarget::Input
+        } else if state_bases.contains(&name.as_str()) {
+            SetTarget::State
+        } else if params.is_empty() {
+            // The system does not list its parameters: let set_param decide.
+            SetTarget::Param
+        } else {
+            return Err(format!(
+                "--set `{text}`: `{}` has no parameter, input or state named `{name}`; its parameters are: {}; its inputs are: {}",
+                sys.name(),
+                list_names(&params),
+                list_names(&inputs)
+            ));
+        };
+        let key = lhs.trim().to_string();
+        match target {
+            SetTarget::Param => {
+                from_cli.insert(key.clone(), text.clone());
+                file.params.insert(key, value);
+            }
+            SetTarget::Input => {
+                if key != name {
+                    return Err(format!("--set `{text}`: the input `{name}` is not an array"));
+                }
+                file.inputs.insert(key, toml::Value::Float(value));
+            }
+            SetTarget::State => {
+                file.initial.insert(key, value);
+            }
+        }
+    }
+    Ok(from_cli)
+}
+
+/// Opens the system of a parsed scenario, applies the overrides and checks every name and value.
+/// Nothing is written and nothing is run.
+pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Result<Prepared, String> {
+    let origin = source.origin.clone();
+    let mut file = file;
+    let mut sys = system::open(&file.system, &source.base_dir)
+        .map_err(|e| format!("{origin}: system = \"{}\": {e}", file.system))?;
+    let from_cli = merge_overrides(&mut file, &overrides, &*sys)?;
+    let where_param = |key: &str, value: f64| match from_cli.get(key) {
+        Some(text) => format!("--set `{text}`"),
+        None => format!("{origin}: [params] \"{key}\" = {value}"),
+    };
+    let name = file.name.clone().unwrap_or_else(|| source.stem.clone());
+    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+        return Err(format!("{origin}: name = \"{name}\": a scenario name must be non-empty and contain no `/`, since it names the result folder"));
+    }
+    if !(file.t_end.is_finite() && file.t_end > 0.0) {
+        return Err(format!("{origin}: t_end = {}: must be a positive number of seconds", file.t_end));
+    }
+
+    // Parameters: sizes first, so that elements of resized arrays can be set.
+    let descs = sys.params();
+    let param_names: Vec<String> = descs.iter().map(|p| p.name.clone()).collect();
+    let mut sets = Vec::new();
+    for (key, &value) in &file.params {
+        let (pname, index) = parse_key(key).map_err(|e| format!("{}: {e}", where_param(key, value)))?;
+        if !descs.is_empty() && !param_names.contains(&pname) {
+            return Err(format!(
+                "{}: `{}` has no parameter `{pname}`; its parameters are: {}",
+                where_param(key, value),
+                sys.name(),
+                list_names(&param_names)
+            ));
+        }
+        if !value.is_finite() {
+            return Err(format!("{}: the value must be finite", where_param(key, value)));
+        }
+        let is_size = descs.iter().any(|p| p.name == pname && p.is_size);
+        sets.push((is_size, key.clone(), pname, index, value));
+    }
+    sets.sort_by_key(|s| !s.0);
+    for (_, key, pname, index, value) in &sets {
+        if let Err(e) = sys.set_param(pname, *index, *value) {
+            let also = if from_cli.contains_key(key) {
+                format!(
+                    "; its inputs are: {}; its states are: {}",
+                    list_names(&sys.input_names()),
+                    list_names(&sys.state_names())
+                )
+            } else {
+                String::new()
+            };
+            return Err(format!("{}: {e}{also}", where_param(key, *value)));
+        }
+    }
+    sys.validate().map_err(|e| format!("{origin}: [params]: the parameters are inconsistent: {e}"))?;
+
+    // Inputs: every input at its default unless the scenario gives a schedule.
+    let input_names = sys.input_names();
+    let mut schedules: Vec<Schedule> = sys.input_defaults().into_iter().map(Schedule::Constant).collect();
+    for (key, v) in &file.inputs {
+        let Some(k) = input_names.iter().position(|n| n == key) else {
+            return Err(format!(
+                "{origin}: [inputs] {key} = {}: `{}` has no input `{key}`; its inputs are: {}",
+                value_text(v),
+                sys.name(),
+                list_names(&input_names)
+            ));
+        };
+        schedules[k] =
+            schedule_of(v).map_err(|e| format!("{origin}: [inputs] {key} = {}: {e}", value_text(v)))?;
+    }
+    let inputs = Inputs::new(schedules);
+
+    // The initial state, with overrides.
+    let n = sys.n_states();
+    let state_names = sys.state_names();
+    let mut x0 = vec![0.0; n];
+    sys.initial_state(&mut x0);
+    // By name: a stored state of the conveyor sets all of its 5211 states.
+    let state_index: BTreeMap<&str, usize> =
+        state_names.iter().enumerate().map(|(k, s)| (s.as_str(), k)).collect();
+    for (key, &value) in &file.initial {
+        let k = state_index.get(key.trim()).copied().ok_or_else(|| {
+            let hint = if state_names.iter().any(|s| s.starts_with(&format!("{}[", key.trim()))) {
+                format!("`{key}` is an array; give an element like `{key}[1]`")
+            } else {
+                format!("`{}` has no state `{key}`; its states are: {}", sys.name(), list_names(&state_names))
+            };
+            format!("{origin}: [initial] \"{key}\" = {value}: {hint}")
+        })?;
+        if !value.is_finite() {
+            return Err(format!("{origin}: [initial] \"{key}\" = {value}: the value must be finite"));
+        }
+        x0[k] = value;
+    }
+
+    // The integrator.
+    let ig = &file.integrator;
+    for (key, v) in [
+        ("step", ig.step),
+        ("max_step", ig.max_step),
+        ("initial_step", ig.initial_step),
+        ("event_tol", ig.event_tol),
+    ] {
+        if let Some(v) = v {
+            positive(&origin, &format!("[integrator] {key}"), v)?;
+        }
+    }
+    if let Some(r) = ig.rtol {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!("{origin}: [integrator] rtol = {r}: must be a positive number"));
+        }
+    }
+    if let Some(a) = ig.atol {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(format!("{origin}: [integrator] atol = {a}: must be zero or a positive number"));
+        }
+    }
+    let method = match ig.method.unwrap_or_default() {
+        MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
+        MethodName::Verlet => Method::Verlet { step: ig.step.unwrap_or(DEFAULT_VERLET_STEP) },
+        MethodName::Adaptive | MethodName::Rodas => {
+            let d = Adaptive::default();
+            let a = Adaptive {
+                rtol: ig.rtol.unwrap_or(d.rtol),
+                atol: ig.atol.unwrap_or(d.atol),
+                max_step: ig.max_step.unwrap_or(d.max_step),
+                initial_step: ig.initial_step,
+            };
+            if ig.method == Some(MethodName::Rodas) {
+                Method::Rodas(a)
+            } else {
+                Method::Adaptive(a)
+            }
+        }
+    };
+    if let Method::Rk4 { step } | Method::Verlet { step } = method {
+        if step > file.t_end {
+            return Err(format!(
+                "{origin}: [integrator] step = {step}: the step is longer than t_end = {}",
+                file.t_end
+            ));
+        }
+        if file.t_end / step > 1e10 {
+            return Err(format!(
+                "{origin}: [integrator] step = {step}: t_end / step = {:e} steps is too many",
+                file.t_end / step
+            ));
+        }
+    }
+    let interval = match file.record.interval {
+        Some(v) => positive(&origin, "[record] interval", v)?,
+        None => file.t_end / 1000.0,
+    };
+    if file.t_end / interval > MAX_SAMPLES {
+        return Err(format!(
+            "{origin}: [record] interval = {interval}: that records {:e} samples, more than {MAX_SAMPLES:e}; choose a longer interval",
+            file.t_end / interval
+        ));
+    }
+    let settings = Settings {
+        method,
+        t_start: 0.0,
+        t_end: file.t_end,
+        record_interval: interval,
+        event_tol: ig.event_tol.unwrap_or(DEFAULT_EVENT_TOL),
+    };
+    settings.check().map_err(|e| format!("{origin}: {e}"))?;
+
+    // Recorded signals.
+    let out_names = sys.output_names();
+    let out_units = sys.output_units();
+    let state_units = sys.state_units();
+    let input_units = sys.input_units();
+    let mut signals: Vec<Signal> = Vec::new();
+    let add = |signals: &mut Vec<Signal>, key: &str, s: Signal| -> Result<(), String> {
+        if signals.iter().any(|o| o.name == s.name) {
+            return Err(format!("{origin}: [record] {key}: `{}` is recorded twice", s.name));
+        }
+        signals.push(s);
+        Ok(())
+    };
+    match &file.record.outputs {
+        None => {
+            for (k, name) in out_names.iter().enumerate() {
+                let unit = out_units.get(k).cloned().unwrap_or_default();
+                add(
+                    &mut signals,
+                    "outputs",
+                    Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None },
+                )?;
+            }
+        }
+        Some(list) => {
+            for name in list {
+                let k = out_names.iter().position(|o| o == name).ok_or_else(|| {
+                    format!(
+                        "{origin}: [record] outputs = [.. \"{name}\" ..]: `{}` has no output `{name}`; its outputs are: {}",
+                        sys.name(),
+                        list_names(&out_names)
+                    )
+                })?;
+                let unit = out_units.get(k).cloned().unwrap_or_default();
+                add(
+                    &mut signals,
+                    "outputs",
+                    Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None },
+                )?;
+            }
+        }
+    }
+    for name in &file.record.states {
+        let k = state_names.iter().position(|o| o == name).ok_or_else(|| {
+            format!(
+                "{origin}: [record] states = [.. \"{name}\" ..]: `{}` has no state `{name}`; its states are: {}",
+                sys.name(),
+                list_names(&state_names)
+            )
+        })?;
+        let unit = state_units.get(k).cloned().unwrap_or_default();
+        add(
+            &mut signals,
+            "states",
+            Signal { name: name.clone(), unit, source: SignalSource::State(k), base: None },
+        )?;
+    }
+    for name in &file.record.inputs {
+        let k = input_names.iter().position(|o| o == name).ok_or_else(|| {
+            format!(
+                "{origin}: [record] inputs = [.. \"{name}\" ..]: `{}` has no input `{name}`; its inputs are: {}",
+                sys.name(),
+                list_names(&input_names)
+            )
+        })?;
+        let unit = input_units.get(k).cloned().unwrap_or_default();
+        add(
+            &mut signals,
+            "inputs",
+            Signal { name: name.clone(), unit, source: SignalSource::Input(k), base: None },
+        )?;
+    }
+    let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
+    for (key, &base) in &file.per_unit {
+        let Some(s) = signals.iter_mut().find(|s| &s.name == key) else {
+            return Err(format!(
+                "{origin}: [per_unit] {key} = {base}: `{key}` is not a recorded signal; the recorded signals are: {}",
+                list_names(&recorded)
+            ));
+        };
+        if !(base.is_finite() && base != 0.0) {
+            return Err(format!(
+                "{origin}: [per_unit] {key} = {base}: a base must be a finite, non-zero number"
+            ));
+        }
+        s.base = Some(base);
+    }
+
+    // Plot panels.
+    let mut plots = Vec::new();
+    if file.plots.is_empty() {
+        for (k, s) in signals.iter().enumerate() {
+            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false });
+        }
+    }
+    for (p, panel) in file.plots.iter().enumerate() {
+        let what = format!(
+            "[[plot]] #{}{}",
+            p + 1,
+            panel.title.as_ref().map(|t| format!(" \"{t}\"")).unwrap_or_default()
+        );
+        if panel.signals.is_empty() {
+            return Err(format!("{origin}: {what}: signals = []: a panel needs at least one signal"));
+        }
+        let mut idx = Vec::new();
+        for name in &panel.signals {
+            let k = signals.iter().position(|s| &s.name == name).ok_or_else(|| {
+                format!(
+                    "{origin}: {what}: signals = [.. \"{name}\" ..]: `{name}` is not a recorded signal; the recorded signals are: {}",
+                    list_names(&recorded)
+                )
+            })?;
+            if panel.per_unit && signals[k].base.is_none() {
+                return Err(format!(
+                    "{origin}: {what}: per_unit = true, but `{name}` has no base; give it one in [per_unit]"
+                ));
+            }
+            idx.push(k);
+        }
+        let title = panel.title.clone().unwrap_or_else(|| panel.signals.join(", "));
+        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
+    }
+
+    let profiles = check_profiles(&file, &origin, &*sys, overrides.t_end.is_some())?;
+    let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
+
+    let system_path = if system::is_model_path(&file.system) {
+        let p = Path::new(&file.system);
+        let p = if p.is_absolute() { p.to_path_buf() } else { source.base_dir.join(p) };
+        Some(std::fs::canonicalize(&p).unwrap_or(p))
+    } else {
+        None
+    };
+    Ok(Prepared {
+        name,
+        description: file.description.clone(),
+        system_spec: file.system.clone(),
+        system_path,
+        system: sys,
+        inputs,
+        x0,
+        settings,
+        signals,
+        plots,
+        profiles,
+        psds,
+        effective: file,
+        source,
+        overrides,
+    })
+}

@@ -1,0 +1,173 @@
+//! Time integration of a [`System`] under input [`Inputs`], with events and recording.
+//!
+//! Four methods are offered:
+//!
+//! - [`Method::Rk4`]: the classical fourth-order Runge-Kutta method with a fixed step, the method
+//!   of the thesis (default step [`DEFAULT_RK4_STEP`]). Steps lie on the grid `t_start + k h`; a grid
+//!   point within `1e-6 h` of an input breakpoint is moved onto it, and the last step is shortened
+//!   to end at `t_end` exactly. Event functions are checked at the end of every step; when one has
+//!   crossed, the crossing is located by bisection on the Hermite cubic through the step's end
+//!   points and derivatives, the step is redone up to the event time with RK4, the event is applied,
+//!   and integration continues to the next grid point, so that the grid is kept.
+//! - [`Method::Verlet`]: velocity Verlet with a fixed step, second order, one right-hand side per
+//!   step. States whose derivative is another state (`der(x[i]) = v[i]`: positions and angles) are
+//!   advanced by the Taylor step `x + h v + h^2/2 v'`; every other state by the trapezoidal rule on
+//!   an Euler predictor, whose end-point derivative is the next step's first (see [`verlet_step`]).
+//!   For a position-dependent force this is exactly Störmer-Verlet, stable while `h omega < 2` for
+//!   the fastest mode `omega` (RK4: `h omega < 2.83` at four right-hand sides a step), so on a stiff
+//!   but undamped oscillating chain it takes about three times fewer right-hand sides than RK4 per
+//!   simulated second at its stability limit. The step is capped at a fraction of the stability
+//!   bound estimated from the Jacobian at the start. Grid, breakpoints and recording are RK4's;
+//!   event crossings are located by bisection with shortened Verlet steps.
+//! - [`Method::Adaptive`]: Dormand and Prince's embedded 5(4) pair with PI step-size control, the
+//!   first-same-as-last property and Hairer's fourth-order dense output (as in `DOPRI5`). Steps end
+//!   at input breakpoints and at `t_end` exactly. Event crossings are located on the dense output by
+//!   the Illinois variant of regula falsi, and applied at the located time.
+//! - [`Method::Rodas`]: the L-stable Rosenbrock method RODAS (order 4, embedded order 3) for stiff
+//!   systems, using the model's sparse Jacobian; see `rodas.rs`. Steps, breakpoints, events
+//!   and recording follow the adaptive method's rules.
+//!
+//! On a step `[t0, t1]` the inputs are evaluated from the right at every stage except those at
+//! `t1`, which take the limit from below (see [`schedule`]); a step that ends at a jump of an
+//! input therefore never sees the value after the jump.
+//!
+//! An event `k` fires when `g_k` goes from below zero to zero or above between two step ends. It is
+//! applied at the located time `t*`, the first time (within [`Settings::event_tol`]) where `g_k` is
+//! at or above zero. Several events that have crossed at `t*` are applied in index order. An event
+//! that was just applied does not fire again until its function has been below zero once more.
+//!
+//! The recorder is called at `t_start + j * interval` for every `j` with that time not after
+//! `t_end`, and at `t_end`; states between step ends come from the dense output (adaptive) or the
+//! Hermite cubic of the step (RK4, only when the interval is not a multiple of the step).
+
+// Index loops over several state vectors at once read more clearly than zipped iterators here.
+#![allow(clippy::needless_range_loop)]
+//!
+//! Layout: [`settings`] holds what a run is asked for and what it reports; `core` the state every
+//! method shares (the system, the recorder, events, error norms); `fixed` the fixed-step driver
+//! of `rk4` and `verlet`; `dopri5` and `rodas` the adaptive methods, the latter with the sparse LU
+//! of [`sparse`]; [`schedule`] the input schedules. This folder may depend on [`crate::system`]
+//! only.
+
+mod core;
+mod dopri5;
+mod fixed;
+mod rk4;
+mod rodas;
+pub mod schedule;
+pub mod settings;
+pub mod sparse;
+mod verlet;
+
+pub use schedule::{Inputs, Schedule, Side};
+pub use settings::{
+    Adaptive, EventRecord, Method, Outcome, Progress, Recorder, Settings, Stats, StepLimiter,
+    DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP, MAX_EVENTS, VERLET_SAFETY,
+};
+
+use self::core::{state_name, Clock, Core};
+use self::fixed::{fixed, Fixed};
+use self::rk4::Rk4Work;
+use self::verlet::VerletWork;
+use crate::system::System;
+
+/// Integrates `system` from `x0` at `settings.t_start` to `settings.t_end`.
+///
+/// `inputs` must hold one schedule per input of the system. Errors say what was wrong with the
+/// settings, or at what time and in which state the solution stopped being finite.
+pub fn integrate(
+    system: &mut dyn System,
+    inputs: &Inputs,
+    x0: &[f64],
+    settings: &Settings,
+    record: &mut Recorder<'_>,
+    progress: &mut Progress<'_>,
+) -> Result<Outcome, String> {
+    settings.check()?;
+    let n_inputs = system.input_names().len();
+    if inputs.len() != n_inputs {
+        return Err(format!(
+            "`{}` has {n_inputs} inputs but {} schedules were given",
+            system.name(),
+            inputs.len()
+        ));
+    }
+    let n = system.n_states();
+    if x0.len() != n {
+        return Err(format!(
+            "`{}` has {n} states but the initial state has {} values",
+            system.name(),
+            x0.len()
+        ));
+    }
+    if let Some(k) = x0.iter().position(|v| !v.is_finite()) {
+        return Err(format!("the initial value of state `{}` is {}", state_name(system, k), x0[k]));
+    }
+    let mut u0 = vec![0.0; n_inputs];
+    inputs.eval(settings.t_start, Side::Right, &mut u0);
+    system.init_events(settings.t_start, x0, &u0);
+    let ne = system.n_events();
+    let mut core = Core {
+        sys: system,
+        inputs,
+        u: vec![0.0; n_inputs],
+        stats: Stats::default(),
+        log: Vec::new(),
+        g_prev: vec![0.0; ne],
+        g_new: vec![0.0; ne],
+        g_tmp: vec![0.0; ne],
+        fired: Vec::new(),
+        clock: Clock::new(settings.t_start, settings.t_end, settings.record_interval),
+        xr: vec![0.0; n],
+        record,
+        progress,
+        last_progress: -1.0,
+        t_start: settings.t_start,
+        t_end: settings.t_end,
+        event_tol: settings.event_tol,
+        leads: if matches!(settings.method, Method::Rk4 { .. } | Method::Verlet { .. }) {
+            Vec::new()
+        } else {
+            vec![0; n]
+        },
+    };
+    let (mut fixed_step, mut stability_bound) = (None, None);
+    let x = match &settings.method {
+        Method::Rk4 { step } => {
+            let mut w = Rk4Work { k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] };
+            fixed_step = Some(*step);
+            fixed(&mut core, x0, *step, &mut Fixed::Rk4(&mut w), None)?
+        }
+        Method::Verlet { step } => {
+            let mut w = VerletWork::new(&mut core);
+            let mut f0 = vec![0.0; n];
+            let t0 = core.t_start;
+            core.f(t0, Side::Right, x0, &mut f0);
+            w.restart(&mut core, t0, x0, &f0);
+            let bound = w.stability_bound();
+            let h = step.min(VERLET_SAFETY * bound);
+            (fixed_step, stability_bound) = (Some(h), Some(bound).filter(|b| b.is_finite()));
+            fixed(&mut core, x0, h, &mut Fixed::Verlet(&mut w), Some(f0))?
+        }
+        Method::Adaptive(a) => dopri5::dopri(&mut core, x0, a)?,
+        Method::Rodas(a) => rodas::rodas(&mut core, x0, a)?,
+    };
+    (core.progress)(1.0);
+    let mut step_limiters: Vec<StepLimiter> = core
+        .leads
+        .iter()
+        .enumerate()
+        .filter(|(_, &c)| c > 0)
+        .map(|(state, &tests)| StepLimiter { state, tests })
+        .collect();
+    step_limiters.sort_by(|a, b| b.tests.cmp(&a.tests).then(a.state.cmp(&b.state)));
+    Ok(Outcome {
+        stats: core.stats,
+        events: core.log,
+        step_limiters,
+        t: settings.t_end,
+        x,
+        fixed_step,
+        stability_bound,
+    })
+}

@@ -1,0 +1,189 @@
+//! What a run is asked for ([`Settings`], [`Method`]) and what it reports ([`Outcome`]).
+
+use crate::system::System;
+
+/// The thesis' RK4 step, in seconds.
+pub const DEFAULT_RK4_STEP: f64 = 1e-5;
+/// The default (largest) Verlet step, in seconds: below the stability limit `2/omega` of the
+/// thesis' chain (its fastest mode, an element on a sprocket wrap, about 1.3e4 rad/s).
+pub const DEFAULT_VERLET_STEP: f64 = 1e-4;
+/// Verlet takes at most this fraction of its stability bound `2/omega` as its step. The bound is
+/// that of a smooth linear chain; where chain links go slack and taut again (one-sided springs)
+/// each switch costs an energy error of order `(h omega)^2`, and on the loaded conveyor
+/// (`afc_fc_loaded`, bound 1.30e-4 s) a step of 0.77 of the bound (1e-4 s) let that error grow
+/// until the chain diverged at 19 s, while 0.7, 0.6 and 0.4 ran through (their means within 1e-3
+/// of each other, the peak tension 1.8, 1.3 and 0.6 % below the adaptive method's). 0.5 keeps a
+/// factor of 1.5 to the step that diverged.
+pub const VERLET_SAFETY: f64 = 0.5;
+/// The default precision of located event times, in seconds.
+pub const DEFAULT_EVENT_TOL: f64 = 1e-9;
+/// The most events one run may apply; more means that the model's events chatter.
+pub const MAX_EVENTS: u64 = 1_000_000;
+
+/// Settings of the adaptive Dormand-Prince method.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Adaptive {
+    /// Relative tolerance of the local error.
+    pub rtol: f64,
+    /// Absolute tolerance of the local error, in the states' units.
+    pub atol: f64,
+    /// The largest step, in seconds; infinity for none.
+    pub max_step: f64,
+    /// The first step, in seconds; `None` estimates it from the initial derivatives.
+    pub initial_step: Option<f64>,
+}
+
+impl Default for Adaptive {
+    fn default() -> Self {
+        Adaptive { rtol: 1e-6, atol: 1e-8, max_step: f64::INFINITY, initial_step: None }
+    }
+}
+
+/// An integration method with its settings.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Method {
+    /// Classical Runge-Kutta 4 with a fixed step in seconds.
+    Rk4 { step: f64 },
+    /// Velocity Verlet (second order, one right-hand side a step) with a fixed step in seconds: the
+    /// smaller of `step` and [`VERLET_SAFETY`] times the stability bound `2/omega` at the start,
+    /// where `omega^2` is bounded by the largest absolute row sum (Gershgorin) of the generated
+    /// Jacobian's position columns in the velocity rows. So a stiffer model (a larger tooth
+    /// stiffness in a sweep) takes a smaller step instead of diverging; [`Outcome::fixed_step`]
+    /// says which step was taken.
+    Verlet { step: f64 },
+    /// Dormand-Prince 5(4) with error control.
+    Adaptive(Adaptive),
+    /// The stiff Rosenbrock method RODAS 4(3) with error control ([`super::rodas`]); the settings
+    /// have the same meaning as for [`Method::Adaptive`].
+    Rodas(Adaptive),
+}
+
+impl Method {
+    /// The short name used in scenario files and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Rk4 { .. } => "rk4",
+            Method::Verlet { .. } => "verlet",
+            Method::Adaptive(_) => "adaptive",
+            Method::Rodas(_) => "rodas",
+        }
+    }
+}
+
+/// What to integrate over and how.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub method: Method,
+    pub t_start: f64,
+    pub t_end: f64,
+    /// Time between recorded samples, in seconds.
+    pub record_interval: f64,
+    /// Precision of located event times, in seconds.
+    pub event_tol: f64,
+}
+
+impl Settings {
+    pub fn new(method: Method, t_end: f64, record_interval: f64) -> Settings {
+        Settings { method, t_start: 0.0, t_end, record_interval, event_tol: DEFAULT_EVENT_TOL }
+    }
+
+    /// Checks the settings; the message says which setting is wrong and why.
+    pub fn check(&self) -> Result<(), String> {
+        let positive = |what: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{what} must be a positive number of seconds, not {v}"))
+            }
+        };
+        if !self.t_start.is_finite() {
+            return Err(format!("the start time must be finite, not {}", self.t_start));
+        }
+        if !(self.t_end.is_finite() && self.t_end > self.t_start) {
+            return Err(format!(
+                "the end time must be after the start time {} s, not {}",
+                self.t_start, self.t_end
+            ));
+        }
+        positive("the recording interval", self.record_interval)?;
+        positive("the event time tolerance", self.event_tol)?;
+        match &self.method {
+            Method::Rk4 { step } => positive("the RK4 step", *step)?,
+            Method::Verlet { step } => positive("the Verlet step", *step)?,
+            Method::Adaptive(a) | Method::Rodas(a) => {
+                if !(a.rtol.is_finite() && a.rtol > 0.0) {
+                    return Err(format!("rtol must be a positive number, not {}", a.rtol));
+                }
+                if !(a.atol.is_finite() && a.atol >= 0.0) {
+                    return Err(format!("atol must be zero or a positive number, not {}", a.atol));
+                }
+                if a.max_step.is_nan() || a.max_step <= 0.0 {
+                    return Err(format!("max_step must be a positive number of seconds, not {}", a.max_step));
+                }
+                if let Some(h) = a.initial_step {
+                    positive("the initial step", h)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Work counters of a run.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Right-hand side evaluations.
+    pub rhs_evals: u64,
+    /// Steps whose result was kept.
+    pub steps: u64,
+    /// Steps thrown away: for the adaptive method those that failed the error test, for RK4 those
+    /// redone up to an event inside them.
+    pub rejected: u64,
+    /// Events applied.
+    pub events: u64,
+    /// Jacobian evaluations (the stiff method only).
+    pub jac_evals: u64,
+    /// LU factorisations of the iteration matrix (the stiff method only).
+    pub lu_factorisations: u64,
+}
+
+/// One applied event.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EventRecord {
+    pub time: f64,
+    pub index: usize,
+    /// What the system said changed, or `event K` when it said nothing.
+    pub description: String,
+}
+
+/// The end of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    pub stats: Stats,
+    pub events: Vec<EventRecord>,
+    /// The states that limited the step (adaptive and stiff methods): for each state, how many of
+    /// the run's error tests it led, i.e. had the largest weighted error; the states that led at
+    /// least one test, most first (ties by state index). Empty for RK4 and Verlet, which have no error test.
+    pub step_limiters: Vec<StepLimiter>,
+    /// The final time (`t_end`) and state.
+    pub t: f64,
+    pub x: Vec<f64>,
+    /// The step the fixed-step methods took (Verlet's may be below the one asked for, see
+    /// [`Method::Verlet`]); `None` for the adaptive and stiff methods.
+    pub fixed_step: Option<f64>,
+    /// Verlet's stability bound `2/omega` at the start, from the Jacobian (see [`Method::Verlet`]).
+    pub stability_bound: Option<f64>,
+}
+
+/// A state that led error tests: the one whose weighted local error `e / (atol + rtol |x|)` was the
+/// largest of all states in `tests` of the run's error tests (accepted and rejected steps).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StepLimiter {
+    pub state: usize,
+    pub tests: u64,
+}
+
+/// Called with the system, the time, the state and the inputs at every recording time.
+pub type Recorder<'a> = dyn FnMut(&dyn System, f64, &[f64], &[f64]) + 'a;
+/// Called with the fraction of the time span done, from 0 to 1.
+pub type Progress<'a> = dyn FnMut(f64) + 'a;

@@ -1,0 +1,146 @@
+//! The adapter of a model file loaded at run time (`codegen`'s interpreter).
+
+use std::path::{Path, PathBuf};
+
+use codegen::interp::{Interpreted, ParamValues};
+
+use super::interface::{ParamDesc, System};
+use super::states::expand_states;
+
+/// A model file loaded at run time and evaluated by `codegen`'s interpreter.
+pub struct Loaded {
+    model: Interpreted,
+    params: ParamValues,
+    /// The model file, as given.
+    path: PathBuf,
+}
+
+impl Loaded {
+    /// Loads, checks and lowers the model file at `path`; on failure, the rendered diagnostics.
+    pub fn open(path: &Path) -> Result<Loaded, String> {
+        let c = codegen::compile_file(path)?;
+        let model = Interpreted::new(c.model).map_err(|e| format!("{}: {e}", path.display()))?;
+        let params = model.default_params();
+        Ok(Loaded { model, params, path: path.to_path_buf() })
+    }
+
+    /// The model file this system was loaded from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The interpreter and the current parameter values.
+    pub fn parts(&self) -> (&Interpreted, &ParamValues) {
+        (&self.model, &self.params)
+    }
+
+    fn state_layout(&self) -> (Vec<String>, Vec<String>) {
+        let (offsets, n) = self.model.layout(&self.params);
+        let m = &self.model.model;
+        let names: Vec<(String, String)> =
+            m.states.iter().map(|s| (s.name.clone(), s.unit.clone())).collect();
+        let sizes: Vec<Option<usize>> =
+            m.states.iter().map(|s| s.size.map(|p| m.size_of(&self.params.scalars, p))).collect();
+        expand_states(&names, &sizes, &offsets, n)
+    }
+}
+
+impl System for Loaded {
+    fn name(&self) -> &str {
+        &self.model.model.name
+    }
+    fn n_states(&self) -> usize {
+        self.model.n_states(&self.params)
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.state_layout().0
+    }
+    fn state_units(&self) -> Vec<String> {
+        self.state_layout().1
+    }
+    fn input_names(&self) -> Vec<String> {
+        self.model.model.inputs.iter().map(|i| i.name.clone()).collect()
+    }
+    fn input_units(&self) -> Vec<String> {
+        self.model.model.inputs.iter().map(|i| i.unit.clone()).collect()
+    }
+    fn input_defaults(&self) -> Vec<f64> {
+        self.model.model.inputs.iter().map(|i| i.default).collect()
+    }
+    fn output_names(&self) -> Vec<String> {
+        self.model.model.outputs.iter().map(|o| o.name.clone()).collect()
+    }
+    fn output_units(&self) -> Vec<String> {
+        self.model.model.outputs.iter().map(|o| o.unit.clone()).collect()
+    }
+    fn params(&self) -> Vec<ParamDesc> {
+        let ps = &self.model.model.params;
+        ps.iter()
+            .map(|p| ParamDesc {
+                name: p.name.clone(),
+                unit: p.unit.clone(),
+                default: p.default,
+                size: p.size.and_then(|s| ps.get(s as usize)).map(|s| s.name.clone()),
+                is_size: p.is_size,
+            })
+            .chain(self.model.model.discretes.iter().filter(|d| !d.hidden).map(|d| ParamDesc {
+                name: d.name.clone(),
+                unit: d.unit.clone(),
+                default: d.init,
+                size: None,
+                is_size: false,
+            }))
+            .collect()
+    }
+    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
+        self.model.set_param(&mut self.params, name, index, value)
+    }
+    fn validate(&self) -> Result<(), String> {
+        self.model.validate(&self.params)
+    }
+    fn initial_state(&self, x: &mut [f64]) {
+        self.model.initial_state(&self.params, x)
+    }
+    fn rhs(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.model.rhs(t, x, u, &self.params, dx)
+    }
+    fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
+        self.model.jacobian_pattern(&self.params)
+    }
+    fn jacobian(&self, t: f64, x: &[f64], u: &[f64], values: &mut [f64]) {
+        self.model.jacobian(t, x, u, &self.params, values)
+    }
+    fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
+        self.model.outputs(t, x, u, &self.params, y)
+    }
+    fn array_output_names(&self) -> Vec<String> {
+        self.model.model.array_outputs.iter().map(|o| o.name.clone()).collect()
+    }
+    fn array_output_units(&self) -> Vec<String> {
+        self.model.model.array_outputs.iter().map(|o| o.unit.clone()).collect()
+    }
+    fn array_output_sizes(&self) -> Vec<usize> {
+        (0..self.model.model.array_outputs.len())
+            .map(|k| self.model.array_output_len(k, &self.params))
+            .collect()
+    }
+    fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
+        self.model.array_output(k, t, x, u, &self.params, y)
+    }
+    fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
+        self.model.init_events(t, x, u, &mut self.params)
+    }
+    fn get_param(&self, name: &str, index: Option<usize>) -> Option<f64> {
+        self.model.get_param(&self.params, name, index)
+    }
+    fn n_events(&self) -> usize {
+        self.model.n_events()
+    }
+    fn event_values(&self, t: f64, x: &[f64], u: &[f64], g: &mut [f64]) {
+        self.model.event_values(t, x, u, &self.params, g)
+    }
+    fn apply_event(&mut self, k: usize, t: f64, x: &[f64], u: &[f64]) -> String {
+        self.model.apply_event(k, t, x, u, &mut self.params);
+        self.model.events().get(k).map(|e| e.to_string()).unwrap_or_default()
+    }
+}

@@ -1,0 +1,53 @@
+//! The simulator's view of a model: states, inputs, outputs and the right-hand side, whether the
+//! model was compiled in (`generated`) or loaded at run time (`codegen`'s interpreter).
+//!
+//! Discrete logic (events on conditions, latched trips, timers) is part of this interface: an
+//! event `k` fires when its event function `g_k` crosses from negative to zero or above, and
+//! applying it changes the model's discrete variables, which live inside the `System` object.
+//!
+//! Two adapters implement [`System`]: [`Compiled`] wraps a model that `generated` compiled in at
+//! build time, and [`Loaded`] wraps a model file loaded at run time through the interpreter.
+//! [`open`] picks one of them from a system name or a model file path.
+//!
+//! [`assign`] parses the `NAME=VALUE` and `x[3]=VALUE` assignments of the command line and the
+//! `"x[3]"` keys of scenario files, with one set of rules for every command. This folder is the
+//! bottom of the simulator: it depends on `generated` and `codegen` only.
+
+use std::path::Path;
+
+pub mod assign;
+mod compiled;
+mod interface;
+mod loaded;
+mod states;
+
+pub use assign::parse_key;
+pub use compiled::Compiled;
+pub use interface::{ParamDesc, System};
+pub use loaded::Loaded;
+
+/// True when `system` names a model file rather than a compiled model.
+pub fn is_model_path(system: &str) -> bool {
+    system.ends_with(".model") || system.contains('/') || system.contains('\\')
+}
+
+/// Opens a system: a model file (a name ending in `.model` or containing `/`, relative paths taken
+/// from `base_dir`) is loaded at run time through the interpreter; any other name is looked up among
+/// the models compiled in at build time.
+pub fn open(system: &str, base_dir: &Path) -> Result<Box<dyn System>, String> {
+    if is_model_path(system) {
+        let path = Path::new(system);
+        let path = if path.is_absolute() { path.to_path_buf() } else { base_dir.join(path) };
+        if !path.is_file() {
+            return Err(format!("the model file `{}` does not exist", path.display()));
+        }
+        return Ok(Box::new(Loaded::open(&path)?));
+    }
+    match Compiled::by_name(system) {
+        Some(c) => Ok(Box::new(c)),
+        None => Err(format!(
+            "there is no compiled model named `{system}`; the compiled models are: {} (or give a path to a .model file)",
+            generated::NAMES.join(", ")
+        )),
+    }
+}
