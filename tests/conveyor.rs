@@ -1,10 +1,10 @@
-//! The chain with sprocket teeth (`models/chain_sprocket.model`, MODEL.md §6-8) and the coupled
+//! The chain with sprocket teeth (`models/chain_sprocket.model`, docs/physics.md §6-8) and the coupled
 //! conveyor with fluid coupling drives (`models/afc_fluid_coupling.model`) on a reduced chain of
 //! N_RED elements (set through the parameter `n`), each checked against results computed here from the
 //! state and the thesis' data, not read from the model files: the static pretension, the balance of
 //! gravity at rest, the tooth forces and the sprocket torque T_sp = (PCD/2)*sum(F_t)/eta_sp, the split
 //! of the MG sprocket torque between the two MG drives, the Jacobian against finite differences, and
-//! the shearer loading, MG discharge, loading momentum, jam mass and blockage of MODEL.md §8-9
+//! the shearer loading, MG discharge, loading momentum, jam mass and blockage of docs/physics.md §8-9
 //! (each against a closed form or a hand derivation written out in the test).
 
 mod common;
@@ -14,7 +14,7 @@ use common::*;
 use generated::Model;
 
 const N_RED: usize = 40;
-// Data of MODEL.md §6-8, written out again so that the checks do not read the model files.
+// Data of docs/physics.md §6-8, written out again so that the checks do not read the model files.
 const M: f64 = 55.6;
 const C: f64 = 350.0;
 const V_EPS: f64 = 1e-3;
@@ -432,7 +432,7 @@ fn chain_power_balance() {
 }
 
 /// The shearing pass's loading rate eta_l*rho_c*H_cut*w_web*v_sh and the flitting pass's
-/// rho_c*w_web*|v_sh|*(H_flit + (1 - eta_l)*H_cut) (MODEL.md §9, thesis Eqs. 5.12-5.16).
+/// rho_c*w_web*|v_sh|*(H_flit + (1 - eta_l)*H_cut) (docs/physics.md §9, thesis Eqs. 5.12-5.16).
 fn shearing_rate(v_sh: f64) -> f64 {
     if v_sh >= 0.0 {
         ETA_L * RHO_C * H_CUT * W_WEB * v_sh
@@ -554,7 +554,7 @@ fn discharge_keeps_the_carry_back_fraction() {
     }
 }
 
-/// Loading momentum (MODEL.md §8, thesis §5.4.2), derived by hand: material loaded at the rate r with
+/// Loading momentum (docs/physics.md §8, thesis §5.4.2), derived by hand: material loaded at the rate r with
 /// the velocity v_0 onto an element moving at v_i must be accelerated to v_i, which takes the force
 /// r*(v_i - v_0) from the element: its acceleration changes by -r*(v_i - v_0)/M_i when the loading is
 /// switched on, nothing else changes. Shearing: r_sh with v_0 = v_sh; flitting: the flitting cut with
@@ -639,7 +639,7 @@ fn loading_momentum_matches_the_hand_derivation() {
     }
 }
 
-/// The jam mass (MODEL.md §8/§10, thesis §5.4.6): M_jam is added to each element with jam[i] = 1 as
+/// The jam mass (docs/physics.md §8/§10, thesis §5.4.6): M_jam is added to each element with jam[i] = 1 as
 /// moving mass, in its inertia, its gravity and its friction (at the coal coefficient on the top
 /// race). On the coupled conveyor through `afc`'s System interface, at a state with the chain moving
 /// and away from the teeth, every jammed element's acceleration is, by hand,
@@ -783,7 +783,7 @@ fn prefill_follows_the_shearer_position() {
     assert!(close(outputs(m.as_ref(), 0.0, &x, &u)("M_load"), total, 1e-12, 0.0));
 }
 
-/// Snaking (MODEL.md §8, thesis Eq. 5.32), off by default: with snake = 0 nothing changes; with
+/// Snaking (docs/physics.md §8, thesis Eq. 5.32), off by default: with snake = 0 nothing changes; with
 /// snake = 1 every flight bar (elements 1, 5, 9, ...) inside the snake [X_sh + d_snk, X_sh + d_snk +
 /// L_snk) gets mu_c*theta_p*T_low opposing its motion, T_low = T[i-1] the tension on its TG side
 /// (computed here from the state), and no other element changes.

@@ -2,8 +2,8 @@
 //! (`models/afc_fc_2p2.model`) on a reduced chain of N_RED elements (`chain.n`), each checked against a
 //! result computed here from the state and the thesis' data, not read from the model files: the
 //! static pretension k*delta = F_pre at rest, the split of the sprocket torques between the drives
-//! through the hand-derived CST mass matrix (MODEL.md §5) and the fluid coupling drive's output-shaft
-//! inertia (MODEL.md §4, §6), the count of motors in the total input power, and a short start-up in
+//! through the hand-derived CST mass matrix (docs/physics.md §5) and the fluid coupling drive's output-shaft
+//! inertia (docs/physics.md §4, §6), the count of motors in the total input power, and a short start-up in
 //! which the PI controllers bring the sprockets to their reference.
 
 mod common;
@@ -16,7 +16,7 @@ use common::*;
 use generated::Model;
 
 const N_RED: usize = 40;
-// Data of MODEL.md §5-8, written out again so that the checks do not read the model files.
+// Data of docs/physics.md §5-8, written out again so that the checks do not read the model files.
 const M_EL: f64 = 55.6;
 // CST (Table 6.2) and sprocket.
 const J_MOTOR: f64 = 37.10;
@@ -54,7 +54,7 @@ fn free_chain(xe: &[f64]) -> Vec<f64> {
     x
 }
 
-/// The CST mass matrix of MODEL.md §5 (hand-derived entries, motor rotor on the input shaft) for a
+/// The CST mass matrix of docs/physics.md §5 (hand-derived entries, motor rotor on the input shaft) for a
 /// drive carrying `share` of the sprocket on its output, and its inverse applied to the generalized
 /// forces of a load torque T on the output: q_o = (q_1/N_12 - 3 q_r)/4, so the virtual work
 /// -T*delta(q_o) gives Q_1 = -T/(4 N_12) = -T/30 and Q_r = 3T/4. Returns (dw_1/dt, dw_r/dt).
@@ -110,7 +110,7 @@ fn cst_conveyor_at_rest_keeps_its_pretension() {
 
 /// The torque split of the CST conveyor: between a state where the chain is clear of the teeth and one
 /// where it is engaged (drive states equal), each drive's accelerations change by the response of the
-/// hand-derived CST mass matrix (MODEL.md §5) to its share of the sprocket torque: the representative
+/// hand-derived CST mass matrix (docs/physics.md §5) to its share of the sprocket torque: the representative
 /// MG drive to T_sp_MG/2 with half the sprocket inertia, the TG drive to T_sp_TG with all of it, where
 /// T_sp = (PCD/2)*sum(F_t)/eta_sp with the tooth forces computed here.
 #[test]

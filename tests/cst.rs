@@ -1,7 +1,7 @@
-//! Physics of the CST drive (MODEL.md §2, §5, §6, §10) on the compiled models `cst_clutch`,
+//! Physics of the CST drive (docs/physics.md §2, §5, §6, §10) on the compiled models `cst_clutch`,
 //! `cst_controller`, `cst_drive` and `cst_bench`: short runs with a fixed-step RK4 and event location
 //! by bisection (the scheme of docs/language.md §12), each checked against a result that does not come
-//! from the model files: the hand-derived mass matrix of MODEL.md §5 and the planetary gear statics
+//! from the model files: the hand-derived mass matrix of docs/physics.md §5 and the planetary gear statics
 //! (ring held: output at w_1/30, ring torque 3/4 of the output torque), a power balance, the
 //! behaviours the thesis describes for the decoupled CST drive (§7.2, Figs. 7.5, 7.7, 7.9), Algorithm 1
 //! and the latched, shared safety switch.
@@ -17,7 +17,7 @@ mod common;
 use common::*;
 use generated::Model;
 
-// Data of MODEL.md / the thesis, written out again here so that the checks do not read the model files.
+// Data of docs/physics.md / the thesis, written out again here so that the checks do not read the model files.
 const T_FL: f64 = 5122.0; // motor full-load torque, N m
 const W_FL: f64 = 156.0; // full-load speed, rad/s
 const I_FL: f64 = 162.3; // full-load current, A (Table C.2)
@@ -40,7 +40,7 @@ fn j_chain() -> f64 {
     183.0 * (2.0 * 263.0 + 2.0 * 1.02) * (0.648f64 / 2.0).powi(2) / 3.0
 }
 
-/// MODEL.md §5's hand-derived mass matrix in (w_1, w_r), with the motor rotor on the input shaft and
+/// docs/physics.md §5's hand-derived mass matrix in (w_1, w_r), with the motor rotor on the input shaft and
 /// J_5' = J_5 + the inertia rigid with the output.
 fn mass_matrix(j_on_output: f64) -> [[f64; 2]; 2] {
     let [j1, j2, j3, j4, j5] = J;
@@ -241,7 +241,7 @@ fn run_load(load: impl Fn(f64) -> f64, t_span: f64) -> (Trace, Vec<Fired>, usize
     (trace, log, trip)
 }
 
-/// Independent result: MODEL.md §5's hand-derived mass matrix (radii 1 : 1 : 3 : 2) with the motor rotor
+/// Independent result: docs/physics.md §5's hand-derived mass matrix (radii 1 : 1 : 3 : 2) with the motor rotor
 /// counted once and the sprocket share (and the bench's chain share) on the output, and the generalized
 /// forces Q_1 = T_e - T_o/30 - b_c w_1, Q_r = 3/4 T_o - T_clutch. With the motor unexcited (fluxes
 /// zero, T_e = 0), a clutch slipping at its capacity and a known load, M * der(w) must equal Q.
@@ -306,7 +306,7 @@ fn mass_matrix_and_generalized_forces_are_model_md() {
     }
 }
 
-/// Independent result: the power balance of the drive's mechanics with MODEL.md's mass matrix. At
+/// Independent result: the power balance of the drive's mechanics with docs/physics.md's mass matrix. At
 /// random states and inputs the air-gap power T_e*w_1 goes into the kinetic energy w.M.der(w), the CST
 /// loss b_c*w_1^2, the clutch T_clutch*w_r and the load T_sp*w_s.
 #[test]
@@ -350,7 +350,7 @@ fn bench_mechanical_power_balances() {
     }
 }
 
-/// Independent result: the statics of the planetary with the ring held (MODEL.md §5): the output turns
+/// Independent result: the statics of the planetary with the ring held (docs/physics.md §5): the output turns
 /// at w_1/30, the ring carries 3/4 of the output torque and the motor T_o/30 plus the CST loss. The
 /// controller is held in saturation (reference 5.6 rad/s, above the speed the motor can give the
 /// output but within dw_crit of it, and the integrator started beyond u_max/Ki), so the clutch capacity

@@ -1,4 +1,4 @@
-//! Physics of the fluid coupling drive (MODEL.md §1, §3, §4, §6, §10) on the compiled models
+//! Physics of the fluid coupling drive (docs/physics.md §1, §3, §4, §6, §10) on the compiled models
 //! `fluid_coupling`, `fc_drive`, `fc_bench` and `torque_limiter`: short runs with a fixed-step RK4 (the
 //! thesis' integrator, §7.6), each checked against a result that does not come from the model files:
 //! the points of Table C.4 and the scaling law of §3, the steady state of a drive at no load, the
@@ -10,7 +10,7 @@ mod common;
 use common::*;
 use generated::Model;
 
-// Data of MODEL.md / the thesis, written out again here so that the checks do not read the model files.
+// Data of docs/physics.md / the thesis, written out again here so that the checks do not read the model files.
 const W_D: f64 = 155.6; // design impeller speed, rad/s (§3)
 const N: f64 = 30.14; // gearbox ratio (§4)
 const ETA_GB: f64 = 0.95;
@@ -38,7 +38,7 @@ fn settled_bench(m: &dyn Model, t_end: f64) -> Vec<f64> {
     x
 }
 
-/// Independent result: Table C.4 and the law T_fc = (f/f_d) T_d(s) (w_i/w_d)^2 of MODEL.md §3, with
+/// Independent result: Table C.4 and the law T_fc = (f/f_d) T_d(s) (w_i/w_d)^2 of docs/physics.md §3, with
 /// -T_fc on the impeller and +T_fc on the turbine (action and reaction).
 #[test]
 fn fluid_coupling_torque_is_table_c4_scaled_by_fill_and_speed_squared() {
@@ -155,7 +155,7 @@ fn pull_out_torque() -> f64 {
 fn ramp_passes_the_coupling_maximum_and_the_motor_torque_falls_after_it() {
     let m = model("fc_bench");
     let mut x = settled_bench(m.as_ref(), 3.0);
-    let rate = 0.25 * T_PU; // 0.25 p.u./s (MODEL.md §10 [A])
+    let rate = 0.25 * T_PU; // 0.25 p.u./s (docs/physics.md §10 [A])
     let u = |t: f64| inputs(m.as_ref(), &[("fill", 1.0), ("T_load", rate * t)]);
     let dt = 1e-4;
     let (mut fc_max, mut fc_max_slip, mut fc_max_curve, mut fc_max_t) = (f64::MIN, 0.0, 0.0, 0.0);
@@ -205,7 +205,7 @@ fn ramp_passes_the_coupling_maximum_and_the_motor_torque_falls_after_it() {
     assert!(w_m_min > 0.9 * W_SYNC, "the motor slowed to {w_m_min}");
 }
 
-/// The inertias on the bench's two shafts, computed here from the thesis' data (MODEL.md §3, §4, §6,
+/// The inertias on the bench's two shafts, computed here from the thesis' data (docs/physics.md §3, §4, §6,
 /// and the chain share of fc_bench: 1/3 of 183 kg/m over 2*263 + 2*1.02 m at PCD/2), and the gearbox
 /// loss coefficient of eq. 4.25.
 fn bench_inertias() -> (f64, f64, f64) {

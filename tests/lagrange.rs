@@ -1,5 +1,5 @@
 //! Lagrange's equations as the compiler derives them, checked against the hand derivations of
-//! MODEL.md §4 (gearbox: `J_e dw_1/dt + b_e w_1 = T_1 - T_n/N`, eq. 4.25) and §5 (CST: the 2x2 mass
+//! docs/physics.md §4 (gearbox: `J_e dw_1/dt + b_e w_1 = T_1 - T_n/N`, eq. 4.25) and §5 (CST: the 2x2 mass
 //! matrix `M_11`, `M_22`, `M_12` and the generalized forces of the virtual work
 //! `T_in dq_1 - T_clutch dq_r - T_o dq_o`), at random parameter values, and the energy balance
 //! `dE/dt = Q . q' - 2 D` of every Lagrangian model at random states.
@@ -105,7 +105,7 @@ fn cst_mass_matrix_and_forces_match_the_hand_derivation() {
         let j_5p = g("J_5") + g("J_sp");
         let (n12, rs, rp, rr) = (g("N_12"), g("r_s"), g("r_p"), g("r_r"));
         // Hand derivation for general radii: w_2 = w_1/N_12, w_o = (r_s w_2 - r_r w_r)/(r_s + r_r),
-        // w_p = (r_s w_2 + r_r w_r)/(2 r_p). MODEL.md's entries are the case r_s : r_p : r_r = 1 : 1 : 3.
+        // w_p = (r_s w_2 + r_r w_r)/(2 r_p). docs/physics.md's entries are the case r_s : r_p : r_r = 1 : 1 : 3.
         let a_o = rs / (n12 * (rs + rr));
         let b_o = -rr / (rs + rr);
         let a_p = rs / (n12 * 2.0 * rp);
@@ -130,7 +130,7 @@ fn cst_mass_matrix_and_forces_match_the_hand_derivation() {
 
 #[test]
 fn cst_mass_matrix_at_the_thesis_radii_is_model_md() {
-    // MODEL.md §5 with r_s : r_p : r_r = 1 : 1 : 3, at random inertias.
+    // docs/physics.md §5 with r_s : r_p : r_r = 1 : 1 : 3, at random inertias.
     let m = interpret(&models_dir().join("cst.model"));
     let info = m.model.lagrange.clone().expect("Lagrangian");
     let mut rng = Rng::new(5);
@@ -147,7 +147,7 @@ fn cst_mass_matrix_at_the_thesis_radii_is_model_md() {
         let m12 = (3.0 * g("J_3") / 4.0 - 3.0 * j5p / 16.0) / n12;
         let got: Vec<f64> = info.mass.iter().map(|&e| eval_at(&m, e, &p, &[0.0; 4], &[0.0; 3])).collect();
         for (k, want) in [m11, m12, m12, m22].iter().enumerate() {
-            assert!(close(got[k], *want, 1e-12, 0.0), "M entry {k}: derived {} MODEL.md {}", got[k], want);
+            assert!(close(got[k], *want, 1e-12, 0.0), "M entry {k}: derived {} docs/physics.md {}", got[k], want);
         }
     }
 }

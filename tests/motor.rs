@@ -1,4 +1,4 @@
-//! The per-unit induction motor (MODEL.md §2) held at a fixed rotor speed and integrated to steady
+//! The per-unit induction motor (docs/physics.md §2) held at a fixed rotor speed and integrated to steady
 //! state reproduces the steady-state equivalent circuit (stator branch, magnetising branch, rotor
 //! branch R_r/s) for torque, RMS stator current and input power to 1e-4 relative. The circuit is
 //! computed here independently with complex arithmetic from the ohm values of Table 6.2.
@@ -85,7 +85,7 @@ fn settled_motor_reproduces_the_equivalent_circuit() {
 
 #[test]
 fn locked_rotor_is_near_the_datasheet() {
-    // Tables C.2/C.3: locked rotor 5203 N m and 1111 A. MODEL.md says the ohm values give figures
+    // Tables C.2/C.3: locked rotor 5203 N m and 1111 A. docs/physics.md §2 records that the ohm values give figures
     // close to these; "close" is taken as 10 %.
     let (t, i, _) = equivalent_circuit(1.0);
     assert!(close(t, 5203.0, 0.1, 0.0), "locked-rotor torque {t}");

@@ -1,4 +1,4 @@
-//! The built-in decoupled-drive scenarios (MODEL.md §10, thesis §7.2) run end to end through
+//! The built-in decoupled-drive scenarios (docs/physics.md §10, thesis §7.2) run end to end through
 //! `afc::run`, each checked against what the thesis describes and against independent figures. The
 //! runs use the adaptive integrator (the fixed-step RK4 the files name is benchmarked in
 //! `benches/drives.rs`, where the two agree to 1e-7 on the peak torque), so the suite stays fast.
@@ -131,7 +131,7 @@ fn cst_small_step_recovers_without_a_trip() {
 }
 
 /// The large step saturates the clutch, the speed error passes 1 rad/s, the safety switch trips and
-/// releases the ring, and the motor goes back to its no-load torque (MODEL.md §5).
+/// releases the ring, and the motor goes back to its no-load torque (docs/physics.md §5).
 #[test]
 fn cst_large_step_trips_and_unloads_the_motor() {
     let r = run("cst_bench_large_step");

@@ -1,4 +1,4 @@
-//! `afc identify`: the friction coefficients of MODEL.md §8 from the AFC tests of thesis Appendix B.
+//! `afc identify`: the friction coefficients of docs/physics.md §8 from the AFC tests of thesis Appendix B.
 //!
 //! Method (Appendix B.2, reconstructed as a power balance; the equations are garbled in the text
 //! but their structure and the tables survive). For every recorded test state the power the motors

@@ -2,7 +2,7 @@
 //! (thesis §7.4.1, Table 7.2), against the analytic frequencies of the discrete ring and the
 //! continuous-string estimate.
 //!
-//! Method. The model (by default the compiled `chain`, MODEL.md §7) is linearised at its initial
+//! Method. The model (by default the compiled `chain`, docs/physics.md §7) is linearised at its initial
 //! state: pretensioned, at rest, every spacing stretched by `delta` so that every link is in tension.
 //! The generated Jacobian is exact (symbolic), and its block `d der(v_i)/d x_j` is `-M^-1 K` for
 //! the chain: `K` the stiffness matrix of the links in tension, `M` the element masses
@@ -30,7 +30,7 @@ use crate::system::{open, System};
 pub const THESIS_TABLE_7_2_HZ: [f64; 10] = [2.8, 5.6, 8.4, 11.3, 14.0, 16.8, 19.6, 22.3, 25.1, 27.9];
 /// Table 7.2 of the thesis: the polygon frequency, Hz.
 pub const THESIS_POLYGON_HZ: f64 = 5.4;
-/// The loop length of MODEL.md §7: `2 L_afc + 2 L_w` = 2*263 + 2*1.02 m (Table 6.3).
+/// The loop length of docs/physics.md §7: `2 L_afc + 2 L_w` = 2*263 + 2*1.02 m (Table 6.3).
 pub const THESIS_LOOP_LENGTH_M: f64 = 528.04;
 
 /// What to analyse.

@@ -183,7 +183,7 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
         "locked_rotor": locked.map(|p| serde_json::json!({"torque_N_m": p.torque_ec, "current_A": p.current_ec})),
         "pull_out": pull_out.map(|p| serde_json::json!({"torque_N_m": p.torque_ec, "speed_rpm": p.speed * rpm})),
         "datasheet": {
-            "note": "Tables C.2 and C.3 of the thesis; MODEL.md says the Table 6.2 ohm values do not reproduce the full-load slip",
+            "note": "Tables C.2 and C.3 of the thesis; docs/physics.md §2 records that the Table 6.2 ohm values do not reproduce the full-load slip",
             "locked_rotor_torque_N_m": 5203.0, "locked_rotor_current_A": 1111.0,
             "pull_out_torque_N_m": 14187.0, "pull_out_speed_rpm": 1455.0,
             "full_load_torque_N_m": 5122.0, "full_load_speed_rpm": 1491.0, "full_load_current_A": 162.3

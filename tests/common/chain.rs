@@ -1,4 +1,4 @@
-//! The thesis' chain data (MODEL.md §7-8) and a hand computation of the sprocket tooth forces, shared
+//! The thesis' chain data (docs/physics.md §7-8) and a hand computation of the sprocket tooth forces, shared
 //! by the conveyor tests (tests/conveyor.rs, tests/conveyor_cst.rs) as the independent side of their
 //! checks against the generated models.
 
@@ -27,7 +27,7 @@ pub fn l_chain() -> f64 {
     2.0 * L_AFC + 2.0 * l_w()
 }
 
-/// Tooth forces on each element, computed from the state: (MG, TG), MODEL.md §8.
+/// Tooth forces on each element, computed from the state: (MG, TG), docs/physics.md §8.
 pub fn tooth_forces(
     x: &[f64],
     v: &[f64],
