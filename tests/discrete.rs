@@ -22,22 +22,14 @@ use generated::Model;
 
 const FIXTURES: [&str; 2] = ["discrete_demo", "trip_system"];
 
-fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
-    // Paths in the generated code are as the compiler was given them: relative to the workspace.
-    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR")).expect("workspace");
-    f()
-}
-
 fn fixture_path(name: &str) -> std::path::PathBuf {
-    std::path::Path::new("codegen/tests/fixtures").join(format!("{name}.model"))
+    workspace_path("codegen/tests/fixtures").join(format!("{name}.model"))
 }
 
 fn interpreted(name: &str) -> Interpreted {
-    in_workspace(|| {
-        let c = codegen::compile_file(&fixture_path(name))
-            .unwrap_or_else(|e| panic!("{name} does not compile:\n{e}"));
-        Interpreted::new(c.model).expect("structure")
-    })
+    let c = codegen::compile_file(&fixture_path(name))
+        .unwrap_or_else(|e| panic!("{name} does not compile:\n{e}"));
+    Interpreted::new(c.model).expect("structure")
 }
 
 fn generated_fixture(name: &str) -> Box<dyn Model> {
@@ -413,39 +405,35 @@ fn jacobian_treats_discretes_as_constants() {
 
 #[test]
 fn every_fixture_compiles() {
-    in_workspace(|| {
-        for entry in std::fs::read_dir("codegen/tests/fixtures").expect("fixtures") {
-            let path = entry.expect("entry").path();
-            if path.extension().is_some_and(|e| e == "model") {
-                let c = codegen::compile_file(&path)
-                    .unwrap_or_else(|e| panic!("{} does not compile:\n{e}", path.display()));
-                codegen::emit(&c).unwrap_or_else(|e| panic!("{} does not emit:\n{e}", path.display()));
-            }
+    for entry in std::fs::read_dir(workspace_path("codegen/tests/fixtures")).expect("fixtures") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "model") {
+            let c = codegen::compile_file(&path)
+                .unwrap_or_else(|e| panic!("{} does not compile:\n{e}", path.display()));
+            codegen::emit(&c).unwrap_or_else(|e| panic!("{} does not emit:\n{e}", path.display()));
         }
-    });
+    }
 }
 
 #[test]
 fn the_language_guide_shows_the_fixtures() {
-    in_workspace(|| {
-        let guide = std::fs::read_to_string("docs/language.md").expect("docs/language.md");
-        for name in ["discrete_demo", "cst_controller"] {
-            let text = std::fs::read_to_string(fixture_path(name)).expect("fixture");
-            let model = &text[text.find("model ").expect("a model")..];
-            assert!(guide.contains(model), "docs/language.md does not show {name}.model as it is");
-        }
-        let c = codegen::compile_file(&fixture_path("discrete_demo")).expect("compiles");
-        let shown = codegen::show::show(&c.model);
-        let events = &shown[shown.find("events (").expect("events")..];
-        assert!(
-            guide.contains(events.trim_end()),
-            "docs/language.md does not show the events of discrete_demo as `show` prints them:\n{events}"
-        );
-        let discretes = &shown
-            [shown.find("discretes:").expect("discretes")..shown.find("\n\nequations").expect("equations")];
-        assert!(
-            guide.contains(discretes),
-            "docs/language.md does not show the discretes of discrete_demo:\n{discretes}"
-        );
-    });
+    let guide = std::fs::read_to_string(workspace_path("docs/language.md")).expect("docs/language.md");
+    for name in ["discrete_demo", "cst_controller"] {
+        let text = std::fs::read_to_string(fixture_path(name)).expect("fixture");
+        let model = &text[text.find("model ").expect("a model")..];
+        assert!(guide.contains(model), "docs/language.md does not show {name}.model as it is");
+    }
+    let c = codegen::compile_file(&fixture_path("discrete_demo")).expect("compiles");
+    let shown = workspace_relative(&codegen::show::show(&c.model));
+    let events = &shown[shown.find("events (").expect("events")..];
+    assert!(
+        guide.contains(events.trim_end()),
+        "docs/language.md does not show the events of discrete_demo as `show` prints them:\n{events}"
+    );
+    let discretes = &shown
+        [shown.find("discretes:").expect("discretes")..shown.find("\n\nequations").expect("equations")];
+    assert!(
+        guide.contains(discretes),
+        "docs/language.md does not show the discretes of discrete_demo:\n{discretes}"
+    );
 }

@@ -4,9 +4,10 @@
 //! The language part runs the fixture `codegen/tests/fixtures/profile_demo.model` (a closed chain
 //! reporting per-link tensions and per-element positions) through the interpreter and through its
 //! generated Rust (`generated::fixtures::profile_demo`), which must agree to 1e-12 and must not
-//! allocate; `show` and the generated code are snapshots, and so is the checker's message for an
-//! indexed output outside a loop. The simulator part runs small model files in a temporary folder
-//! whose positions and values are known in closed form and checks the per-bin maxima.
+//! allocate; `show` and the generated code are snapshots in codegen/tests/snapshots.rs, the
+//! checker's message for an indexed output outside a loop is one here. The simulator part runs small
+//! model files in a temporary folder whose positions and values are known in closed form and checks
+//! the per-bin maxima.
 
 mod common;
 
@@ -24,16 +25,9 @@ use alloc_count::allocations;
 
 // ----- Helpers -----
 
-fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
-    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR")).expect("workspace");
-    f()
-}
-
 fn compiled() -> codegen::Compiled {
-    in_workspace(|| {
-        codegen::compile_file(std::path::Path::new(FIXTURE_MODEL))
-            .unwrap_or_else(|e| panic!("profile_demo does not compile:\n{e}"))
-    })
+    codegen::compile_file(&workspace_path(FIXTURE_MODEL))
+        .unwrap_or_else(|e| panic!("profile_demo does not compile:\n{e}"))
 }
 
 fn interpreted() -> Interpreted {
@@ -55,14 +49,6 @@ fn generated_with(n: f64) -> profile_demo::Model {
 }
 
 // ----- The language: indexed outputs -----
-
-#[test]
-fn profile_demo_show_and_generated_rust() {
-    let source = in_workspace(|| std::fs::read_to_string(FIXTURE_MODEL).expect("model file"));
-    let shown = codegen::show::show(&compiled().model);
-    let code = codegen::emit(&compiled()).expect("emits");
-    insta::assert_snapshot!(format!("{source}\n----- derived -----\n{shown}\n----- generated -----\n{code}"));
-}
 
 #[test]
 fn metadata_of_indexed_outputs() {
@@ -160,7 +146,7 @@ fn indexed_outputs_do_not_allocate() {
 #[test]
 fn system_adapters_list_and_evaluate_indexed_outputs() {
     use afc::system::{Compiled, Loaded, System};
-    let loaded = in_workspace(|| Loaded::open(std::path::Path::new(FIXTURE_MODEL)).expect("loads"));
+    let loaded = Loaded::open(&workspace_path(FIXTURE_MODEL)).expect("loads");
     let compiled = Compiled(Box::new(profile_demo::Model::default()));
     for sys in [&loaded as &dyn System, &compiled as &dyn System] {
         assert_eq!(sys.array_output_names(), ["T_link", "X_link", "dT", "v_rel"]);
@@ -185,7 +171,7 @@ fn indexed_outputs_of_a_component_reach_the_system_under_its_path() {
     use afc::system::{Compiled, Loaded, System};
     use generated::fixtures::profile_system;
     let path = "codegen/tests/fixtures/profile_system.model";
-    let loaded = in_workspace(|| Loaded::open(std::path::Path::new(path)).expect("loads"));
+    let loaded = Loaded::open(&workspace_path(path)).expect("loads");
     let composed = Compiled(Box::new(profile_system::Model::default()));
     let alone = Compiled(Box::new(profile_demo::Model::default()));
     for sys in [&loaded as &dyn System, &composed as &dyn System] {

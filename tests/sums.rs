@@ -1,7 +1,7 @@
 //! Reductions over arrays (`sum(i in 1..n, ...)`) and the functions `floor` and `mod`, end to end:
 //! the fixture `codegen/tests/fixtures/sum_demo.model` (a sprocket driven through the tangential
 //! forces of a closed chain) through the interpreter and through its generated Rust, which
-//! generated/build.rs compiles into `generated::fixtures` (snapshot below).
+//! generated/build.rs compiles into `generated::fixtures` (its snapshots are in codegen/tests/snapshots.rs).
 //!
 //! The generated code is compared with the interpreter (1e-12), its Jacobian (with the dense rows of
 //! the scalar equations that read the arrays through sums) with central differences, the sum of a
@@ -25,17 +25,9 @@ use alloc_count::allocations;
 
 // ----- Helpers -----
 
-fn in_workspace<T>(f: impl FnOnce() -> T) -> T {
-    // Paths in the generated code are as the compiler was given them: relative to the workspace.
-    std::env::set_current_dir(env!("CARGO_MANIFEST_DIR")).expect("workspace");
-    f()
-}
-
 fn compiled() -> codegen::Compiled {
-    in_workspace(|| {
-        codegen::compile_file(std::path::Path::new(FIXTURE_MODEL))
-            .unwrap_or_else(|e| panic!("sum_demo does not compile:\n{e}"))
-    })
+    codegen::compile_file(&workspace_path(FIXTURE_MODEL))
+        .unwrap_or_else(|e| panic!("sum_demo does not compile:\n{e}"))
 }
 
 fn interpreted() -> Interpreted {
@@ -86,14 +78,6 @@ fn away_from_jumps(m: &Interpreted, x: &mut [f64]) {
 }
 
 // ----- Tests -----
-
-#[test]
-fn sum_demo_generated_rust() {
-    let source = in_workspace(|| std::fs::read_to_string(FIXTURE_MODEL).expect("model file"));
-    let shown = codegen::show::show(&compiled().model);
-    let code = codegen::emit(&compiled()).expect("emits");
-    insta::assert_snapshot!(format!("{source}\n----- derived -----\n{shown}\n----- generated -----\n{code}"));
-}
 
 #[test]
 fn interpreted_and_generated_agree() {

@@ -32,6 +32,18 @@ impl Rng {
     }
 }
 
+/// A path given relative to the workspace, made absolute, so that no test depends on the process's
+/// working directory.
+pub fn workspace_path(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+}
+
+/// Text the compiler printed, with the workspace prefix taken out of every path in it: the paths as a
+/// user in the workspace gives them.
+pub fn workspace_relative(text: &str) -> String {
+    text.replace(&format!("{}/", env!("CARGO_MANIFEST_DIR")), "")
+}
+
 pub fn models_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("models")
 }
