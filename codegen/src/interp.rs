@@ -1,6 +1,6 @@
 //! The run-time evaluator of a flat model.
 //!
-//! It evaluates the same IR that [`crate::emit`] turns into Rust, through linear [`Tape`]s, so a
+//! It evaluates the same IR that [`crate::emit()`] turns into Rust, through linear [`Tape`]s, so a
 //! model file that was not compiled in can still be simulated, and the tests can use it as an oracle
 //! for the generated code. It is slower than generated code but allocation-free per call once the
 //! scratch space has grown.

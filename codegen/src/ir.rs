@@ -2,7 +2,7 @@
 //!
 //! A [`FlatModel`] is a set of first-order equations `der(x) = f(t, x, u, p)` over scalar states and
 //! over arrays of states indexed by a loop, with the expressions held in one hash-consed
-//! [`Arena`]. Emission ([`crate::emit`]) and interpretation ([`crate::interp`]) both start from here,
+//! [`Arena`]. Emission ([`mod@crate::emit`]) and interpretation ([`crate::interp`]) both start from here,
 //! which is what makes the interpreter an oracle for the generated code.
 //!
 //! Discrete logic lives beside the equations: [`DiscreteInfo`] variables that are constant between

@@ -161,7 +161,7 @@ pub fn derive(
         perm.swap(col, best);
         let pr = perm[col];
         let pv = m[pr * n + col];
-        if !(pv.abs() > 1e-12 * scale.max(f64::MIN_POSITIVE)) || !pv.is_finite() {
+        if !pv.is_finite() || pv.abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE) {
             let coords: Vec<String> = lag.coords.iter().map(|c| names(Var::State(c.q))).collect();
             return Err(err(format!(
                 "the mass matrix of this Lagrangian is singular at the default parameters: the kinetic energy \

@@ -5,7 +5,7 @@
 //! [`simplify`], [`diff`]), monotone tables ([`table`]), the flattening of composed systems and
 //! Lagrange's equations ([`flatten`], [`lagrange`]), the Jacobian's sparsity ([`sparsity`]), the
 //! run-time evaluator that also serves as the test oracle ([`interp`]), and Rust emission with
-//! proc-macro2 and quote ([`emit`]).
+//! proc-macro2 and quote ([`mod@emit`]).
 //!
 //! Discrete logic (`discrete` variables, `when` events, `held` timers) is lowered into
 //! [`ir::FlatModel::discretes`] and [`ir::FlatModel::events`] beside the equations, and the

@@ -221,7 +221,7 @@ pub fn analyse(model: &mut FlatModel) -> Result<Structure, StructureError> {
         vars.extend(scalar_state_vars(&model.arena, eq.rhs));
         let mut entries = Vec::new();
         let mut dif = Differentiator::default();
-        for (&a, _) in &summed {
+        for &a in summed.keys() {
             let d = range_derivative(model, eq.rhs, a, &mut dif)
                 .map_err(|e| format!("the equation of `{}`: {e}", model.states[eq.state as usize].name))?;
             if !model.arena.is_const(d, 0.0) {

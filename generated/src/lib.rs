@@ -13,6 +13,10 @@
 //!
 //! Invariant: nothing in this crate is written by hand; the equations come only from model files.
 
+// What the generated code needs, in one place: its doc comments give each item's unit in brackets
+// (`[N*m]`, `[1]`), which rustdoc would read as intra-doc links. They are units, shown as written.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 pub use afc_runtime::{meta, Model};
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));

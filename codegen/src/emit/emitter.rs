@@ -73,7 +73,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
             };
             let minus_one = |f: ExprId| self.arena.as_const(f) == Some(-1.0);
             let (inv, var): (Vec<ExprId>, Vec<ExprId>) =
-                ops.iter().partition(|f| !variant.contains(f) && !(is_mul && minus_one(**f)));
+                ops.iter().partition(|f| !(variant.contains(f) || is_mul && minus_one(**f)));
             let divides = is_mul
                 && inv.iter().any(|&f| matches!(self.arena.node(f), Node::Pow(_, ex) if self.arena.as_const(*ex).is_some_and(|k| k < 0.0)));
             if var.is_empty() || !(inv.len() >= 2 || divides) {
