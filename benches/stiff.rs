@@ -1,4 +1,4 @@
-//! Benchmark of the stiff method (`rodas`, src/stiff.rs) against the thesis' fixed-step RK4 at
+//! Benchmark of the stiff method (`rodas`, src/solve/rodas.rs) against the thesis' fixed-step RK4 at
 //! 1e-5 s and the explicit adaptive method, measured in one process:
 //!
 //! - the decoupled fluid coupling drive's start-up (scenarios/fc_bench_startup.toml, 30 s);

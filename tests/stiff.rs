@@ -1,5 +1,5 @@
-//! Tests of the stiff integrator (`method = "rodas"`, src/stiff.rs) and of its structured LU
-//! (src/sparse.rs). Each test names the independent result it checks against: an exact matrix
+//! Tests of the stiff integrator (`method = "rodas"`, src/solve/rodas.rs) and of its structured LU
+//! (src/solve/sparse.rs). Each test names the independent result it checks against: an exact matrix
 //! exponential, published reference values of Robertson's problem, analytic event times, a dense
 //! LU with partial pivoting (nalgebra), and the tested explicit adaptive method on a real model.
 
@@ -424,7 +424,7 @@ fn fc_bench_start_up_agrees_with_the_adaptive_method() {
 
 /// A border column acting on one state of a long, strongly diagonal band: `B^-1 C` decays by a
 /// factor of about 1e-3 per state and would run into subnormal numbers after about a hundred
-/// states, which the LU sets to zero (src/sparse.rs, `TINY` and `Z_REL`). The solution still
+/// states, which the LU sets to zero (src/solve/sparse.rs, `TINY` and `Z_REL`). The solution still
 /// agrees with a dense LU with partial pivoting (nalgebra) to rounding, whichever way the border
 /// couples in, and holds no subnormal numbers.
 #[test]
