@@ -31,7 +31,7 @@ pub mod tape;
 use std::path::Path;
 
 use model_dsl::diagnostic::render_all;
-use model_dsl::source::Program;
+use model_dsl::source::{Program, SearchPath};
 
 /// A compiled model: the flat equations and the Jacobian's structure.
 pub struct Compiled {
@@ -51,6 +51,13 @@ pub fn compile_program(program: &Program) -> Result<Compiled, String> {
 /// Loads, checks and flattens the model file at `path` and the component files it names.
 pub fn compile_file(path: &Path) -> Result<Compiled, String> {
     let program = model_dsl::source::try_load(path).map_err(|f| f.render())?;
+    compile_program(&program)
+}
+
+/// Like [`compile_file`], with components that are not beside the file naming them looked up in the
+/// folders of `search`.
+pub fn compile_file_in(path: &Path, search: &SearchPath) -> Result<Compiled, String> {
+    let program = model_dsl::source::try_load_in(path, search).map_err(|f| f.render())?;
     compile_program(&program)
 }
 

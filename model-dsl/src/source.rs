@@ -1,8 +1,13 @@
 //! Source files and the loading of a model with the component models it names.
 //!
 //! This module owns the loader ([`load`], [`load_str`]), which parses a root model, follows its
-//! `component NAME = MODEL` items to `MODEL.model` files beside the file that names them, and reports missing files, model names that differ from their
-//! file names, and component cycles.
+//! `component NAME = MODEL` items to `MODEL.model` files, and reports missing files, model names
+//! that differ from their file names, and component cycles.
+//!
+//! A component's file is looked up first beside the file that names it, then in the folders of a
+//! [`SearchPath`] in their order ([`try_load_in`]): a user's folder of variants can name the shipped
+//! components without copying them. The first file found wins, and its own components are looked up
+//! by the same rule from its folder.
 //!
 //! Paths are kept exactly as the caller gave them (joined with component file names), never made
 //! absolute, so that rendered diagnostics are the same on every machine.
@@ -16,6 +21,35 @@ use crate::ast::{Ident, Item, Model, Span};
 use crate::diagnostic::{render_all, Diagnostic};
 use crate::files::{FileId, SourceMap};
 use crate::parse;
+
+/// The folders where component files are looked up after the folder of the file that names them, in
+/// order.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SearchPath {
+    folders: Vec<PathBuf>,
+}
+
+impl SearchPath {
+    /// A search path of these folders, in this order; a folder given twice is searched once.
+    pub fn new(folders: impl IntoIterator<Item = PathBuf>) -> Self {
+        let mut path = SearchPath::default();
+        for folder in folders {
+            path.push(folder);
+        }
+        path
+    }
+
+    /// Adds a folder at the end, unless it is on the path already.
+    pub fn push(&mut self, folder: PathBuf) {
+        if !self.folders.contains(&folder) {
+            self.folders.push(folder);
+        }
+    }
+
+    pub fn folders(&self) -> &[PathBuf] {
+        &self.folders
+    }
+}
 
 /// A parsed model and the file it came from.
 #[derive(Clone, Debug, PartialEq)]
@@ -80,7 +114,13 @@ pub fn load_str(path: &str, text: &str, dir: &Path) -> Result<Program, Vec<Diagn
 
 /// Like [`load`], but a failure keeps the sources so that its diagnostics can be rendered.
 pub fn try_load(path: &Path) -> Result<Program, LoadFailure> {
-    let mut loader = Loader::default();
+    try_load_in(path, &SearchPath::default())
+}
+
+/// Like [`try_load`], with components that are not beside the file naming them looked up in the
+/// folders of `search`.
+pub fn try_load_in(path: &Path, search: &SearchPath) -> Result<Program, LoadFailure> {
+    let mut loader = Loader { search: search.clone(), ..Loader::default() };
     match fs::read_to_string(path) {
         Ok(text) => {
             let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -105,7 +145,18 @@ pub fn try_load(path: &Path) -> Result<Program, LoadFailure> {
 
 /// Like [`load_str`], but a failure keeps the sources so that its diagnostics can be rendered.
 pub fn try_load_str(path: &str, text: &str, dir: &Path) -> Result<Program, LoadFailure> {
-    let mut loader = Loader::default();
+    try_load_str_in(path, text, dir, &SearchPath::default())
+}
+
+/// Like [`try_load_str`], with components that are not in `dir` looked up in the folders of
+/// `search`.
+pub fn try_load_str_in(
+    path: &str,
+    text: &str,
+    dir: &Path,
+    search: &SearchPath,
+) -> Result<Program, LoadFailure> {
+    let mut loader = Loader { search: search.clone(), ..Loader::default() };
     loader.load_file(PathBuf::from(path), text.to_string(), dir, None);
     loader.finish()
 }
@@ -122,6 +173,8 @@ enum State {
 
 #[derive(Default)]
 struct Loader {
+    /// Where components are looked up after the folder of the file that names them.
+    search: SearchPath,
     sources: SourceMap,
     models: Vec<LoadedModel>,
     state: HashMap<String, State>,
@@ -188,7 +241,8 @@ impl Loader {
         self.state.insert(key, State::Loaded);
     }
 
-    /// Loads the model named by a component item of `from`, looked up in `dir`.
+    /// Loads the model named by a component item of `from`, looked up in `dir`, then on the search
+    /// path.
     fn load_component(&mut self, from: FileId, dir: &Path, target: &Ident) {
         match self.state.get(&target.name) {
             Some(State::Loaded) | Some(State::Failed) => return,
@@ -212,22 +266,54 @@ impl Loader {
             }
             None => {}
         }
-        let path = dir.join(format!("{}.model", target.name));
-        match fs::read_to_string(&path) {
-            Ok(text) => {
-                let sub_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-                self.load_file(path, text, &sub_dir, Some(&target.name));
-            }
-            Err(err) => {
-                let mut diag =
-                    Diagnostic::error(from, target.span, format!("no model file `{}`", path.display()))
-                        .with_label(format!("`{}` is not a model beside this file", target.name));
-                if err.kind() != io::ErrorKind::NotFound {
-                    diag = diag.with_note(format!("reading it failed: {err}"));
+        let file_name = format!("{}.model", target.name);
+        let beside = dir.join(&file_name);
+        let mut unreadable = None;
+        for candidate in std::iter::once(beside.clone())
+            .chain(self.search.folders().iter().map(|folder| folder.join(&file_name)))
+        {
+            match fs::read_to_string(&candidate) {
+                Ok(text) => {
+                    let sub_dir = candidate.parent().map(Path::to_path_buf).unwrap_or_default();
+                    self.load_file(candidate, text, &sub_dir, Some(&target.name));
+                    return;
                 }
-                self.diags.push(diag);
-                self.state.insert(target.name.clone(), State::Failed);
+                // A file that exists but cannot be read stops the search: a later folder's file of
+                // the same name would silently stand in for the one the user meant.
+                Err(err) if err.kind() != io::ErrorKind::NotFound => {
+                    unreadable = Some((candidate, err));
+                    break;
+                }
+                Err(_) => {}
             }
         }
+        let diag = match unreadable {
+            Some((path, err)) => {
+                Diagnostic::error(from, target.span, format!("no model file `{}`", path.display()))
+                    .with_label(format!("`{}` cannot be read", target.name))
+                    .with_note(format!("reading it failed: {err}"))
+            }
+            None if self.search.folders().is_empty() => {
+                Diagnostic::error(from, target.span, format!("no model file `{}`", beside.display()))
+                    .with_label(format!("`{}` is not a model beside this file", target.name))
+            }
+            None => {
+                let searched: Vec<String> =
+                    self.search.folders().iter().map(|f| format!("`{}`", f.display())).collect();
+                Diagnostic::error(
+                    from,
+                    target.span,
+                    format!("no model file `{file_name}` beside this file or on the search path"),
+                )
+                .with_label(format!("`{}` is not a model in any of these folders", target.name))
+                .with_note(format!(
+                    "looked in `{}`, then {}",
+                    if dir.as_os_str().is_empty() { Path::new(".") } else { dir }.display(),
+                    searched.join(", ")
+                ))
+            }
+        };
+        self.diags.push(diag);
+        self.state.insert(target.name.clone(), State::Failed);
     }
 }

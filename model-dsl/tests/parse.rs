@@ -782,6 +782,75 @@ fn loader_reports_an_unreadable_root_and_syntax_errors_in_components() {
     assert!(rendered.contains("<dir>/broken.model:3:1"), "{rendered}");
 }
 
+// ----- Loader: the search path -----
+
+/// A user's folder and a library folder, as `afc --models` sets them up: `user/` holds the root,
+/// `lib/` the shared components.
+fn user_and_library(name: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let root = scratch_dir(name);
+    let (user, lib) = (root.join("user"), root.join("lib"));
+    fs::create_dir_all(&user).expect("user folder");
+    fs::create_dir_all(&lib).expect("library folder");
+    (root, user, lib)
+}
+
+#[test]
+fn loader_finds_a_component_on_the_search_path_and_its_own_components_beside_it() {
+    let (_root, user, lib) = user_and_library("search-found");
+    write(&user, "variant.model", "model variant {\n    component d = drive\n}\n");
+    write(&lib, "drive.model", "model drive {\n    component m = motor\n}\n");
+    write(&lib, "motor.model", "model motor {\n}\n");
+    let search = source::SearchPath::new([lib.clone()]);
+    let program = source::try_load_in(&user.join("variant.model"), &search)
+        .unwrap_or_else(|f| panic!("{}", f.render()));
+    let files: Vec<PathBuf> =
+        program.models.iter().map(|m| program.sources.path(m.file).to_path_buf()).collect();
+    assert_eq!(files, [lib.join("motor.model"), lib.join("drive.model"), user.join("variant.model")]);
+    // Without the search path the library is not found.
+    assert!(source::try_load(&user.join("variant.model")).is_err());
+}
+
+#[test]
+fn loader_prefers_the_file_beside_the_model_to_the_search_path() {
+    let (_root, user, lib) = user_and_library("search-beside-first");
+    write(&user, "variant.model", "model variant {\n    component m = motor\n}\n");
+    write(&user, "motor.model", "model motor {\n    param J: kg*m^2 = 40 \"the user's motor\"\n}\n");
+    write(&lib, "motor.model", "model motor {\n}\n");
+    let folders = [lib.clone(), user.clone(), lib.clone()];
+    let search = source::SearchPath::new(folders);
+    assert_eq!(search.folders(), [lib.clone(), user.clone()], "a folder given twice is searched once");
+    let program = source::try_load_in(&user.join("variant.model"), &search)
+        .unwrap_or_else(|f| panic!("{}", f.render()));
+    let motor = program.model_by_name("motor").expect("motor");
+    assert_eq!(program.sources.path(motor.file), user.join("motor.model"));
+}
+
+#[test]
+fn loader_reports_a_component_missing_from_the_search_path() {
+    let (root, user, lib) = user_and_library("search-missing");
+    write(&user, "variant.model", "model variant {\n    component d = nowhere\n}\n");
+    let search = source::SearchPath::new([lib, root.join("shipped")]);
+    let rendered = match source::try_load_in(&user.join("variant.model"), &search) {
+        Ok(_) => panic!("loaded"),
+        Err(failure) => failure.render().replace(&root.display().to_string(), "<dir>"),
+    };
+    insta::assert_snapshot!("loader_missing_from_the_search_path", rendered);
+}
+
+#[test]
+fn loader_names_the_file_a_component_was_found_in() {
+    // A syntax error in a component from the library points into the library's file.
+    let (root, user, lib) = user_and_library("search-error-in-library");
+    write(&user, "variant.model", "model variant {\n    component d = drive\n}\n");
+    write(&lib, "drive.model", "model drive {\n    param N: 1 = \n}\n");
+    let search = source::SearchPath::new([lib]);
+    let rendered = match source::try_load_in(&user.join("variant.model"), &search) {
+        Ok(_) => panic!("loaded"),
+        Err(failure) => failure.render().replace(&root.display().to_string(), "<dir>"),
+    };
+    insta::assert_snapshot!("loader_error_in_a_component_from_the_search_path", rendered);
+}
+
 // ----- Syntax errors, as snapshots -----
 
 #[test]
