@@ -7,7 +7,7 @@
 //! run-time evaluator that also serves as the test oracle ([`interp`]), and Rust emission with
 //! proc-macro2 and quote ([`mod@emit`]).
 //!
-//! Discrete logic (`discrete` variables, `when` events, `held` timers) is lowered into
+//! Discrete logic (`discrete` variables, `when` events, `held` timers) is flattened into
 //! [`ir::FlatModel::discretes`] and [`ir::FlatModel::events`] beside the equations, and the
 //! interpreter and the emitted code both offer `event_values` and `apply_event` over them.
 //!

@@ -1,6 +1,6 @@
 //! The syntax tree of a model file.
 //!
-//! Every node carries the byte span of the source text it was lowered from, so that every later
+//! Every node carries the byte span of the source text it was parsed from, so that every later
 //! stage (name and unit checks here, Lagrange's equations and emission in `codegen`) can point a
 //! diagnostic at the exact place in the file. The tree is a faithful picture of what was written:
 //! nothing is resolved, substituted or simplified here.

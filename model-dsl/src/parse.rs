@@ -27,11 +27,11 @@ use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
 use crate::grammar::{parse_rule, unterminated_string, Rule};
 
-/// The deepest expression or unit tree the lowering builds. Later stages walk the tree
+/// The deepest expression or unit tree the parser builds. Later stages walk the tree
 /// recursively, so a limit here keeps every stage's stack small.
 const MAX_DEPTH: usize = 500;
 
-/// How deeply the lowering itself may recurse: through parentheses, calls, indexing, `if`, and the
+/// How deeply the parser itself may recurse: through parentheses, calls, indexing, `if`, and the
 /// prefix operators and `^` that the Pratt parser recurses on.
 const MAX_NESTING: usize = 200;
 
@@ -61,25 +61,25 @@ type Res<T> = Result<T, Diagnostic>;
 /// Parses a whole model file.
 pub fn parse(file: FileId, text: &str) -> Result<File, Diagnostic> {
     let top = first_pair(file, text, Rule::file)?;
-    Lowerer::new(file, text).file(top)
+    TreeBuilder::new(file, text).file(top)
 }
 
 /// Parses a lone expression, such as `a + b*c`; for tests and tools.
 pub fn parse_expr(file: FileId, text: &str) -> Result<Expr, Diagnostic> {
     let top = first_pair(file, text, Rule::expr_only)?;
-    let lowerer = Lowerer::new(file, text);
-    let mut kids = lowerer.kids(top);
+    let builder = TreeBuilder::new(file, text);
+    let mut kids = builder.kids(top);
     let expr = kids.expect(Rule::expr)?;
-    lowerer.expr(expr)
+    builder.expr(expr)
 }
 
 /// Parses a lone unit, such as `kg*m^2/s`; for tests and tools.
 pub fn parse_unit(file: FileId, text: &str) -> Result<UnitExpr, Diagnostic> {
     let top = first_pair(file, text, Rule::unit_only)?;
-    let lowerer = Lowerer::new(file, text);
-    let mut kids = lowerer.kids(top);
+    let builder = TreeBuilder::new(file, text);
+    let mut kids = builder.kids(top);
     let unit = kids.expect(Rule::unit)?;
-    lowerer.unit(unit)
+    builder.unit(unit)
 }
 
 fn first_pair(file: FileId, text: &str, rule: Rule) -> Res<Pair<'_, Rule>> {
@@ -205,7 +205,7 @@ fn internal(file: FileId, span: Span, what: &str) -> Diagnostic {
 }
 
 /// An expression being built by the Pratt parser, with what the operators around it need to know.
-struct Lowered {
+struct ParsedExpr {
     expr: Expr,
     /// The span including any parentheses around the expression.
     outer: Span,
@@ -216,22 +216,22 @@ struct Lowered {
     depth: usize,
 }
 
-impl Lowered {
+impl ParsedExpr {
     fn leaf(kind: ExprKind, span: Span) -> Self {
-        Lowered { expr: Expr::new(kind, span), outer: span, comparison: false, depth: 1 }
+        ParsedExpr { expr: Expr::new(kind, span), outer: span, comparison: false, depth: 1 }
     }
 }
 
-struct Lowerer<'t> {
+struct TreeBuilder<'t> {
     file: FileId,
     text: &'t str,
-    /// How many more levels of recursion the lowering may still enter.
+    /// How many more levels of recursion the parser may still enter.
     budget: Cell<usize>,
 }
 
-impl<'t> Lowerer<'t> {
+impl<'t> TreeBuilder<'t> {
     fn new(file: FileId, text: &'t str) -> Self {
-        Lowerer { file, text, budget: Cell::new(MAX_NESTING) }
+        TreeBuilder { file, text, budget: Cell::new(MAX_NESTING) }
     }
 
     fn kids<'i>(&self, pair: Pair<'i, Rule>) -> Kids<'i> {
@@ -634,11 +634,11 @@ impl<'t> Lowerer<'t> {
     // ----- Expressions -----
 
     fn expr(&self, pair: Pair<'_, Rule>) -> Res<Expr> {
-        Ok(self.lowered(pair)?.expr)
+        Ok(self.parsed(pair)?.expr)
     }
 
     /// Lowers an `expr` pair: its operands and operators, flattened, go through the Pratt parser.
-    fn lowered(&self, pair: Pair<'_, Rule>) -> Res<Lowered> {
+    fn parsed(&self, pair: Pair<'_, Rule>) -> Res<ParsedExpr> {
         let span = span_of(&pair);
         let mut flat: Vec<Pair<'_, Rule>> = Vec::new();
         for part in pair.into_inner() {
@@ -667,30 +667,30 @@ impl<'t> Lowerer<'t> {
         })
     }
 
-    fn node(&self, kind: ExprKind, span: Span, depth: usize) -> Res<Lowered> {
+    fn node(&self, kind: ExprKind, span: Span, depth: usize) -> Res<ParsedExpr> {
         if depth > MAX_DEPTH {
             return Err(self.too_deep(span, MAX_DEPTH, "operators"));
         }
-        Ok(Lowered { expr: Expr::new(kind, span), outer: span, comparison: false, depth })
+        Ok(ParsedExpr { expr: Expr::new(kind, span), outer: span, comparison: false, depth })
     }
 
-    fn primary(&self, pair: Pair<'_, Rule>) -> Res<Lowered> {
+    fn primary(&self, pair: Pair<'_, Rule>) -> Res<ParsedExpr> {
         let span = span_of(&pair);
         match pair.as_rule() {
             Rule::number => {
                 let text = pair.as_str();
                 match text.parse::<f64>() {
-                    Ok(v) if v.is_finite() => Ok(Lowered::leaf(ExprKind::Number(v), span)),
+                    Ok(v) if v.is_finite() => Ok(ParsedExpr::leaf(ExprKind::Number(v), span)),
                     _ => Err(self
                         .error(span, format!("number `{text}` is too large"))
                         .with_label("overflows a 64-bit float")),
                 }
             }
-            Rule::path => Ok(Lowered::leaf(ExprKind::Name(self.path(pair)), span)),
+            Rule::path => Ok(ParsedExpr::leaf(ExprKind::Name(self.path(pair)), span)),
             Rule::paren_expr => {
                 let mut k = self.kids(pair);
-                let inner = self.lowered(k.expect(Rule::expr)?)?;
-                Ok(Lowered { outer: span, comparison: false, ..inner })
+                let inner = self.parsed(k.expect(Rule::expr)?)?;
+                Ok(ParsedExpr { outer: span, comparison: false, ..inner })
             }
             Rule::if_expr => self.if_expr(pair),
             Rule::sum_expr => self.sum_expr(pair),
@@ -708,18 +708,18 @@ impl<'t> Lowerer<'t> {
         }
     }
 
-    fn if_expr(&self, pair: Pair<'_, Rule>) -> Res<Lowered> {
+    fn if_expr(&self, pair: Pair<'_, Rule>) -> Res<ParsedExpr> {
         let span = span_of(&pair);
         self.nested(span, 1, || {
             let mut k = self.kids(pair);
-            let cond = self.lowered(k.expect(Rule::expr)?)?;
-            let then = self.lowered(k.expect(Rule::expr)?)?;
+            let cond = self.parsed(k.expect(Rule::expr)?)?;
+            let then = self.parsed(k.expect(Rule::expr)?)?;
             let other = k.any()?;
             let other = match other.as_rule() {
                 Rule::if_expr => self.if_expr(other)?,
                 Rule::else_block => {
                     let mut ek = self.kids(other);
-                    self.lowered(ek.expect(Rule::expr)?)?
+                    self.parsed(ek.expect(Rule::expr)?)?
                 }
                 rule => return Err(internal(self.file, span, &format!("{rule:?} after `else`"))),
             };
@@ -729,15 +729,15 @@ impl<'t> Lowerer<'t> {
         })
     }
 
-    fn sum_expr(&self, pair: Pair<'_, Rule>) -> Res<Lowered> {
+    fn sum_expr(&self, pair: Pair<'_, Rule>) -> Res<ParsedExpr> {
         let span = span_of(&pair);
         let cyclic = pair.clone().into_inner().any(|p| p.as_rule() == Rule::kw_cyclic);
         self.nested(span, 1, || {
             let mut k = self.kids(pair);
             let var = self.ident(k.expect(Rule::ident)?);
-            let lo = self.lowered(k.expect(Rule::expr)?)?;
-            let hi = self.lowered(k.expect(Rule::expr)?)?;
-            let body = self.lowered(k.expect(Rule::expr)?)?;
+            let lo = self.parsed(k.expect(Rule::expr)?)?;
+            let hi = self.parsed(k.expect(Rule::expr)?)?;
+            let body = self.parsed(k.expect(Rule::expr)?)?;
             let depth = 1 + lo.depth.max(hi.depth).max(body.depth);
             let range = ForBlock { var, lo: lo.expr, hi: hi.expr, cyclic, items: Vec::new(), span };
             let kind = ExprKind::Sum(Box::new(SumExpr { range, body: body.expr }));
@@ -750,14 +750,14 @@ impl<'t> Lowerer<'t> {
         let mut depth = 0;
         let mut args = Vec::new();
         for arg in self.kids(pair) {
-            let arg = self.lowered(arg)?;
+            let arg = self.parsed(arg)?;
             depth = depth.max(arg.depth);
             args.push(arg.expr);
         }
         Ok((args, depth))
     }
 
-    fn prefix(&self, op: Pair<'_, Rule>, rhs: Lowered) -> Res<Lowered> {
+    fn prefix(&self, op: Pair<'_, Rule>, rhs: ParsedExpr) -> Res<ParsedExpr> {
         let span = Span::new(op.as_span().start(), rhs.outer.end);
         let unop = match op.as_rule() {
             Rule::op_neg => UnOp::Neg,
@@ -767,7 +767,7 @@ impl<'t> Lowerer<'t> {
         self.node(ExprKind::Unary(unop, Box::new(rhs.expr)), span, rhs.depth + 1)
     }
 
-    fn infix(&self, lhs: Lowered, op: Pair<'_, Rule>, rhs: Lowered) -> Res<Lowered> {
+    fn infix(&self, lhs: ParsedExpr, op: Pair<'_, Rule>, rhs: ParsedExpr) -> Res<ParsedExpr> {
         let op_span = span_of(&op);
         let span = lhs.outer.to(rhs.outer);
         let binop = match op.as_rule() {
@@ -798,7 +798,7 @@ impl<'t> Lowerer<'t> {
         Ok(out)
     }
 
-    fn chained_comparison(&self, lhs: &Lowered, op: BinOp, op_span: Span, rhs: &Lowered) -> Diagnostic {
+    fn chained_comparison(&self, lhs: &ParsedExpr, op: BinOp, op_span: Span, rhs: &ParsedExpr) -> Diagnostic {
         let mut diag =
             self.error(op_span, "comparison operators cannot be chained").with_label("a second comparison");
         if let ExprKind::Binary(_, _, middle) = &lhs.expr.kind {
@@ -813,7 +813,7 @@ impl<'t> Lowerer<'t> {
         diag.with_note("or put the first comparison in parentheses if that is what you mean")
     }
 
-    fn postfix(&self, lhs: Lowered, op: Pair<'_, Rule>) -> Res<Lowered> {
+    fn postfix(&self, lhs: ParsedExpr, op: Pair<'_, Rule>) -> Res<ParsedExpr> {
         let span = Span::new(lhs.outer.start, op.as_span().end());
         let parenthesized = lhs.outer != lhs.expr.span;
         let rule = op.as_rule();
@@ -854,7 +854,7 @@ impl<'t> Lowerer<'t> {
                 }
                 let index = {
                     let mut k = self.kids(op);
-                    self.lowered(k.expect(Rule::expr)?)?
+                    self.parsed(k.expect(Rule::expr)?)?
                 };
                 let depth = index.depth + 1;
                 self.node(ExprKind::Index(path, Box::new(index.expr)), span, depth)

@@ -16,7 +16,7 @@ pub struct Loaded {
 }
 
 impl Loaded {
-    /// Loads, checks and lowers the model file at `path`; on failure, the rendered diagnostics.
+    /// Loads, checks and flattens the model file at `path`; on failure, the rendered diagnostics.
     pub fn open(path: &Path) -> Result<Loaded, String> {
         let c = codegen::compile_file(path)?;
         let model = Interpreted::new(c.model).map_err(|e| format!("{}: {e}", path.display()))?;

@@ -6,7 +6,7 @@ use model_dsl::ast::{BinOp, ExprKind, UnOp};
 
 use super::*;
 
-impl<'p> Lowerer<'p> {
+impl<'p> Flattener<'p> {
     pub(super) fn size_param(&mut self, inst: usize, s: &ast::Size) -> Res<u32> {
         match s {
             ast::Size::Param(id) => match self.instances[inst].ids.get(&id.name) {

@@ -4,7 +4,7 @@ use model_dsl::ast::{BinOp, ExprKind};
 
 use super::*;
 
-impl<'p> Lowerer<'p> {
+impl<'p> Flattener<'p> {
     /// Lowers a `when` block into events (see [`crate::ir`]): one per comparison of the condition,
     /// and for `held(COND, DURATION)` a hidden discrete with the time since which `COND` has held,
     /// events that start and stop it, and the timer event `t - since - DURATION`.

@@ -7,7 +7,7 @@ use model_dsl::ast::{BinOp, ExprKind, UnOp};
 use super::*;
 use crate::expr::{CmpOp, Func};
 
-impl<'p> Lowerer<'p> {
+impl<'p> Flattener<'p> {
     /// The virtual displacement symbol of coordinate state `q`.
     pub(super) fn delta_sym(&mut self, q: u32) -> u32 {
         if let Some(i) = self.delta_syms.iter().position(|&s| s == q) {

@@ -44,7 +44,7 @@ struct ArrayState<'p> {
     size: &'p ast::Size,
 }
 
-impl<'p> Lowerer<'p> {
+impl<'p> Flattener<'p> {
     /// Instantiates a model and, depth first, its components; returns the instance's id.
     pub(super) fn make_instance(&mut self, model: usize, prefix: String, parent: Option<usize>) -> usize {
         let id = self.instances.len();

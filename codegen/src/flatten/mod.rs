@@ -14,8 +14,8 @@
 //! instances are summed and handed to [`crate::lagrange`].
 //!
 //! The work is split by section: `instances` builds the component tree and gives every declaration
-//! its global id; `constants` evaluates defaults, sizes and indices; `statements` lowers equations,
-//! initial values, outputs and the Lagrangian; `events` lowers `when` blocks; `expressions` lowers
+//! its global id; `constants` evaluates defaults, sizes and indices; `statements` translates equations,
+//! initial values, outputs and the Lagrangian; `events` translates `when` blocks; `expressions` translates
 //! expressions and names.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -37,7 +37,7 @@ mod statements;
 
 /// Flattens the root model of a checked program.
 pub fn flatten(checked: &Checked<'_>) -> Result<FlatModel, Vec<Diagnostic>> {
-    let mut l = Lowerer::new(checked);
+    let mut l = Flattener::new(checked);
     l.run().map_err(|d| vec![d])?;
     Ok(l.finish())
 }
@@ -105,7 +105,7 @@ struct Lin {
     size: Option<u32>,
 }
 
-struct Lowerer<'p> {
+struct Flattener<'p> {
     checked: &'p Checked<'p>,
     arena: Arena,
     instances: Vec<Instance<'p>>,
@@ -184,9 +184,9 @@ fn speed_unit(u: &Option<ast::UnitExpr>) -> String {
     }
 }
 
-impl<'p> Lowerer<'p> {
+impl<'p> Flattener<'p> {
     fn new(checked: &'p Checked<'p>) -> Self {
-        Lowerer {
+        Flattener {
             checked,
             arena: Arena::new(),
             instances: Vec::new(),

@@ -5,7 +5,7 @@ use model_dsl::sema::{Definition, MemberRef, Statement};
 
 use super::*;
 
-impl<'p> Lowerer<'p> {
+impl<'p> Flattener<'p> {
     /// The second pass: equations, initial values, outputs and Lagrangian terms of every instance.
     pub(super) fn lower_statements(&mut self) -> Res<()> {
         for inst in 0..self.instances.len() {
