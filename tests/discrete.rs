@@ -430,8 +430,8 @@ fn the_language_guide_shows_the_fixtures() {
         guide.contains(events.trim_end()),
         "docs/language.md does not show the events of discrete_demo as `show` prints them:\n{events}"
     );
-    let discretes = &shown
-        [shown.find("discretes:").expect("discretes")..shown.find("\n\nequations").expect("equations")];
+    let discretes =
+        &shown[shown.find("discretes:").expect("discretes")..shown.find("\n\nequations").expect("equations")];
     assert!(
         guide.contains(discretes),
         "docs/language.md does not show the discretes of discrete_demo:\n{discretes}"

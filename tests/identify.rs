@@ -71,9 +71,9 @@ fn error_of(from: &str, to: &str) -> String {
     match parse(&bad, "bad.toml") {
         Ok(d) => match identify(&d) {
             Ok(_) => panic!("the malformed file is refused"),
-            Err(e) => e,
+            Err(e) => e.to_string(),
         },
-        Err(e) => e,
+        Err(e) => e.to_string(),
     }
 }
 

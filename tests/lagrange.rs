@@ -147,7 +147,12 @@ fn cst_mass_matrix_at_the_thesis_radii_is_model_md() {
         let m12 = (3.0 * g("J_3") / 4.0 - 3.0 * j5p / 16.0) / n12;
         let got: Vec<f64> = info.mass.iter().map(|&e| eval_at(&m, e, &p, &[0.0; 4], &[0.0; 3])).collect();
         for (k, want) in [m11, m12, m12, m22].iter().enumerate() {
-            assert!(close(got[k], *want, 1e-12, 0.0), "M entry {k}: derived {} docs/physics.md {}", got[k], want);
+            assert!(
+                close(got[k], *want, 1e-12, 0.0),
+                "M entry {k}: derived {} docs/physics.md {}",
+                got[k],
+                want
+            );
         }
     }
 }

@@ -400,7 +400,8 @@ fn a_shorter_t_end_leaves_out_a_profile_that_would_start_after_it() {
         afc::run::ProgressMode::Hidden,
     )
     .err()
-    .expect("from after t_end is refused");
+    .expect("from after t_end is refused")
+    .to_string();
     assert!(err.contains("from = 5: the run ends at t_end = 3, so nothing would be recorded"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -429,7 +430,7 @@ fn profile_error(test: &str, profile: &str) -> String {
         afc::run::ProgressMode::Hidden,
     ) {
         Ok(_) => panic!("{test}: the scenario ran, but it should not"),
-        Err(e) => e,
+        Err(e) => e.to_string(),
     };
     assert!(!out.exists(), "a bad scenario wrote a result");
     std::fs::remove_dir_all(&dir).ok();

@@ -138,7 +138,7 @@ fn non_uniform_sampling_names_the_row() {
     let dir = tempfile::tempdir().unwrap();
     // Data row 9001 (0-based sample 9000, t = 45 s) is late by a third of an interval.
     write_synthetic(dir.path(), |i, t| if i == 9000 { t + 0.3 / FS } else { t });
-    let e = analyse(&PsdOptions::new(dir.path(), "w_m")).unwrap_err();
+    let e = analyse(&PsdOptions::new(dir.path(), "w_m")).unwrap_err().to_string();
     assert!(e.contains("not uniform") && e.contains("row 9001"), "{e}");
     // A window before the bad row is fine.
     let mut opts = PsdOptions::new(dir.path(), "w_m");
@@ -148,21 +148,21 @@ fn non_uniform_sampling_names_the_row() {
     // A missing row (a gap of two intervals) is named too.
     let dir = tempfile::tempdir().unwrap();
     write_synthetic(dir.path(), |i, t| if i >= 10_000 { t + 1.0 / FS } else { t });
-    let e = analyse(&PsdOptions::new(dir.path(), "w_m")).unwrap_err();
+    let e = analyse(&PsdOptions::new(dir.path(), "w_m")).unwrap_err().to_string();
     assert!(e.contains("row 10001"), "{e}");
 }
 
 #[test]
 fn a_missing_signal_lists_the_available_ones() {
     let dir = synthetic();
-    let e = analyse(&PsdOptions::new(dir.path(), "w_s")).unwrap_err();
+    let e = analyse(&PsdOptions::new(dir.path(), "w_s")).unwrap_err().to_string();
     assert!(e.contains("no signal `w_s`") && e.contains("w_m") && e.contains("T_e"), "{e}");
-    let e = analyse(&PsdOptions::new(dir.path().join("nope"), "w_m")).unwrap_err();
+    let e = analyse(&PsdOptions::new(dir.path().join("nope"), "w_m")).unwrap_err().to_string();
     assert!(e.contains("signals.csv"), "{e}");
     // A segment longer than the window is refused.
     let mut opts = PsdOptions::new(dir.path(), "w_m");
     opts.segment = Some(31.0);
-    assert!(analyse(&opts).unwrap_err().contains("longer than the window"));
+    assert!(analyse(&opts).unwrap_err().to_string().contains("longer than the window"));
 }
 
 #[test]

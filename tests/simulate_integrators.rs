@@ -256,10 +256,15 @@ impl System for Falling {
     fn output_units(&self) -> Vec<String> {
         vec![]
     }
-    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
-        Err(format!("no parameter {name}"))
+    fn set_param(
+        &mut self,
+        name: &str,
+        _index: Option<usize>,
+        _value: f64,
+    ) -> Result<(), afc::system::SystemError> {
+        Err(afc::system::SystemError::Model(format!("no parameter {name}")))
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), afc::system::SystemError> {
         Ok(())
     }
     fn initial_state(&self, x: &mut [f64]) {
@@ -358,10 +363,15 @@ impl System for Relay {
     fn output_units(&self) -> Vec<String> {
         vec!["1".into()]
     }
-    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
-        Err(format!("no parameter {name}"))
+    fn set_param(
+        &mut self,
+        name: &str,
+        _index: Option<usize>,
+        _value: f64,
+    ) -> Result<(), afc::system::SystemError> {
+        Err(afc::system::SystemError::Model(format!("no parameter {name}")))
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), afc::system::SystemError> {
         Ok(())
     }
     fn initial_state(&self, x: &mut [f64]) {
@@ -437,15 +447,17 @@ fn bad_settings_are_errors_not_panics() {
     ];
     for s in bad {
         let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &s, &mut rec, &mut prog).unwrap_err();
-        assert!(!e.is_empty());
+        assert!(!e.to_string().is_empty());
     }
     let e = integrate(&mut *sys, &Inputs::constants(&[1.0]), &x0, &rk4(1e-3, 1.0, 0.1), &mut rec, &mut prog)
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("inputs"), "{e}");
     // A diverging solution stops with the state and the time named.
     sys.set_param("a", None, -1e6).unwrap();
     let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &rk4(1e-2, 10.0, 0.1), &mut rec, &mut prog)
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("state `x`") && e.contains("t = "), "{e}");
 }
 
@@ -659,7 +671,8 @@ model scaled "a position whose speed is scaled by an input" {
         &mut |_: &dyn System, _: f64, _: &[f64], _: &[f64]| {},
         &mut |_| {},
     )
-    .unwrap_err();
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("`q`") && e.contains("`v`") && e.contains("verlet"), "{e}");
     // After the step q' = 2 v, v' = -q: q = q(0.5) cos(sqrt(2) tau) + sqrt(2) v(0.5) sin(sqrt(2) tau), tau = t - 0.5, from the state at
     // 0.5 s (q = sin 0.5, v = cos 0.5); a second-order method at h = 1e-3 is within 1e-5 of it.

@@ -91,12 +91,12 @@ fn open_picks_the_adapter_and_names_what_exists() {
     let name = generated::NAMES[0];
     let s = system::open(name, dir.path()).unwrap();
     assert_eq!(s.name(), name);
-    let e = system::open("no_such_model", dir.path()).err().unwrap();
+    let e = system::open("no_such_model", dir.path()).err().unwrap().to_string();
     assert!(e.contains("no_such_model") && e.contains(name), "{e}");
-    let e = system::open("missing.model", dir.path()).err().unwrap();
+    let e = system::open("missing.model", dir.path()).err().unwrap().to_string();
     assert!(e.contains("missing.model") && e.contains("does not exist"), "{e}");
     std::fs::write(dir.path().join("broken.model"), "model broken { state x: m der(x) = y }").unwrap();
-    let e = system::open("broken.model", dir.path()).err().unwrap();
+    let e = system::open("broken.model", dir.path()).err().unwrap().to_string();
     assert!(e.contains("broken.model"), "{e}");
     std::fs::write(dir.path().join("ok.model"), "model ok { state x: m = 1 der(x) = 0 }").unwrap();
     let s = system::open("ok.model", dir.path()).unwrap();

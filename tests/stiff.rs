@@ -52,10 +52,15 @@ impl System for Test {
     fn output_units(&self) -> Vec<String> {
         Vec::new()
     }
-    fn set_param(&mut self, name: &str, _index: Option<usize>, _value: f64) -> Result<(), String> {
-        Err(format!("no parameter {name}"))
+    fn set_param(
+        &mut self,
+        name: &str,
+        _index: Option<usize>,
+        _value: f64,
+    ) -> Result<(), afc::system::SystemError> {
+        Err(afc::system::SystemError::Model(format!("no parameter {name}")))
     }
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), afc::system::SystemError> {
         Ok(())
     }
     fn initial_state(&self, x: &mut [f64]) {

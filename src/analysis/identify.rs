@@ -29,6 +29,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 
+use super::AnalysisError;
 use crate::output::write_atomically;
 
 /// The names of the three coefficients, in the order of the unknown vector.
@@ -182,34 +183,35 @@ pub struct Identification {
     pub thesis: Option<Thesis>,
 }
 
-fn positive(key: &str, v: f64) -> Result<(), String> {
+fn positive(key: &str, v: f64) -> Result<(), AnalysisError> {
     if v > 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{key} = {v}: must be a positive finite number"))
+        Err(AnalysisError::Invalid(format!("{key} = {v}: must be a positive finite number")))
     }
 }
 
-fn non_negative(key: &str, v: f64) -> Result<(), String> {
+fn non_negative(key: &str, v: f64) -> Result<(), AnalysisError> {
     if v >= 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{key} = {v}: must be zero or a positive finite number"))
+        Err(AnalysisError::Invalid(format!("{key} = {v}: must be zero or a positive finite number")))
     }
 }
 
-fn fraction(key: &str, v: f64) -> Result<(), String> {
+fn fraction(key: &str, v: f64) -> Result<(), AnalysisError> {
     if v > 0.0 && v <= 1.0 {
         Ok(())
     } else {
-        Err(format!("{key} = {v}: must be in (0, 1]"))
+        Err(AnalysisError::Invalid(format!("{key} = {v}: must be in (0, 1]")))
     }
 }
 
 /// Parses and checks a data file's text; `origin` names it in messages.
-pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
-    let d: DataFile = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
-    let at = |e: String| format!("{origin}: {e}");
+pub fn parse(text: &str, origin: &str) -> Result<DataFile, AnalysisError> {
+    let d: DataFile = toml::from_str(text)
+        .map_err(|e| AnalysisError::Toml { origin: origin.to_string(), message: e.to_string() })?;
+    let at = |e: AnalysisError| AnalysisError::At { at: origin.to_string(), source: Box::new(e) };
     fraction("drive.eta_gearbox", d.drive.eta_gearbox).map_err(at)?;
     fraction("drive.eta_coupling", d.drive.eta_coupling).map_err(at)?;
     fraction("drive.eta_sprocket", d.drive.eta_sprocket).map_err(at)?;
@@ -220,39 +222,47 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
     positive("conveyor.chain_speed_m_per_s", d.conveyor.chain_speed_m_per_s).map_err(at)?;
     positive("conveyor.g", d.conveyor.g).map_err(at)?;
     if !(d.conveyor.gradient.is_finite() && d.conveyor.gradient.abs() < 1.0) {
-        return Err(at(format!(
+        return Err(at(AnalysisError::Invalid(format!(
             "conveyor.gradient = {}: must be a rise over run between -1 and 1 (4 % is 0.04)",
             d.conveyor.gradient
-        )));
+        ))));
     }
     if !(0.0..1.0).contains(&d.conveyor.carry_back) {
-        return Err(at(format!(
+        return Err(at(AnalysisError::Invalid(format!(
             "conveyor.carry_back = {}: must be a fraction in [0, 1)",
             d.conveyor.carry_back
-        )));
+        ))));
     }
     positive("material.density_kg_per_m3", d.material.density_kg_per_m3).map_err(at)?;
     fraction("material.loading_efficiency", d.material.loading_efficiency).map_err(at)?;
     if d.records.is_empty() {
-        return Err(at("there is no [[record]]".to_string()));
+        return Err(at(AnalysisError::Invalid("there is no [[record]]".to_string())));
     }
     for (i, r) in d.records.iter().enumerate() {
         let key = |k: &str| format!("record[{}] (\"{}\").{k}", i + 1, r.name);
         if r.name.trim().is_empty() {
-            return Err(at(format!("record[{}].name = \"{}\": must not be empty", i + 1, r.name)));
+            return Err(at(AnalysisError::Invalid(format!(
+                "record[{}].name = \"{}\": must not be empty",
+                i + 1,
+                r.name
+            ))));
         }
         if d.records[..i].iter().any(|q| q.name == r.name) {
-            return Err(at(format!("record[{}].name = \"{}\": another record has that name", i + 1, r.name)));
+            return Err(at(AnalysisError::Invalid(format!(
+                "record[{}].name = \"{}\": another record has that name",
+                i + 1,
+                r.name
+            ))));
         }
         non_negative(&key("power_mg_kw"), r.power_mg_kw).map_err(at)?;
         non_negative(&key("power_tg_kw"), r.power_tg_kw).map_err(at)?;
         if let Some(t) = r.power_total_kw {
             if (t - r.power_mg_kw - r.power_tg_kw).abs() > 0.5 {
-                return Err(at(format!(
+                return Err(at(AnalysisError::Invalid(format!(
                     "{} = {t}: the table's total differs from power_mg_kw + power_tg_kw = {}",
                     key("power_total_kw"),
                     r.power_mg_kw + r.power_tg_kw
-                )));
+                ))));
             }
         }
         non_negative(&key("top_loaded_length_m"), r.top_loaded_length_m).map_err(at)?;
@@ -260,13 +270,13 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
         if r.top_loaded_length_m > d.conveyor.face_length_m
             || r.bottom_loaded_length_m > d.conveyor.face_length_m
         {
-            return Err(at(format!(
+            return Err(at(AnalysisError::Invalid(format!(
                 "{}: a loaded length ({} m top, {} m bottom) exceeds conveyor.face_length_m = {}",
                 key("top_loaded_length_m"),
                 r.top_loaded_length_m,
                 r.bottom_loaded_length_m,
                 d.conveyor.face_length_m
-            )));
+            ))));
         }
         match &r.cut {
             Some(c) => {
@@ -275,19 +285,19 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
                 positive(&key("cut.shearer_speed_m_per_min"), c.shearer_speed_m_per_min).map_err(at)?;
                 let v_sh = c.shearer_speed_m_per_min / 60.0;
                 if c.toward_mg && v_sh >= d.conveyor.chain_speed_m_per_s {
-                    return Err(at(format!(
+                    return Err(at(AnalysisError::Invalid(format!(
                         "{} = {}: the shearer must be slower than the chain ({} m/s)",
                         key("cut.shearer_speed_m_per_min"),
                         c.shearer_speed_m_per_min,
                         d.conveyor.chain_speed_m_per_s
-                    )));
+                    ))));
                 }
             }
             None if r.top_loaded_length_m > 0.0 || r.bottom_loaded_length_m > 0.0 => {
-                return Err(at(format!(
+                return Err(at(AnalysisError::Invalid(format!(
                     "{}: the record carries coal, so it needs a [record.cut] table",
                     key("cut")
-                )));
+                ))));
             }
             None => {}
         }
@@ -297,12 +307,12 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
         for (k, v) in [("plus", Some(&e.plus)), ("minus", e.minus.as_ref())] {
             if let Some(v) = v {
                 if !names.contains(&v.as_str()) {
-                    return Err(at(format!(
+                    return Err(at(AnalysisError::Invalid(format!(
                         "equation[{}] (\"{}\").{k} = \"{v}\": there is no record of that name; the records are: {}",
                         i + 1,
                         e.name,
                         names.join(", ")
-                    )));
+                    ))));
                 }
             }
         }
@@ -320,8 +330,9 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, String> {
 }
 
 /// Reads and checks a data file.
-pub fn load(path: &Path) -> Result<DataFile, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read `{}`: {e}", path.display()))?;
+pub fn load(path: &Path) -> Result<DataFile, AnalysisError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| AnalysisError::Read { path: path.to_path_buf(), source })?;
     parse(&text, &path.display().to_string())
 }
 
@@ -365,13 +376,13 @@ fn terms(d: &DataFile, r: &Record, eta: f64, alpha: f64, m_chain: f64) -> Record
 }
 
 /// Solves `rows` (each `(label, row, rhs)`) for the coefficients, least squares when overdetermined.
-fn solve(label: &str, rows: &[(String, [f64; 3], f64)], force_to_kw: f64) -> Result<Fit, String> {
+fn solve(label: &str, rows: &[(String, [f64; 3], f64)], force_to_kw: f64) -> Result<Fit, AnalysisError> {
     for (j, name) in COEFFICIENTS.iter().enumerate() {
         if rows.iter().all(|r| r.1[j] == 0.0) {
-            return Err(format!(
+            return Err(AnalysisError::Invalid(format!(
                 "{label}: no equation involves {name} (no record with {}); the coefficient cannot be identified",
                 ["chain", "coal on the top race", "carry-back on the bottom race"][j]
-            ));
+            )));
         }
     }
     let n = rows.len();
@@ -383,9 +394,9 @@ fn solve(label: &str, rows: &[(String, [f64; 3], f64)], force_to_kw: f64) -> Res
     let smax = svd.singular_values.max();
     let rank = svd.singular_values.iter().filter(|&&s| s > 1e-10 * smax).count();
     if rank < 3 {
-        return Err(format!("{label}: the {n} equations determine only {rank} of the 3 coefficients (they are not independent)"));
+        return Err(AnalysisError::Invalid(format!("{label}: the {n} equations determine only {rank} of the 3 coefficients (they are not independent)")));
     }
-    let y = svd.solve(&b, 1e-12 * smax).map_err(|e| format!("{label}: {e}"))?;
+    let y = svd.solve(&b, 1e-12 * smax).map_err(|e| AnalysisError::Invalid(format!("{label}: {e}")))?;
     let mu = [y[0] / scales[0], y[1] / scales[1], y[2] / scales[2]];
     let r = &a * &y - &b;
     Ok(Fit {
@@ -398,7 +409,7 @@ fn solve(label: &str, rows: &[(String, [f64; 3], f64)], force_to_kw: f64) -> Res
 }
 
 /// Identifies the coefficients from a checked data file.
-pub fn identify(d: &DataFile) -> Result<Identification, String> {
+pub fn identify(d: &DataFile) -> Result<Identification, AnalysisError> {
     let eta = d.drive.eta_motor * d.drive.eta_gearbox * d.drive.eta_coupling * d.drive.eta_sprocket;
     let alpha = d.conveyor.gradient.atan();
     let m_chain = d.conveyor.chain_density_kg_per_m * d.conveyor.chain_length_m;
@@ -552,12 +563,13 @@ impl Identification {
 
 /// Runs `afc identify FILE` and writes `results/identify/` (or `out`): `coefficients.csv`,
 /// `summary.json` and the input as `input.toml`.
-pub fn run(file: &Path, out: Option<&Path>) -> Result<String, String> {
-    let text = std::fs::read_to_string(file).map_err(|e| format!("cannot read `{}`: {e}", file.display()))?;
+pub fn run(file: &Path, out: Option<&Path>) -> Result<String, AnalysisError> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|source| AnalysisError::Read { path: file.to_path_buf(), source })?;
     let d = parse(&text, &file.display().to_string())?;
     let id = identify(&d)?;
     let dest: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("results/identify"));
-    let summary = serde_json::to_string_pretty(&id.summary()).map_err(|e| e.to_string())?;
+    let summary = serde_json::to_string_pretty(&id.summary())?;
     let csv = id.csv();
     write_atomically(&dest, |dir| {
         crate::output::write_file(dir, "coefficients.csv", &csv)?;

@@ -4,7 +4,10 @@
 //!
 //! This folder may depend on [`crate::output`], [`crate::solve`] and [`crate::system`].
 
+mod error;
 pub mod identify;
 pub mod modes;
 pub mod motor_curve;
 pub mod psd;
+
+pub use error::AnalysisError;

@@ -22,9 +22,9 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::DMatrix;
 
+use super::AnalysisError;
 use crate::output::write_atomically;
-use crate::system::parse_key;
-use crate::system::{open, System};
+use crate::system::{open, parse_assignment, Assignment, System};
 
 /// Table 7.2 of the thesis: the first ten "analytically determined" natural frequencies, Hz.
 pub const THESIS_TABLE_7_2_HZ: [f64; 10] = [2.8, 5.6, 8.4, 11.3, 14.0, 16.8, 19.6, 22.3, 25.1, 27.9];
@@ -177,47 +177,41 @@ fn param(sys: &dyn System, name: &str) -> Option<f64> {
 
 /// Applies `--set` overrides: size parameters first, then the other parameters; state overrides
 /// are returned as (state index, value) to apply to the initial state.
-fn apply_sets(sys: &mut dyn System, sets: &[String]) -> Result<Vec<(String, f64)>, String> {
+fn apply_sets(sys: &mut dyn System, sets: &[String]) -> Result<Vec<(String, f64)>, AnalysisError> {
     let params = sys.params();
     let mut parsed = Vec::new();
     for text in sets {
-        let (lhs, rhs) = text.split_once('=').ok_or_else(|| {
-            format!("--set `{text}`: expected NAME=VALUE, for example `n=20` or `x[3]=0.1`")
-        })?;
-        let value: f64 = rhs
-            .trim()
-            .parse()
-            .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
-        if !value.is_finite() {
-            return Err(format!("--set `{text}`: the value must be finite"));
+        let a = parse_assignment(text, "`n=20` or `x[3]=0.1`")?;
+        if !a.value.is_finite() {
+            return Err(AnalysisError::Invalid(format!("--set `{text}`: the value must be finite")));
         }
-        let (name, index) = parse_key(lhs).map_err(|e| format!("--set `{text}`: {e}"))?;
-        let is_size = params.iter().any(|p| p.name == name && p.is_size);
-        parsed.push((is_size, text.clone(), lhs.trim().to_string(), name, index, value));
+        let is_size = params.iter().any(|p| p.name == a.name && p.is_size);
+        parsed.push((is_size, a));
     }
     parsed.sort_by_key(|p| !p.0);
     let mut states = Vec::new();
     let state_bases: Vec<String> =
         sys.state_names().iter().map(|s| s.split('[').next().unwrap_or(s).to_string()).collect();
-    for (_, text, key, name, index, value) in parsed {
+    for (_, a) in parsed {
+        let Assignment { text, key, name, index, value } = a;
         if params.iter().any(|p| p.name == name) || params.is_empty() {
-            sys.set_param(&name, index, value).map_err(|e| format!("--set `{text}`: {e}"))?;
+            sys.set_param(&name, index, value).map_err(|source| AnalysisError::Set { text, source })?;
         } else if state_bases.contains(&name) {
             states.push((key, value));
         } else {
             let names: Vec<String> = params.iter().map(|p| p.name.clone()).collect();
-            return Err(format!(
+            return Err(AnalysisError::Invalid(format!(
                 "--set `{text}`: `{}` has no parameter or state named `{name}`; its parameters are: {}",
                 sys.name(),
                 crate::output::format::list_names(&names)
-            ));
+            )));
         }
     }
     Ok(states)
 }
 
 /// Linearises the model at its initial state and computes its natural frequencies.
-pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
+pub fn analyse(opts: &ModesOptions) -> Result<Modes, AnalysisError> {
     let mut sys = open(&opts.model, &opts.base_dir)?;
     let state_sets = apply_sets(sys.as_mut(), &opts.sets)?;
     sys.validate()?;
@@ -225,10 +219,9 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     let mut x0 = vec![0.0; sys.n_states()];
     sys.initial_state(&mut x0);
     for (key, value) in &state_sets {
-        let k = names
-            .iter()
-            .position(|s| s == key)
-            .ok_or_else(|| format!("--set `{key}={value}`: `{}` has no state `{key}`", sys.name()))?;
+        let k = names.iter().position(|s| s == key).ok_or_else(|| {
+            AnalysisError::Invalid(format!("--set `{key}={value}`: `{}` has no state `{key}`", sys.name()))
+        })?;
         x0[k] = *value;
     }
     // The position and speed states x[i], v[i].
@@ -248,17 +241,22 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     let vs = index_of("v");
     let n = xs.len();
     if n < 3 || vs.len() != n {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "`{}` must have array states x[1..n] (positions) and v[1..n] (speeds) with n >= 3; it has {} x and {} v",
             sys.name(),
             xs.len(),
             vs.len()
-        ));
+        )));
     }
-    let m = param(sys.as_ref(), "m")
-        .ok_or_else(|| format!("`{}` has no parameter `m` (the element mass) to scale by", sys.name()))?;
-    let k = param(sys.as_ref(), "k")
-        .ok_or_else(|| format!("`{}` has no parameter `k` (the link stiffness)", sys.name()))?;
+    let m = param(sys.as_ref(), "m").ok_or_else(|| {
+        AnalysisError::Invalid(format!(
+            "`{}` has no parameter `m` (the element mass) to scale by",
+            sys.name()
+        ))
+    })?;
+    let k = param(sys.as_ref(), "k").ok_or_else(|| {
+        AnalysisError::Invalid(format!("`{}` has no parameter `k` (the link stiffness)", sys.name()))
+    })?;
     // The carried load is a parameter of `chain` and a state of `chain_sprocket` (its loading
     // dynamics): either way the mass of element i at the operating point is m + m_load[i].
     let load_states = index_of("m_load");
@@ -272,7 +270,11 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
         })
         .collect();
     if let Some(bad) = masses.iter().position(|&mi| !(mi > 0.0 && mi.is_finite())) {
-        return Err(format!("element {} has mass {} kg; every mass must be positive", bad + 1, masses[bad]));
+        return Err(AnalysisError::Invalid(format!(
+            "element {} has mass {} kg; every mass must be positive",
+            bad + 1,
+            masses[bad]
+        )));
     }
     let uniform = masses.iter().all(|&mi| (mi - m).abs() <= 1e-15 * m);
 
@@ -298,10 +300,10 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     }
     let scale = s.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     if scale == 0.0 {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "the block d der(v)/d x of `{}` is zero at the initial state: no link is in tension",
             sys.name()
-        ));
+        )));
     }
     let mut asym: f64 = 0.0;
     for i in 0..n {
@@ -311,9 +313,9 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
     }
     let symmetry_residual = asym / scale;
     if symmetry_residual > 1e-9 {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "the mass-scaled block d der(v)/d x is not symmetric (residual {symmetry_residual:.1e}): the model is not of the form M der(v) = -K x + ... with the masses m + m_load"
-        ));
+        )));
     }
     let st = s.transpose();
     let s = (&s + &st) * 0.5;
@@ -353,7 +355,9 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, String> {
         },
     };
     if !(loop_length > 0.0 && loop_length.is_finite()) {
-        return Err(format!("--loop-length {loop_length}: must be a positive length in m"));
+        return Err(AnalysisError::Invalid(format!(
+            "--loop-length {loop_length}: must be a positive length in m"
+        )));
     }
     let element_length = loop_length / n as f64;
     // c = sqrt(EA / (mass per length)) with EA = k l and mass per length m/l.
@@ -575,13 +579,13 @@ impl Modes {
 
 /// Runs `afc modes` and writes `results/modes/` (or `out`): `frequencies.csv`, `summary.json`,
 /// `plots/harmonics.svg` and `plots/spectrum.svg`.
-pub fn run(opts: &ModesOptions, count: usize, out: Option<&Path>) -> Result<String, String> {
+pub fn run(opts: &ModesOptions, count: usize, out: Option<&Path>) -> Result<String, AnalysisError> {
     if count == 0 {
-        return Err("--count must be at least 1".to_string());
+        return Err(AnalysisError::Invalid("--count must be at least 1".to_string()));
     }
     let modes = analyse(opts)?;
     let dest: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("results/modes"));
-    let summary = serde_json::to_string_pretty(&modes.summary(count)).map_err(|e| e.to_string())?;
+    let summary = serde_json::to_string_pretty(&modes.summary(count))?;
     let csv = modes.csv();
     let h = modes.harmonics(count.max(10));
     let harm = crate::output::plot::Panel {

@@ -9,6 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
+use super::AnalysisError;
 use crate::output::write_atomically;
 use crate::solve::{integrate, Method, Settings};
 use crate::solve::{Inputs, Schedule};
@@ -42,9 +43,9 @@ pub struct Circuit {
 }
 
 impl Circuit {
-    fn read(sys: &dyn System) -> Result<Circuit, String> {
+    fn read(sys: &dyn System) -> Result<Circuit, AnalysisError> {
         let get =
-            |n: &str| sys.get_param(n, None).ok_or_else(|| format!("the motor model has no parameter `{n}`"));
+            |n: &str| sys.get_param(n, None).ok_or_else(|| AnalysisError::NoMotorParameter(n.to_string()));
         Ok(Circuit {
             r_s: get("R_s")?,
             x_ls: get("X_ls")?,
@@ -84,7 +85,7 @@ fn settle(
     circuit: &Circuit,
     slip: f64,
     settle_time: f64,
-) -> Result<(f64, f64), String> {
+) -> Result<(f64, f64), AnalysisError> {
     let w_e = 2.0 * std::f64::consts::PI * circuit.f_rated;
     sys.set_param("w", None, w_e)?;
     let names = sys.input_names();
@@ -100,7 +101,10 @@ fn settle(
         schedules.push(Schedule::constant(v)?);
     }
     if !names.iter().any(|n| n == "w_r") {
-        return Err(format!("`{}` has no input `w_r` (the electrical rotor speed)", sys.name()));
+        return Err(AnalysisError::Invalid(format!(
+            "`{}` has no input `w_r` (the electrical rotor speed)",
+            sys.name()
+        )));
     }
     let inputs = Inputs::new(schedules);
     let mut x0 = vec![0.0; sys.n_states()];
@@ -109,8 +113,8 @@ fn settle(
     // step; 4e-4 s resolves the 50 Hz transient comfortably.
     let settings = Settings::new(Method::Rk4 { step: 4e-4 }, settle_time, settle_time);
     let outs = sys.output_names();
-    let kt = outs.iter().position(|o| o == "T_e").ok_or("the motor model has no output `T_e`")?;
-    let ki = outs.iter().position(|o| o == "i_s").ok_or("the motor model has no output `i_s`")?;
+    let kt = outs.iter().position(|o| o == "T_e").ok_or(AnalysisError::NoMotorOutput("T_e"))?;
+    let ki = outs.iter().position(|o| o == "i_s").ok_or(AnalysisError::NoMotorOutput("i_s"))?;
     let mut y = vec![0.0; outs.len()];
     let mut last = (f64::NAN, f64::NAN);
     integrate(
@@ -128,9 +132,9 @@ fn settle(
 }
 
 /// The curve at `n` speeds from standstill to just below synchronous speed.
-pub fn curve(system: &str, n: usize, settle_time: f64) -> Result<Vec<Point>, String> {
+pub fn curve(system: &str, n: usize, settle_time: f64) -> Result<Vec<Point>, AnalysisError> {
     if n < 2 {
-        return Err(format!("--points must be at least 2, not {n}"));
+        return Err(AnalysisError::Invalid(format!("--points must be at least 2, not {n}")));
     }
     let mut sys = open(system, Path::new("."))?;
     let circuit = Circuit::read(sys.as_ref())?;
@@ -149,7 +153,7 @@ pub fn curve(system: &str, n: usize, settle_time: f64) -> Result<Vec<Point>, Str
 
 /// Runs `afc motor-curve` and writes `results/motor_curve/` (or `out`): `curve.csv`, `summary.json`
 /// and the plots.
-pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Result<String, String> {
+pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Result<String, AnalysisError> {
     let points = curve(system, n, settle_time)?;
     let dest: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("results/motor_curve"));
     let mut csv = String::from("speed [rad/s],speed [rpm],slip,T_e dynamic [N*m],T_e circuit [N*m],i_s dynamic [A],i_s circuit [A]\n");
@@ -205,14 +209,15 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
     };
     let torque_svg = crate::output::plot::xy_panel_svg(&torque, (900, 500), "rotor speed [rpm]")?;
     let current_svg = crate::output::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;
-    let summary_text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    let summary_text = serde_json::to_string_pretty(&summary)?;
     write_atomically(&dest, |dir| {
         let w = |name: &str, text: &str| {
-            std::fs::write(dir.join(name), text).map_err(|e| format!("cannot write {name}: {e}"))
+            std::fs::write(dir.join(name), text)
+                .map_err(|source| AnalysisError::WriteNamed { name: name.to_string(), source })
         };
         w("curve.csv", &csv)?;
         w("summary.json", &summary_text)?;
-        std::fs::create_dir_all(dir.join("plots")).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(dir.join("plots")).map_err(AnalysisError::Io)?;
         w("plots/torque_speed.svg", &torque_svg)?;
         w("plots/current_speed.svg", &current_svg)
     })?;

@@ -27,6 +27,7 @@ use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 
 use super::modes::{THESIS_POLYGON_HZ, THESIS_TABLE_7_2_HZ};
+use super::AnalysisError;
 use crate::output::plot::{draw_legend, err};
 use crate::output::write_atomically;
 
@@ -126,16 +127,18 @@ fn pick_column(header: &[String], signal: &str) -> Option<usize> {
 }
 
 /// Reads one signal of a `signals.csv`.
-pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
+pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, AnalysisError> {
     let text = std::fs::read_to_string(csv_path)
-        .map_err(|e| format!("cannot read `{}`: {e}", csv_path.display()))?;
+        .map_err(|source| AnalysisError::Read { path: csv_path.to_path_buf(), source })?;
     let mut lines = text.lines();
-    let header = split_csv(lines.next().ok_or_else(|| format!("`{}` is empty", csv_path.display()))?);
+    let header = split_csv(
+        lines.next().ok_or_else(|| AnalysisError::Invalid(format!("`{}` is empty", csv_path.display())))?,
+    );
     if header.first().map(String::as_str) != Some("time_s") {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "`{}`: the first column must be `time_s` (an afc signals.csv)",
             csv_path.display()
-        ));
+        )));
     }
     let columns = &header[1..];
     let k = pick_column(columns, signal).ok_or_else(|| {
@@ -146,7 +149,7 @@ pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
                 names.push(name.to_string());
             }
         }
-        format!(
+        AnalysisError::Invalid(format!(
             "`{}` has no signal `{signal}`; the available signals are: {} (or a full column name, e.g. `{}`)",
             csv_path.display(),
             names.join(", "),
@@ -156,7 +159,7 @@ pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
                 .or(columns.first())
                 .map(String::as_str)
                 .unwrap_or("-")
-        )
+        ))
     })?;
     let (_, unit) = split_column(&columns[k]);
     let mut times = Vec::new();
@@ -168,17 +171,21 @@ pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, String> {
         let row = i + 1;
         let fields = split_csv(line);
         if fields.len() != header.len() {
-            return Err(format!(
+            return Err(AnalysisError::Invalid(format!(
                 "`{}` row {row} (line {}): {} fields, the header has {}",
                 csv_path.display(),
                 row + 1,
                 fields.len(),
                 header.len()
-            ));
+            )));
         }
-        let num = |s: &str, what: &str| -> Result<f64, String> {
+        let num = |s: &str, what: &str| -> Result<f64, AnalysisError> {
             s.trim().parse::<f64>().map_err(|_| {
-                format!("`{}` row {row} (line {}): {what} `{s}` is not a number", csv_path.display(), row + 1)
+                AnalysisError::Invalid(format!(
+                    "`{}` row {row} (line {}): {what} `{s}` is not a number",
+                    csv_path.display(),
+                    row + 1
+                ))
             })
         };
         times.push(num(&fields[0], "time")?);
@@ -218,15 +225,17 @@ pub fn hann(n: usize) -> Vec<f64> {
 
 /// Welch's estimate of the one-sided PSD of `x` sampled at `fs`: segments of `segment_len` samples,
 /// 50 % overlap, Hann window, density scaling. `x` is used as given (remove the mean first).
-pub fn welch(x: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, String> {
+pub fn welch(x: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, AnalysisError> {
     if segment_len < 8 {
-        return Err(format!("the segment has {segment_len} samples; it needs at least 8"));
+        return Err(AnalysisError::Invalid(format!(
+            "the segment has {segment_len} samples; it needs at least 8"
+        )));
     }
     if segment_len > x.len() {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "the segment ({segment_len} samples) is longer than the signal ({} samples)",
             x.len()
-        ));
+        )));
     }
     let hop = segment_len / 2;
     let segments = (x.len() - segment_len) / hop + 1;
@@ -317,20 +326,23 @@ pub struct Window {
 }
 
 /// Selects the window of `series` and checks that it is sampled uniformly.
-pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Result<Window, String> {
+pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Result<Window, AnalysisError> {
     let t = &series.times;
     if t.len() < 2 {
-        return Err(format!("signals.csv has {} rows; a spectrum needs many more", t.len()));
+        return Err(AnalysisError::Invalid(format!(
+            "signals.csv has {} rows; a spectrum needs many more",
+            t.len()
+        )));
     }
     for r in 1..t.len() {
         if !(t[r] > t[r - 1]) {
-            return Err(format!(
+            return Err(AnalysisError::Invalid(format!(
                 "signals.csv row {} (t = {} s): the times do not increase (row {} has t = {} s)",
                 r + 1,
                 t[r],
                 r,
                 t[r - 1]
-            ));
+            )));
         }
     }
     // The integrator records t_end even when it is off the grid: a shorter last interval.
@@ -349,20 +361,22 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
     let from_v = from.unwrap_or(if default { t_first + 0.5 * (t_last - t_first) } else { t_first });
     let to_v = to.unwrap_or(t_last);
     if !(from_v.is_finite() && to_v.is_finite()) || from_v >= to_v {
-        return Err(format!("the window --from {from_v} --to {to_v} is empty: --from must be before --to"));
+        return Err(AnalysisError::Invalid(format!(
+            "the window --from {from_v} --to {to_v} is empty: --from must be before --to"
+        )));
     }
     if to_v < t_first || from_v > t_last {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "the window {from_v} s to {to_v} s is outside the run ({t_first} s to {t_last} s)"
-        ));
+        )));
     }
     let lo = t[..n].iter().position(|&ti| ti >= from_v - 1e-9 * (t_last - t_first).abs()).unwrap_or(n);
     let hi = t[..n].iter().rposition(|&ti| ti <= to_v + 1e-9 * (t_last - t_first).abs()).unwrap_or(0);
     if hi <= lo || hi - lo + 1 < 16 {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "the window {from_v} s to {to_v} s holds {} samples; a spectrum needs at least 16",
             (hi + 1).saturating_sub(lo)
-        ));
+        )));
     }
     // The reference interval is the median step, so that one bad row is the one named.
     let mut steps: Vec<f64> = (lo + 1..=hi).map(|r| t[r] - t[r - 1]).collect();
@@ -371,7 +385,7 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
     for r in lo + 1..=hi {
         let step = t[r] - t[r - 1];
         if (step - median).abs() > 1e-6 * median {
-            return Err(format!(
+            return Err(AnalysisError::Invalid(format!(
                 "the sampling is not uniform: signals.csv row {} (line {}, t = {} s) follows row {} (t = {} s) after {:e} s, but the sampling interval is {:e} s (the median); a PSD needs uniform samples (record with a fixed interval)",
                 r + 1,
                 r + 2,
@@ -380,19 +394,19 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
                 t[r - 1],
                 step,
                 median
-            ));
+            )));
         }
     }
     let dt = (t[hi] - t[lo]) / (hi - lo) as f64;
     for r in lo..=hi {
         if !series.values[r].is_finite() {
-            return Err(format!(
+            return Err(AnalysisError::Invalid(format!(
                 "signals.csv row {} (t = {} s): `{}` is {}",
                 r + 1,
                 t[r],
                 series.column,
                 series.values[r]
-            ));
+            )));
         }
     }
     Ok(Window {
@@ -559,14 +573,14 @@ impl Psd {
 }
 
 /// Reads `signals.csv` of the result folder, windows, checks and analyses; no files are written.
-pub fn analyse(opts: &PsdOptions) -> Result<Psd, String> {
+pub fn analyse(opts: &PsdOptions) -> Result<Psd, AnalysisError> {
     check_options(opts)?;
     let csv_path = opts.result_dir.join("signals.csv");
     if !csv_path.is_file() {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "`{}` does not exist: RESULT_DIR must be an afc result folder (from `afc run` or `afc simulate`)",
             csv_path.display()
-        ));
+        )));
     }
     let series = read_signal(&csv_path, &opts.signal)?;
     analyse_series(opts, series)
@@ -574,18 +588,24 @@ pub fn analyse(opts: &PsdOptions) -> Result<Psd, String> {
 
 /// Checks the frequencies of the options (the messages name the command-line flags, which the
 /// scenario's `[[psd]]` keys mirror).
-pub fn check_options(opts: &PsdOptions) -> Result<(), String> {
+pub fn check_options(opts: &PsdOptions) -> Result<(), AnalysisError> {
     if !(opts.max_freq > 0.0 && opts.max_freq.is_finite()) {
-        return Err(format!("--max-freq {}: must be a positive frequency in Hz", opts.max_freq));
+        return Err(AnalysisError::Invalid(format!(
+            "--max-freq {}: must be a positive frequency in Hz",
+            opts.max_freq
+        )));
     }
     if !(opts.polygon_hz > 0.0 && opts.polygon_hz.is_finite()) {
-        return Err(format!("--polygon {}: must be a positive frequency in Hz", opts.polygon_hz));
+        return Err(AnalysisError::Invalid(format!(
+            "--polygon {}: must be a positive frequency in Hz",
+            opts.polygon_hz
+        )));
     }
     Ok(())
 }
 
 /// Windows, checks and analyses a series already in memory (a run's recording); no files are written.
-pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> {
+pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, AnalysisError> {
     check_options(opts)?;
     let window = select_window(&series, opts.from, opts.to)?;
     let x = &series.values[window.first_row - 1..window.last_row];
@@ -597,15 +617,17 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
     let segment_len = match opts.segment {
         Some(s) => {
             if !(s > 0.0 && s.is_finite()) {
-                return Err(format!("--segment {s}: must be a positive duration in s"));
+                return Err(AnalysisError::Invalid(format!(
+                    "--segment {s}: must be a positive duration in s"
+                )));
             }
             let len = (s * fs).round() as usize;
             if len > window.samples {
-                return Err(format!(
+                return Err(AnalysisError::Invalid(format!(
                     "--segment {s} s is longer than the window ({} s, {} samples); choose a shorter segment or a longer window",
                     crate::output::plot::format_tick(duration),
                     window.samples
-                ));
+                )));
             }
             len
         }
@@ -613,10 +635,10 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
     };
     let spectrum = welch(&x, fs, segment_len)?;
     if variance == 0.0 {
-        return Err(format!(
+        return Err(AnalysisError::Invalid(format!(
             "`{}` is constant from {} s to {} s: it has no spectrum",
             series.column, window.from, window.to
-        ));
+        )));
     }
     let peaks = peaks(&spectrum, opts.max_freq, PEAK_COUNT);
     let (model_hz, model_note) = if opts.mark_modes {
@@ -654,7 +676,7 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, String> 
 
 /// The SVG of the PSD on a log scale against frequency up to `psd.max_freq`, with vertical markers
 /// at the polygon frequency, Table 7.2 and (if computed) the model's chain modes.
-pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
+pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, AnalysisError> {
     let sp = &psd.spectrum;
     let pts: Vec<(f64, f64)> =
         sp.freqs.iter().zip(&sp.psd).filter(|(f, _)| **f <= psd.max_freq).map(|(f, p)| (*f, *p)).collect();
@@ -702,7 +724,7 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
             .draw()
             .map_err(err)?;
         let mut marker_set =
-            |freqs: &[f64], label: &str, color: RGBColor, width: u32| -> Result<(), String> {
+            |freqs: &[f64], label: &str, color: RGBColor, width: u32| -> Result<(), AnalysisError> {
                 let mut first = true;
                 for &f in freqs.iter().filter(|f| **f <= psd.max_freq) {
                     let s = chart
@@ -746,7 +768,7 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, String> {
 
 /// Runs `afc psd` and writes `<result_dir>/psd_<signal>/` (or `--out`): `psd.csv`, `summary.json`
 /// and `plots/psd.svg`.
-pub fn run(opts: &PsdOptions) -> Result<String, String> {
+pub fn run(opts: &PsdOptions) -> Result<String, AnalysisError> {
     let psd = analyse(opts)?;
     let dest = opts.out.clone().unwrap_or_else(|| opts.result_dir.join(default_folder(&opts.signal)));
     let files = psd.files()?;
@@ -770,7 +792,7 @@ pub struct PsdFiles {
 
 impl PsdFiles {
     /// Writes the three files under `dir` (a folder being written atomically).
-    pub fn write(&self, dir: &Path) -> Result<(), String> {
+    pub fn write(&self, dir: &Path) -> Result<(), crate::output::OutputError> {
         crate::output::write_file(dir, "psd.csv", &self.csv)?;
         crate::output::write_file(dir, "summary.json", &self.summary)?;
         crate::output::write_file(dir, "plots/psd.svg", &self.svg)
@@ -779,10 +801,10 @@ impl PsdFiles {
 
 impl Psd {
     /// Renders the files of this PSD.
-    pub fn files(&self) -> Result<PsdFiles, String> {
+    pub fn files(&self) -> Result<PsdFiles, AnalysisError> {
         Ok(PsdFiles {
             csv: self.csv(),
-            summary: serde_json::to_string_pretty(&self.summary()).map_err(|e| e.to_string())?,
+            summary: serde_json::to_string_pretty(&self.summary())?,
             svg: psd_svg(self, (1000, 560))?,
         })
     }

@@ -10,6 +10,9 @@ use clap::{Parser, Subcommand};
 
 use crate::run::ProgressMode;
 
+pub use error::CliError;
+
+mod error;
 pub mod model;
 pub mod report;
 
@@ -204,7 +207,7 @@ fn finished(report: &crate::run::Report) -> ExitCode {
 /// Parses the command line, runs the command and renders its error, if any, on stderr.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
+    let result: Result<ExitCode, CliError> = match cli.command {
         Command::Model { command } => match command {
             ModelCommand::Check { files } => model::check(&files),
             ModelCommand::Show { file } => model::show(&file),
@@ -213,23 +216,28 @@ pub fn main() -> ExitCode {
         },
         Command::Run { scenario, list, out, set, t_end, method } => {
             if list {
-                report::list_scenarios()
+                Ok(report::list_scenarios())
             } else {
                 let overrides = crate::scenario::Overrides { sets: set, t_end, method };
                 let name = scenario.unwrap_or_default();
                 crate::run::run_scenario(&name, overrides, out.as_deref(), ProgressMode::Auto)
                     .map(|r| finished(&r))
+                    .map_err(CliError::from)
             }
         }
-        Command::Sweep { file, jobs, out } => crate::sweep::run(&file, out.as_deref(), jobs).map(|r| {
-            print!("{}", report::describe_sweep(&r));
-            ExitCode::SUCCESS
-        }),
-        Command::MotorCurve { model, points, settle, out } => {
-            crate::analysis::motor_curve::run(&model, points, settle, out.as_deref()).map(|r| {
-                print!("{r}");
+        Command::Sweep { file, jobs, out } => crate::sweep::run(&file, out.as_deref(), jobs)
+            .map(|r| {
+                print!("{}", report::describe_sweep(&r));
                 ExitCode::SUCCESS
             })
+            .map_err(CliError::from),
+        Command::MotorCurve { model, points, settle, out } => {
+            crate::analysis::motor_curve::run(&model, points, settle, out.as_deref())
+                .map(|r| {
+                    print!("{r}");
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from)
         }
         Command::Modes { model, set, count, loop_length, out } => {
             let opts = crate::analysis::modes::ModesOptions {
@@ -238,10 +246,12 @@ pub fn main() -> ExitCode {
                 loop_length,
                 base_dir: PathBuf::from("."),
             };
-            crate::analysis::modes::run(&opts, count, out.as_deref()).map(|r| {
-                print!("{r}");
-                ExitCode::SUCCESS
-            })
+            crate::analysis::modes::run(&opts, count, out.as_deref())
+                .map(|r| {
+                    print!("{r}");
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from)
         }
         Command::Psd { result_dir, signal, from, to, segment, mark_modes, polygon, max_freq, out } => {
             let opts = crate::analysis::psd::PsdOptions {
@@ -255,15 +265,19 @@ pub fn main() -> ExitCode {
                 max_freq,
                 out,
             };
-            crate::analysis::psd::run(&opts).map(|r| {
+            crate::analysis::psd::run(&opts)
+                .map(|r| {
+                    print!("{r}");
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from)
+        }
+        Command::Identify { file, out } => crate::analysis::identify::run(&file, out.as_deref())
+            .map(|r| {
                 print!("{r}");
                 ExitCode::SUCCESS
             })
-        }
-        Command::Identify { file, out } => crate::analysis::identify::run(&file, out.as_deref()).map(|r| {
-            print!("{r}");
-            ExitCode::SUCCESS
-        }),
+            .map_err(CliError::from),
         Command::Simulate { file, t_end, set, input, method, step, rtol, atol, interval, out } => {
             let args = crate::run::SimulateArgs {
                 file,
@@ -277,12 +291,13 @@ pub fn main() -> ExitCode {
                 interval,
                 out,
             };
-            crate::run::simulate(&args, ProgressMode::Auto).map(|r| finished(&r))
+            crate::run::simulate(&args, ProgressMode::Auto).map(|r| finished(&r)).map_err(CliError::from)
         }
     };
     match result {
         Ok(code) => code,
-        Err(message) => {
+        Err(error) => {
+            let message = error.to_string();
             eprint!("{message}");
             if !message.ends_with('\n') {
                 eprintln!();

@@ -5,7 +5,10 @@ use std::process::ExitCode;
 
 use codegen::interp::{Interpreted, ParamValues};
 
-type CmdResult = Result<ExitCode, String>;
+use super::CliError;
+use crate::system::{parse_assignment, Assignment, SystemError};
+
+type CmdResult = Result<ExitCode, CliError>;
 
 pub fn check(files: &[PathBuf]) -> CmdResult {
     let mut ok = true;
@@ -22,48 +25,33 @@ pub fn check(files: &[PathBuf]) -> CmdResult {
 }
 
 pub fn show(file: &Path) -> CmdResult {
-    let c = codegen::compile_file(file)?;
+    let c = codegen::compile_file(file).map_err(CliError::Codegen)?;
     print!("{}", codegen::show::show(&c.model));
     Ok(ExitCode::SUCCESS)
 }
 
 pub fn emit(file: &Path) -> CmdResult {
-    let c = codegen::compile_file(file)?;
-    print!("{}", codegen::emit(&c)?);
+    let c = codegen::compile_file(file).map_err(CliError::Codegen)?;
+    print!("{}", codegen::emit(&c).map_err(CliError::Codegen)?);
     Ok(ExitCode::SUCCESS)
 }
 
-/// A parsed `--set NAME=VALUE` or `--set NAME[K]=VALUE`.
-#[derive(Debug, PartialEq)]
-pub struct Assignment {
-    pub name: String,
-    pub index: Option<usize>,
-    pub value: f64,
-}
-
-pub fn parse_assignment(text: &str) -> Result<Assignment, String> {
-    let (lhs, rhs) = text
-        .split_once('=')
-        .ok_or_else(|| format!("--set `{text}`: expected NAME=VALUE, for example `k=2.6e9` or `x[3]=0.1`"))?;
-    let value: f64 = rhs
-        .trim()
-        .parse()
-        .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
-    let lhs = lhs.trim();
-    let (name, index) = match lhs.split_once('[') {
-        None => (lhs.to_string(), None),
-        Some((name, rest)) => {
-            let k = rest
-                .strip_suffix(']')
-                .and_then(|k| k.trim().parse::<usize>().ok())
-                .ok_or_else(|| format!("--set `{text}`: expected an index like `{name}[3]`"))?;
-            (name.trim().to_string(), Some(k))
-        }
-    };
-    if name.is_empty() {
-        return Err(format!("--set `{text}`: the name is empty"));
+/// Parses a `--set NAME=VALUE` or `--set NAME[K]=VALUE` of `afc model eval` with the parser of
+/// every command, in this command's words where they differ.
+pub fn parse_set(text: &str) -> Result<Assignment, CliError> {
+    let a = parse_assignment(text, "`k=2.6e9` or `x[3]=0.1`").map_err(|e| match e {
+        SystemError::Key { text, source } => match *source {
+            SystemError::BadIndex { name, .. } => CliError::Index { text, name },
+            source => SystemError::Key { text, source: Box::new(source) }.into(),
+        },
+        e => e.into(),
+    })?;
+    if a.name.is_empty() {
+        return Err(
+            SystemError::Key { text: text.to_string(), source: Box::new(SystemError::EmptyName) }.into()
+        );
     }
-    Ok(Assignment { name, index, value })
+    Ok(a)
 }
 
 /// A model loaded at run time with a point to evaluate at.
@@ -77,10 +65,10 @@ pub struct Point {
 
 /// Loads a model file and builds the evaluation point: parameters first (sizes decide the layout),
 /// then the initial state, then state and input overrides.
-pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
-    let c = codegen::compile_file(file)?;
-    let model = Interpreted::new(c.model)?;
-    let assignments: Vec<Assignment> = sets.iter().map(|s| parse_assignment(s)).collect::<Result<_, _>>()?;
+pub fn point(file: &Path, sets: &[String]) -> Result<Point, CliError> {
+    let c = codegen::compile_file(file).map_err(CliError::Codegen)?;
+    let model = Interpreted::new(c.model).map_err(CliError::Codegen)?;
+    let assignments: Vec<Assignment> = sets.iter().map(|s| parse_set(s)).collect::<Result<_, _>>()?;
     let mut params = model.default_params();
     // Discrete variables are set like parameters: their values live with the parameters.
     let is_param = |n: &str| {
@@ -92,15 +80,15 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
         if is_size {
             model
                 .set_param(&mut params, &a.name, a.index, a.value)
-                .map_err(|e| format!("--set {}: {e}", a.name))?;
+                .map_err(|message| CliError::SetRejected { name: a.name.clone(), message })?;
         }
     }
     for a in assignments.iter().filter(|a| is_param(&a.name)) {
         model
             .set_param(&mut params, &a.name, a.index, a.value)
-            .map_err(|e| format!("--set {}: {e}", a.name))?;
+            .map_err(|message| CliError::SetRejected { name: a.name.clone(), message })?;
     }
-    model.validate(&params)?;
+    model.validate(&params).map_err(CliError::Codegen)?;
     let (offsets, n) = model.layout(&params);
     let mut x = vec![0.0; n];
     model.initial_state(&params, &mut x);
@@ -119,7 +107,7 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
     for a in assignments.iter().filter(|a| !is_param(&a.name)) {
         if let Some(k) = model.model.inputs.iter().position(|i| i.name == a.name) {
             if a.index.is_some() {
-                return Err(format!("--set {}: the input `{}` is not an array", a.name, a.name));
+                return Err(CliError::InputNotArray(a.name.clone()));
             }
             u[k] = a.value;
         } else if let Some(s) = model.model.states.iter().position(|s| s.name == a.name) {
@@ -129,26 +117,16 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, String> {
                 (Some(p), Some(k)) => {
                     let len = model.model.size_of(&params.scalars, p);
                     if k < 1 || k > len {
-                        return Err(format!("--set {}[{k}]: the index is outside 1..{len}", a.name));
+                        return Err(CliError::IndexOutside { name: a.name.clone(), index: k, len });
                     }
                     offsets[s] + k - 1
                 }
-                (Some(_), None) => {
-                    return Err(format!(
-                        "--set {}: `{}` is an array; give an element like `{}[1]`",
-                        a.name, a.name, a.name
-                    ))
-                }
-                (None, Some(_)) => {
-                    return Err(format!("--set {}: the state `{}` is not an array", a.name, a.name))
-                }
+                (Some(_), None) => return Err(CliError::StateIsArray(a.name.clone())),
+                (None, Some(_)) => return Err(CliError::StateNotArray(a.name.clone())),
             };
             x[slot] = a.value;
         } else {
-            return Err(format!(
-                "--set {}: `{}` has no parameter, discrete variable, input or state named `{}`",
-                a.name, model.model.name, a.name
-            ));
+            return Err(CliError::UnknownName { name: a.name.clone(), model: model.model.name.clone() });
         }
     }
     Ok(Point { model, params, x, u, state_names })

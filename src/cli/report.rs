@@ -84,12 +84,12 @@ pub fn describe_sweep(r: &SweepReport) -> String {
 }
 
 /// `afc run --list`: the built-in scenarios with their descriptions.
-pub fn list_scenarios() -> Result<ExitCode, String> {
+pub fn list_scenarios() -> ExitCode {
     let dir = crate::scenario::builtin_dir();
     let all = crate::scenario::builtin();
     if all.is_empty() {
         println!("no built-in scenarios in {}", dir.display());
-        return Ok(ExitCode::SUCCESS);
+        return ExitCode::SUCCESS;
     }
     println!("built-in scenarios in {}:", dir.display());
     let width = all.iter().map(|b| b.name.len()).max().unwrap_or(0);
@@ -99,5 +99,5 @@ pub fn list_scenarios() -> Result<ExitCode, String> {
             Some(e) => println!("  {:<width$}  (does not parse: {})", b.name, e.lines().next().unwrap_or("")),
         }
     }
-    Ok(ExitCode::SUCCESS)
+    ExitCode::SUCCESS
 }

@@ -17,9 +17,14 @@
 
 use std::path::{Path, PathBuf};
 
+use super::OutputError;
+
 /// Writes a folder atomically: `fill` writes into a fresh temporary sibling of `dest`, which then
 /// replaces `dest`. On any error the temporary folder is removed and `dest` is left as it was.
-pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
+pub fn write_atomically<E: From<OutputError>>(
+    dest: &Path,
+    fill: impl FnOnce(&Path) -> Result<(), E>,
+) -> Result<(), E> {
     let parent = match dest.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -27,28 +32,25 @@ pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), Stri
     let leaf = dest
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
-        .ok_or_else(|| format!("`{}` cannot be a result folder: it has no name", dest.display()))?;
+        .ok_or_else(|| OutputError::NoFolderName(dest.to_path_buf()))?;
     if dest.exists() {
         if !dest.is_dir() {
-            return Err(format!("`{}` exists and is not a folder; choose another --out", dest.display()));
+            return Err(OutputError::NotAFolder(dest.to_path_buf()).into());
         }
         let empty = std::fs::read_dir(dest).map(|mut d| d.next().is_none()).unwrap_or(false);
         if !empty && !dest.join("summary.json").is_file() {
-            return Err(format!(
-                "`{}` exists and is not an afc result folder (it has no summary.json); refusing to replace it, choose another --out",
-                dest.display()
-            ));
+            return Err(OutputError::NotAResultFolder(dest.to_path_buf()).into());
         }
     }
     std::fs::create_dir_all(&parent)
-        .map_err(|e| format!("cannot create the folder `{}`: {e}", parent.display()))?;
+        .map_err(|source| OutputError::CreateFolder { path: parent.clone(), source })?;
     let stamp = format!(
         "{}-{}",
         std::process::id(),
         std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
     );
     let tmp = parent.join(format!(".{leaf}.tmp-{stamp}"));
-    std::fs::create_dir(&tmp).map_err(|e| format!("cannot create the folder `{}`: {e}", tmp.display()))?;
+    std::fs::create_dir(&tmp).map_err(|source| OutputError::CreateFolder { path: tmp.clone(), source })?;
     if let Err(e) = fill(&tmp) {
         let _ = std::fs::remove_dir_all(&tmp);
         return Err(e);
@@ -58,7 +60,7 @@ pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), Stri
     if had_old {
         if let Err(e) = std::fs::rename(dest, &old) {
             let _ = std::fs::remove_dir_all(&tmp);
-            return Err(format!("cannot move the older result `{}` aside: {e}", dest.display()));
+            return Err(OutputError::MoveAside { path: dest.to_path_buf(), source: e }.into());
         }
     }
     if let Err(e) = std::fs::rename(&tmp, dest) {
@@ -66,7 +68,7 @@ pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), Stri
             let _ = std::fs::rename(&old, dest);
         }
         let _ = std::fs::remove_dir_all(&tmp);
-        return Err(format!("cannot move the result into `{}`: {e}", dest.display()));
+        return Err(OutputError::MoveInto { path: dest.to_path_buf(), source: e }.into());
     }
     if had_old {
         let _ = std::fs::remove_dir_all(&old);
@@ -75,12 +77,13 @@ pub fn write_atomically(dest: &Path, fill: impl FnOnce(&Path) -> Result<(), Stri
 }
 
 /// Writes `text` to `dir/name`, naming the file in the error.
-pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), String> {
+pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), OutputError> {
     let p = dir.join(name);
     if let Some(parent) = p.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| format!("cannot create `{}`: {e}", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .map_err(|source| OutputError::CreateDir { path: parent.to_path_buf(), source })?;
     }
-    std::fs::write(&p, text).map_err(|e| format!("cannot write `{}`: {e}", p.display()))
+    std::fs::write(&p, text).map_err(|source| OutputError::Write { path: p.clone(), source })
 }
 
 #[cfg(test)]
@@ -95,14 +98,14 @@ mod tests {
         write_atomically(&dest, |d| write_file(d, "summary.json", "{\"v\":2}")).unwrap();
         assert_eq!(std::fs::read_to_string(dest.join("summary.json")).unwrap(), "{\"v\":2}");
         // A failing fill leaves the older result alone and no temporary folder behind.
-        assert!(write_atomically(&dest, |_| Err("boom".into())).is_err());
+        assert!(write_atomically(&dest, |_| Err(OutputError::Plot("boom".into()))).is_err());
         assert_eq!(std::fs::read_to_string(dest.join("summary.json")).unwrap(), "{\"v\":2}");
         assert_eq!(std::fs::read_dir(dir.path().join("a")).unwrap().count(), 1);
         // A folder with other content is never replaced.
         let other = dir.path().join("other");
         std::fs::create_dir(&other).unwrap();
         std::fs::write(other.join("notes.txt"), "keep").unwrap();
-        let e = write_atomically(&other, |d| write_file(d, "summary.json", "{}")).unwrap_err();
+        let e = write_atomically(&other, |d| write_file(d, "summary.json", "{}")).unwrap_err().to_string();
         assert!(e.contains("not an afc result folder"), "{e}");
         assert!(other.join("notes.txt").is_file());
     }

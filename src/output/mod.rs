@@ -5,10 +5,12 @@
 //! This folder may depend on [`crate::solve`] and [`crate::system`] only.
 
 pub mod csv;
+mod error;
 pub mod folder;
 pub mod format;
 pub mod plot;
 pub mod record;
 
+pub use error::OutputError;
 pub use folder::{write_atomically, write_file};
 pub use record::{Profile, ProfileSpec, Recording, Signal, SignalSource};

@@ -10,6 +10,8 @@
 
 use plotters::prelude::*;
 
+use super::OutputError;
+
 /// The number of buckets a long line is thinned to.
 pub const MAX_BUCKETS: usize = 1500;
 
@@ -110,15 +112,15 @@ fn ranges(panels: &[&Panel]) -> ((f64, f64), Vec<(f64, f64)>) {
 }
 
 /// The error of a plotters call, as the message the commands print.
-pub(crate) fn err<E: std::fmt::Debug>(e: E) -> String {
-    format!("cannot draw the plot: {e:?}")
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> OutputError {
+    OutputError::Plot(format!("{e:?}"))
 }
 
 /// Draws the legend of `chart`'s labelled series at `position`, in the style of every afc plot.
 pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     position: SeriesLabelPosition,
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
@@ -135,7 +137,7 @@ fn draw_panel(
     t_range: (f64, f64),
     y_range: (f64, f64),
     x_desc: Option<&str>,
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
         .margin(10)
@@ -188,7 +190,7 @@ pub fn format_tick(v: f64) -> String {
 }
 
 /// The SVG of one panel whose x axis is not time: `x_label` names it, with its unit.
-pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<String, String> {
+pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<String, OutputError> {
     let (x, ys) = ranges(&[panel]);
     let mut buf = String::new();
     {
@@ -209,7 +211,7 @@ pub fn profile_svg(
     x_label: &str,
     length: f64,
     marks: &[(f64, String)],
-) -> Result<String, String> {
+) -> Result<String, OutputError> {
     let (_, ys) = ranges(&[panel]);
     let y_range = ys[0];
     let x_range = (0.0, if length > 0.0 && length.is_finite() { length } else { 1.0 });
@@ -288,7 +290,7 @@ pub fn profile_svg(
 }
 
 /// The SVG of one panel.
-pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, String> {
+pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, OutputError> {
     let (t, ys) = ranges(&[panel]);
     let mut buf = String::new();
     {
@@ -301,7 +303,12 @@ pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, String> {
 }
 
 /// The SVG of all panels stacked vertically on one time axis, under `title`.
-pub fn overview_svg(title: &str, panels: &[Panel], width: u32, panel_height: u32) -> Result<String, String> {
+pub fn overview_svg(
+    title: &str,
+    panels: &[Panel],
+    width: u32,
+    panel_height: u32,
+) -> Result<String, OutputError> {
     let refs: Vec<&Panel> = panels.iter().collect();
     let (t, ys) = ranges(&refs);
     let n = panels.len().max(1);

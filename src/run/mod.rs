@@ -1,6 +1,8 @@
 //! Running a prepared scenario: integration with recording and a progress bar, then the result
 //! folder (see [`crate::results`]).
 
+mod error;
+
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -8,9 +10,11 @@ use std::time::Instant;
 use serde_json::json;
 
 use crate::output::plot::{self, Line, Panel};
-use crate::output::{self, csv, format, Profile, Recording};
+use crate::output::{self, csv, format, OutputError, Profile, Recording};
 use crate::scenario::{Prepared, ScenarioFile, Source};
 use crate::solve::{self, Method, Outcome};
+
+pub use error::RunError;
 
 /// What a finished run reports.
 #[derive(Clone, Debug)]
@@ -71,8 +75,8 @@ fn scenario_copy(p: &Prepared) -> String {
 }
 
 /// The text of a scenario written by a command rather than a file, as TOML.
-pub fn scenario_text(file: &ScenarioFile, note: &str) -> Result<String, String> {
-    let body = toml::to_string(file).map_err(|e| format!("cannot write the scenario as TOML: {e}"))?;
+pub fn scenario_text(file: &ScenarioFile, note: &str) -> Result<String, RunError> {
+    let body = toml::to_string(file)?;
     Ok(format!("# {note}\n{body}"))
 }
 
@@ -114,20 +118,49 @@ pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
 }
 
 /// Runs the scenario and writes its result folder to `out` (default `results/<name>`).
-pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, String> {
+pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, RunError> {
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
     let signals = p.signals.clone();
+    let start = Instant::now();
+    let (outcome, rec, profiles) = integrate_recording(&mut p, &signals, mode, start)?;
+    let wall_time = start.elapsed().as_secs_f64();
+
+    let mut summary = summary_json(&p, &signals, &rec, &outcome, wall_time);
+    if !profiles.is_empty() {
+        let map: serde_json::Map<String, serde_json::Value> =
+            profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
+        summary["profiles"] = serde_json::Value::Object(map);
+    }
+    let profile_files: Vec<(String, String, String)> = profiles
+        .iter()
+        .map(|pr| -> Result<(String, String, String), RunError> {
+            Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?))
+        })
+        .collect::<Result<_, _>>()?;
+    let psd_files = psd_results(&p, &signals, &rec, &out_dir, &mut summary)?;
+    let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
+    write_results(&p, &out_dir, &signals, &rec, &profile_files, &psd_files, &summary_text)?;
+    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
+}
+
+/// Integrates the prepared run, recording its signals and profiles, with a progress bar on a
+/// terminal (`mode`) once the run has taken more than a second since `start`.
+fn integrate_recording(
+    p: &mut Prepared,
+    signals: &[output::Signal],
+    mode: ProgressMode,
+    start: Instant,
+) -> Result<(Outcome, Recording, Vec<Profile>), RunError> {
     let mut rec = Recording::new(signals.len());
     let mut profiles: Vec<Profile> = p.profiles.iter().map(Profile::new).collect();
     let mut row = vec![0.0; signals.len()];
     let mut y = Vec::new();
-    let start = Instant::now();
     let show = mode == ProgressMode::Auto && std::io::stderr().is_terminal();
     let mut bar: Option<indicatif::ProgressBar> = None;
     let label = p.name.clone();
     let outcome = {
         let mut record = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
-            output::record::sample(&signals, sys, t, x, u, &mut y, &mut row);
+            output::record::sample(signals, sys, t, x, u, &mut y, &mut row);
             rec.push(t, &row);
             for prof in profiles.iter_mut() {
                 prof.sample(sys, t, x, u);
@@ -161,13 +194,23 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
-        r.map_err(|e| format!("{}: the simulation failed: {e}", p.source.origin))?
+        r.map_err(|source| RunError::Failed { origin: p.source.origin.clone(), source })?
     };
-    let wall_time = start.elapsed().as_secs_f64();
+    Ok((outcome, rec, profiles))
+}
 
+/// The run's `summary.json` without the profiles and spectra: the scenario, the integrator's
+/// statistics, the extremes of every signal and the event log.
+fn summary_json(
+    p: &Prepared,
+    signals: &[output::Signal],
+    rec: &Recording,
+    outcome: &Outcome,
+    wall_time: f64,
+) -> serde_json::Value {
     let mut sig_json = serde_json::Map::new();
     for (k, s) in signals.iter().enumerate() {
-        let st = output::record::stats(&rec, k);
+        let st = output::record::stats(rec, k);
         sig_json.insert(
             s.name.clone(),
             json!({
@@ -199,14 +242,14 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             json!({ "state": name, "error_tests": l.tests, "share": l.tests as f64 / tests as f64 })
         })
         .collect();
-    let summary = json!({
+    json!({
         "scenario": p.name,
         "description": p.description,
         "system": p.system_spec,
         "system_path": p.system_path.as_ref().map(|x| x.display().to_string()),
         "model": p.system.name(),
         "t_end": p.settings.t_end,
-        "integrator": integrator_json(&p),
+        "integrator": integrator_json(p),
         "overrides": p.overrides.to_args(),
         "wall_time_s": wall_time,
         "rhs_evals": outcome.stats.rhs_evals,
@@ -222,20 +265,18 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         "samples": rec.len(),
         "signals": sig_json,
         "events": events,
-    });
-    let mut summary = summary;
-    if !profiles.is_empty() {
-        let map: serde_json::Map<String, serde_json::Value> =
-            profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
-        summary["profiles"] = serde_json::Value::Object(map);
-    }
-    let profile_files: Vec<(String, String, String)> = profiles
-        .iter()
-        .map(|pr| -> Result<(String, String, String), String> {
-            Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?))
-        })
-        .collect::<Result<_, _>>()?;
-    // Spectra of recorded signals ([[psd]]), from the recording in memory, into `psd_<signal>/`.
+    })
+}
+
+/// The spectra of recorded signals (`[[psd]]`), from the recording in memory: their files, each
+/// with the folder `psd_<signal>/` it goes into, and their summaries added to `summary["psd"]`.
+fn psd_results(
+    p: &Prepared,
+    signals: &[output::Signal],
+    rec: &Recording,
+    out_dir: &Path,
+    summary: &mut serde_json::Value,
+) -> Result<Vec<(String, crate::analysis::psd::PsdFiles)>, RunError> {
     let mut psd_files: Vec<(String, crate::analysis::psd::PsdFiles)> = Vec::new();
     let mut psd_json = serde_json::Map::new();
     for spec in &p.psds {
@@ -247,9 +288,12 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             values: (0..rec.len()).map(|row| rec.value(row, spec.signal)).collect(),
         };
         let mut options = spec.options.clone();
-        options.result_dir = out_dir.clone();
-        let psd = crate::analysis::psd::analyse_series(&options, series)
-            .map_err(|e| format!("{}: [[psd]] \"{}\": {e}", p.source.origin, s.name))?;
+        options.result_dir = out_dir.to_path_buf();
+        let psd = crate::analysis::psd::analyse_series(&options, series).map_err(|source| RunError::Psd {
+            origin: p.source.origin.clone(),
+            name: s.name.clone(),
+            source,
+        })?;
         let folder = crate::analysis::psd::default_folder(&s.name);
         let mut entry = psd.summary();
         entry["folder"] = json!(folder);
@@ -259,17 +303,29 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     if !psd_json.is_empty() {
         summary["psd"] = serde_json::Value::Object(psd_json);
     }
-    let summary_text =
-        serde_json::to_string_pretty(&summary).map_err(|e| format!("cannot write summary.json: {e}"))? + "\n";
-    let csv = csv::csv(&signals, &rec);
-    let panels = panels(&p, &rec);
-    let copy = scenario_copy(&p);
+    Ok(psd_files)
+}
+
+/// Writes the result folder atomically: signals, the scenario, the plots, the profiles, the
+/// spectra and, last, the summary.
+fn write_results(
+    p: &Prepared,
+    out_dir: &Path,
+    signals: &[output::Signal],
+    rec: &Recording,
+    profile_files: &[(String, String, String)],
+    psd_files: &[(String, crate::analysis::psd::PsdFiles)],
+    summary_text: &str,
+) -> Result<(), OutputError> {
+    let csv = csv::csv(signals, rec);
+    let panels = panels(p, rec);
+    let copy = scenario_copy(p);
     let title = if p.description.is_empty() {
         p.name.clone()
     } else {
         format!("{}: {}", p.name, format::shorten(&p.description, 90))
     };
-    output::write_atomically(&out_dir, |dir| {
+    output::write_atomically(out_dir, |dir| {
         output::write_file(dir, "signals.csv", &csv)?;
         output::write_file(dir, "scenario.toml", &copy)?;
         for (k, panel) in panels.iter().enumerate() {
@@ -280,22 +336,21 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             let svg = plot::overview_svg(&title, &panels, 1000, 260)?;
             output::write_file(dir, "plots/overview.svg", &svg)?;
         }
-        for (name, csv, svg) in &profile_files {
+        for (name, csv, svg) in profile_files {
             output::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
             output::write_file(dir, &format!("plots/profile_{name}.svg"), svg)?;
         }
-        for (folder, files) in &psd_files {
+        for (folder, files) in psd_files {
             files.write(&dir.join(folder))?;
         }
         // The summary goes last: a folder with summary.json is a complete result.
-        output::write_file(dir, "summary.json", &summary_text)
-    })?;
-    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
+        output::write_file(dir, "summary.json", summary_text)
+    })
 }
 
 /// The SVG of a profile: the largest value in each bin (per unit when the profile has a base)
 /// against the bin's middle position, with the marks.
-pub fn profile_plot(pr: &Profile) -> Result<String, String> {
+pub fn profile_plot(pr: &Profile) -> Result<String, OutputError> {
     let s = &pr.spec;
     let scale = s.base.unwrap_or(1.0);
     let points: Vec<(f64, f64)> = (0..s.bins)
@@ -329,7 +384,7 @@ pub fn run_scenario(
     overrides: crate::scenario::Overrides,
     out: Option<&Path>,
     mode: ProgressMode,
-) -> Result<Report, String> {
+) -> Result<Report, RunError> {
     let path = crate::scenario::find(name_or_path)?;
     let (file, source) = crate::scenario::load(&path)?;
     let prepared = crate::scenario::prepare(file, source, overrides)?;
@@ -353,11 +408,12 @@ pub struct SimulateArgs {
 }
 
 /// `afc simulate`: a model file at run time, every input at its default unless given a schedule.
-pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, String> {
+pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, RunError> {
     if !args.file.is_file() {
-        return Err(format!("the model file `{}` does not exist", args.file.display()));
+        return Err(crate::system::SystemError::NoModelFile(args.file.clone()).into());
     }
-    let path = std::fs::canonicalize(&args.file).map_err(|e| format!("{}: {e}", args.file.display()))?;
+    let path = std::fs::canonicalize(&args.file)
+        .map_err(|source| RunError::Canonicalize { path: args.file.clone(), source })?;
     let stem =
         path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".to_string());
     let mut file = ScenarioFile {
@@ -368,15 +424,15 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, Strin
         ..Default::default()
     };
     for text in &args.inputs {
-        let (name, sched) = text
-            .split_once('=')
-            .ok_or_else(|| format!("--input `{text}`: expected NAME=t0:v0,t1:v1,... or NAME=VALUE"))?;
-        let s = crate::solve::Schedule::parse_cli(sched).map_err(|e| format!("--input `{text}`: {e}"))?;
+        let (name, sched) = text.split_once('=').ok_or_else(|| RunError::InputForm(text.clone()))?;
+        let s = crate::solve::Schedule::parse_cli(sched)
+            .map_err(|source| RunError::Input { text: text.clone(), source })?;
         file.inputs.insert(name.trim().to_string(), crate::scenario::schedule_value(&s));
     }
     if let Some(m) = &args.method {
-        file.integrator.method =
-            Some(crate::scenario::MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?);
+        file.integrator.method = Some(crate::scenario::MethodName::parse(m).map_err(|e| {
+            crate::scenario::ScenarioError::At { at: format!("--method {m}"), source: Box::new(e) }
+        })?);
     }
     file.integrator.step = args.step;
     file.integrator.rtol = args.rtol;

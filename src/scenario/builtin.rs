@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::file::load;
+use super::ScenarioError;
 use crate::output::format::list_names;
 
 /// The folder of the built-in scenarios: `scenarios/` of the workspace this binary was built from,
@@ -18,13 +19,13 @@ pub fn builtin_dir() -> PathBuf {
 
 /// The scenario file for `name_or_path`: a path when it ends in `.toml` or contains `/`, otherwise
 /// `NAME.toml` in the built-in folder.
-pub fn find(name_or_path: &str) -> Result<PathBuf, String> {
+pub fn find(name_or_path: &str) -> Result<PathBuf, ScenarioError> {
     if name_or_path.ends_with(".toml") || name_or_path.contains('/') || name_or_path.contains('\\') {
         let p = PathBuf::from(name_or_path);
         if p.is_file() {
             return Ok(p);
         }
-        return Err(format!("the scenario file `{name_or_path}` does not exist"));
+        return Err(ScenarioError::NoScenarioFile(name_or_path.to_string()));
     }
     let dir = builtin_dir();
     let p = dir.join(format!("{name_or_path}.toml"));
@@ -32,11 +33,7 @@ pub fn find(name_or_path: &str) -> Result<PathBuf, String> {
         return Ok(p);
     }
     let names: Vec<String> = builtin().into_iter().map(|b| b.name).collect();
-    Err(format!(
-        "there is no built-in scenario `{name_or_path}` in {}; the built-in scenarios are: {} (or give a path to a .toml file)",
-        dir.display(),
-        list_names(&names)
-    ))
+    Err(ScenarioError::UnknownScenario { name: name_or_path.to_string(), dir, known: list_names(&names) })
 }
 
 /// A built-in scenario for `afc run --list`.
@@ -68,7 +65,7 @@ pub fn builtin() -> Vec<Builtin> {
             let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             match load(&path) {
                 Ok((f, _)) => Builtin { name, description: f.description, path, error: None },
-                Err(e) => Builtin { name, description: String::new(), path, error: Some(e) },
+                Err(e) => Builtin { name, description: String::new(), path, error: Some(e.to_string()) },
             }
         })
         .collect()

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use super::file::ScenarioFile;
+use super::ScenarioError;
 use crate::analysis::psd::PsdOptions;
 use crate::output::format::list_names;
 use crate::output::plot::format_tick;
@@ -32,7 +33,7 @@ pub(super) fn check_psds(
     signals: &[Signal],
     recorded: &[String],
     t_end_overridden: bool,
-) -> Result<Vec<PsdSpec>, String> {
+) -> Result<Vec<PsdSpec>, ScenarioError> {
     let mut out: Vec<PsdSpec> = Vec::new();
     for (p, pf) in file.psds.iter().enumerate() {
         let what = format!("{origin}: [[psd]] #{} \"{}\"", p + 1, pf.signal);
@@ -41,34 +42,38 @@ pub(super) fn check_psds(
             continue;
         }
         let signal = signals.iter().position(|s| s.name == pf.signal).ok_or_else(|| {
-            format!(
+            ScenarioError::Invalid(format!(
                 "{what}: signal = \"{}\": not a recorded signal; the recorded signals are: {}",
                 pf.signal,
                 list_names(recorded)
-            )
+            ))
         })?;
         if out.iter().any(|o| o.signal == signal) {
-            return Err(format!("{what}: signal = \"{}\": two [[psd]] tables analyse this signal; their results would share a folder", pf.signal));
+            return Err(ScenarioError::Invalid(format!("{what}: signal = \"{}\": two [[psd]] tables analyse this signal; their results would share a folder", pf.signal)));
         }
         for (key, v) in [("from", pf.from), ("to", pf.to)] {
             if let Some(v) = v {
                 if !(v.is_finite() && (0.0..=file.t_end).contains(&v)) {
-                    return Err(format!(
+                    return Err(ScenarioError::Invalid(format!(
                         "{what}: {key} = {v}: must be a time in s from 0 to t_end = {}",
                         file.t_end
-                    ));
+                    )));
                 }
             }
         }
         if let (Some(a), Some(b)) = (pf.from, pf.to) {
             if a >= b {
-                return Err(format!("{what}: from = {a}, to = {b}: the window must end after it starts"));
+                return Err(ScenarioError::Invalid(format!(
+                    "{what}: from = {a}, to = {b}: the window must end after it starts"
+                )));
             }
         }
         for (key, v) in [("segment", pf.segment), ("polygon", pf.polygon), ("max_freq", pf.max_freq)] {
             if let Some(v) = v {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(format!("{what}: {key} = {v}: must be a positive number"));
+                    return Err(ScenarioError::Invalid(format!(
+                        "{what}: {key} = {v}: must be a positive number"
+                    )));
                 }
             }
         }
@@ -95,7 +100,7 @@ pub(super) fn check_profiles(
     origin: &str,
     sys: &dyn System,
     t_end_overridden: bool,
-) -> Result<Vec<ProfileSpec>, String> {
+) -> Result<Vec<ProfileSpec>, ScenarioError> {
     let names = sys.array_output_names();
     let units = sys.array_output_units();
     let sizes = sys.array_output_sizes();
@@ -103,79 +108,88 @@ pub(super) fn check_profiles(
     for (p, pf) in file.profiles.iter().enumerate() {
         let name = pf.name.clone().unwrap_or_else(|| pf.value.clone());
         let what = format!("{origin}: [[profile]] #{} \"{name}\"", p + 1);
-        let find = |key: &str, v: &str| -> Result<usize, String> {
+        let find = |key: &str, v: &str| -> Result<usize, ScenarioError> {
             names.iter().position(|n| n == v).ok_or_else(|| {
                 let scalar = if sys.output_names().iter().any(|o| o == v) {
                     format!(" (`{v}` is a scalar output; a profile needs an indexed output, `output {v}[i]` in a loop)")
                 } else {
                     String::new()
                 };
-                format!(
+                ScenarioError::Invalid(format!(
                     "{what}: {key} = \"{v}\": `{}` has no indexed output `{v}`{scalar}; its indexed outputs are: {}",
                     sys.name(),
                     list_names(&names)
-                )
+                ))
             })
         };
         if name.is_empty()
             || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
             || name.starts_with('.')
         {
-            return Err(format!("{what}: name = \"{name}\": a profile name is a file name of letters, digits, `_`, `-` and `.`"));
+            return Err(ScenarioError::Invalid(format!("{what}: name = \"{name}\": a profile name is a file name of letters, digits, `_`, `-` and `.`")));
         }
         if out.iter().any(|o| o.name == name) {
-            return Err(format!("{what}: name = \"{name}\": two profiles have this name; give one a `name`"));
+            return Err(ScenarioError::Invalid(format!(
+                "{what}: name = \"{name}\": two profiles have this name; give one a `name`"
+            )));
         }
         let value = find("value", &pf.value)?;
         let position = find("position", &pf.position)?;
         if sizes[value] != sizes[position] {
-            return Err(format!(
+            return Err(ScenarioError::Invalid(format!(
                 "{what}: position = \"{}\": it has {} elements, but value = \"{}\" has {}; they must be indexed alike",
                 pf.position, sizes[position], pf.value, sizes[value]
-            ));
+            )));
         }
         if !(pf.length.is_finite() && pf.length > 0.0) {
-            return Err(format!(
+            return Err(ScenarioError::Invalid(format!(
                 "{what}: length = {}: must be a positive number (positions range over [0, length))",
                 pf.length
-            ));
+            )));
         }
         if pf.bins < 1 || pf.bins > MAX_BINS {
-            return Err(format!("{what}: bins = {}: must be a whole number from 1 to {MAX_BINS}", pf.bins));
+            return Err(ScenarioError::Invalid(format!(
+                "{what}: bins = {}: must be a whole number from 1 to {MAX_BINS}",
+                pf.bins
+            )));
         }
         if let Some(b) = pf.base {
             if !(b.is_finite() && b != 0.0) {
-                return Err(format!("{what}: base = {b}: a base must be a finite, non-zero number"));
+                return Err(ScenarioError::Invalid(format!(
+                    "{what}: base = {b}: a base must be a finite, non-zero number"
+                )));
             }
         }
         let from = pf.from.unwrap_or(0.0);
         if !(from.is_finite() && from >= 0.0) {
-            return Err(format!("{what}: from = {from}: must be a time of zero or more seconds"));
+            return Err(ScenarioError::Invalid(format!(
+                "{what}: from = {from}: must be a time of zero or more seconds"
+            )));
         }
         if from > file.t_end && t_end_overridden {
             eprintln!("note: {what} is left out: it starts at {from} s, after --t-end {}", file.t_end);
             continue;
         }
         if from > file.t_end {
-            return Err(format!(
+            return Err(ScenarioError::Invalid(format!(
                 "{what}: from = {from}: the run ends at t_end = {}, so nothing would be recorded",
                 file.t_end
-            ));
+            )));
         }
         for &m in &pf.marks {
             if !(m.is_finite() && (0.0..=pf.length).contains(&m)) {
-                return Err(format!(
+                return Err(ScenarioError::Invalid(format!(
                     "{what}: marks = [.. {m} ..]: a mark must be a position in [0, length = {}]",
                     pf.length
-                ));
+                )));
             }
         }
         if !pf.mark_labels.is_empty() && pf.mark_labels.len() != pf.marks.len() {
-            return Err(format!(
+            return Err(ScenarioError::Invalid(format!(
                 "{what}: mark_labels: {} labels for {} marks; give one label per mark or none",
                 pf.mark_labels.len(),
                 pf.marks.len()
-            ));
+            )));
         }
         let marks = pf
             .marks

@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::ScenarioError;
+
 /// A scenario file as written.
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -116,15 +118,13 @@ pub enum MethodName {
 }
 
 impl MethodName {
-    pub fn parse(text: &str) -> Result<MethodName, String> {
+    pub fn parse(text: &str) -> Result<MethodName, ScenarioError> {
         match text {
             "rk4" => Ok(MethodName::Rk4),
             "adaptive" => Ok(MethodName::Adaptive),
             "rodas" => Ok(MethodName::Rodas),
             "verlet" => Ok(MethodName::Verlet),
-            _ => Err(format!(
-                "the method `{text}` is not known; the methods are `rk4`, `verlet`, `adaptive` and `rodas`"
-            )),
+            _ => Err(ScenarioError::UnknownMethod(text.to_string())),
         }
     }
 }
@@ -194,9 +194,9 @@ pub struct Source {
 }
 
 /// Reads and parses a scenario file.
-pub fn load(path: &Path) -> Result<(ScenarioFile, Source), String> {
+pub fn load(path: &Path) -> Result<(ScenarioFile, Source), ScenarioError> {
     let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read the scenario file: {e}", path.display()))?;
+        .map_err(|source| ScenarioError::Read { path: path.to_path_buf(), source })?;
     let base_dir = path
         .parent()
         .map(Path::to_path_buf)
@@ -210,8 +210,11 @@ pub fn load(path: &Path) -> Result<(ScenarioFile, Source), String> {
 }
 
 /// Parses scenario text; `origin` names the file in messages.
-pub fn parse(text: &str, origin: &str) -> Result<ScenarioFile, String> {
-    toml::from_str(text).map_err(|e| format!("{origin}: {}", e.to_string().trim_end()))
+pub fn parse(text: &str, origin: &str) -> Result<ScenarioFile, ScenarioError> {
+    toml::from_str(text).map_err(|e| ScenarioError::Toml {
+        origin: origin.to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })
 }
 
 /// Command-line changes to a scenario.
@@ -295,12 +298,16 @@ per_unit = true
 
     #[test]
     fn unknown_keys_are_named_with_the_valid_ones() {
-        let e = parse("system = \"a\"\nt_end = 1\nt_stop = 2\n", "s.toml").unwrap_err();
+        let e = parse("system = \"a\"\nt_end = 1\nt_stop = 2\n", "s.toml").unwrap_err().to_string();
         assert!(e.starts_with("s.toml: "), "{e}");
         assert!(e.contains("t_stop") && e.contains("t_end") && e.contains("integrator"), "{e}");
-        let e = parse("system = \"a\"\nt_end = 1\n[integrator]\nmethd = \"rk4\"\n", "s.toml").unwrap_err();
+        let e = parse("system = \"a\"\nt_end = 1\n[integrator]\nmethd = \"rk4\"\n", "s.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("methd") && e.contains("method"), "{e}");
-        let e = parse("system = \"a\"\nt_end = 1\n[integrator]\nmethod = \"euler\"\n", "s.toml").unwrap_err();
+        let e = parse("system = \"a\"\nt_end = 1\n[integrator]\nmethod = \"euler\"\n", "s.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("euler") && e.contains("rk4") && e.contains("adaptive"), "{e}");
     }
 }

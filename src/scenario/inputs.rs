@@ -1,5 +1,6 @@
 //! `[inputs]` values: a number or a list of `[time, value]` points, as a schedule and back.
 
+use super::ScenarioError;
 use crate::solve::Schedule;
 
 pub(crate) fn value_text(v: &toml::Value) -> String {
@@ -23,14 +24,12 @@ fn number(v: &toml::Value) -> Option<f64> {
 }
 
 /// Turns an `[inputs]` value into a schedule.
-pub fn schedule_of(v: &toml::Value) -> Result<Schedule, String> {
-    const FORM: &str =
-        "expected a number or a list of [time, value] points like [[0.0, 0.0], [20.0, 0.0], [20.0, 77000.0]]";
+pub fn schedule_of(v: &toml::Value) -> Result<Schedule, ScenarioError> {
     if let Some(x) = number(v) {
-        return Schedule::constant(x);
+        return Ok(Schedule::constant(x)?);
     }
     let toml::Value::Array(items) = v else {
-        return Err(FORM.to_string());
+        return Err(ScenarioError::NotASchedule);
     };
     let mut points = Vec::with_capacity(items.len());
     for (k, item) in items.iter().enumerate() {
@@ -40,16 +39,10 @@ pub fn schedule_of(v: &toml::Value) -> Result<Schedule, String> {
         };
         match pair {
             (Some(t), Some(x)) => points.push((t, x)),
-            _ => {
-                return Err(format!(
-                    "point {} `{}` is not a [time, value] pair of numbers; {FORM}",
-                    k + 1,
-                    value_text(item)
-                ))
-            }
+            _ => return Err(ScenarioError::NotAPoint { point: k + 1, text: value_text(item) }),
         }
     }
-    Schedule::from_points(points)
+    Ok(Schedule::from_points(points)?)
 }
 
 /// The schedule as a TOML value.
@@ -71,10 +64,10 @@ mod tests {
     #[test]
     fn bad_schedules_say_why() {
         let v: toml::Value = toml::from_str::<toml::Table>("a = [[0, 1], [2]]").unwrap()["a"].clone();
-        assert!(schedule_of(&v).unwrap_err().contains("point 2 `[2]`"));
+        assert!(schedule_of(&v).unwrap_err().to_string().contains("point 2 `[2]`"));
         let v: toml::Value = toml::from_str::<toml::Table>("a = [[1, 1], [0, 2]]").unwrap()["a"].clone();
-        assert!(schedule_of(&v).unwrap_err().contains("must not decrease"));
+        assert!(schedule_of(&v).unwrap_err().to_string().contains("must not decrease"));
         let v: toml::Value = toml::from_str::<toml::Table>("a = \"x\"").unwrap()["a"].clone();
-        assert!(schedule_of(&v).unwrap_err().contains("expected a number"));
+        assert!(schedule_of(&v).unwrap_err().to_string().contains("expected a number"));
     }
 }

@@ -13,12 +13,14 @@
 
 pub mod builtin;
 mod checks;
+mod error;
 pub mod file;
 pub mod inputs;
 pub mod prepare;
 
 pub use builtin::{builtin, builtin_dir, find, Builtin};
 pub use checks::{PsdSpec, MAX_BINS};
+pub use error::ScenarioError;
 pub use file::{
     load, parse, IntegratorFile, MethodName, Overrides, PlotFile, ProfileFile, PsdFile, RecordFile,
     ScenarioFile, Source,

@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 use super::checks::{check_profiles, check_psds, PsdSpec};
 use super::file::{MethodName, Overrides, ScenarioFile, Source};
 use super::inputs::{schedule_of, value_text};
+use super::ScenarioError;
 use crate::output::format::list_names;
 use crate::output::record::{ProfileSpec, Signal, SignalSource};
 use crate::solve::{
     Adaptive, Inputs, Method, Schedule, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP,
 };
-use crate::system::{self, parse_key, System};
+use crate::system::{self, parse_assignment, parse_key, System};
 
 /// The largest number of recorded samples a run may ask for.
 pub const MAX_SAMPLES: f64 = 1e7;
@@ -100,11 +101,11 @@ impl Prepared {
     }
 }
 
-fn positive(origin: &str, key: &str, v: f64) -> Result<f64, String> {
+fn positive(origin: &str, key: &str, v: f64) -> Result<f64, ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{origin}: {key} = {v}: must be a positive number of seconds"))
+        Err(ScenarioError::Invalid(format!("{origin}: {key} = {v}: must be a positive number of seconds")))
     }
 }
 
@@ -122,13 +123,14 @@ fn merge_overrides(
     file: &mut ScenarioFile,
     ov: &Overrides,
     sys: &dyn System,
-) -> Result<BTreeMap<String, String>, String> {
+) -> Result<BTreeMap<String, String>, ScenarioError> {
     let mut from_cli = BTreeMap::new();
     if let Some(t) = ov.t_end {
         file.t_end = t;
     }
     if let Some(m) = &ov.method {
-        let method = MethodName::parse(m).map_err(|e| format!("--method {m}: {e}"))?;
+        let method = MethodName::parse(m)
+            .map_err(|e| ScenarioError::At { at: format!("--method {m}"), source: Box::new(e) })?;
         // A fixed step belongs to the file's method: `--method rk4` on a Verlet scenario takes
         // RK4's default step (the thesis' 1e-5 s), not Verlet's.
         if file.integrator.method.unwrap_or_default() != method {
@@ -141,14 +143,8 @@ fn merge_overrides(
     let states = sys.state_names();
     let state_bases: Vec<&str> = states.iter().map(|s| s.split('[').next().unwrap_or(s)).collect();
     for text in &ov.sets {
-        let (lhs, rhs) = text.split_once('=').ok_or_else(|| {
-            format!("--set `{text}`: expected NAME=VALUE, for example `J=40` or `x[3]=0.1`")
-        })?;
-        let value: f64 = rhs
-            .trim()
-            .parse()
-            .map_err(|_| format!("--set `{text}`: the value `{}` is not a number", rhs.trim()))?;
-        let (name, _) = parse_key(lhs).map_err(|e| format!("--set `{text}`: {e}"))?;
+        let a = parse_assignment(text, "`J=40` or `x[3]=0.1`")?;
+        let name = a.name;
         let target = if params.contains(&name) {
             SetTarget::Param
         } else if inputs.contains(&name) {
@@ -159,27 +155,29 @@ fn merge_overrides(
             // The system does not list its parameters: let set_param decide.
             SetTarget::Param
         } else {
-            return Err(format!(
+            return Err(ScenarioError::Invalid(format!(
                 "--set `{text}`: `{}` has no parameter, input or state named `{name}`; its parameters are: {}; its inputs are: {}",
                 sys.name(),
                 list_names(&params),
                 list_names(&inputs)
-            ));
+            )));
         };
-        let key = lhs.trim().to_string();
+        let key = a.key;
         match target {
             SetTarget::Param => {
                 from_cli.insert(key.clone(), text.clone());
-                file.params.insert(key, value);
+                file.params.insert(key, a.value);
             }
             SetTarget::Input => {
                 if key != name {
-                    return Err(format!("--set `{text}`: the input `{name}` is not an array"));
+                    return Err(ScenarioError::Invalid(format!(
+                        "--set `{text}`: the input `{name}` is not an array"
+                    )));
                 }
-                file.inputs.insert(key, toml::Value::Float(value));
+                file.inputs.insert(key, toml::Value::Float(a.value));
             }
             SetTarget::State => {
-                file.initial.insert(key, value);
+                file.initial.insert(key, a.value);
             }
         }
     }
@@ -188,297 +186,31 @@ fn merge_overrides(
 
 /// Opens the system of a parsed scenario, applies the overrides and checks every name and value.
 /// Nothing is written and nothing is run.
-pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Result<Prepared, String> {
+pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Result<Prepared, ScenarioError> {
     let origin = source.origin.clone();
     let mut file = file;
-    let mut sys = system::open(&file.system, &source.base_dir)
-        .map_err(|e| format!("{origin}: system = \"{}\": {e}", file.system))?;
+    let mut sys = system::open(&file.system, &source.base_dir).map_err(|e| ScenarioError::SystemAt {
+        at: format!("{origin}: system = \"{}\"", file.system),
+        source: e,
+    })?;
     let from_cli = merge_overrides(&mut file, &overrides, &*sys)?;
-    let where_param = |key: &str, value: f64| match from_cli.get(key) {
-        Some(text) => format!("--set `{text}`"),
-        None => format!("{origin}: [params] \"{key}\" = {value}"),
-    };
     let name = file.name.clone().unwrap_or_else(|| source.stem.clone());
     if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
-        return Err(format!("{origin}: name = \"{name}\": a scenario name must be non-empty and contain no `/`, since it names the result folder"));
+        return Err(ScenarioError::Invalid(format!("{origin}: name = \"{name}\": a scenario name must be non-empty and contain no `/`, since it names the result folder")));
     }
     if !(file.t_end.is_finite() && file.t_end > 0.0) {
-        return Err(format!("{origin}: t_end = {}: must be a positive number of seconds", file.t_end));
+        return Err(ScenarioError::Invalid(format!(
+            "{origin}: t_end = {}: must be a positive number of seconds",
+            file.t_end
+        )));
     }
-
-    // Parameters: sizes first, so that elements of resized arrays can be set.
-    let descs = sys.params();
-    let param_names: Vec<String> = descs.iter().map(|p| p.name.clone()).collect();
-    let mut sets = Vec::new();
-    for (key, &value) in &file.params {
-        let (pname, index) = parse_key(key).map_err(|e| format!("{}: {e}", where_param(key, value)))?;
-        if !descs.is_empty() && !param_names.contains(&pname) {
-            return Err(format!(
-                "{}: `{}` has no parameter `{pname}`; its parameters are: {}",
-                where_param(key, value),
-                sys.name(),
-                list_names(&param_names)
-            ));
-        }
-        if !value.is_finite() {
-            return Err(format!("{}: the value must be finite", where_param(key, value)));
-        }
-        let is_size = descs.iter().any(|p| p.name == pname && p.is_size);
-        sets.push((is_size, key.clone(), pname, index, value));
-    }
-    sets.sort_by_key(|s| !s.0);
-    for (_, key, pname, index, value) in &sets {
-        if let Err(e) = sys.set_param(pname, *index, *value) {
-            let also = if from_cli.contains_key(key) {
-                format!(
-                    "; its inputs are: {}; its states are: {}",
-                    list_names(&sys.input_names()),
-                    list_names(&sys.state_names())
-                )
-            } else {
-                String::new()
-            };
-            return Err(format!("{}: {e}{also}", where_param(key, *value)));
-        }
-    }
-    sys.validate().map_err(|e| format!("{origin}: [params]: the parameters are inconsistent: {e}"))?;
-
-    // Inputs: every input at its default unless the scenario gives a schedule.
-    let input_names = sys.input_names();
-    let mut schedules: Vec<Schedule> = sys.input_defaults().into_iter().map(Schedule::Constant).collect();
-    for (key, v) in &file.inputs {
-        let Some(k) = input_names.iter().position(|n| n == key) else {
-            return Err(format!(
-                "{origin}: [inputs] {key} = {}: `{}` has no input `{key}`; its inputs are: {}",
-                value_text(v),
-                sys.name(),
-                list_names(&input_names)
-            ));
-        };
-        schedules[k] =
-            schedule_of(v).map_err(|e| format!("{origin}: [inputs] {key} = {}: {e}", value_text(v)))?;
-    }
-    let inputs = Inputs::new(schedules);
-
-    // The initial state, with overrides.
-    let n = sys.n_states();
-    let state_names = sys.state_names();
-    let mut x0 = vec![0.0; n];
-    sys.initial_state(&mut x0);
-    // By name: a stored state of the conveyor sets all of its 5211 states.
-    let state_index: BTreeMap<&str, usize> =
-        state_names.iter().enumerate().map(|(k, s)| (s.as_str(), k)).collect();
-    for (key, &value) in &file.initial {
-        let k = state_index.get(key.trim()).copied().ok_or_else(|| {
-            let hint = if state_names.iter().any(|s| s.starts_with(&format!("{}[", key.trim()))) {
-                format!("`{key}` is an array; give an element like `{key}[1]`")
-            } else {
-                format!("`{}` has no state `{key}`; its states are: {}", sys.name(), list_names(&state_names))
-            };
-            format!("{origin}: [initial] \"{key}\" = {value}: {hint}")
-        })?;
-        if !value.is_finite() {
-            return Err(format!("{origin}: [initial] \"{key}\" = {value}: the value must be finite"));
-        }
-        x0[k] = value;
-    }
-
-    // The integrator.
-    let ig = &file.integrator;
-    for (key, v) in [
-        ("step", ig.step),
-        ("max_step", ig.max_step),
-        ("initial_step", ig.initial_step),
-        ("event_tol", ig.event_tol),
-    ] {
-        if let Some(v) = v {
-            positive(&origin, &format!("[integrator] {key}"), v)?;
-        }
-    }
-    if let Some(r) = ig.rtol {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(format!("{origin}: [integrator] rtol = {r}: must be a positive number"));
-        }
-    }
-    if let Some(a) = ig.atol {
-        if !(a.is_finite() && a >= 0.0) {
-            return Err(format!("{origin}: [integrator] atol = {a}: must be zero or a positive number"));
-        }
-    }
-    let method = match ig.method.unwrap_or_default() {
-        MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
-        MethodName::Verlet => Method::Verlet { step: ig.step.unwrap_or(DEFAULT_VERLET_STEP) },
-        MethodName::Adaptive | MethodName::Rodas => {
-            let d = Adaptive::default();
-            let a = Adaptive {
-                rtol: ig.rtol.unwrap_or(d.rtol),
-                atol: ig.atol.unwrap_or(d.atol),
-                max_step: ig.max_step.unwrap_or(d.max_step),
-                initial_step: ig.initial_step,
-            };
-            if ig.method == Some(MethodName::Rodas) {
-                Method::Rodas(a)
-            } else {
-                Method::Adaptive(a)
-            }
-        }
-    };
-    if let Method::Rk4 { step } | Method::Verlet { step } = method {
-        if step > file.t_end {
-            return Err(format!(
-                "{origin}: [integrator] step = {step}: the step is longer than t_end = {}",
-                file.t_end
-            ));
-        }
-        if file.t_end / step > 1e10 {
-            return Err(format!(
-                "{origin}: [integrator] step = {step}: t_end / step = {:e} steps is too many",
-                file.t_end / step
-            ));
-        }
-    }
-    let interval = match file.record.interval {
-        Some(v) => positive(&origin, "[record] interval", v)?,
-        None => file.t_end / 1000.0,
-    };
-    if file.t_end / interval > MAX_SAMPLES {
-        return Err(format!(
-            "{origin}: [record] interval = {interval}: that records {:e} samples, more than {MAX_SAMPLES:e}; choose a longer interval",
-            file.t_end / interval
-        ));
-    }
-    let settings = Settings {
-        method,
-        t_start: 0.0,
-        t_end: file.t_end,
-        record_interval: interval,
-        event_tol: ig.event_tol.unwrap_or(DEFAULT_EVENT_TOL),
-    };
-    settings.check().map_err(|e| format!("{origin}: {e}"))?;
-
-    // Recorded signals.
-    let out_names = sys.output_names();
-    let out_units = sys.output_units();
-    let state_units = sys.state_units();
-    let input_units = sys.input_units();
-    let mut signals: Vec<Signal> = Vec::new();
-    let add = |signals: &mut Vec<Signal>, key: &str, s: Signal| -> Result<(), String> {
-        if signals.iter().any(|o| o.name == s.name) {
-            return Err(format!("{origin}: [record] {key}: `{}` is recorded twice", s.name));
-        }
-        signals.push(s);
-        Ok(())
-    };
-    match &file.record.outputs {
-        None => {
-            for (k, name) in out_names.iter().enumerate() {
-                let unit = out_units.get(k).cloned().unwrap_or_default();
-                add(
-                    &mut signals,
-                    "outputs",
-                    Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None },
-                )?;
-            }
-        }
-        Some(list) => {
-            for name in list {
-                let k = out_names.iter().position(|o| o == name).ok_or_else(|| {
-                    format!(
-                        "{origin}: [record] outputs = [.. \"{name}\" ..]: `{}` has no output `{name}`; its outputs are: {}",
-                        sys.name(),
-                        list_names(&out_names)
-                    )
-                })?;
-                let unit = out_units.get(k).cloned().unwrap_or_default();
-                add(
-                    &mut signals,
-                    "outputs",
-                    Signal { name: name.clone(), unit, source: SignalSource::Output(k), base: None },
-                )?;
-            }
-        }
-    }
-    for name in &file.record.states {
-        let k = state_names.iter().position(|o| o == name).ok_or_else(|| {
-            format!(
-                "{origin}: [record] states = [.. \"{name}\" ..]: `{}` has no state `{name}`; its states are: {}",
-                sys.name(),
-                list_names(&state_names)
-            )
-        })?;
-        let unit = state_units.get(k).cloned().unwrap_or_default();
-        add(
-            &mut signals,
-            "states",
-            Signal { name: name.clone(), unit, source: SignalSource::State(k), base: None },
-        )?;
-    }
-    for name in &file.record.inputs {
-        let k = input_names.iter().position(|o| o == name).ok_or_else(|| {
-            format!(
-                "{origin}: [record] inputs = [.. \"{name}\" ..]: `{}` has no input `{name}`; its inputs are: {}",
-                sys.name(),
-                list_names(&input_names)
-            )
-        })?;
-        let unit = input_units.get(k).cloned().unwrap_or_default();
-        add(
-            &mut signals,
-            "inputs",
-            Signal { name: name.clone(), unit, source: SignalSource::Input(k), base: None },
-        )?;
-    }
+    set_params(&mut *sys, &file, &origin, &from_cli)?;
+    let inputs = input_schedules(&*sys, &file, &origin)?;
+    let x0 = initial_state(&*sys, &file, &origin)?;
+    let settings = integrator_settings(&file, &origin)?;
+    let signals = recorded_signals(&*sys, &file, &origin)?;
     let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
-    for (key, &base) in &file.per_unit {
-        let Some(s) = signals.iter_mut().find(|s| &s.name == key) else {
-            return Err(format!(
-                "{origin}: [per_unit] {key} = {base}: `{key}` is not a recorded signal; the recorded signals are: {}",
-                list_names(&recorded)
-            ));
-        };
-        if !(base.is_finite() && base != 0.0) {
-            return Err(format!(
-                "{origin}: [per_unit] {key} = {base}: a base must be a finite, non-zero number"
-            ));
-        }
-        s.base = Some(base);
-    }
-
-    // Plot panels.
-    let mut plots = Vec::new();
-    if file.plots.is_empty() {
-        for (k, s) in signals.iter().enumerate() {
-            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false });
-        }
-    }
-    for (p, panel) in file.plots.iter().enumerate() {
-        let what = format!(
-            "[[plot]] #{}{}",
-            p + 1,
-            panel.title.as_ref().map(|t| format!(" \"{t}\"")).unwrap_or_default()
-        );
-        if panel.signals.is_empty() {
-            return Err(format!("{origin}: {what}: signals = []: a panel needs at least one signal"));
-        }
-        let mut idx = Vec::new();
-        for name in &panel.signals {
-            let k = signals.iter().position(|s| &s.name == name).ok_or_else(|| {
-                format!(
-                    "{origin}: {what}: signals = [.. \"{name}\" ..]: `{name}` is not a recorded signal; the recorded signals are: {}",
-                    list_names(&recorded)
-                )
-            })?;
-            if panel.per_unit && signals[k].base.is_none() {
-                return Err(format!(
-                    "{origin}: {what}: per_unit = true, but `{name}` has no base; give it one in [per_unit]"
-                ));
-            }
-            idx.push(k);
-        }
-        let title = panel.title.clone().unwrap_or_else(|| panel.signals.join(", "));
-        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
-    }
-
+    let plots = plot_panels(&file, &origin, &signals, &recorded)?;
     let profiles = check_profiles(&file, &origin, &*sys, overrides.t_end.is_some())?;
     let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
 
@@ -506,4 +238,331 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         source,
         overrides,
     })
+}
+
+/// Sets the `[params]` (with the `--set` overrides merged in) on `sys`: sizes first, so that
+/// elements of resized arrays can be set, then checks that they are consistent. `from_cli` maps
+/// the keys that came from `--set` to the argument, which errors name instead of the file.
+fn set_params(
+    sys: &mut dyn System,
+    file: &ScenarioFile,
+    origin: &str,
+    from_cli: &BTreeMap<String, String>,
+) -> Result<(), ScenarioError> {
+    let where_param = |key: &str, value: f64| match from_cli.get(key) {
+        Some(text) => format!("--set `{text}`"),
+        None => format!("{origin}: [params] \"{key}\" = {value}"),
+    };
+    let descs = sys.params();
+    let param_names: Vec<String> = descs.iter().map(|p| p.name.clone()).collect();
+    let mut sets = Vec::new();
+    for (key, &value) in &file.params {
+        let (pname, index) =
+            parse_key(key).map_err(|e| ScenarioError::SystemAt { at: where_param(key, value), source: e })?;
+        if !descs.is_empty() && !param_names.contains(&pname) {
+            return Err(ScenarioError::Invalid(format!(
+                "{}: `{}` has no parameter `{pname}`; its parameters are: {}",
+                where_param(key, value),
+                sys.name(),
+                list_names(&param_names)
+            )));
+        }
+        if !value.is_finite() {
+            return Err(ScenarioError::Invalid(format!(
+                "{}: the value must be finite",
+                where_param(key, value)
+            )));
+        }
+        let is_size = descs.iter().any(|p| p.name == pname && p.is_size);
+        sets.push((is_size, key.clone(), pname, index, value));
+    }
+    sets.sort_by_key(|s| !s.0);
+    for (_, key, pname, index, value) in &sets {
+        if let Err(e) = sys.set_param(pname, *index, *value) {
+            let also = if from_cli.contains_key(key) {
+                format!(
+                    "; its inputs are: {}; its states are: {}",
+                    list_names(&sys.input_names()),
+                    list_names(&sys.state_names())
+                )
+            } else {
+                String::new()
+            };
+            return Err(ScenarioError::Invalid(format!("{}: {e}{also}", where_param(key, *value))));
+        }
+    }
+    sys.validate().map_err(|e| ScenarioError::SystemAt {
+        at: format!("{origin}: [params]: the parameters are inconsistent"),
+        source: e,
+    })
+}
+
+/// The input schedules: every input at its default unless the scenario gives a schedule.
+fn input_schedules(sys: &dyn System, file: &ScenarioFile, origin: &str) -> Result<Inputs, ScenarioError> {
+    let input_names = sys.input_names();
+    let mut schedules: Vec<Schedule> = sys.input_defaults().into_iter().map(Schedule::Constant).collect();
+    for (key, v) in &file.inputs {
+        let Some(k) = input_names.iter().position(|n| n == key) else {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [inputs] {key} = {}: `{}` has no input `{key}`; its inputs are: {}",
+                value_text(v),
+                sys.name(),
+                list_names(&input_names)
+            )));
+        };
+        schedules[k] = schedule_of(v).map_err(|e| ScenarioError::At {
+            at: format!("{origin}: [inputs] {key} = {}", value_text(v)),
+            source: Box::new(e),
+        })?;
+    }
+    Ok(Inputs::new(schedules))
+}
+
+/// The system's initial state with the `[initial]` overrides.
+fn initial_state(sys: &dyn System, file: &ScenarioFile, origin: &str) -> Result<Vec<f64>, ScenarioError> {
+    let state_names = sys.state_names();
+    let mut x0 = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x0);
+    // By name: a stored state of the conveyor sets all of its 5211 states.
+    let state_index: BTreeMap<&str, usize> =
+        state_names.iter().enumerate().map(|(k, s)| (s.as_str(), k)).collect();
+    for (key, &value) in &file.initial {
+        let k = state_index.get(key.trim()).copied().ok_or_else(|| {
+            let hint = if state_names.iter().any(|s| s.starts_with(&format!("{}[", key.trim()))) {
+                format!("`{key}` is an array; give an element like `{key}[1]`")
+            } else {
+                format!("`{}` has no state `{key}`; its states are: {}", sys.name(), list_names(&state_names))
+            };
+            ScenarioError::Invalid(format!("{origin}: [initial] \"{key}\" = {value}: {hint}"))
+        })?;
+        if !value.is_finite() {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [initial] \"{key}\" = {value}: the value must be finite"
+            )));
+        }
+        x0[k] = value;
+    }
+    Ok(x0)
+}
+
+/// The integrator and recording settings of `[integrator]` and `[record]`, checked.
+fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, ScenarioError> {
+    let ig = &file.integrator;
+    for (key, v) in [
+        ("step", ig.step),
+        ("max_step", ig.max_step),
+        ("initial_step", ig.initial_step),
+        ("event_tol", ig.event_tol),
+    ] {
+        if let Some(v) = v {
+            positive(origin, &format!("[integrator] {key}"), v)?;
+        }
+    }
+    if let Some(r) = ig.rtol {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [integrator] rtol = {r}: must be a positive number"
+            )));
+        }
+    }
+    if let Some(a) = ig.atol {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [integrator] atol = {a}: must be zero or a positive number"
+            )));
+        }
+    }
+    let method = match ig.method.unwrap_or_default() {
+        MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
+        MethodName::Verlet => Method::Verlet { step: ig.step.unwrap_or(DEFAULT_VERLET_STEP) },
+        MethodName::Adaptive | MethodName::Rodas => {
+            let d = Adaptive::default();
+            let a = Adaptive {
+                rtol: ig.rtol.unwrap_or(d.rtol),
+                atol: ig.atol.unwrap_or(d.atol),
+                max_step: ig.max_step.unwrap_or(d.max_step),
+                initial_step: ig.initial_step,
+            };
+            if ig.method == Some(MethodName::Rodas) {
+                Method::Rodas(a)
+            } else {
+                Method::Adaptive(a)
+            }
+        }
+    };
+    if let Method::Rk4 { step } | Method::Verlet { step } = method {
+        if step > file.t_end {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [integrator] step = {step}: the step is longer than t_end = {}",
+                file.t_end
+            )));
+        }
+        if file.t_end / step > 1e10 {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [integrator] step = {step}: t_end / step = {:e} steps is too many",
+                file.t_end / step
+            )));
+        }
+    }
+    let interval = match file.record.interval {
+        Some(v) => positive(origin, "[record] interval", v)?,
+        None => file.t_end / 1000.0,
+    };
+    if file.t_end / interval > MAX_SAMPLES {
+        return Err(ScenarioError::Invalid(format!(
+            "{origin}: [record] interval = {interval}: that records {:e} samples, more than {MAX_SAMPLES:e}; choose a longer interval",
+            file.t_end / interval
+        )));
+    }
+    let settings = Settings {
+        method,
+        t_start: 0.0,
+        t_end: file.t_end,
+        record_interval: interval,
+        event_tol: ig.event_tol.unwrap_or(DEFAULT_EVENT_TOL),
+    };
+    settings.check().map_err(|e| ScenarioError::SolveAt { at: origin.to_string(), source: e })?;
+    Ok(settings)
+}
+
+/// The recorded signals of `[record]` (every output when it names none), with the bases of
+/// `[per_unit]`.
+fn recorded_signals(
+    sys: &dyn System,
+    file: &ScenarioFile,
+    origin: &str,
+) -> Result<Vec<Signal>, ScenarioError> {
+    let out_names = sys.output_names();
+    let out_units = sys.output_units();
+    let state_names = sys.state_names();
+    let state_units = sys.state_units();
+    let input_names = sys.input_names();
+    let input_units = sys.input_units();
+    let mut signals: Vec<Signal> = Vec::new();
+    let add = |signals: &mut Vec<Signal>, key: &str, s: Signal| -> Result<(), ScenarioError> {
+        if signals.iter().any(|o| o.name == s.name) {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [record] {key}: `{}` is recorded twice",
+                s.name
+            )));
+        }
+        signals.push(s);
+        Ok(())
+    };
+    let output = |k: usize| Signal {
+        name: out_names[k].clone(),
+        unit: out_units.get(k).cloned().unwrap_or_default(),
+        source: SignalSource::Output(k),
+        base: None,
+    };
+    match &file.record.outputs {
+        None => {
+            for k in 0..out_names.len() {
+                add(&mut signals, "outputs", output(k))?;
+            }
+        }
+        Some(list) => {
+            for name in list {
+                let k = out_names.iter().position(|o| o == name).ok_or_else(|| {
+                    ScenarioError::Invalid(format!(
+                        "{origin}: [record] outputs = [.. \"{name}\" ..]: `{}` has no output `{name}`; its outputs are: {}",
+                        sys.name(),
+                        list_names(&out_names)
+                    ))
+                })?;
+                add(&mut signals, "outputs", output(k))?;
+            }
+        }
+    }
+    for name in &file.record.states {
+        let k = state_names.iter().position(|o| o == name).ok_or_else(|| {
+            ScenarioError::Invalid(format!(
+                "{origin}: [record] states = [.. \"{name}\" ..]: `{}` has no state `{name}`; its states are: {}",
+                sys.name(),
+                list_names(&state_names)
+            ))
+        })?;
+        let unit = state_units.get(k).cloned().unwrap_or_default();
+        add(
+            &mut signals,
+            "states",
+            Signal { name: name.clone(), unit, source: SignalSource::State(k), base: None },
+        )?;
+    }
+    for name in &file.record.inputs {
+        let k = input_names.iter().position(|o| o == name).ok_or_else(|| {
+            ScenarioError::Invalid(format!(
+                "{origin}: [record] inputs = [.. \"{name}\" ..]: `{}` has no input `{name}`; its inputs are: {}",
+                sys.name(),
+                list_names(&input_names)
+            ))
+        })?;
+        let unit = input_units.get(k).cloned().unwrap_or_default();
+        add(
+            &mut signals,
+            "inputs",
+            Signal { name: name.clone(), unit, source: SignalSource::Input(k), base: None },
+        )?;
+    }
+    let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
+    for (key, &base) in &file.per_unit {
+        let Some(s) = signals.iter_mut().find(|s| &s.name == key) else {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [per_unit] {key} = {base}: `{key}` is not a recorded signal; the recorded signals are: {}",
+                list_names(&recorded)
+            )));
+        };
+        if !(base.is_finite() && base != 0.0) {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [per_unit] {key} = {base}: a base must be a finite, non-zero number"
+            )));
+        }
+        s.base = Some(base);
+    }
+    Ok(signals)
+}
+
+/// The plot panels of `[[plot]]`, one panel per recorded signal when there are none.
+fn plot_panels(
+    file: &ScenarioFile,
+    origin: &str,
+    signals: &[Signal],
+    recorded: &[String],
+) -> Result<Vec<PlotSpec>, ScenarioError> {
+    let mut plots = Vec::new();
+    if file.plots.is_empty() {
+        for (k, s) in signals.iter().enumerate() {
+            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false });
+        }
+    }
+    for (p, panel) in file.plots.iter().enumerate() {
+        let what = format!(
+            "[[plot]] #{}{}",
+            p + 1,
+            panel.title.as_ref().map(|t| format!(" \"{t}\"")).unwrap_or_default()
+        );
+        if panel.signals.is_empty() {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: {what}: signals = []: a panel needs at least one signal"
+            )));
+        }
+        let mut idx = Vec::new();
+        for name in &panel.signals {
+            let k = signals.iter().position(|s| &s.name == name).ok_or_else(|| {
+                ScenarioError::Invalid(format!(
+                    "{origin}: {what}: signals = [.. \"{name}\" ..]: `{name}` is not a recorded signal; the recorded signals are: {}",
+                    list_names(recorded)
+                ))
+            })?;
+            if panel.per_unit && signals[k].base.is_none() {
+                return Err(ScenarioError::Invalid(format!(
+                    "{origin}: {what}: per_unit = true, but `{name}` has no base; give it one in [per_unit]"
+                )));
+            }
+            idx.push(k);
+        }
+        let title = panel.title.clone().unwrap_or_else(|| panel.signals.join(", "));
+        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
+    }
+    Ok(plots)
 }

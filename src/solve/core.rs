@@ -7,6 +7,7 @@
 
 use super::schedule::{Inputs, Side};
 use super::settings::{EventRecord, Progress, Recorder, Stats, MAX_EVENTS};
+use super::SolveError;
 use crate::system::System;
 
 pub(crate) fn state_name(sys: &dyn System, k: usize) -> String {
@@ -154,7 +155,7 @@ impl Core<'_, '_, '_> {
         }
     }
 
-    pub(crate) fn check_finite(&self, t: f64, x: &[f64]) -> Result<(), String> {
+    pub(crate) fn check_finite(&self, t: f64, x: &[f64]) -> Result<(), SolveError> {
         // An OR over the exponent bits of every state (a loop that vectorises, unlike a search
         // that stops at the first hit); the search runs only when something is not finite.
         let exp = 0x7ff0_0000_0000_0000u64;
@@ -163,11 +164,7 @@ impl Core<'_, '_, '_> {
         }
         match x.iter().position(|v| !v.is_finite()) {
             None => Ok(()),
-            Some(k) => Err(format!(
-                "the state `{}` became {} at t = {t} s: the model diverges or the step is too large for it",
-                state_name(&*self.sys, k),
-                x[k]
-            )),
+            Some(k) => Err(SolveError::Diverged { state: state_name(&*self.sys, k), value: x[k], t }),
         }
     }
 
@@ -181,12 +178,13 @@ impl Core<'_, '_, '_> {
         x: &[f64],
         primary: usize,
         scale: &[f64],
-    ) -> Result<(), String> {
+    ) -> Result<(), SolveError> {
         if self.stats.events >= MAX_EVENTS {
-            return Err(format!(
-                "more than {MAX_EVENTS} events by t = {t_star} s (the last: {}): the model's events chatter",
-                self.log.last().map_or(String::new(), |e| e.description.clone())
-            ));
+            return Err(SolveError::EventsChatter {
+                max: MAX_EVENTS,
+                t: t_star,
+                last: self.log.last().map_or(String::new(), |e| e.description.clone()),
+            });
         }
         self.g(G::Tmp, t_star, Side::Right, x);
         let applied: Vec<usize> =
@@ -264,18 +262,16 @@ pub(crate) fn clip_step(
     h: f64,
     t_end: f64,
     tol_t: f64,
-    what: &str,
-    why: &str,
+    what: &'static str,
+    why: &'static str,
     rtol: f64,
     atol: f64,
-) -> Result<(f64, bool, f64), String> {
+) -> Result<(f64, bool, f64), SolveError> {
     let t_stop = core.inputs.next_breakpoint(t, tol_t).map_or(t_end, |b| b.min(t_end));
     let (h, hit_stop) = if t + 1.0001 * h >= t_stop { (t_stop - t, true) } else { (h, false) };
     let h_min = 1e-14 * t.abs().max(1.0);
     if h < h_min {
-        return Err(format!(
-            "{what} fell below {h_min:e} s at t = {t} s: the model is {why} for rtol = {rtol}, atol = {atol}"
-        ));
+        return Err(SolveError::StepCollapsed { what, h_min, t, why, rtol, atol });
     }
     Ok((h, hit_stop, t_stop))
 }
@@ -290,7 +286,7 @@ pub(crate) fn locate_and_apply(
     interp: &dyn Fn(f64, &mut [f64]),
     xe: &mut [f64],
     tol_t: f64,
-) -> Result<f64, String> {
+) -> Result<f64, SolveError> {
     let scale = core.scales();
     let fired = core.fired.clone();
     let mut best = (t1, fired[0]);

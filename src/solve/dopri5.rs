@@ -7,6 +7,7 @@
 use super::core::{clip_step, err_norm, err_test, locate_and_apply, Core, G};
 use super::schedule::Side;
 use super::settings::Adaptive;
+use super::SolveError;
 
 // The Dormand-Prince 5(4) tableau, with the error coefficients e = b5 - b4 and Hairer's dense
 // output coefficients (DOPRI5, contd5).
@@ -68,7 +69,7 @@ impl Dense {
     }
 }
 
-pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, String> {
+pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, SolveError> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let (rtol, atol) = (opts.rtol, opts.atol);

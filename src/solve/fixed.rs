@@ -8,6 +8,7 @@ use super::core::{Core, G};
 use super::rk4::{rk4_step, Rk4Work};
 use super::schedule::Side;
 use super::verlet::{verlet_step, VerletWork};
+use super::SolveError;
 
 /// The Hermite cubic through `(t0, x0, f0)` and `(t1, x1, f1)` at `t`.
 #[allow(clippy::too_many_arguments)]
@@ -57,7 +58,7 @@ impl Fixed<'_> {
         h: f64,
         x1: &mut [f64],
         f1: &mut [f64],
-    ) -> Result<bool, String> {
+    ) -> Result<bool, SolveError> {
         match self {
             Fixed::Rk4(w) => {
                 rk4_step(core, t0, x0, k1, h, w, x1);
@@ -79,7 +80,7 @@ pub(crate) fn fixed(
     h: f64,
     stepper: &mut Fixed,
     f0: Option<Vec<f64>>,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, SolveError> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let n_steps = (((t_end - t_start) / h) - 1e-9).ceil().max(1.0) as u64;

@@ -51,6 +51,7 @@
 
 mod core;
 mod dopri5;
+mod error;
 mod fixed;
 mod rk4;
 mod rodas;
@@ -59,6 +60,7 @@ pub mod settings;
 pub mod sparse;
 mod verlet;
 
+pub use error::SolveError;
 pub use schedule::{Inputs, Schedule, Side};
 pub use settings::{
     Adaptive, EventRecord, Method, Outcome, Progress, Recorder, Settings, Stats, StepLimiter,
@@ -82,26 +84,26 @@ pub fn integrate(
     settings: &Settings,
     record: &mut Recorder<'_>,
     progress: &mut Progress<'_>,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, SolveError> {
     settings.check()?;
     let n_inputs = system.input_names().len();
     if inputs.len() != n_inputs {
-        return Err(format!(
-            "`{}` has {n_inputs} inputs but {} schedules were given",
-            system.name(),
-            inputs.len()
-        ));
+        return Err(SolveError::InputCount {
+            system: system.name().to_string(),
+            inputs: n_inputs,
+            schedules: inputs.len(),
+        });
     }
     let n = system.n_states();
     if x0.len() != n {
-        return Err(format!(
-            "`{}` has {n} states but the initial state has {} values",
-            system.name(),
-            x0.len()
-        ));
+        return Err(SolveError::StateCount {
+            system: system.name().to_string(),
+            states: n,
+            values: x0.len(),
+        });
     }
     if let Some(k) = x0.iter().position(|v| !v.is_finite()) {
-        return Err(format!("the initial value of state `{}` is {}", state_name(system, k), x0[k]));
+        return Err(SolveError::InitialNotFinite { state: state_name(system, k), value: x0[k] });
     }
     let mut u0 = vec![0.0; n_inputs];
     inputs.eval(settings.t_start, Side::Right, &mut u0);

@@ -44,6 +44,7 @@ use super::core::{clip_step, err_norm, err_test, locate_and_apply, Core, G};
 use super::schedule::Side;
 use super::settings::Adaptive;
 use super::sparse::Lu;
+use super::SolveError;
 
 // RODAS (rodas.f, METH = 1): the transformed coefficients a_ij (stage arguments), c_ij (stage
 // couplings, divided by h), the stage times c_i, d_i (the time-derivative coefficients, sums of
@@ -119,26 +120,25 @@ impl Dense {
 
 /// Checks a CSR pattern of an `n` x `n` matrix: `n + 1` non-decreasing row pointers starting at 0,
 /// column indices below `n`, sorted within each row.
-fn check_pattern(n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), String> {
+fn check_pattern(system: &str, n: usize, row_ptr: &[usize], col_idx: &[usize]) -> Result<(), SolveError> {
+    let system = || system.to_string();
     if row_ptr.len() != n + 1 || row_ptr[0] != 0 || row_ptr[n] != col_idx.len() {
-        return Err(format!("the Jacobian pattern has {} row pointers for {n} states", row_ptr.len()));
+        return Err(SolveError::PatternRowPointers { system: system(), row_ptrs: row_ptr.len(), n });
     }
     for r in 0..n {
         if row_ptr[r + 1] < row_ptr[r] {
-            return Err(format!("the Jacobian pattern's row pointers decrease at row {r}"));
+            return Err(SolveError::PatternDecreasing { system: system(), row: r });
         }
         let cols = &col_idx[row_ptr[r]..row_ptr[r + 1]];
         if cols.iter().any(|&c| c >= n) || cols.windows(2).any(|w| w[0] >= w[1]) {
-            return Err(format!(
-                "the Jacobian pattern's row {r} has column indices out of range or unsorted"
-            ));
+            return Err(SolveError::PatternColumns { system: system(), row: r });
         }
     }
     Ok(())
 }
 
 /// Integrates with RODAS from `x0` at `core.t_start` to `core.t_end`; returns the final state.
-pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, String> {
+pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, SolveError> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let (rtol, atol) = (opts.rtol, opts.atol);
@@ -146,7 +146,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     let max_step = opts.max_step.min(t_end - t_start);
 
     let (row_ptr, col_idx) = core.sys.jacobian_pattern();
-    check_pattern(n, &row_ptr, &col_idx).map_err(|e| format!("`{}`: {e}", core.sys.name()))?;
+    check_pattern(core.sys.name(), n, &row_ptr, &col_idx)?;
     let mut lu = Lu::analyse(n, &row_ptr, &col_idx);
     let mut jac = vec![0.0; col_idx.len()];
     let mut u_in = vec![0.0; core.u.len()];
@@ -241,7 +241,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
                 }
             }
             if jac.iter().any(|v| !v.is_finite()) {
-                return Err(format!("the Jacobian of `{}` is not finite at t = {t} s", core.sys.name()));
+                return Err(SolveError::JacobianNotFinite { system: core.sys.name().to_string(), t });
             }
             need_jac = false;
         }

@@ -10,6 +10,8 @@
 //! from below. A step that ends exactly at a jump therefore sees only the value before the jump,
 //! and the next step only the value after it, which makes the integral of a step input exact.
 
+use super::SolveError;
+
 /// Which one-sided value to take at a time where a schedule jumps.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
@@ -29,57 +31,50 @@ pub enum Schedule {
 
 impl Schedule {
     /// A schedule through `points`, which must be non-empty, finite and have non-decreasing times.
-    pub fn from_points(points: Vec<(f64, f64)>) -> Result<Schedule, String> {
+    pub fn from_points(points: Vec<(f64, f64)>) -> Result<Schedule, SolveError> {
         if points.is_empty() {
-            return Err("a schedule needs at least one [time, value] point".to_string());
+            return Err(SolveError::EmptySchedule);
         }
         for (k, &(t, v)) in points.iter().enumerate() {
             if !t.is_finite() || !v.is_finite() {
-                return Err(format!("point {} [{t}, {v}] is not finite", k + 1));
+                return Err(SolveError::PointNotFinite { point: k + 1, t, v });
             }
         }
         for (k, w) in points.windows(2).enumerate() {
             if w[1].0 < w[0].0 {
-                return Err(format!(
-                    "the times must not decrease, but point {} is at t = {} after point {} at t = {}",
-                    k + 2,
-                    w[1].0,
-                    k + 1,
-                    w[0].0
-                ));
+                return Err(SolveError::TimesDecrease { point: k + 2, t: w[1].0, t_before: w[0].0 });
             }
         }
         Ok(Schedule::Points(points))
     }
 
     /// A constant schedule, which must be finite.
-    pub fn constant(value: f64) -> Result<Schedule, String> {
+    pub fn constant(value: f64) -> Result<Schedule, SolveError> {
         if value.is_finite() {
             Ok(Schedule::Constant(value))
         } else {
-            Err(format!("the value {value} is not finite"))
+            Err(SolveError::ValueNotFinite(value))
         }
     }
 
     /// Parses the command-line form `t0:v0,t1:v1,...`, or a single number for a constant.
-    pub fn parse_cli(text: &str) -> Result<Schedule, String> {
+    pub fn parse_cli(text: &str) -> Result<Schedule, SolveError> {
         let text = text.trim();
         if let Ok(v) = text.parse::<f64>() {
             return Schedule::constant(v);
         }
         let mut points = Vec::new();
         for part in text.split(',') {
-            let (t, v) = part.split_once(':').ok_or_else(|| {
-                format!("`{part}` is not a point TIME:VALUE (write for example `0:0,1:0,1:100`)")
+            let (t, v) =
+                part.split_once(':').ok_or_else(|| SolveError::NotAPoint { part: part.to_string() })?;
+            let t: f64 = t.trim().parse().map_err(|_| SolveError::TimeNotANumber {
+                time: t.trim().to_string(),
+                part: part.to_string(),
             })?;
-            let t: f64 = t
-                .trim()
-                .parse()
-                .map_err(|_| format!("the time `{}` in `{part}` is not a number", t.trim()))?;
-            let v: f64 = v
-                .trim()
-                .parse()
-                .map_err(|_| format!("the value `{}` in `{part}` is not a number", v.trim()))?;
+            let v: f64 = v.trim().parse().map_err(|_| SolveError::ValueNotANumber {
+                value: v.trim().to_string(),
+                part: part.to_string(),
+            })?;
             points.push((t, v));
         }
         Schedule::from_points(points)
@@ -246,7 +241,7 @@ mod tests {
 
     #[test]
     fn rejects_decreasing_times() {
-        let e = Schedule::from_points(vec![(0.0, 0.0), (2.0, 1.0), (1.0, 1.0)]).unwrap_err();
+        let e = Schedule::from_points(vec![(0.0, 0.0), (2.0, 1.0), (1.0, 1.0)]).unwrap_err().to_string();
         assert!(e.contains("point 3 is at t = 1 after point 2 at t = 2"), "{e}");
         assert!(Schedule::from_points(vec![]).is_err());
     }
@@ -258,7 +253,7 @@ mod tests {
             Schedule::parse_cli("0:0, 1:0,1:2").unwrap(),
             Schedule::Points(vec![(0.0, 0.0), (1.0, 0.0), (1.0, 2.0)])
         );
-        assert!(Schedule::parse_cli("0:0,x:1").unwrap_err().contains("`x`"));
+        assert!(Schedule::parse_cli("0:0,x:1").unwrap_err().to_string().contains("`x`"));
         assert!(Schedule::parse_cli("0-1").is_err());
     }
 

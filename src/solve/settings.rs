@@ -1,5 +1,6 @@
 //! What a run is asked for ([`Settings`], [`Method`]) and what it reports ([`Outcome`]).
 
+use super::SolveError;
 use crate::system::System;
 
 /// The thesis' RK4 step, in seconds.
@@ -88,22 +89,19 @@ impl Settings {
     }
 
     /// Checks the settings; the message says which setting is wrong and why.
-    pub fn check(&self) -> Result<(), String> {
-        let positive = |what: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
+    pub fn check(&self) -> Result<(), SolveError> {
+        let positive = |what: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
                 Ok(())
             } else {
-                Err(format!("{what} must be a positive number of seconds, not {v}"))
+                Err(SolveError::NotPositiveSeconds { what, value })
             }
         };
         if !self.t_start.is_finite() {
-            return Err(format!("the start time must be finite, not {}", self.t_start));
+            return Err(SolveError::StartNotFinite(self.t_start));
         }
         if !(self.t_end.is_finite() && self.t_end > self.t_start) {
-            return Err(format!(
-                "the end time must be after the start time {} s, not {}",
-                self.t_start, self.t_end
-            ));
+            return Err(SolveError::EndNotAfterStart { t_start: self.t_start, t_end: self.t_end });
         }
         positive("the recording interval", self.record_interval)?;
         positive("the event time tolerance", self.event_tol)?;
@@ -112,13 +110,13 @@ impl Settings {
             Method::Verlet { step } => positive("the Verlet step", *step)?,
             Method::Adaptive(a) | Method::Rodas(a) => {
                 if !(a.rtol.is_finite() && a.rtol > 0.0) {
-                    return Err(format!("rtol must be a positive number, not {}", a.rtol));
+                    return Err(SolveError::Rtol(a.rtol));
                 }
                 if !(a.atol.is_finite() && a.atol >= 0.0) {
-                    return Err(format!("atol must be zero or a positive number, not {}", a.atol));
+                    return Err(SolveError::Atol(a.atol));
                 }
                 if a.max_step.is_nan() || a.max_step <= 0.0 {
-                    return Err(format!("max_step must be a positive number of seconds, not {}", a.max_step));
+                    return Err(SolveError::MaxStep(a.max_step));
                 }
                 if let Some(h) = a.initial_step {
                     positive("the initial step", h)?;

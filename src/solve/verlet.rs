@@ -5,6 +5,7 @@
 
 use super::core::{state_name, Core};
 use super::schedule::Side;
+use super::SolveError;
 
 /// The kinematic pairs of a system for [`super::Method::Verlet`], kept as runs of consecutive states so
 /// that the step's loops run over slices.
@@ -126,7 +127,7 @@ pub(crate) fn verlet_step(
     w: &VerletWork,
     x1: &mut [f64],
     f1: &mut [f64],
-) -> Result<(), String> {
+) -> Result<(), SolveError> {
     for &(a, b) in &w.others {
         for i in a..b {
             x1[i] = x0[i] + h * k1[i];
@@ -148,13 +149,13 @@ pub(crate) fn verlet_step(
             continue;
         }
         if let Some(j) = (0..len).find(|&j| f1[q0 + j].to_bits() != x1[p0 + j].to_bits()) {
-            return Err(format!(
-                "at t = {t1} s the derivative of `{}` is {} but `{}` is {}: the verlet method needs a state whose derivative is another state to stay so between events (it was at the last start); use another method",
-                state_name(&*core.sys, q0 + j),
-                f1[q0 + j],
-                state_name(&*core.sys, p0 + j),
-                x1[p0 + j]
-            ));
+            return Err(SolveError::NotSecondOrder {
+                t: t1,
+                q: state_name(&*core.sys, q0 + j),
+                dq: f1[q0 + j],
+                p: state_name(&*core.sys, p0 + j),
+                p_value: x1[p0 + j],
+            });
         }
     }
     let hh = 0.5 * h;

@@ -12,6 +12,8 @@
 //! Every combination is prepared (checked) before any run starts, so a bad name or value stops the
 //! sweep at once with the message of the run that would have failed.
 
+mod error;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -24,6 +26,8 @@ use serde_json::json;
 use crate::output;
 use crate::run::{self, ProgressMode};
 use crate::scenario::{self, Overrides};
+
+pub use error::SweepError;
 
 /// A sweep file as written.
 #[derive(Clone, Debug, Deserialize)]
@@ -102,30 +106,40 @@ fn format_value(v: f64) -> String {
 }
 
 /// Reads and checks a sweep file.
-pub fn load(path: &Path) -> Result<SweepFile, String> {
+pub fn load(path: &Path) -> Result<SweepFile, SweepError> {
     let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read the sweep file: {e}", path.display()))?;
-    let file: SweepFile =
-        toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.to_string().trim_end()))?;
+        .map_err(|source| SweepError::Read { path: path.to_path_buf(), source })?;
+    let file: SweepFile = toml::from_str(&text).map_err(|e| SweepError::Toml {
+        origin: path.display().to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })?;
     let origin = path.display();
     if file.values.is_empty() {
-        return Err(format!("{origin}: [values] is empty: name at least one parameter and its values"));
+        return Err(SweepError::Invalid(format!(
+            "{origin}: [values] is empty: name at least one parameter and its values"
+        )));
     }
     for (name, vals) in &file.values {
         if vals.is_empty() {
-            return Err(format!("{origin}: [values] \"{name}\" = []: give at least one value"));
+            return Err(SweepError::Invalid(format!(
+                "{origin}: [values] \"{name}\" = []: give at least one value"
+            )));
         }
         if let Some(v) = vals.iter().find(|v| !v.is_finite()) {
-            return Err(format!("{origin}: [values] \"{name}\": {v} is not a finite number"));
+            return Err(SweepError::Invalid(format!(
+                "{origin}: [values] \"{name}\": {v} is not a finite number"
+            )));
         }
-        if file.set.iter().any(|s| s.split('=').next().map(str::trim) == Some(name.as_str())) {
-            return Err(format!(
+        if file.set.iter().any(|s| crate::system::assigned_key(s) == name.as_str()) {
+            return Err(SweepError::Invalid(format!(
                 "{origin}: [values] \"{name}\" is also fixed in `set`; name it in one place"
-            ));
+            )));
         }
     }
     if file.metrics.is_empty() {
-        return Err(format!("{origin}: metrics = []: name at least one recorded signal"));
+        return Err(SweepError::Invalid(format!(
+            "{origin}: metrics = []: name at least one recorded signal"
+        )));
     }
     Ok(file)
 }
@@ -142,7 +156,7 @@ pub struct SweepReport {
 }
 
 /// Runs a sweep file and writes `out` (default `results/<sweep name>`).
-pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<SweepReport, String> {
+pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<SweepReport, SweepError> {
     let file = load(path)?;
     let origin = path.display().to_string();
     let base_dir = path
@@ -155,8 +169,11 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         if file.scenario.ends_with(".toml") && p.is_file() {
             p
         } else {
-            scenario::find(&file.scenario)
-                .map_err(|e| format!("{origin}: scenario = \"{}\": {e}", file.scenario))?
+            scenario::find(&file.scenario).map_err(|source| SweepError::FindScenario {
+                origin: origin.clone(),
+                scenario: file.scenario.clone(),
+                source,
+            })?
         }
     };
     let name = file.name.clone().unwrap_or_else(|| {
@@ -178,17 +195,18 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     // Check every run before any starts: names, values and metrics.
     for (k, r) in specs.iter().enumerate() {
         let (sf, source) = scenario::load(&scenario_path)?;
-        let prepared = scenario::prepare(sf, source, overrides_of(r))
-            .map_err(|e| format!("{origin}: run {} ({}): {e}", k + 1, describe_run(r)))?;
+        let prepared = scenario::prepare(sf, source, overrides_of(r)).map_err(|source| {
+            SweepError::Check { origin: origin.clone(), run: k + 1, values: describe_run(r), source }
+        })?;
         if k == 0 {
             for m in &file.metrics {
                 if !prepared.signals.iter().any(|s| &s.name == m) {
                     let recorded: Vec<&str> = prepared.signals.iter().map(|s| s.name.as_str()).collect();
-                    return Err(format!(
+                    return Err(SweepError::Invalid(format!(
                         "{origin}: metrics: `{m}` is not recorded by scenario `{}`; its recorded signals are: {}",
                         file.scenario,
                         output::format::list_names(&recorded)
-                    ));
+                    )));
                 }
             }
         }
@@ -200,13 +218,13 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
-        .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
+        .map_err(|source| SweepError::Threads { jobs, source })?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let total = specs.len();
     let mut rows: Vec<(RunSpec, serde_json::Value)> = Vec::new();
     output::write_atomically(&out_dir, |dir| {
-        let outcomes: Vec<Result<serde_json::Value, String>> = pool.install(|| {
+        let outcomes: Vec<Result<serde_json::Value, SweepError>> = pool.install(|| {
             specs
                 .par_iter()
                 .enumerate()
@@ -218,7 +236,11 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                         Some(&run_dir),
                         ProgressMode::Hidden,
                     )
-                    .map_err(|e| format!("run {} ({}): {e}", k + 1, describe_run(r)))?;
+                    .map_err(|source| SweepError::Run {
+                        run: k + 1,
+                        values: describe_run(r),
+                        source,
+                    })?;
                     let n = done.fetch_add(1, Ordering::SeqCst) + 1;
                     eprintln!(
                         "  [{n}/{total}] run {:03} ({}) in {:.2} s",
@@ -259,8 +281,9 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                 "metrics": file.metrics.iter().map(|m| (m.clone(), s["signals"][m].clone())).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
         });
-        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
-        output::write_file(dir, "summary.json", &text)
+        let text = serde_json::to_string_pretty(&summary)? + "\n";
+        output::write_file(dir, "summary.json", &text)?;
+        Ok::<(), SweepError>(())
     })?;
     let wall_time = start.elapsed().as_secs_f64();
     let run_wall_sum = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();

@@ -2,6 +2,7 @@
 
 use super::interface::{ParamDesc, System};
 use super::states::expand_states;
+use super::SystemError;
 
 /// A model compiled in at build time by the `generated` crate.
 pub struct Compiled(pub Box<dyn generated::Model>);
@@ -74,11 +75,11 @@ impl System for Compiled {
             }))
             .collect()
     }
-    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
-        self.0.set(name, index, value)
+    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), SystemError> {
+        self.0.set(name, index, value).map_err(SystemError::Model)
     }
-    fn validate(&self) -> Result<(), String> {
-        self.0.validate()
+    fn validate(&self) -> Result<(), SystemError> {
+        self.0.validate().map_err(SystemError::Model)
     }
     fn initial_state(&self, x: &mut [f64]) {
         self.0.initial_state(x)

@@ -1,5 +1,7 @@
 //! The [`System`] trait: what the integrators and the analyses ask of a model.
 
+use super::SystemError;
+
 /// A description of one parameter, for validation messages and listings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamDesc {
@@ -25,9 +27,9 @@ pub trait System {
     fn output_names(&self) -> Vec<String>;
     fn output_units(&self) -> Vec<String>;
     /// Sets a parameter; `index` is 1-based for array elements, `None` sets a whole array.
-    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String>;
+    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), SystemError>;
     /// Checks that the parameters are consistent (sizes and array lengths).
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), SystemError>;
     fn initial_state(&self, x: &mut [f64]);
     fn rhs(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);
     /// The Jacobian's CSR pattern: row pointers and sorted column indices.

@@ -6,6 +6,7 @@ use codegen::interp::{Interpreted, ParamValues};
 
 use super::interface::{ParamDesc, System};
 use super::states::expand_states;
+use super::SystemError;
 
 /// A model file loaded at run time and evaluated by `codegen`'s interpreter.
 pub struct Loaded {
@@ -17,9 +18,10 @@ pub struct Loaded {
 
 impl Loaded {
     /// Loads, checks and lowers the model file at `path`; on failure, the rendered diagnostics.
-    pub fn open(path: &Path) -> Result<Loaded, String> {
-        let c = codegen::compile_file(path)?;
-        let model = Interpreted::new(c.model).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn open(path: &Path) -> Result<Loaded, SystemError> {
+        let c = codegen::compile_file(path).map_err(SystemError::Compile)?;
+        let model = Interpreted::new(c.model)
+            .map_err(|message| SystemError::Lower { path: path.to_path_buf(), message })?;
         let params = model.default_params();
         Ok(Loaded { model, params, path: path.to_path_buf() })
     }
@@ -92,11 +94,11 @@ impl System for Loaded {
             }))
             .collect()
     }
-    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), String> {
-        self.model.set_param(&mut self.params, name, index, value)
+    fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), SystemError> {
+        self.model.set_param(&mut self.params, name, index, value).map_err(SystemError::Model)
     }
-    fn validate(&self) -> Result<(), String> {
-        self.model.validate(&self.params)
+    fn validate(&self) -> Result<(), SystemError> {
+        self.model.validate(&self.params).map_err(SystemError::Model)
     }
     fn initial_state(&self, x: &mut [f64]) {
         self.model.initial_state(&self.params, x)

@@ -17,12 +17,14 @@ use std::path::Path;
 
 pub mod assign;
 mod compiled;
+mod error;
 mod interface;
 mod loaded;
 mod states;
 
-pub use assign::parse_key;
+pub use assign::{assigned_key, parse_assignment, parse_key, Assignment};
 pub use compiled::Compiled;
+pub use error::SystemError;
 pub use interface::{ParamDesc, System};
 pub use loaded::Loaded;
 
@@ -34,20 +36,19 @@ pub fn is_model_path(system: &str) -> bool {
 /// Opens a system: a model file (a name ending in `.model` or containing `/`, relative paths taken
 /// from `base_dir`) is loaded at run time through the interpreter; any other name is looked up among
 /// the models compiled in at build time.
-pub fn open(system: &str, base_dir: &Path) -> Result<Box<dyn System>, String> {
+pub fn open(system: &str, base_dir: &Path) -> Result<Box<dyn System>, SystemError> {
     if is_model_path(system) {
         let path = Path::new(system);
         let path = if path.is_absolute() { path.to_path_buf() } else { base_dir.join(path) };
         if !path.is_file() {
-            return Err(format!("the model file `{}` does not exist", path.display()));
+            return Err(SystemError::NoModelFile(path));
         }
         return Ok(Box::new(Loaded::open(&path)?));
     }
     match Compiled::by_name(system) {
         Some(c) => Ok(Box::new(c)),
-        None => Err(format!(
-            "there is no compiled model named `{system}`; the compiled models are: {} (or give a path to a .model file)",
-            generated::NAMES.join(", ")
-        )),
+        None => {
+            Err(SystemError::UnknownModel { name: system.to_string(), known: generated::NAMES.join(", ") })
+        }
     }
 }

@@ -1,0 +1,40 @@
+//! The errors of running a scenario and writing its result folder.
+
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+use crate::analysis::AnalysisError;
+use crate::output::OutputError;
+use crate::scenario::ScenarioError;
+use crate::solve::SolveError;
+use crate::system::SystemError;
+
+/// What can go wrong in `crate::run`; the messages are the ones the command line prints.
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error(transparent)]
+    System(#[from] SystemError),
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+    /// The integration of the scenario `origin` stopped.
+    #[error("{origin}: the simulation failed: {source}")]
+    Failed { origin: String, source: SolveError },
+    /// The spectrum of a `[[psd]]` table of the scenario `origin`.
+    #[error("{origin}: [[psd]] \"{name}\": {source}")]
+    Psd { origin: String, name: String, source: AnalysisError },
+    #[error("cannot write the scenario as TOML: {0}")]
+    ScenarioToml(#[from] toml::ser::Error),
+    #[error("cannot write summary.json: {0}")]
+    Summary(#[from] serde_json::Error),
+    #[error("{}: {source}", .path.display())]
+    Canonicalize { path: PathBuf, source: std::io::Error },
+    #[error("--input `{0}`: expected NAME=t0:v0,t1:v1,... or NAME=VALUE")]
+    InputForm(String),
+    #[error("--input `{text}`: {source}")]
+    Input { text: String, source: SolveError },
+}

@@ -1,0 +1,67 @@
+//! The errors of the integrators, their settings and the input schedules.
+
+use thiserror::Error;
+
+/// What can go wrong in `crate::solve`; the messages are the ones the command line prints.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum SolveError {
+    #[error("a schedule needs at least one [time, value] point")]
+    EmptySchedule,
+    /// Point `point` (1-based) of a schedule.
+    #[error("point {point} [{t}, {v}] is not finite")]
+    PointNotFinite { point: usize, t: f64, v: f64 },
+    /// Point `point` (1-based) of a schedule comes before the point ahead of it.
+    #[error("the times must not decrease, but point {point} is at t = {t} after point {} at t = {t_before}", .point - 1)]
+    TimesDecrease { point: usize, t: f64, t_before: f64 },
+    #[error("the value {0} is not finite")]
+    ValueNotFinite(f64),
+    #[error("`{part}` is not a point TIME:VALUE (write for example `0:0,1:0,1:100`)")]
+    NotAPoint { part: String },
+    #[error("the time `{time}` in `{part}` is not a number")]
+    TimeNotANumber { time: String, part: String },
+    #[error("the value `{value}` in `{part}` is not a number")]
+    ValueNotANumber { value: String, part: String },
+
+    /// A duration setting (`what`, e.g. "the RK4 step") that is not positive.
+    #[error("{what} must be a positive number of seconds, not {value}")]
+    NotPositiveSeconds { what: &'static str, value: f64 },
+    #[error("the start time must be finite, not {0}")]
+    StartNotFinite(f64),
+    #[error("the end time must be after the start time {t_start} s, not {t_end}")]
+    EndNotAfterStart { t_start: f64, t_end: f64 },
+    #[error("rtol must be a positive number, not {0}")]
+    Rtol(f64),
+    #[error("atol must be zero or a positive number, not {0}")]
+    Atol(f64),
+    #[error("max_step must be a positive number of seconds, not {0}")]
+    MaxStep(f64),
+
+    #[error("`{system}` has {inputs} inputs but {schedules} schedules were given")]
+    InputCount { system: String, inputs: usize, schedules: usize },
+    #[error("`{system}` has {states} states but the initial state has {values} values")]
+    StateCount { system: String, states: usize, values: usize },
+    #[error("the initial value of state `{state}` is {value}")]
+    InitialNotFinite { state: String, value: f64 },
+    #[error(
+        "the state `{state}` became {value} at t = {t} s: the model diverges or the step is too large for it"
+    )]
+    Diverged { state: String, value: f64, t: f64 },
+    #[error("more than {max} events by t = {t} s (the last: {last}): the model's events chatter")]
+    EventsChatter { max: u64, t: f64, last: String },
+    /// An adaptive method's step (`what`) collapsed below round-off; `why` is the likely cause.
+    #[error(
+        "{what} fell below {h_min:e} s at t = {t} s: the model is {why} for rtol = {rtol}, atol = {atol}"
+    )]
+    StepCollapsed { what: &'static str, h_min: f64, t: f64, why: &'static str, rtol: f64, atol: f64 },
+    /// Velocity Verlet found a position state `q` whose derivative is not the velocity state `p`.
+    #[error("at t = {t} s the derivative of `{q}` is {dq} but `{p}` is {p_value}: the verlet method needs a state whose derivative is another state to stay so between events (it was at the last start); use another method")]
+    NotSecondOrder { t: f64, q: String, dq: f64, p: String, p_value: f64 },
+    #[error("`{system}`: the Jacobian pattern has {row_ptrs} row pointers for {n} states")]
+    PatternRowPointers { system: String, row_ptrs: usize, n: usize },
+    #[error("`{system}`: the Jacobian pattern's row pointers decrease at row {row}")]
+    PatternDecreasing { system: String, row: usize },
+    #[error("`{system}`: the Jacobian pattern's row {row} has column indices out of range or unsorted")]
+    PatternColumns { system: String, row: usize },
+    #[error("the Jacobian of `{system}` is not finite at t = {t} s")]
+    JacobianNotFinite { system: String, t: f64 },
+}

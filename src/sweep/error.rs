@@ -1,0 +1,43 @@
+//! The errors of reading, checking and running a sweep file.
+
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+use crate::output::OutputError;
+use crate::run::RunError;
+use crate::scenario::ScenarioError;
+
+/// What can go wrong in `crate::sweep`; the messages are the ones the command line prints.
+#[derive(Debug, Error)]
+pub enum SweepError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{}: cannot read the sweep file: {source}", .path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    /// A sweep file that is not valid TOML or has unknown keys or wrong types.
+    #[error("{origin}: {message}")]
+    Toml { origin: String, message: String },
+    /// The sweep's scenario (`scenario = "..."`) could not be found.
+    #[error("{origin}: scenario = \"{scenario}\": {source}")]
+    FindScenario { origin: String, scenario: String, source: ScenarioError },
+    /// Run `run` (1-based, with its values `values`) did not pass the checks before the sweep.
+    #[error("{origin}: run {run} ({values}): {source}")]
+    Check { origin: String, run: usize, values: String, source: ScenarioError },
+    /// Run `run` (1-based, with its values `values`) failed.
+    #[error("run {run} ({values}): {source}")]
+    Run { run: usize, values: String, source: RunError },
+    #[error("cannot start {jobs} worker threads: {source}")]
+    Threads { jobs: usize, source: rayon::ThreadPoolBuildError },
+    /// A key of the sweep file with a value that cannot be swept; the text says which and why.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl From<serde_json::Error> for SweepError {
+    fn from(e: serde_json::Error) -> SweepError {
+        SweepError::Output(OutputError::Json(e))
+    }
+}
