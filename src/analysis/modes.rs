@@ -212,33 +212,11 @@ fn apply_sets(sys: &mut dyn System, sets: &[String]) -> Result<Vec<(String, f64)
 
 /// Linearises the model at its initial state and computes its natural frequencies.
 pub fn analyse(opts: &ModesOptions) -> Result<Modes, AnalysisError> {
-    let mut sys = open(&opts.model, &opts.base_dir)?;
-    let state_sets = apply_sets(sys.as_mut(), &opts.sets)?;
-    sys.validate()?;
+    let (sys, x0) = operating_point(opts)?;
     let names = sys.state_names();
-    let mut x0 = vec![0.0; sys.n_states()];
-    sys.initial_state(&mut x0);
-    for (key, value) in &state_sets {
-        let k = names.iter().position(|s| s == key).ok_or_else(|| {
-            AnalysisError::Invalid(format!("--set `{key}={value}`: `{}` has no state `{key}`", sys.name()))
-        })?;
-        x0[k] = *value;
-    }
     // The position and speed states x[i], v[i].
-    let index_of = |base: &str| -> Vec<usize> {
-        let mut v: Vec<(usize, usize)> = names
-            .iter()
-            .enumerate()
-            .filter_map(|(k, s)| {
-                let (b, rest) = s.split_once('[')?;
-                (b == base).then(|| rest.trim_end_matches(']').parse::<usize>().ok().map(|i| (i, k)))?
-            })
-            .collect();
-        v.sort();
-        v.into_iter().map(|(_, k)| k).collect()
-    };
-    let xs = index_of("x");
-    let vs = index_of("v");
+    let xs = indices_of(&names, "x");
+    let vs = indices_of(&names, "v");
     let n = xs.len();
     if n < 3 || vs.len() != n {
         return Err(AnalysisError::Invalid(format!(
@@ -257,68 +235,9 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, AnalysisError> {
     let k = param(sys.as_ref(), "k").ok_or_else(|| {
         AnalysisError::Invalid(format!("`{}` has no parameter `k` (the link stiffness)", sys.name()))
     })?;
-    // The carried load is a parameter of `chain` and a state of `chain_sprocket` (its loading
-    // dynamics): either way the mass of element i at the operating point is m + m_load[i].
-    let load_states = index_of("m_load");
-    let masses: Vec<f64> = (1..=n)
-        .map(|i| {
-            let load = match load_states.get(i - 1) {
-                Some(&k) if load_states.len() == n => x0[k],
-                _ => sys.get_param("m_load", Some(i)).unwrap_or(0.0),
-            };
-            m + load
-        })
-        .collect();
-    if let Some(bad) = masses.iter().position(|&mi| !(mi > 0.0 && mi.is_finite())) {
-        return Err(AnalysisError::Invalid(format!(
-            "element {} has mass {} kg; every mass must be positive",
-            bad + 1,
-            masses[bad]
-        )));
-    }
+    let masses = element_masses(sys.as_ref(), &names, &x0, n, m)?;
     let uniform = masses.iter().all(|&mi| (mi - m).abs() <= 1e-15 * m);
-
-    // The generated Jacobian at the operating point.
-    let u = sys.input_defaults();
-    let (row_ptr, cols) = sys.jacobian_pattern();
-    let mut values = vec![0.0; cols.len()];
-    sys.jacobian(0.0, &x0, &u, &mut values);
-    let mut pos_of_x = vec![usize::MAX; names.len()];
-    for (i, &s) in xs.iter().enumerate() {
-        pos_of_x[s] = i;
-    }
-    // S = D B D^-1 with B = d der(v)/d x, D = diag(sqrt(m_i)).
-    let sq: Vec<f64> = masses.iter().map(|mi| mi.sqrt()).collect();
-    let mut s = DMatrix::<f64>::zeros(n, n);
-    for (i, &row) in vs.iter().enumerate() {
-        for p in row_ptr[row]..row_ptr[row + 1] {
-            let j = pos_of_x[cols[p]];
-            if j != usize::MAX {
-                s[(i, j)] = sq[i] * values[p] / sq[j];
-            }
-        }
-    }
-    let scale = s.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-    if scale == 0.0 {
-        return Err(AnalysisError::Invalid(format!(
-            "the block d der(v)/d x of `{}` is zero at the initial state: no link is in tension",
-            sys.name()
-        )));
-    }
-    let mut asym: f64 = 0.0;
-    for i in 0..n {
-        for j in 0..i {
-            asym = asym.max((s[(i, j)] - s[(j, i)]).abs());
-        }
-    }
-    let symmetry_residual = asym / scale;
-    if symmetry_residual > 1e-9 {
-        return Err(AnalysisError::Invalid(format!(
-            "the mass-scaled block d der(v)/d x is not symmetric (residual {symmetry_residual:.1e}): the model is not of the form M der(v) = -K x + ... with the masses m + m_load"
-        )));
-    }
-    let st = s.transpose();
-    let s = (&s + &st) * 0.5;
+    let (s, symmetry_residual) = mass_scaled_stiffness(sys.as_ref(), &x0, &names, &xs, &vs, &masses)?;
     let links_in_tension = (0..n).filter(|&i| s[(i, (i + 1) % n)] != 0.0).count();
     let min_extension = match (param(sys.as_ref(), "F_pre"), k) {
         (Some(f), k) if k > 0.0 => {
@@ -383,6 +302,121 @@ pub fn analyse(opts: &ModesOptions) -> Result<Modes, AnalysisError> {
         wave_speed,
         solve_seconds,
     })
+}
+
+/// The system with the `--set` overrides applied and its initial state: the operating point the
+/// model is linearised at.
+fn operating_point(opts: &ModesOptions) -> Result<(Box<dyn System>, Vec<f64>), AnalysisError> {
+    let mut sys = open(&opts.model, &opts.base_dir)?;
+    let state_sets = apply_sets(sys.as_mut(), &opts.sets)?;
+    sys.validate()?;
+    let names = sys.state_names();
+    let mut x0 = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x0);
+    for (key, value) in &state_sets {
+        let k = names.iter().position(|s| s == key).ok_or_else(|| {
+            AnalysisError::Invalid(format!("--set `{key}={value}`: `{}` has no state `{key}`", sys.name()))
+        })?;
+        x0[k] = *value;
+    }
+    Ok((sys, x0))
+}
+
+/// The state indices of the array state `base`, `base[1]`, `base[2]`, ..., in index order.
+fn indices_of(names: &[String], base: &str) -> Vec<usize> {
+    let mut v: Vec<(usize, usize)> = names
+        .iter()
+        .enumerate()
+        .filter_map(|(k, s)| {
+            let (b, rest) = s.split_once('[')?;
+            (b == base).then(|| rest.trim_end_matches(']').parse::<usize>().ok().map(|i| (i, k)))?
+        })
+        .collect();
+    v.sort();
+    v.into_iter().map(|(_, k)| k).collect()
+}
+
+/// The mass of each of the `n` elements at the operating point `x0`: `m + m_load[i]`.
+fn element_masses(
+    sys: &dyn System,
+    names: &[String],
+    x0: &[f64],
+    n: usize,
+    m: f64,
+) -> Result<Vec<f64>, AnalysisError> {
+    // The carried load is a parameter of `chain` and a state of `chain_sprocket` (its loading
+    // dynamics): either way the mass of element i at the operating point is m + m_load[i].
+    let load_states = indices_of(names, "m_load");
+    let masses: Vec<f64> = (1..=n)
+        .map(|i| {
+            let load = match load_states.get(i - 1) {
+                Some(&k) if load_states.len() == n => x0[k],
+                _ => sys.get_param("m_load", Some(i)).unwrap_or(0.0),
+            };
+            m + load
+        })
+        .collect();
+    if let Some(bad) = masses.iter().position(|&mi| !(mi > 0.0 && mi.is_finite())) {
+        return Err(AnalysisError::Invalid(format!(
+            "element {} has mass {} kg; every mass must be positive",
+            bad + 1,
+            masses[bad]
+        )));
+    }
+    Ok(masses)
+}
+
+/// The symmetrised mass-scaled stiffness `S = D B D^-1` from the generated Jacobian at `x0`, with
+/// `B = d der(v)/d x` and `D = diag(sqrt(m_i))`, and the relative asymmetry of `D B D^-1` before it
+/// was symmetrised.
+fn mass_scaled_stiffness(
+    sys: &dyn System,
+    x0: &[f64],
+    names: &[String],
+    xs: &[usize],
+    vs: &[usize],
+    masses: &[f64],
+) -> Result<(DMatrix<f64>, f64), AnalysisError> {
+    let n = xs.len();
+    let u = sys.input_defaults();
+    let (row_ptr, cols) = sys.jacobian_pattern();
+    let mut values = vec![0.0; cols.len()];
+    sys.jacobian(0.0, x0, &u, &mut values);
+    let mut pos_of_x = vec![usize::MAX; names.len()];
+    for (i, &s) in xs.iter().enumerate() {
+        pos_of_x[s] = i;
+    }
+    let sq: Vec<f64> = masses.iter().map(|mi| mi.sqrt()).collect();
+    let mut s = DMatrix::<f64>::zeros(n, n);
+    for (i, &row) in vs.iter().enumerate() {
+        for p in row_ptr[row]..row_ptr[row + 1] {
+            let j = pos_of_x[cols[p]];
+            if j != usize::MAX {
+                s[(i, j)] = sq[i] * values[p] / sq[j];
+            }
+        }
+    }
+    let scale = s.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    if scale == 0.0 {
+        return Err(AnalysisError::Invalid(format!(
+            "the block d der(v)/d x of `{}` is zero at the initial state: no link is in tension",
+            sys.name()
+        )));
+    }
+    let mut asym: f64 = 0.0;
+    for i in 0..n {
+        for j in 0..i {
+            asym = asym.max((s[(i, j)] - s[(j, i)]).abs());
+        }
+    }
+    let symmetry_residual = asym / scale;
+    if symmetry_residual > 1e-9 {
+        return Err(AnalysisError::Invalid(format!(
+            "the mass-scaled block d der(v)/d x is not symmetric (residual {symmetry_residual:.1e}): the model is not of the form M der(v) = -K x + ... with the masses m + m_load"
+        )));
+    }
+    let st = s.transpose();
+    Ok(((&s + &st) * 0.5, symmetry_residual))
 }
 
 fn opt(v: Option<f64>, prec: usize) -> String {

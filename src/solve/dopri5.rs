@@ -69,6 +69,16 @@ impl Dense {
     }
 }
 
+/// Integrates with the Dormand-Prince 5(4) pair from `x0` at `core.t_start` to `core.t_end`;
+/// returns the final state.
+///
+/// The step loop stays in one function: the stages, the error test, the PI controller, the event
+/// location on the dense output and the recording share the step's state (`t`, `h`, the stage
+/// vectors, the FSAL derivative and the controller's memory), and every piece updates some of it.
+/// The shared pieces (step clipping, the error norm, event location) are already in `core.rs`;
+/// cutting the rest apart would pass most of the loop's variables to each piece and obscure the
+/// order of the floating-point operations, which must stay exactly as it is (results are compared
+/// byte for byte).
 pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, SolveError> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);

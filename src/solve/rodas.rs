@@ -138,6 +138,14 @@ fn check_pattern(system: &str, n: usize, row_ptr: &[usize], col_idx: &[usize]) -
 }
 
 /// Integrates with RODAS from `x0` at `core.t_start` to `core.t_end`; returns the final state.
+///
+/// The step loop stays in one function: the Jacobian update, the LU factorisation, the six stages,
+/// the error test, the step-size control, the event location on the dense output and the recording
+/// share the step's state (`t`, `h`, the Jacobian and its reuse flag, the stage vectors and the
+/// controller's memory), and every piece updates some of it. The pattern check and the shared
+/// pieces (step clipping, the error norm, event location) are already outside; cutting the rest
+/// apart would pass most of the loop's variables to each piece and obscure the order of the
+/// floating-point operations, which must stay exactly as it is (results are compared byte for byte).
 pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<f64>, SolveError> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
