@@ -62,6 +62,9 @@ struct Fired {
     t: f64,
 }
 
+/// What [`simulate`] calls after every step with the model, the time and the state.
+type Observer<'a> = dyn FnMut(&dyn Model, f64, &[f64]) + 'a;
+
 /// Fixed-step RK4 from `t0` over `t_span` with event location by bisection on the step length (as in
 /// tests/discrete.rs): events whose functions cross from below zero to zero or above are applied at
 /// the located time, then events lifted by the new discrete values at the same instant. `observe` sees
@@ -74,7 +77,7 @@ fn simulate(
     t_span: f64,
     h: f64,
     u: &dyn Fn(f64) -> Vec<f64>,
-    observe: &mut dyn FnMut(&dyn Model, f64, &[f64]),
+    observe: &mut Observer<'_>,
 ) -> Vec<Fired> {
     let ne = m.n_events();
     let g_at = |m: &dyn Model, t: f64, x: &[f64]| {

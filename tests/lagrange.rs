@@ -82,7 +82,7 @@ fn value_at(
             Var::Input(k) => u[k as usize],
             Var::Time => 0.0,
             Var::Sum(k) => {
-                let info = arena.sum_info(k).clone();
+                let info = arena.sum_info(k);
                 let n = m.model.size_of(&p.scalars, info.size);
                 (0..n).map(|i| value_at(m, info.body, p, x, u, offsets, tables, Some((i, n)))).sum()
             }

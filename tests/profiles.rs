@@ -399,8 +399,7 @@ fn a_shorter_t_end_leaves_out_a_profile_that_would_start_after_it() {
         Some(&dir.join("bad")),
         afc::run::ProgressMode::Hidden,
     )
-    .err()
-    .expect("from after t_end is refused")
+    .expect_err("from after t_end is refused")
     .to_string();
     assert!(err.contains("from = 5: the run ends at t_end = 3, so nothing would be recorded"), "{err}");
     std::fs::remove_dir_all(&dir).ok();

@@ -269,9 +269,9 @@ fn robertson_against_the_published_reference() {
     };
     let (out, _) = run(&mut sys, &Settings::new(rodas(1e-8, 1e-14), 40.0, 40.0));
     let reference = [0.715_827_068_7, 9.185_534_765e-6, 0.284_163_745_8];
-    for i in 0..3 {
-        let rel = (out.x[i] - reference[i]).abs() / reference[i];
-        assert!(rel < 1e-6, "y{} = {} against {}: relative error {rel:e}", i + 1, out.x[i], reference[i]);
+    for (i, &r) in reference.iter().enumerate() {
+        let rel = (out.x[i] - r).abs() / r;
+        assert!(rel < 1e-6, "y{} = {} against {r}: relative error {rel:e}", i + 1, out.x[i]);
     }
     eprintln!(
         "Robertson: {} steps, {} rejected, {} rhs",

@@ -261,7 +261,7 @@ pub fn welch(x: &[f64], fs: f64, segment_len: usize) -> Result<Spectrum, Analysi
         .iter()
         .enumerate()
         .map(|(k, a)| {
-            let one_sided = if k == 0 || (segment_len % 2 == 0 && k == half) { 1.0 } else { 2.0 };
+            let one_sided = if k == 0 || (segment_len.is_multiple_of(2) && k == half) { 1.0 } else { 2.0 };
             one_sided * a * scale
         })
         .collect();
@@ -335,7 +335,7 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
         )));
     }
     for r in 1..t.len() {
-        if !(t[r] > t[r - 1]) {
+        if t[r].partial_cmp(&t[r - 1]) != Some(std::cmp::Ordering::Greater) {
             return Err(AnalysisError::Invalid(format!(
                 "signals.csv row {} (t = {} s): the times do not increase (row {} has t = {} s)",
                 r + 1,
@@ -398,6 +398,8 @@ pub fn select_window(series: &Series, from: Option<f64>, to: Option<f64>) -> Res
         }
     }
     let dt = (t[hi] - t[lo]) / (hi - lo) as f64;
+    // `r` indexes the times and the values alike, and names the row in the message.
+    #[allow(clippy::needless_range_loop)]
     for r in lo..=hi {
         if !series.values[r].is_finite() {
             return Err(AnalysisError::Invalid(format!(

@@ -8,7 +8,7 @@
 //!   the minimum, the maximum, their times and the final value, and the event log;
 //! - `plots/*.svg`: one file per plot panel and `plots/overview.svg` with all panels stacked;
 //! - for each `[[profile]]`, `profiles/NAME.csv` (per position bin the largest and smallest value
-//!   of an indexed output over the run, see [`Profile`]) and `plots/profile_NAME.svg`;
+//!   of an indexed output over the run, see [`super::Profile`]) and `plots/profile_NAME.svg`;
 //! - `scenario.toml`: the scenario as given.
 //!
 //! The folder is written atomically: everything goes into a temporary sibling folder, which is then

@@ -1,6 +1,6 @@
 //! What a run leaves behind: the recorded signals in memory ([`record`]), `signals.csv` ([`csv`]),
 //! the result folder written atomically ([`folder`]), the SVG plots ([`plot`]) and numbers and
-//! names as text ([`format`]).
+//! names as text ([`mod@format`]).
 //!
 //! This folder may depend on [`crate::solve`] and [`crate::system`] only.
 

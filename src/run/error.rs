@@ -26,7 +26,7 @@ pub enum RunError {
     Failed { origin: String, source: SolveError },
     /// The spectrum of a `[[psd]]` table of the scenario `origin`.
     #[error("{origin}: [[psd]] \"{name}\": {source}")]
-    Psd { origin: String, name: String, source: AnalysisError },
+    Psd { origin: String, name: String, source: Box<AnalysisError> },
     #[error("cannot write the scenario as TOML: {0}")]
     ScenarioToml(#[from] toml::ser::Error),
     #[error("cannot write summary.json: {0}")]

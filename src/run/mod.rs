@@ -1,5 +1,5 @@
 //! Running a prepared scenario: integration with recording and a progress bar, then the result
-//! folder (see [`crate::results`]).
+//! folder (see [`crate::output`]).
 
 mod error;
 
@@ -292,7 +292,7 @@ fn psd_results(
         let psd = crate::analysis::psd::analyse_series(&options, series).map_err(|source| RunError::Psd {
             origin: p.source.origin.clone(),
             name: s.name.clone(),
-            source,
+            source: Box::new(source),
         })?;
         let folder = crate::analysis::psd::default_folder(&s.name);
         let mut entry = psd.summary();

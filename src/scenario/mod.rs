@@ -2,13 +2,13 @@
 //!
 //! A scenario is a TOML file (format in `docs/scenarios.md`). Loading happens in two stages:
 //! [`parse`] reads the text into a [`ScenarioFile`] and rejects unknown keys and values of the wrong
-//! type; [`prepare`] opens the system and checks every name and number against it, so that a run
+//! type; [`prepare()`] opens the system and checks every name and number against it, so that a run
 //! never starts with a mistake in its scenario. Every error names the file, the key and the value,
 //! and says why it is wrong.
 //!
-//! Layout: [`file`] is the file as written, [`inputs`] turns `[inputs]` values into schedules,
-//! [`prepare`] the checked scenario with its system (the `[[psd]]` and `[[profile]]` checks in
-//! `checks`), and [`builtin`] the built-in scenarios of `afc run`. This folder may depend on
+//! Layout: [`mod@file`] is the file as written, [`inputs`] turns `[inputs]` values into schedules,
+//! [`mod@prepare`] the checked scenario with its system (the `[[psd]]` and `[[profile]]` checks in
+//! `checks`), and [`mod@builtin`] the built-in scenarios of `afc run`. This folder may depend on
 //! [`crate::analysis`], [`crate::output`], [`crate::solve`] and [`crate::system`].
 
 pub mod builtin;

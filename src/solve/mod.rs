@@ -12,7 +12,7 @@
 //! - [`Method::Verlet`]: velocity Verlet with a fixed step, second order, one right-hand side per
 //!   step. States whose derivative is another state (`der(x[i]) = v[i]`: positions and angles) are
 //!   advanced by the Taylor step `x + h v + h^2/2 v'`; every other state by the trapezoidal rule on
-//!   an Euler predictor, whose end-point derivative is the next step's first (see [`verlet_step`]).
+//!   an Euler predictor, whose end-point derivative is the next step's first (see `verlet_step` in `verlet.rs`).
 //!   For a position-dependent force this is exactly Störmer-Verlet, stable while `h omega < 2` for
 //!   the fastest mode `omega` (RK4: `h omega < 2.83` at four right-hand sides a step), so on a stiff
 //!   but undamped oscillating chain it takes about three times fewer right-hand sides than RK4 per

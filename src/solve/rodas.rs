@@ -235,12 +235,11 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
                 core.inputs.eval(t + 2.0 * delt, Side::Right, &mut u_ahead);
                 u_ahead == u_in
             };
-            if constant_inputs {
-                fx.iter_mut().for_each(|v| *v = 0.0);
-            } else if {
+            let time_independent = constant_inputs || {
                 core.f(t + delt, Side::Right, &x, &mut fx);
                 fx == f0
-            } {
+            };
+            if time_independent {
                 fx.iter_mut().for_each(|v| *v = 0.0);
             } else {
                 core.f(t + 2.0 * delt, Side::Right, &x, &mut yn);

@@ -54,7 +54,7 @@ pub enum Method {
     Verlet { step: f64 },
     /// Dormand-Prince 5(4) with error control.
     Adaptive(Adaptive),
-    /// The stiff Rosenbrock method RODAS 4(3) with error control ([`super::rodas`]); the settings
+    /// The stiff Rosenbrock method RODAS 4(3) with error control (`rodas.rs`); the settings
     /// have the same meaning as for [`Method::Adaptive`].
     Rodas(Adaptive),
 }

@@ -34,7 +34,7 @@
 
 use std::collections::VecDeque;
 
-/// Values of at most this magnitude are set to zero in the banded solves [decision]. A solve with a
+/// Values of at most this magnitude are set to zero in the banded solves \[decision\]. A solve with a
 /// right-hand side that is nonzero only in a few places (a border column) produces values that
 /// decay geometrically along the band and end up subnormal, and arithmetic on subnormal numbers is
 /// about a hundred times slower than on normal ones (it made the conveyor's solves take most of a

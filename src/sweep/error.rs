@@ -22,13 +22,13 @@ pub enum SweepError {
     Toml { origin: String, message: String },
     /// The sweep's scenario (`scenario = "..."`) could not be found.
     #[error("{origin}: scenario = \"{scenario}\": {source}")]
-    FindScenario { origin: String, scenario: String, source: ScenarioError },
+    FindScenario { origin: String, scenario: String, source: Box<ScenarioError> },
     /// Run `run` (1-based, with its values `values`) did not pass the checks before the sweep.
     #[error("{origin}: run {run} ({values}): {source}")]
-    Check { origin: String, run: usize, values: String, source: ScenarioError },
+    Check { origin: String, run: usize, values: String, source: Box<ScenarioError> },
     /// Run `run` (1-based, with its values `values`) failed.
     #[error("run {run} ({values}): {source}")]
-    Run { run: usize, values: String, source: RunError },
+    Run { run: usize, values: String, source: Box<RunError> },
     #[error("cannot start {jobs} worker threads: {source}")]
     Threads { jobs: usize, source: rayon::ThreadPoolBuildError },
     /// A key of the sweep file with a value that cannot be swept; the text says which and why.

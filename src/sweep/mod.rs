@@ -172,7 +172,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
             scenario::find(&file.scenario).map_err(|source| SweepError::FindScenario {
                 origin: origin.clone(),
                 scenario: file.scenario.clone(),
-                source,
+                source: Box::new(source),
             })?
         }
     };
@@ -195,9 +195,13 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     // Check every run before any starts: names, values and metrics.
     for (k, r) in specs.iter().enumerate() {
         let (sf, source) = scenario::load(&scenario_path)?;
-        let prepared = scenario::prepare(sf, source, overrides_of(r)).map_err(|source| {
-            SweepError::Check { origin: origin.clone(), run: k + 1, values: describe_run(r), source }
-        })?;
+        let prepared =
+            scenario::prepare(sf, source, overrides_of(r)).map_err(|source| SweepError::Check {
+                origin: origin.clone(),
+                run: k + 1,
+                values: describe_run(r),
+                source: Box::new(source),
+            })?;
         if k == 0 {
             for m in &file.metrics {
                 if !prepared.signals.iter().any(|s| &s.name == m) {
@@ -239,7 +243,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                     .map_err(|source| SweepError::Run {
                         run: k + 1,
                         values: describe_run(r),
-                        source,
+                        source: Box::new(source),
                     })?;
                     let n = done.fetch_add(1, Ordering::SeqCst) + 1;
                     eprintln!(

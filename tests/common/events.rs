@@ -113,6 +113,8 @@ pub fn check_events_agree(m: &Interpreted, p0: &ParamValues, gen: &mut dyn Model
             m.apply_event(k, t, &x, &u, &mut pk);
             gen.apply_event(k, t, &x, &u);
             gen.discrete_values(&mut gd);
+            // `j` indexes the interpreter's discretes, the generated ones and their names alike.
+            #[allow(clippy::needless_range_loop)]
             for j in 0..nd {
                 assert!(
                     same(pk.discretes[j], gd[j], 1e-12),
