@@ -49,7 +49,26 @@ pub struct File {
 pub struct Model {
     pub name: Ident,
     pub doc: Option<String>,
+    /// `extends BASE(mods)`: the model is BASE with new parameter defaults.
+    pub extends: Option<Extends>,
     pub items: Vec<Item>,
+    pub span: Span,
+}
+
+/// `extends BASE(PATH = EXPR, ...)`: a model that is another model with modified defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Extends {
+    pub base: Ident,
+    pub modifiers: Vec<Modifier>,
+    pub span: Span,
+}
+
+/// `PATH = EXPR` in the parentheses after a model name: a new default for the parameter at `PATH`
+/// (`N`, `gb.N`, `drive.gb.N`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Modifier {
+    pub target: Path,
+    pub value: Expr,
     pub span: Span,
 }
 

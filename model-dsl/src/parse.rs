@@ -20,8 +20,8 @@ use pest::iterators::{Pair, Pairs};
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 
 use crate::ast::{
-    Assign, BinOp, Coord, Decl, Expr, ExprKind, File, ForBlock, Ident, Interp, Item, Lagrangian, Model, Path,
-    Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
+    Assign, BinOp, Coord, Decl, Expr, ExprKind, Extends, File, ForBlock, Ident, Interp, Item, Lagrangian,
+    Model, Modifier, Path, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
@@ -144,6 +144,7 @@ fn is_noise(rule: Rule) -> bool {
             | Rule::kw_virtual_work
             | Rule::kw_force
             | Rule::kw_component
+            | Rule::kw_extends
             | Rule::kw_set
             | Rule::kw_connect
             | Rule::kw_rigid
@@ -279,8 +280,66 @@ impl<'t> TreeBuilder<'t> {
         let mut kids = self.kids(pair);
         let name = self.ident(kids.expect(Rule::ident)?);
         let doc = self.opt_doc(&mut kids)?;
-        let items = kids.map(|p| self.item(p)).collect::<Res<Vec<_>>>()?;
-        Ok(Model { name, doc, items, span })
+        let extends = match kids.opt(Rule::extends_clause) {
+            Some(clause) => Some(self.extends_clause(clause)?),
+            None => None,
+        };
+        let mut items = Vec::new();
+        for pair in kids {
+            // A component's modifiers are the `set` items they stand for, right after it.
+            if pair.as_rule() == Rule::component_item {
+                let (component, sets) = self.component_item(pair)?;
+                items.push(component);
+                items.extend(sets);
+            } else {
+                items.push(self.item(pair)?);
+            }
+        }
+        Ok(Model { name, doc, extends, items, span })
+    }
+
+    fn extends_clause(&self, pair: Pair<'_, Rule>) -> Res<Extends> {
+        let span = span_of(&pair);
+        let mut kids = self.kids(pair);
+        let base = self.ident(kids.expect(Rule::ident)?);
+        let modifiers = match kids.opt(Rule::modifiers) {
+            Some(m) => self.modifiers(m)?,
+            None => Vec::new(),
+        };
+        Ok(Extends { base, modifiers, span })
+    }
+
+    fn modifiers(&self, pair: Pair<'_, Rule>) -> Res<Vec<Modifier>> {
+        self.kids(pair)
+            .map(|m| {
+                let span = span_of(&m);
+                let mut k = self.kids(m);
+                let target = self.path(k.expect(Rule::path)?);
+                let value = self.expr(k.expect(Rule::expr)?)?;
+                Ok(Modifier { target, value, span })
+            })
+            .collect()
+    }
+
+    /// `component NAME = MODEL(mods)`: the component, and each modifier as the `set NAME.PATH =
+    /// VALUE` it means, so that the checks and the flattening treat both spellings alike.
+    fn component_item(&self, pair: Pair<'_, Rule>) -> Res<(Item, Vec<Item>)> {
+        let span = span_of(&pair);
+        let mut k = self.kids(pair);
+        let name = self.ident(k.expect(Rule::ident)?);
+        let model = self.ident(k.expect(Rule::ident)?);
+        let modifiers = match k.opt(Rule::modifiers) {
+            Some(m) => self.modifiers(m)?,
+            None => Vec::new(),
+        };
+        let sets = modifiers
+            .into_iter()
+            .map(|m| {
+                let parts = std::iter::once(name.clone()).chain(m.target.parts).collect();
+                Item::Set { target: Path { parts, span: m.target.span }, value: m.value, span: m.span }
+            })
+            .collect();
+        Ok((Item::Component { name, model, span }, sets))
     }
 
     fn item(&self, pair: Pair<'_, Rule>) -> Res<Item> {
@@ -346,11 +405,6 @@ impl<'t> TreeBuilder<'t> {
             }
             Rule::table_item => Item::Table(self.table(k, span)?),
             Rule::lagrangian_item => Item::Lagrangian(self.lagrangian(k, span)?),
-            Rule::component_item => {
-                let name = self.ident(k.expect(Rule::ident)?);
-                let model = self.ident(k.expect(Rule::ident)?);
-                Item::Component { name, model, span }
-            }
             Rule::set_item => {
                 let target = self.path(k.expect(Rule::path)?);
                 let value = self.expr(k.expect(Rule::expr)?)?;

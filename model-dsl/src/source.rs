@@ -231,6 +231,9 @@ impl Loader {
         let key = expected.map_or_else(|| model.name.name.clone(), str::to_string);
         self.state.insert(key.clone(), State::Loading);
         self.stack.push(key.clone());
+        if let Some(extends) = &model.extends {
+            self.load_component(file, dir, &extends.base);
+        }
         for item in &model.items {
             if let Item::Component { model: target, .. } = item {
                 self.load_component(file, dir, target);

@@ -221,8 +221,7 @@ impl<'p> Flattener<'p> {
         }
         let Some(sym) = self.instances[inst].ids.get(name).cloned() else {
             // An input connected by the parent.
-            if let Some(from) = self.instances[inst].connections.get(name).cloned() {
-                let parent = self.instances[inst].parent.unwrap_or(0);
+            if let Some((from, parent)) = self.instances[inst].connections.get(name).cloned() {
                 let key = (inst, format!("<input>{name}"));
                 if !self.in_progress.insert(key.clone()) {
                     return Err(self.err(

@@ -46,36 +46,60 @@ struct ArrayState<'p> {
 
 impl<'p> Flattener<'p> {
     /// Instantiates a model and, depth first, its components; returns the instance's id.
-    pub(super) fn make_instance(&mut self, model: usize, prefix: String, parent: Option<usize>) -> usize {
+    pub(super) fn make_instance(&mut self, model: usize, prefix: String) -> usize {
         let id = self.instances.len();
         self.instances.push(Instance {
             prefix: prefix.clone(),
             model,
-            parent,
             components: BTreeMap::new(),
             connections: HashMap::new(),
             sets: HashMap::new(),
+            base: None,
             ids: HashMap::new(),
         });
         let checked = self.model_of(id);
+        if let Some(base) = &checked.base {
+            // The base is instantiated under the variant's own prefix: its names are the variant's.
+            let b = self.make_instance(base.model_index, prefix.clone());
+            self.instances[id].base = Some(b);
+            for m in &base.modifiers {
+                let target = self.walk(b, &m.components);
+                self.instances[target].sets.insert(m.param.clone(), (m.value, id));
+            }
+        }
         for c in &checked.components {
-            let child = self.make_instance(c.model_index, format!("{prefix}{}.", c.name), Some(id));
+            let child = self.make_instance(c.model_index, format!("{prefix}{}.", c.name));
             self.instances[id].components.insert(c.name.clone(), child);
         }
         for c in &checked.connections {
             let child = self.component(id, &c.component);
-            self.instances[child].connections.insert(c.input.clone(), c.from);
+            self.instances[child].connections.insert(c.input.clone(), (c.from, id));
         }
+        // After the components, which applied their own sets: the outermost new default wins.
         for s in &checked.sets {
-            let child = self.component(id, &s.component);
-            self.instances[child].sets.insert(s.param.clone(), s.value);
+            let target = self.walk(id, &s.components);
+            self.instances[target].sets.insert(s.param.clone(), (s.value, id));
         }
         id
     }
 
+    /// The instance that holds what `inst` declares: `inst` itself, or for a variant its base's.
+    pub(super) fn declaring(&self, mut inst: usize) -> usize {
+        while let Some(base) = self.instances[inst].base {
+            inst = base;
+        }
+        inst
+    }
+
     /// The instance of a component of `inst`; the checks made sure that it exists.
     pub(super) fn component(&self, inst: usize, name: &str) -> usize {
-        self.instances[inst].components[name]
+        let inst = self.declaring(inst);
+        self.declaring(self.instances[inst].components[name])
+    }
+
+    /// The instance at a path of component names below `inst`.
+    fn walk(&self, inst: usize, path: &[String]) -> usize {
+        path.iter().fold(self.declaring(inst), |at, name| self.component(at, name))
     }
 
     /// The instance that declares a member: `inst` itself, or one of its components.
@@ -208,10 +232,7 @@ impl<'p> Flattener<'p> {
             let sym = match d.definition {
                 Definition::Param { decl, default } => {
                     let value = match self.instances[inst].sets.get(name).copied() {
-                        Some(set) => {
-                            let parent = self.instances[inst].parent.unwrap_or(inst);
-                            self.const_eval(parent, set)?
-                        }
+                        Some((set, setter)) => self.const_eval(setter, set)?,
                         None => self.const_eval(inst, default)?,
                     };
                     let size = match &decl.size {

@@ -49,12 +49,16 @@ struct Instance<'p> {
     prefix: String,
     /// The index of its model in [`Checked::models`].
     model: usize,
-    parent: Option<usize>,
     components: BTreeMap<String, usize>,
     /// Inputs driven by the parent: input name -> the parent's expression.
-    connections: HashMap<String, &'p ast::Expr>,
-    /// Parameter defaults set by the parent.
-    sets: HashMap<String, &'p ast::Expr>,
+    /// With each, the instance that wrote it (the parent, or the parent of a variant).
+    connections: HashMap<String, (&'p ast::Expr, usize)>,
+    /// Parameter defaults set from outside: by the parent, an ancestor (`set mg.gb.N`) or the
+    /// variant this instance is the base of. Each value with the instance that wrote it, whose
+    /// names it may use.
+    sets: HashMap<String, (&'p ast::Expr, usize)>,
+    /// For a variant (`extends`): the instance of its base, which holds everything it declares.
+    base: Option<usize>,
     /// The global id of each declared name. Which declaration a name is was decided by the checks;
     /// this only numbers the declarations of this instance.
     ids: HashMap<String, Sym<'p>>,
@@ -241,7 +245,7 @@ impl<'p> Flattener<'p> {
 
     fn run(&mut self) -> Res<()> {
         // Instances, depth first from the root.
-        self.make_instance(self.checked.root, String::new(), None);
+        self.make_instance(self.checked.root, String::new());
         self.allocate()?;
         self.lower_statements()?;
         let lag = std::mem::take(&mut self.lagrangian);

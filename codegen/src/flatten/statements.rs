@@ -14,16 +14,17 @@ impl<'p> Flattener<'p> {
             }
         }
         self.lower_array_outputs()?;
-        // Root outputs.
-        for (name, d) in self.model_of(0).declarations() {
+        // Root outputs (a variant's are its base's).
+        let root = self.declaring(0);
+        for (name, d) in self.model_of(root).declarations() {
             if let Definition::Output { decl, value, lp: None } = d.definition {
-                let expr = self.expr(0, value, None)?;
+                let expr = self.expr(root, value, None)?;
                 self.outputs.push(OutputInfo {
                     name: name.to_string(),
                     unit: unit_text(&decl.unit),
                     doc: decl.doc.clone().unwrap_or_default(),
                     expr,
-                    origin: self.origin(0, decl.span),
+                    origin: self.origin(root, decl.span),
                 });
             }
         }

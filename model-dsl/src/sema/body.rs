@@ -5,6 +5,10 @@ use super::*;
 impl<'a> Checker<'a> {
     pub(super) fn check_body(&mut self) {
         let model = self.model;
+        if model.extends.is_some() {
+            // A variant's names are its base's, checked with the base.
+            return;
+        }
         self.check_definitions();
         for item in &model.items {
             self.check_item(item, None);

@@ -36,33 +36,45 @@ pub(super) fn assemble<'p>(program: &'p Program, loaded: &'p LoadedModel, scope:
         components: Vec::new(),
         connections: Vec::new(),
         sets: Vec::new(),
+        base: model.extends.as_ref().map(|e| Base {
+            model: e.base.name.clone(),
+            model_index: model_index(program, &e.base.name),
+            modifiers: e.modifiers.iter().map(|m| param_set(&m.target, &m.value)).collect(),
+        }),
         rigid: Vec::new(),
         statements: statements(&model.items, false),
     };
     for item in &model.items {
         match item {
             Item::Component { name, model: target, .. } => {
-                let model_index =
-                    program.models.iter().position(|m| m.model.name.name == target.name).unwrap_or_default();
                 checked.components.push(Component {
                     name: name.name.clone(),
                     model: target.name.clone(),
-                    model_index,
+                    model_index: model_index(program, &target.name),
                 });
             }
             Item::Connect { from, to, .. } => {
                 let (component, input) = component_member(to);
                 checked.connections.push(Connection { component, input, from });
             }
-            Item::Set { target, value, .. } => {
-                let (component, param) = component_member(target);
-                checked.sets.push(ParamSet { component, param, value });
-            }
+            Item::Set { target, value, .. } => checked.sets.push(param_set(target, value)),
             Item::Rigid { coords, .. } => checked.rigid.push(coords.iter().map(member_ref).collect()),
             _ => {}
         }
     }
     checked
+}
+
+/// The index of a loaded model; the loader made sure that it is there.
+fn model_index(program: &Program, name: &str) -> usize {
+    program.models.iter().position(|m| m.model.name.name == name).unwrap_or_default()
+}
+
+/// A checked parameter path, `comp.comp.param`: the components, then the parameter.
+fn param_set<'p>(target: &Path, value: &'p Expr) -> ParamSet<'p> {
+    let mut components: Vec<String> = target.parts.iter().map(|p| p.name.clone()).collect();
+    let param = components.pop().unwrap_or_default();
+    ParamSet { components, param, value }
 }
 
 /// The component and member of a checked `comp.member` path.

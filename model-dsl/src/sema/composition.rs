@@ -81,6 +81,19 @@ impl<'a> Checker<'a> {
 
     pub(super) fn check_set(&mut self, target: &'a Path, value: &'a Expr) {
         let v = self.eval(value, Cx::constant("a `set` value"));
+        if target.parts.len() > 2 {
+            // Through a component's components: the first is this model's, the rest are looked up
+            // in the models the path passes through.
+            let Some(c) = self.components.get(&target.parts[0].name).map(|c| c.model.clone()) else {
+                self.unknown_component(&target.parts[0]);
+                return;
+            };
+            let shown = path_text(&target.parts);
+            if let Some(sym) = self.param_in(&c, &target.parts[1..], &target.parts[..1], "set") {
+                self.check_param_value(&shown, &sym, target.span, v, value.span, "set");
+            }
+            return;
+        }
         let Some((comp, member, sym)) = self.comp_target(target, "set") else { return };
         let shown = format!("{}.{}", comp.name, member.name);
         if sym.kind != Kind::Param {
@@ -106,6 +119,133 @@ impl<'a> Checker<'a> {
                 format!("the value set for `{shown}` is {found}, not in the parameter's unit")
             });
         }
+    }
+
+    /// The parameter at `parts` (components, then the parameter) inside `model`, reporting an
+    /// unknown component, an unknown member or a member that is not a parameter. `before` is the
+    /// path already walked, for messages.
+    fn param_in(&mut self, model: &str, parts: &[Ident], before: &[Ident], what: &str) -> Option<Sym> {
+        let mut model = model.to_string();
+        let mut walked: Vec<Ident> = before.to_vec();
+        let (param, comps) = parts.split_last()?;
+        for comp in comps {
+            let scope = self.scope(&model)?;
+            match scope.components.get(&comp.name) {
+                Some(next) => model = next.clone(),
+                None => {
+                    let suggestion =
+                        suggest(&comp.name, scope.components.keys().map(String::as_str)).map(str::to_string);
+                    let owner = if walked.is_empty() {
+                        format!("model `{model}`")
+                    } else {
+                        format!("component `{}`", path_text(&walked))
+                    };
+                    self.error(
+                        comp.span,
+                        format!("{owner} has no component `{}`", comp.name),
+                        format!("not a component of model `{model}`"),
+                    );
+                    if let Some(s) = suggestion {
+                        self.note(format!("did you mean `{s}`?"));
+                    }
+                    return None;
+                }
+            }
+            walked.push(comp.clone());
+        }
+        let scope = self.scope(&model)?;
+        let Some(sym) = scope.syms.get(&param.name).cloned() else {
+            let suggestion = suggest(&param.name, scope.syms.keys().map(String::as_str)).map(str::to_string);
+            let owner = if walked.is_empty() {
+                format!("model `{model}`")
+            } else {
+                format!("component `{}`", path_text(&walked))
+            };
+            self.error(
+                param.span,
+                format!("{owner} has no `{}`", param.name),
+                format!("not declared in model `{model}`"),
+            );
+            if let Some(s) = suggestion {
+                self.note(format!("did you mean `{s}`?"));
+            }
+            return None;
+        };
+        walked.push(param.clone());
+        if sym.kind != Kind::Param {
+            let shown = path_text(&walked);
+            self.error(
+                param.span,
+                format!("`{shown}` is {}, not a parameter", sym.kind.describe()),
+                "expected a parameter",
+            );
+            self.note(format!("only parameters take new defaults, with `{what}` or a modifier"));
+            return None;
+        }
+        Some(sym)
+    }
+
+    /// The checks every new default gets: one per parameter, in the parameter's unit.
+    fn check_param_value(&mut self, shown: &str, sym: &Sym, target: Span, v: Val, value: Span, what: &str) {
+        if let Some(first) = self.set_seen.get(shown).copied() {
+            let line = self.line(first);
+            self.error(
+                target,
+                format!("`{shown}` is set twice"),
+                format!("expected one `{what}` per parameter"),
+            );
+            self.note(format!("the first `{what}` is on line {line}"));
+            return;
+        }
+        self.set_seen.insert(shown.to_string(), target);
+        if let Some(unit) = &sym.unit {
+            self.expect_unit(v, unit.dim, value, true, |found| {
+                format!("the value set for `{shown}` is {found}, not in the parameter's unit")
+            });
+        }
+    }
+
+    /// `model NAME extends BASE(mods) { }`: the base's names become this model's, and each
+    /// modifier must name a parameter of the base (at any depth) and give it a constant in its unit.
+    pub(super) fn declare_variant(&mut self, extends: &'a Extends) {
+        let Some(base) = self.scope(&extends.base.name) else {
+            self.error(
+                extends.base.span,
+                format!("unknown model `{}`", extends.base.name),
+                "no model of this name is loaded",
+            );
+            return;
+        };
+        if !self.model.items.is_empty() {
+            self.error(
+                extends.span,
+                format!(
+                    "`{}` extends `{}` and cannot declare items of its own",
+                    self.model.name.name, extends.base.name
+                ),
+                "a variant's body must be empty: `{ }`",
+            );
+            self.note(format!(
+                "a variant changes its base's parameters with modifiers, `extends {}(NAME = VALUE, ...)`; \
+                 to add equations or outputs, use the base as a component of a new model",
+                extends.base.name
+            ));
+        }
+        for m in &extends.modifiers {
+            // The value is a constant of the variant, which declares no names: numbers and `pi`.
+            let v = self.eval(&m.value, Cx::constant("a modifier's value"));
+            let shown = path_text(&m.target.parts);
+            let Some(sym) = self.param_in(&base.model_name, &m.target.parts, &[], "extends") else {
+                continue;
+            };
+            self.check_param_value(&shown, &sym, m.target.span, v, m.value.span, "modifier");
+        }
+        self.syms = base.syms.clone();
+        self.components = base
+            .components
+            .iter()
+            .map(|(name, model)| (name.clone(), CompRef { model: model.clone(), span: extends.span }))
+            .collect();
     }
 
     pub(super) fn check_connect(&mut self, from: &'a Expr, to: &'a Path) {
@@ -202,4 +342,9 @@ impl<'a> Checker<'a> {
             }
         }
     }
+}
+
+/// A path as written: `mg.gb.N`.
+fn path_text(parts: &[Ident]) -> String {
+    parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(".")
 }

@@ -6,6 +6,10 @@ impl<'a> Checker<'a> {
     /// Collects every declaration of the model, resolving units and array sizes.
     pub(super) fn declare(&mut self) {
         let model = self.model;
+        if let Some(extends) = &model.extends {
+            self.declare_variant(extends);
+            return;
+        }
         let mut pending: Vec<Pending<'a>> = Vec::new();
         collect_decls(&model.items, None, &mut pending);
 

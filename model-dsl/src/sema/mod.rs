@@ -24,8 +24,8 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 
 use crate::ast::{
-    BinOp, Coord, Decl, Expr, ExprKind, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span, SumExpr,
-    Table, Target, Trigger, UnOp, UnitExpr, When,
+    BinOp, Coord, Decl, Expr, ExprKind, Extends, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span,
+    SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
@@ -162,12 +162,24 @@ pub struct Connection<'p> {
     pub from: &'p Expr,
 }
 
-/// A `set COMPONENT.PARAM = VALUE` item: a constant of this model replaces the parameter's default.
+/// A `set COMPONENT.PARAM = VALUE` item (or a component's modifier, which means the same): a
+/// constant of this model replaces the parameter's default. `components` is the path to the
+/// component that declares the parameter (`["mg", "gb"]` for `set mg.gb.N`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamSet<'p> {
-    pub component: String,
+    pub components: Vec<String>,
     pub param: String,
     pub value: &'p Expr,
+}
+
+/// `extends BASE(mods)`: the model is its base with the modifiers' defaults. Each modifier's
+/// `components` path starts inside the base (empty for a parameter of the base itself).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Base<'p> {
+    pub model: String,
+    /// The index of the base's model in [`Checked::models`].
+    pub model_index: usize,
+    pub modifiers: Vec<ParamSet<'p>>,
 }
 
 /// What a model's equations say, in source order, with the state each equation is for resolved.
@@ -212,6 +224,8 @@ pub struct CheckedModel<'p> {
     pub components: Vec<Component>,
     pub connections: Vec<Connection<'p>>,
     pub sets: Vec<ParamSet<'p>>,
+    /// The model this one extends, if it is a variant; a variant declares nothing of its own.
+    pub base: Option<Base<'p>>,
     /// Each `rigid` item: the coordinates it joins.
     pub rigid: Vec<Vec<MemberRef>>,
     pub statements: Vec<Statement<'p>>,
@@ -333,6 +347,8 @@ struct CompRef {
 struct Scope {
     model_name: String,
     syms: BTreeMap<String, Sym>,
+    /// Each component's model, so that a modifier can reach through components (`gb.N`).
+    components: BTreeMap<String, String>,
 }
 
 /// A value as the checks see it: its dimension (`None` when an error was already reported), its
@@ -444,7 +460,13 @@ impl<'a> Checker<'a> {
     }
 
     fn into_scope(self) -> Scope {
-        Scope { model_name: self.model.name.name.clone(), syms: self.syms }
+        let components = self.components.iter().map(|(name, c)| (name.clone(), c.model.clone())).collect();
+        Scope { model_name: self.model.name.name.clone(), syms: self.syms, components }
+    }
+
+    /// The scope of a model checked before this one.
+    fn scope(&self, model: &str) -> Option<&'a Scope> {
+        self.done.iter().find(|s| s.model_name == model)
     }
 
     fn error(&mut self, span: Span, message: impl Into<String>, label: impl Into<String>) -> &mut Diagnostic {

@@ -1,0 +1,251 @@
+//! Variants: a component's modifiers (`component d = drive(gb.N = 35)`), `set` through components
+//! (`set d.gb.m.J = 9`) and whole models that extend another (`model v extends plant(d.gb.N = 40)`).
+//!
+//! Each numeric test checks the flattened parameter defaults against the value the modifier wrote
+//! (the outermost one wins, as in Modelica), and that a variant has exactly its base's equations;
+//! each diagnostic is a snapshot: the sources, then the rendered message.
+
+use std::path::Path;
+
+// ----- A small library -----
+
+/// A motor, a gear stage holding a motor, a drive of two gear stages, and a plant holding a drive:
+/// parameters at depth 1 (`plant.d`), 2 (`d.gb`) and 3 (`d.gb.m`) below the plant.
+const LIBRARY: &[(&str, &str)] = &[
+    (
+        "motor",
+        r#"model motor "A rotor" {
+    param J: kg*m^2 = 1 "rotor inertia"
+    input T: N*m = 0 "torque on the rotor"
+    state w: rad/s = 0 "speed"
+    der(w) = T/J
+    output w_out: rad/s = w "speed"
+}
+"#,
+    ),
+    (
+        "gear",
+        r#"model gear "A gear stage with its motor" {
+    param N: 1 = 10 "ratio"
+    component m = motor
+    input T_load: N*m = 0 "load on the output shaft"
+    connect -T_load/N -> m.T
+    output w_out: rad/s = m.w_out/N "output speed"
+}
+"#,
+    ),
+    (
+        "drive",
+        r#"model drive "Two gear stages" {
+    component gb = gear
+    component gb2 = gear(N = 3, m.J = 2)
+    input T_n: N*m = 0 "load on both output shafts"
+    connect T_n -> gb.T_load
+    connect T_n -> gb2.T_load
+    output w_out: rad/s = gb.w_out "output speed"
+}
+"#,
+    ),
+    (
+        "plant",
+        r#"model plant "A plant with one drive" {
+    component d = drive(gb.N = 35, gb.m.J = 7)
+    output w: rad/s = d.w_out "drive speed"
+}
+"#,
+    ),
+];
+
+fn library(test: &str, extra: &[(&str, &str)]) -> tempfile::TempDir {
+    let dir = tempfile::Builder::new().prefix(&format!("afc-variants-{test}-")).tempdir().expect("temp dir");
+    for (name, text) in LIBRARY.iter().chain(extra) {
+        std::fs::write(dir.path().join(format!("{name}.model")), text).expect("write");
+    }
+    dir
+}
+
+fn compiled(dir: &Path, model: &str) -> codegen::Compiled {
+    codegen::compile_file(&dir.join(format!("{model}.model")))
+        .unwrap_or_else(|e| panic!("{model} does not compile:\n{e}"))
+}
+
+fn default_of(c: &codegen::Compiled, name: &str) -> f64 {
+    let names: Vec<&str> = c.model.params.iter().map(|p| p.name.as_str()).collect();
+    c.model
+        .params
+        .iter()
+        .find(|p| p.name == name)
+        .unwrap_or_else(|| panic!("no `{name}` in {names:?}"))
+        .default
+}
+
+/// The rendered diagnostic of a model that must not compile, with the folder as `<dir>`.
+fn diagnostic(dir: &Path, model: &str) -> String {
+    match codegen::compile_file(&dir.join(format!("{model}.model"))) {
+        Ok(_) => panic!("{model} compiled"),
+        Err(e) => e.replace(&dir.display().to_string(), "<dir>"),
+    }
+}
+
+// ----- Modifiers at depth 1 to 3 -----
+
+#[test]
+fn component_modifiers_reach_one_two_and_three_levels_down() {
+    let dir = library("depths", &[]);
+    let c = compiled(dir.path(), "plant");
+    // Depth 1 (drive's own modifier of its component gb2), 2 and 3 (plant's modifiers of d).
+    assert_eq!(default_of(&c, "d.gb2.N"), 3.0);
+    assert_eq!(default_of(&c, "d.gb2.m.J"), 2.0);
+    assert_eq!(default_of(&c, "d.gb.N"), 35.0);
+    assert_eq!(default_of(&c, "d.gb.m.J"), 7.0);
+}
+
+#[test]
+fn set_reaches_through_components_and_the_outermost_default_wins() {
+    let deep = r#"model deep "set at depth 3, over the drive's own modifier" {
+    component d = drive
+    set d.gb2.m.J = 9
+    set d.gb.N = 12
+    output w: rad/s = d.w_out "drive speed"
+}
+"#;
+    let dir = library("deep-set", &[("deep", deep)]);
+    let c = compiled(dir.path(), "deep");
+    assert_eq!(default_of(&c, "d.gb2.m.J"), 9.0, "the plant's set wins over drive's modifier m.J = 2");
+    assert_eq!(default_of(&c, "d.gb2.N"), 3.0);
+    assert_eq!(default_of(&c, "d.gb.N"), 12.0);
+}
+
+#[test]
+fn a_variant_is_its_base_with_new_defaults() {
+    let variant = r#"model variant "plant with another ratio" extends plant(d.gb.N = 40) {
+}
+"#;
+    let dir = library("variant", &[("variant", variant)]);
+    let (v, base) = (compiled(dir.path(), "variant"), compiled(dir.path(), "plant"));
+    assert_eq!(v.model.name, "variant");
+    assert_eq!(default_of(&v, "d.gb.N"), 40.0, "the variant's modifier wins over plant's gb.N = 35");
+    assert_eq!(default_of(&v, "d.gb.m.J"), 7.0, "plant's other modifier stays");
+    // Everything else is the base's: the same states, inputs, outputs and equations.
+    let show = |c: &codegen::Compiled| {
+        let text = codegen::show::show(&c.model);
+        text[text.find("\nstates").expect("states")..].to_string()
+    };
+    assert_eq!(show(&v), show(&base).replace("d.gb.N: 1 = 35.0", "d.gb.N: 1 = 40.0"));
+    let names = |c: &codegen::Compiled| c.model.outputs.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&v), names(&base));
+}
+
+#[test]
+fn a_variant_used_as_a_component_and_a_variant_of_a_variant() {
+    let variant = r#"model variant "plant with another ratio" extends plant(d.gb.N = 40) {
+}
+"#;
+    let again = r#"model again "a variant of the variant" extends variant(d.gb.m.J = 5) {
+}
+"#;
+    let user = r#"model user "a variant as a component" {
+    component p = again(d.gb2.N = 4)
+    output w: rad/s = p.w "speed"
+}
+"#;
+    let dir = library("variant-of-variant", &[("variant", variant), ("again", again), ("user", user)]);
+    let c = compiled(dir.path(), "user");
+    assert_eq!(default_of(&c, "p.d.gb.N"), 40.0);
+    assert_eq!(default_of(&c, "p.d.gb.m.J"), 5.0);
+    assert_eq!(default_of(&c, "p.d.gb2.N"), 4.0);
+    assert_eq!(c.model.outputs.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(), ["w"]);
+}
+
+#[test]
+fn the_flattened_equations_of_a_variant() {
+    let variant = r#"model variant "plant with another ratio" extends plant(d.gb.N = 40) {
+}
+"#;
+    let dir = library("variant-show", &[("variant", variant)]);
+    let shown = codegen::show::show(&compiled(dir.path(), "variant").model)
+        .replace(&dir.path().display().to_string(), "<dir>");
+    insta::assert_snapshot!(format!("{variant}\n----- result -----\n{shown}"));
+}
+
+// ----- Diagnostics -----
+
+#[test]
+fn a_misspelled_modifier_target() {
+    let bad = r#"model bad "a modifier of a parameter that is not there" {
+    component d = drive(gb.Nx = 35)
+}
+"#;
+    let dir = library("misspelled", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_misspelled_component_in_a_modifier_path() {
+    let bad = r#"model bad "a modifier through a component that is not there" {
+    component d = drive(gbx.m.J = 3)
+}
+"#;
+    let dir = library("misspelled-component", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_unit_mismatch_in_a_modifier() {
+    let bad = r#"model bad "a length given to a ratio" {
+    param L: m = 2 "a length"
+    component d = drive(gb.N = L)
+}
+"#;
+    let dir = library("unit", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_modifier_of_a_state() {
+    let bad = r#"model bad "a state is not a parameter" {
+    component d = drive(gb.m.w = 1)
+}
+"#;
+    let dir = library("state", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_parameter_set_by_a_modifier_and_by_set() {
+    let bad = r#"model bad "two new defaults for one parameter" {
+    component d = drive(gb.N = 35)
+    set d.gb.N = 36
+}
+"#;
+    let dir = library("twice", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_variant_with_items_of_its_own() {
+    let bad = r#"model bad "a variant that declares" extends plant(d.gb.N = 40) {
+    param k: 1 = 2 "not allowed here"
+}
+"#;
+    let dir = library("variant-items", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_variant_modifier_that_names_a_parameter() {
+    let bad = r#"model bad "a variant's values are constants" extends plant(d.gb.N = N) {
+}
+"#;
+    let dir = library("variant-name", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_variant_of_a_missing_model() {
+    let bad = r#"model bad "extends a model that is not there" extends plantx(d.gb.N = 40) {
+}
+"#;
+    let dir = library("variant-missing", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
