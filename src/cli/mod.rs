@@ -23,6 +23,10 @@ pub mod report;
     about = "Dynamic simulation of longwall armoured face conveyors and their drives"
 )]
 struct Cli {
+    /// A folder where model files find their components after their own folder (repeatable; then
+    /// the folders of AFC_MODEL_PATH, then the shipped models/).
+    #[arg(long = "models", value_name = "DIR", global = true)]
+    models: Vec<PathBuf>,
     #[command(subcommand)]
     command: Command,
 }
@@ -207,6 +211,7 @@ fn finished(report: &crate::run::Report) -> ExitCode {
 /// Parses the command line, runs the command and renders its error, if any, on stderr.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    crate::system::search::set_command_line_folders(cli.models.clone());
     let result: Result<ExitCode, CliError> = match cli.command {
         Command::Model { command } => match command {
             ModelCommand::Check { files } => model::check(&files),

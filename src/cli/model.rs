@@ -13,7 +13,7 @@ type CmdResult = Result<ExitCode, CliError>;
 pub fn check(files: &[PathBuf]) -> CmdResult {
     let mut ok = true;
     for f in files {
-        match codegen::compile_file(f) {
+        match codegen::compile_file_in(f, &crate::system::model_search_path()) {
             Ok(_) => println!("{}: ok", f.display()),
             Err(d) => {
                 eprint!("{d}");
@@ -25,13 +25,13 @@ pub fn check(files: &[PathBuf]) -> CmdResult {
 }
 
 pub fn show(file: &Path) -> CmdResult {
-    let c = codegen::compile_file(file).map_err(CliError::Codegen)?;
+    let c = codegen::compile_file_in(file, &crate::system::model_search_path()).map_err(CliError::Codegen)?;
     print!("{}", codegen::show::show(&c.model));
     Ok(ExitCode::SUCCESS)
 }
 
 pub fn emit(file: &Path) -> CmdResult {
-    let c = codegen::compile_file(file).map_err(CliError::Codegen)?;
+    let c = codegen::compile_file_in(file, &crate::system::model_search_path()).map_err(CliError::Codegen)?;
     print!("{}", codegen::emit(&c).map_err(CliError::Codegen)?);
     Ok(ExitCode::SUCCESS)
 }
@@ -66,7 +66,7 @@ pub struct Point {
 /// Loads a model file and builds the evaluation point: parameters first (sizes decide the layout),
 /// then the initial state, then state and input overrides.
 pub fn point(file: &Path, sets: &[String]) -> Result<Point, CliError> {
-    let c = codegen::compile_file(file).map_err(CliError::Codegen)?;
+    let c = codegen::compile_file_in(file, &crate::system::model_search_path()).map_err(CliError::Codegen)?;
     let model = Interpreted::new(c.model).map_err(CliError::Codegen)?;
     let assignments: Vec<Assignment> = sets.iter().map(|s| parse_set(s)).collect::<Result<_, _>>()?;
     let mut params = model.default_params();

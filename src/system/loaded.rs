@@ -19,7 +19,8 @@ pub struct Loaded {
 impl Loaded {
     /// Loads, checks and flattens the model file at `path`; on failure, the rendered diagnostics.
     pub fn open(path: &Path) -> Result<Loaded, SystemError> {
-        let c = codegen::compile_file(path).map_err(SystemError::Compile)?;
+        let c = codegen::compile_file_in(path, &super::search::model_search_path())
+            .map_err(SystemError::Compile)?;
         let model = Interpreted::new(c.model)
             .map_err(|message| SystemError::Lower { path: path.to_path_buf(), message })?;
         let params = model.default_params();

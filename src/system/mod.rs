@@ -20,6 +20,7 @@ mod compiled;
 mod error;
 mod interface;
 mod loaded;
+pub mod search;
 mod states;
 
 pub use assign::{assigned_key, parse_assignment, parse_key, Assignment};
@@ -27,6 +28,7 @@ pub use compiled::Compiled;
 pub use error::SystemError;
 pub use interface::{ParamDesc, System};
 pub use loaded::Loaded;
+pub use search::model_search_path;
 
 /// True when `system` names a model file rather than a compiled model.
 pub fn is_model_path(system: &str) -> bool {
