@@ -257,6 +257,10 @@ impl Interpreted {
             return Err(format!("`{}` has no parameter `{}`", self.model.name, name));
         };
         let info = &self.model.params[k];
+        if !info.derived.is_empty() {
+            let derived: Vec<&str> = info.derived.iter().map(String::as_str).collect();
+            return Err(afc_runtime::structural_error(&self.model.name, name, value, &derived));
+        }
         match (info.size, index) {
             (Some(_), None) => pv.arrays[k].iter_mut().for_each(|v| *v = value),
             (Some(_), Some(i)) => {

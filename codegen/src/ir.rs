@@ -41,6 +41,10 @@ pub struct ParamInfo {
     pub size: Option<u32>,
     /// True when some array is sized by this parameter: its value must be a positive integer.
     pub is_size: bool,
+    /// The parameters whose defaults were computed from this one when the model was compiled
+    /// (`set tg.sp_share = 1/n_tg`). Non-empty makes it structural: a run-time value would leave
+    /// them behind, so setting it is refused in favour of a variant.
+    pub derived: Vec<String>,
     pub origin: Origin,
 }
 

@@ -62,6 +62,13 @@ pub fn show(model: &FlatModel) -> String {
     for p in &model.params {
         let size = p.size.map(|k| format!("[{}]", model.params[k as usize].name)).unwrap_or_default();
         let _ = writeln!(s, "  {}{}: {} = {:?}  {}", p.name, size, p.unit, p.default, p.doc);
+        if !p.derived.is_empty() {
+            let _ = writeln!(
+                s,
+                "      structural: computed from it when compiled: {} (change it in a variant)",
+                p.derived.join(", ")
+            );
+        }
     }
     let _ = writeln!(s, "\ninputs:");
     for i in &model.inputs {

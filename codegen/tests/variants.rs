@@ -249,3 +249,27 @@ fn a_variant_of_a_missing_model() {
     let dir = library("variant-missing", &[("bad", bad)]);
     insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
 }
+
+// ----- Structural parameters -----
+
+#[test]
+fn a_structural_parameter_set_at_run_time_is_refused() {
+    // `n` feeds the default of d.gb.N when the model is compiled: a run-time value would leave
+    // d.gb.N behind, so the interpreter refuses it and names the variant to write instead.
+    let counted = r#"model counted "a count that another default is derived from" {
+    param n: 1 = 2 "number of stages"
+    component d = drive(gb.N = 10*n)
+    output w: rad/s = d.w_out "drive speed"
+}
+"#;
+    let dir = library("structural", &[("counted", counted)]);
+    let c = compiled(dir.path(), "counted");
+    assert_eq!(default_of(&c, "d.gb.N"), 20.0);
+    let n = c.model.params.iter().find(|p| p.name == "n").expect("n");
+    assert_eq!(n.derived, ["d.gb.N"]);
+    let m = codegen::interp::Interpreted::new(c.model).expect("structure");
+    let mut p = m.default_params();
+    m.set_param(&mut p, "d.gb.N", None, 25.0).expect("a parameter nothing is derived from can be set");
+    let refused = m.set_param(&mut p, "n", None, 3.0).expect_err("n is structural");
+    insta::assert_snapshot!(refused);
+}

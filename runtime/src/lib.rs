@@ -15,6 +15,20 @@ mod table;
 pub use model::Model;
 pub use table::eval_table;
 
+/// The message for a run-time value of a structural parameter `name` of `model`: one whose value
+/// the defaults of `derived` were computed from when the model was compiled. The emitted code and
+/// the interpreter both refuse such a value with it.
+pub fn structural_error(model: &str, name: &str, value: f64, derived: &[&str]) -> String {
+    let shown: Vec<String> = derived.iter().map(|d| format!("`{d}`")).collect();
+    let (what, verb) = if derived.len() == 1 { ("the default", "is") } else { ("the defaults", "are") };
+    format!(
+        "`{name}` is a structural parameter of `{model}`: {what} of {} {verb} computed from it when the \
+         model is compiled and would not follow a new value; give it one in a variant instead: \
+         `model my_variant extends {model}({name} = {value}) {{ }}`",
+        shown.join(", ")
+    )
+}
+
 /// The sign of `x`: -1, 0 or 1 (0 at zero, unlike `f64::signum`, and 0 for NaN).
 #[inline(always)]
 pub fn sign(x: f64) -> f64 {

@@ -279,7 +279,9 @@ fn set_params(
     sets.sort_by_key(|s| !s.0);
     for (_, key, pname, index, value) in &sets {
         if let Err(e) = sys.set_param(pname, *index, *value) {
-            let also = if from_cli.contains_key(key) {
+            // A known parameter that refuses the value (an index out of range, a structural
+            // parameter) has said why; the other names help only when the system lists none.
+            let also = if from_cli.contains_key(key) && descs.is_empty() {
                 format!(
                     "; its inputs are: {}; its states are: {}",
                     list_names(&sys.input_names()),

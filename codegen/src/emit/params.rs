@@ -115,6 +115,12 @@ fn set_arms(model: &FlatModel) -> (Vec<TokenStream>, Vec<TokenStream>) {
         .map(|p| {
             let f = rust_ident(&p.name);
             let name = &p.name;
+            if !p.derived.is_empty() {
+                let derived = &p.derived;
+                return quote! {
+                    #name => Err(::afc_runtime::structural_error(NAME, #name, value, &[#(#derived),*])),
+                };
+            }
             match p.size {
                 Some(_) => quote! {
                     #name => match index {

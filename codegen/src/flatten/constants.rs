@@ -31,6 +31,7 @@ impl<'p> Flattener<'p> {
                     default: *v as f64,
                     size: None,
                     is_size: true,
+                    derived: Vec::new(),
                     origin: self.origin(inst, *span),
                 });
                 Ok(id)
@@ -57,7 +58,10 @@ impl<'p> Flattener<'p> {
             ExprKind::Number(v) => *v,
             ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == "pi" => std::f64::consts::PI,
             ExprKind::Name(p) if p.parts.len() == 1 => match self.instances[inst].ids.get(&p.parts[0].name) {
-                Some(Sym::Param(id)) => self.params[*id as usize].default,
+                Some(Sym::Param(id)) => {
+                    self.const_reads.borrow_mut().push(*id);
+                    self.params[*id as usize].default
+                }
                 _ => {
                     return Err(self.err(
                         inst,

@@ -231,10 +231,18 @@ impl<'p> Flattener<'p> {
         for (name, d) in model.declarations() {
             let sym = match d.definition {
                 Definition::Param { decl, default } => {
+                    self.const_reads.borrow_mut().clear();
                     let value = match self.instances[inst].sets.get(name).copied() {
                         Some((set, setter)) => self.const_eval(setter, set)?,
                         None => self.const_eval(inst, default)?,
                     };
+                    // Every parameter read for this default now has it among its derived ones.
+                    let mut reads = std::mem::take(&mut *self.const_reads.borrow_mut());
+                    reads.sort_unstable();
+                    reads.dedup();
+                    for r in reads {
+                        self.params[r as usize].derived.push(format!("{prefix}{name}"));
+                    }
                     let size = match &decl.size {
                         None => None,
                         Some(s) => Some(self.size_param(inst, s)?),
@@ -246,6 +254,7 @@ impl<'p> Flattener<'p> {
                         default: value,
                         size,
                         is_size: false,
+                        derived: Vec::new(),
                         origin: self.origin(inst, decl.span),
                     });
                     Sym::Param(self.params.len() as u32 - 1)

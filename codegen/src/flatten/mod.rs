@@ -18,6 +18,7 @@
 //! initial values, outputs and the Lagrangian; `events` translates `when` blocks; `expressions` translates
 //! expressions and names.
 
+use std::cell::RefCell;
 use std::collections::{BTreeMap, HashMap, HashSet};
 
 use model_dsl::ast;
@@ -134,6 +135,8 @@ struct Flattener<'p> {
     starts: Vec<(u32, ExprId)>,
     /// The number of `held` timers lowered so far in each instance, to name their variables.
     held_count: HashMap<usize, usize>,
+    /// The parameters `const_eval` read since it was last cleared: what a default is derived from.
+    const_reads: RefCell<Vec<u32>>,
 }
 
 /// A written unit as text, the way the generated metadata shows it.
@@ -213,6 +216,7 @@ impl<'p> Flattener<'p> {
             events: Vec::new(),
             starts: Vec::new(),
             held_count: HashMap::new(),
+            const_reads: RefCell::new(Vec::new()),
         }
     }
 
