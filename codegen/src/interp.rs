@@ -272,8 +272,8 @@ impl Interpreted {
             }
             (None, Some(_)) => return Err(format!("`{name}` is not an array")),
             (None, None) => {
-                if info.is_size && !(value >= 1.0 && value.fract() == 0.0 && value <= 1e9) {
-                    return Err(format!("`{name}` is a size and must be a positive integer, not {value}"));
+                if info.is_size {
+                    afc_runtime::check_size(name, value)?;
                 }
                 pv.scalars[k] = value;
                 for (j, p) in self.model.params.iter().enumerate() {

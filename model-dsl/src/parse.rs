@@ -35,6 +35,10 @@ const MAX_DEPTH: usize = 500;
 /// prefix operators and `^` that the Pratt parser recurses on.
 const MAX_NESTING: usize = 200;
 
+/// The largest exponent a written unit may have (`m^100`): units beyond it are typing errors, and
+/// the bound keeps every product of written units far from the limits of the exponent's integer.
+const MAX_UNIT_EXPONENT: i32 = 100;
+
 /// The precedence table of docs/language.md, lowest first. Comparisons are declared
 /// left-associative here, and a comparison whose left operand is itself an unparenthesized
 /// comparison is reported as an error, which makes them non-associative.
@@ -633,7 +637,18 @@ impl<'t> TreeBuilder<'t> {
         self.nested(span, 1, || {
             let mut k = self.kids(pair);
             let mut acc = self.unit_factor(k.expect(Rule::unit_factor)?)?;
+            let mut factors = 1;
             while let Some(op) = k.pairs.next() {
+                // The tree is as deep as the unit has factors, and the checks walk it recursively.
+                factors += 1;
+                if factors > MAX_DEPTH {
+                    return Err(self
+                        .error(span, "unit has too many factors")
+                        .with_label("this unit")
+                        .with_note(format!(
+                            "a unit may have at most {MAX_DEPTH} factors; use powers, `m^3`"
+                        )));
+                }
                 let rhs_pair = k.expect(Rule::unit_factor)?;
                 let whole = Span::new(span.start, span_of(&rhs_pair).end);
                 let rhs = self.unit_factor(rhs_pair)?;
@@ -677,7 +692,10 @@ impl<'t> TreeBuilder<'t> {
         match k.opt(Rule::unit_exp) {
             None => Ok(base),
             Some(exp) => match exp.as_str().parse::<i32>() {
-                Ok(n) => Ok(UnitExpr::Pow(Box::new(base), n, span)),
+                Ok(n) if n.abs() <= MAX_UNIT_EXPONENT => Ok(UnitExpr::Pow(Box::new(base), n, span)),
+                Ok(_) => Err(self
+                    .error(span_of(&exp), format!("unit exponent `{}` is too large", exp.as_str()))
+                    .with_label(format!("expected at most {MAX_UNIT_EXPONENT} in size"))),
                 Err(_) => Err(self
                     .error(span_of(&exp), format!("unit exponent `{}` is too large", exp.as_str()))
                     .with_label("does not fit in 32 bits")),

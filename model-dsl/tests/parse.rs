@@ -878,6 +878,27 @@ fn error_unterminated_string_that_swallows_the_brace() {
 }
 
 #[test]
+fn error_unit_exponent_beyond_the_limit() {
+    // Exponents this large saturated the unit's integer, so m^2000000000 * m^2000000000 passed.
+    insta::assert_snapshot!(
+        "unit_exponent_beyond_the_limit",
+        syntax_error("model m {\n    param a: m^2000000000 = 1\n}\n")
+    );
+}
+
+#[test]
+fn error_unit_with_too_many_factors() {
+    // 20 000 factors overflowed the stack of the unit checks; the parser now stops at 500.
+    let unit = vec!["m"; 20_000].join("*");
+    let rendered = syntax_error(&format!("model m {{\n    param a: {unit} = 1\n}}\n"));
+    let diagnostic = &rendered[rendered.find("----- diagnostic -----").expect("diagnostic")..];
+    insta::assert_snapshot!(
+        "unit_with_too_many_factors",
+        diagnostic.lines().filter(|l| l.len() < 200).collect::<Vec<_>>().join("\n")
+    );
+}
+
+#[test]
 fn error_bad_unit_exponent() {
     insta::assert_snapshot!("bad_unit_exponent", syntax_error("model m {\n    param a: m^x = 1\n}\n"));
 }

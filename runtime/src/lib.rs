@@ -15,6 +15,23 @@ mod table;
 pub use model::Model;
 pub use table::eval_table;
 
+/// The largest array a model may have: a size parameter above it is refused when the model is
+/// compiled and when it is set, before anything is allocated.
+pub const MAX_ARRAY_SIZE: usize = 10_000_000;
+
+/// Checks a value for the size parameter `name`: a positive integer, at most [`MAX_ARRAY_SIZE`].
+pub fn check_size(name: &str, value: f64) -> Result<(), String> {
+    if !(value >= 1.0 && value.fract() == 0.0) {
+        return Err(format!("`{name}` is a size and must be a positive integer, not {value}"));
+    }
+    if value > MAX_ARRAY_SIZE as f64 {
+        return Err(format!(
+            "`{name}` is a size and may be at most {MAX_ARRAY_SIZE} (the largest array afc allocates), not {value}"
+        ));
+    }
+    Ok(())
+}
+
 /// The message for a run-time value of a structural parameter `name` of `model`: one whose value
 /// the defaults of `derived` were computed from when the model was compiled. The emitted code and
 /// the interpreter both refuse such a value with it.

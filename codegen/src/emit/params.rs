@@ -142,9 +142,7 @@ fn set_arms(model: &FlatModel) -> (Vec<TokenStream>, Vec<TokenStream>) {
                         .collect();
                     let check = if p.is_size {
                         quote! {
-                            if !(value >= 1.0 && value.fract() == 0.0 && value <= 1.0e9) {
-                                return Err(format!("`{}` is a size and must be a positive integer, not {}", #name, value));
-                            }
+                            ::afc_runtime::check_size(#name, value)?;
                         }
                     } else {
                         quote!()

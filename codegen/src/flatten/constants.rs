@@ -10,7 +10,13 @@ impl<'p> Flattener<'p> {
     pub(super) fn size_param(&mut self, inst: usize, s: &ast::Size) -> Res<u32> {
         match s {
             ast::Size::Param(id) => match self.instances[inst].ids.get(&id.name) {
-                Some(Sym::Param(p)) => Ok(*p),
+                Some(Sym::Param(p)) => {
+                    // Checked here, where the array names it, so that nothing is ever allocated
+                    // for a size no run could use.
+                    afc_runtime::check_size(&id.name, self.params[*p as usize].default)
+                        .map_err(|e| self.err(inst, id.span, format!("the size of this array: {e}")))?;
+                    Ok(*p)
+                }
                 _ => Err(self.err(
                     inst,
                     id.span,
@@ -18,6 +24,8 @@ impl<'p> Flattener<'p> {
                 )),
             },
             ast::Size::Literal(v, span) => {
+                afc_runtime::check_size(&v.to_string(), *v as f64)
+                    .map_err(|e| self.err(inst, *span, format!("the size of this array: {e}")))?;
                 // A literal size becomes a hidden parameter so that all sizes are handled alike.
                 let name = format!("{}__size{}", self.instances[inst].prefix, v);
                 if let Some(p) = self.params.iter().position(|p| p.name == name) {
