@@ -410,7 +410,7 @@ pub struct SimulateArgs {
 /// `afc simulate`: a model file at run time, every input at its default unless given a schedule.
 pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, RunError> {
     if !args.file.is_file() {
-        return Err(crate::system::SystemError::NoModelFile(args.file.clone()).into());
+        return Err(crate::system::missing_model_file(args.file.clone()).into());
     }
     let path = std::fs::canonicalize(&args.file)
         .map_err(|source| RunError::Canonicalize { path: args.file.clone(), source })?;

@@ -25,7 +25,10 @@ pub fn find(name_or_path: &str) -> Result<PathBuf, ScenarioError> {
         if p.is_file() {
             return Ok(p);
         }
-        return Err(ScenarioError::NoScenarioFile(name_or_path.to_string()));
+        return Err(match crate::system::non_file_kind(&p) {
+            Some(what) => ScenarioError::NotAScenarioFile { path: name_or_path.to_string(), what },
+            None => ScenarioError::NoScenarioFile(name_or_path.to_string()),
+        });
     }
     let dir = builtin_dir();
     let p = dir.join(format!("{name_or_path}.toml"));

@@ -25,6 +25,9 @@ pub enum ScenarioError {
     Toml { origin: String, message: String },
     #[error("the scenario file `{0}` does not exist")]
     NoScenarioFile(String),
+    /// A path that exists but names a folder, a device or another non-file.
+    #[error("`{path}` is {what}, not a scenario file")]
+    NotAScenarioFile { path: String, what: &'static str },
     #[error("there is no built-in scenario `{name}` in {}; the built-in scenarios are: {known} (or give a path to a .toml file)", .dir.display())]
     UnknownScenario { name: String, dir: PathBuf, known: String },
     #[error("expected a number or a list of [time, value] points like {SCHEDULE_EXAMPLE}")]

@@ -9,6 +9,9 @@ use thiserror::Error;
 pub enum SystemError {
     #[error("the model file `{}` does not exist", .0.display())]
     NoModelFile(PathBuf),
+    /// A path that exists but names a folder, a device or another non-file.
+    #[error("`{}` is {what}, not a model file", .path.display())]
+    NotAModelFile { path: PathBuf, what: &'static str },
     #[error(
         "there is no compiled model named `{name}`; the compiled models are: {known} (or give a path to a .model file)"
     )]

@@ -30,6 +30,27 @@ pub use interface::{ParamDesc, System};
 pub use loaded::Loaded;
 pub use search::model_search_path;
 
+/// What a path that exists but is not a regular file is, for messages: "a folder", "a device or
+/// another special file"; `None` when nothing is there.
+pub fn non_file_kind(path: &Path) -> Option<&'static str> {
+    let meta = std::fs::metadata(path).ok()?;
+    if meta.is_dir() {
+        Some("a folder")
+    } else if meta.is_file() {
+        None
+    } else {
+        Some("a device or another special file")
+    }
+}
+
+/// The error for a model path that is not a readable file: missing, or a folder or device.
+pub fn missing_model_file(path: std::path::PathBuf) -> SystemError {
+    match non_file_kind(&path) {
+        Some(what) => SystemError::NotAModelFile { path, what },
+        None => SystemError::NoModelFile(path),
+    }
+}
+
 /// True when `system` names a model file rather than a compiled model.
 pub fn is_model_path(system: &str) -> bool {
     system.ends_with(".model") || system.contains('/') || system.contains('\\')
@@ -43,7 +64,7 @@ pub fn open(system: &str, base_dir: &Path) -> Result<Box<dyn System>, SystemErro
         let path = Path::new(system);
         let path = if path.is_absolute() { path.to_path_buf() } else { base_dir.join(path) };
         if !path.is_file() {
-            return Err(SystemError::NoModelFile(path));
+            return Err(missing_model_file(path));
         }
         return Ok(Box::new(Loaded::open(&path)?));
     }
