@@ -1,7 +1,8 @@
 //! Structural parameters: a parameter whose value other defaults were computed from when the model
 //! was compiled (`set tg.sp_share = 1/n_tg` in `afc_fluid_coupling`) is refused at run time, by the
 //! generated code, by the interpreter and therefore by every command, with the variant to write
-//! instead; the variant (`afc_fc_2p2`) has the derived default that follows.
+//! instead; the variant (`afc_fc_2p2`) has the derived default that follows. A parameter outside the
+//! range its declaration gives (`in (0, 1]`) is refused before a run starts.
 
 use std::process::Command;
 
@@ -30,4 +31,24 @@ fn a_run_with_a_structural_parameter_is_an_error_before_it_starts() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("`n_tg` is a structural parameter"), "{stderr}");
     assert!(!dir.path().join("result").exists(), "no result folder for a refused run");
+}
+
+#[test]
+fn a_parameter_outside_its_declared_range_is_refused_before_the_run() {
+    // gearbox.model declares `eta_gb ... in (0, 1]`: an efficiency of 5 ran for minutes before.
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (set, range) in
+        [("drive.gb.eta_gb=5", "(0, 1] (models/gearbox.model:12)"), ("drive.motor.J=0", "(0, inf)")]
+    {
+        let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["run", "fc_bench_startup", "--set", set, "--out"])
+            .arg(dir.path().join("result"))
+            .output()
+            .expect("afc runs");
+        assert!(!out.status.success(), "{set}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("is outside its admissible range"), "{stderr}");
+        assert!(stderr.contains(range), "{stderr}");
+    }
 }

@@ -309,6 +309,14 @@ impl Interpreted {
                 ));
             }
         }
+        for (k, p) in self.model.params.iter().enumerate() {
+            let Some(range) = p.range else { continue };
+            let values =
+                if p.size.is_some() { &pv.arrays[k][..] } else { std::slice::from_ref(&pv.scalars[k]) };
+            for &v in values {
+                afc_runtime::check_range(&p.name, v, range, &p.origin.to_string())?;
+            }
+        }
         Ok(())
     }
 

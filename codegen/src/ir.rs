@@ -45,6 +45,8 @@ pub struct ParamInfo {
     /// (`set tg.sp_share = 1/n_tg`). Non-empty makes it structural: a run-time value would leave
     /// them behind, so setting it is refused in favour of a variant.
     pub derived: Vec<String>,
+    /// The admissible values declared with `in (LO, HI]`, checked by `validate`.
+    pub range: Option<afc_runtime::ParamRange>,
     pub origin: Origin,
 }
 

@@ -61,7 +61,8 @@ pub fn show(model: &FlatModel) -> String {
     let _ = writeln!(s, "\nparameters:");
     for p in &model.params {
         let size = p.size.map(|k| format!("[{}]", model.params[k as usize].name)).unwrap_or_default();
-        let _ = writeln!(s, "  {}{}: {} = {:?}  {}", p.name, size, p.unit, p.default, p.doc);
+        let range = p.range.map(|r| format!(" in {r}")).unwrap_or_default();
+        let _ = writeln!(s, "  {}{}: {} = {:?}{range}  {}", p.name, size, p.unit, p.default, p.doc);
         if !p.derived.is_empty() {
             let _ = writeln!(
                 s,

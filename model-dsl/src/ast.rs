@@ -124,10 +124,21 @@ pub struct Decl {
     pub span: Span,
 }
 
+/// The admissible values of a parameter: `in (0, inf)`, `in (0, 1]`. A bound of `None` was written
+/// `inf` (or `-inf`): there is none on that side.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Range {
+    pub lo: Option<Expr>,
+    pub lo_closed: bool,
+    pub hi: Option<Expr>,
+    pub hi_closed: bool,
+    pub span: Span,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum Item {
-    /// `param NAME[size]: UNIT = EXPR "doc"`; the default is a constant expression.
-    Param { decl: Decl, default: Expr },
+    /// `param NAME[size]: UNIT = EXPR in (LO, HI] "doc"`; the default is a constant expression.
+    Param { decl: Decl, default: Expr, range: Option<Range> },
     /// `input NAME: UNIT = EXPR "doc"`; inputs are scalars.
     Input { decl: Decl, default: Expr },
     /// `state NAME[size]: UNIT = EXPR "doc"`; the optional value is the initial value.

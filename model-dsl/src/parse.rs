@@ -21,7 +21,7 @@ use pest::pratt_parser::{Assoc, Op, PrattParser};
 
 use crate::ast::{
     Assign, BinOp, Coord, Decl, Expr, ExprKind, Extends, File, ForBlock, Ident, Interp, Item, Lagrangian,
-    Model, Modifier, Path, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
+    Model, Modifier, Path, Range, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
@@ -302,6 +302,25 @@ impl<'t> TreeBuilder<'t> {
         Ok(Model { name, doc, extends, items, span })
     }
 
+    fn param_range(&self, pair: Pair<'_, Rule>) -> Res<Range> {
+        let span = span_of(&pair);
+        let mut k = self.kids(pair);
+        let lo_closed = k.expect(Rule::range_open)?.as_str().trim() == "[";
+        let lo = self.range_bound(k.expect(Rule::expr)?, "-inf")?;
+        let hi = self.range_bound(k.expect(Rule::expr)?, "inf")?;
+        let hi_closed = k.expect(Rule::range_close)?.as_str().trim() == "]";
+        Ok(Range { lo, lo_closed, hi, hi_closed, span })
+    }
+
+    /// A bound of a range: an expression, or `None` for the written infinity (`-inf` below, `inf`
+    /// above).
+    fn range_bound(&self, pair: Pair<'_, Rule>, infinity: &str) -> Res<Option<Expr>> {
+        if pair.as_str().split_whitespace().collect::<String>() == infinity {
+            return Ok(None);
+        }
+        Ok(Some(self.expr(pair)?))
+    }
+
     fn extends_clause(&self, pair: Pair<'_, Rule>) -> Res<Extends> {
         let span = span_of(&pair);
         let mut kids = self.kids(pair);
@@ -358,8 +377,9 @@ impl<'t> TreeBuilder<'t> {
                 let size = k.opt(Rule::size).map(|p| self.size(p)).transpose()?;
                 let unit = Some(self.unit(k.expect(Rule::unit)?)?);
                 let default = self.expr(k.expect(Rule::expr)?)?;
+                let range = k.opt(Rule::param_range).map(|r| self.param_range(r)).transpose()?;
                 let doc = self.opt_doc(&mut k)?;
-                Item::Param { decl: Decl { name, size, unit, doc, span }, default }
+                Item::Param { decl: Decl { name, size, unit, doc, span }, default, range }
             }
             Rule::input_item => {
                 let name = self.ident(k.expect(Rule::ident)?);

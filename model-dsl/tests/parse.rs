@@ -368,7 +368,7 @@ fn spans_cover_the_text_of_their_nodes() {
     assert_eq!(slice(model.name.span), "spans");
     assert!(slice(model.span).starts_with("model spans {") && slice(model.span).ends_with('}'));
 
-    let Item::Param { decl, default } = &model.items[0] else { panic!("not a param") };
+    let Item::Param { decl, default, .. } = &model.items[0] else { panic!("not a param") };
     assert_eq!(slice(decl.span), "param k: N/m = 2.6e9 \"stiffness\"");
     assert_eq!(slice(decl.name.span), "k");
     assert_eq!(slice(decl.unit.as_ref().expect("a unit").span()), "N/m");
@@ -457,7 +457,7 @@ fn check_item_spans(text: &str, item: &Item) {
         t
     };
     match item {
-        Item::Param { decl, default: e }
+        Item::Param { decl, default: e, .. }
         | Item::Input { decl, default: e }
         | Item::Output { decl, value: e, .. } => {
             let t = item_text(decl.span);

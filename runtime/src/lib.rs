@@ -32,6 +32,39 @@ pub fn check_size(name: &str, value: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// The admissible values of a parameter, as declared with `in (LO, HI]`: an infinite bound is none.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamRange {
+    pub lo: f64,
+    pub lo_closed: bool,
+    pub hi: f64,
+    pub hi_closed: bool,
+}
+
+impl ParamRange {
+    pub fn contains(&self, v: f64) -> bool {
+        let above = if self.lo_closed { v >= self.lo } else { v > self.lo };
+        let below = if self.hi_closed { v <= self.hi } else { v < self.hi };
+        above && below
+    }
+}
+
+impl std::fmt::Display for ParamRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let open = if self.lo_closed { '[' } else { '(' };
+        let close = if self.hi_closed { ']' } else { ')' };
+        write!(f, "{open}{}, {}{close}", self.lo, self.hi)
+    }
+}
+
+/// Checks a value of the parameter `name` declared at `origin` against its range.
+pub fn check_range(name: &str, value: f64, range: ParamRange, origin: &str) -> Result<(), String> {
+    if range.contains(value) {
+        return Ok(());
+    }
+    Err(format!("`{name}` = {value} is outside its admissible range {range} ({origin})"))
+}
+
 /// The message for a run-time value of a structural parameter `name` of `model`: one whose value
 /// the defaults of `derived` were computed from when the model was compiled. The emitted code and
 /// the interpreter both refuse such a value with it.

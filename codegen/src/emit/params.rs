@@ -41,7 +41,8 @@ pub(super) fn params(model: &FlatModel, st: &Structure) -> TokenStream {
             pub fn get(&self, name: &str, index: Option<usize>) -> Option<f64> {
                 match name { #(#get_arms)* #(#discrete_get_arms)* _ => None }
             }
-            /// Checks sizes: every size is an integer large enough for the boundary rows.
+            /// Checks sizes (every size an integer large enough for the boundary rows) and the
+            /// declared ranges of the parameters.
             pub fn validate(&self) -> Result<(), String> {
                 #(#validate)*
                 Ok(())
@@ -207,6 +208,34 @@ fn get_arms(model: &FlatModel) -> (Vec<TokenStream>, Vec<TokenStream>) {
 /// The checks of `validate`: every size is an integer of at least the rows the stencils peel, and
 /// every array it sizes has that many elements.
 fn validate(model: &FlatModel, st: &Structure) -> Vec<TokenStream> {
+    let mut checks = sizes(model, st);
+    checks.extend(ranges(model));
+    checks
+}
+
+/// The declared ranges (`in (0, 1]`), element by element for arrays, after the sizes.
+fn ranges(model: &FlatModel) -> Vec<TokenStream> {
+    model
+        .params
+        .iter()
+        .filter_map(|p| {
+            let r = p.range?;
+            let (f, name, origin) = (rust_ident(&p.name), &p.name, p.origin.to_string());
+            let (lo, hi) = (float_literal_tokens(r.lo), float_literal_tokens(r.hi));
+            let (lc, hc) = (r.lo_closed, r.hi_closed);
+            let range =
+                quote!(::afc_runtime::ParamRange { lo: #lo, lo_closed: #lc, hi: #hi, hi_closed: #hc });
+            Some(if p.size.is_some() {
+                quote! { for v in &self.#f { ::afc_runtime::check_range(#name, *v, #range, #origin)?; } }
+            } else {
+                quote! { ::afc_runtime::check_range(#name, self.#f, #range, #origin)?; }
+            })
+        })
+        .collect()
+}
+
+/// Every size is an integer large enough for the boundary rows, and every array has its size.
+fn sizes(model: &FlatModel, st: &Structure) -> Vec<TokenStream> {
     model
         .params
         .iter()

@@ -40,6 +40,7 @@ impl<'p> Flattener<'p> {
                     size: None,
                     is_size: true,
                     derived: Vec::new(),
+                    range: None,
                     origin: self.origin(inst, *span),
                 });
                 Ok(id)
@@ -58,6 +59,27 @@ impl<'p> Flattener<'p> {
             ));
         }
         hi.size.ok_or_else(|| self.err(inst, f.hi.span, "expected a size parameter"))
+    }
+
+    /// The bounds of a declared range, as constants; they are fixed when the model is compiled and
+    /// do not make the parameters they read structural.
+    pub(super) fn param_range(&self, inst: usize, r: &ast::Range) -> Res<afc_runtime::ParamRange> {
+        let bound = |b: &Option<ast::Expr>, inf: f64| match b {
+            Some(e) => self.const_eval(inst, e),
+            None => Ok(inf),
+        };
+        let reads = self.const_reads.borrow().len();
+        let range = afc_runtime::ParamRange {
+            lo: bound(&r.lo, f64::NEG_INFINITY)?,
+            lo_closed: r.lo_closed,
+            hi: bound(&r.hi, f64::INFINITY)?,
+            hi_closed: r.hi_closed,
+        };
+        self.const_reads.borrow_mut().truncate(reads);
+        if range.lo.is_nan() || range.hi.is_nan() || range.lo > range.hi {
+            return Err(self.err(inst, r.span, format!("the range {range} is empty")));
+        }
+        Ok(range)
     }
 
     /// A constant expression: numbers, `pi` and other parameters' defaults.

@@ -230,7 +230,7 @@ impl<'p> Flattener<'p> {
         let model = self.model_of(inst);
         for (name, d) in model.declarations() {
             let sym = match d.definition {
-                Definition::Param { decl, default } => {
+                Definition::Param { decl, default, range } => {
                     self.const_reads.borrow_mut().clear();
                     let value = match self.instances[inst].sets.get(name).copied() {
                         Some((set, setter)) => self.const_eval(setter, set)?,
@@ -247,6 +247,23 @@ impl<'p> Flattener<'p> {
                         None => None,
                         Some(s) => Some(self.size_param(inst, s)?),
                     };
+                    let range = match range {
+                        Some(r) => Some(self.param_range(inst, r)?),
+                        None => None,
+                    };
+                    // A default outside the range is an error of the model file, not of a run.
+                    if let Some(r) = range.filter(|r| !r.contains(value)) {
+                        let from = if self.instances[inst].sets.contains_key(name) {
+                            " (the value a `set`, modifier or variant gave it)"
+                        } else {
+                            ""
+                        };
+                        return Err(self.err(
+                            inst,
+                            decl.name.span,
+                            format!("the default of `{prefix}{name}` is {value}{from}, outside its admissible range {r}"),
+                        ));
+                    }
                     self.params.push(ParamInfo {
                         name: format!("{prefix}{name}"),
                         unit: unit_text(&decl.unit),
@@ -255,6 +272,7 @@ impl<'p> Flattener<'p> {
                         size,
                         is_size: false,
                         derived: Vec::new(),
+                        range,
                         origin: self.origin(inst, decl.span),
                     });
                     Sym::Param(self.params.len() as u32 - 1)

@@ -35,12 +35,17 @@ impl<'a> Checker<'a> {
 
     pub(super) fn check_item(&mut self, item: &'a Item, lp: Option<&'a ForBlock>) {
         match item {
-            Item::Param { decl, default } => {
+            Item::Param { decl, default, range } => {
                 let order = self.syms.get(&decl.name.name).map_or(usize::MAX, |s| s.order);
                 let order = if self.is_primary(&decl.name) { order } else { usize::MAX };
                 let cx = Cx { lp: None, delta_ok: false, rule: Rule::ParamDefault(order) };
                 let v = self.eval(default, cx);
                 self.expect_declared(&decl.name, default, v, "default");
+                // A range's bounds are constants in the parameter's unit, like its default.
+                for bound in range.iter().flat_map(|r| [&r.lo, &r.hi]).flatten() {
+                    let b = self.eval(bound, cx);
+                    self.expect_declared(&decl.name, bound, b, "range bound");
+                }
                 if let Some(k) = v.konst {
                     let whole = k.fract() == 0.0 && k >= 1.0;
                     if self.size_params.contains(&decl.name.name) && !whole {

@@ -263,12 +263,12 @@ pub(super) fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out
     };
     for item in items {
         match item {
-            Item::Param { decl, default } => out.push(plain(
+            Item::Param { decl, default, range } => out.push(plain(
                 &decl.name,
                 Kind::Param,
                 decl.unit.as_ref(),
                 decl.size.as_ref(),
-                Definition::Param { decl, default },
+                Definition::Param { decl, default, range: range.as_ref() },
             )),
             Item::Input { decl, default } => out.push(plain(
                 &decl.name,

@@ -24,8 +24,8 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 
 use crate::ast::{
-    BinOp, Coord, Decl, Expr, ExprKind, Extends, ForBlock, Ident, Item, Lagrangian, Model, Path, Size, Span,
-    SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
+    BinOp, Coord, Decl, Expr, ExprKind, Extends, ForBlock, Ident, Item, Lagrangian, Model, Path, Range, Size,
+    Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
@@ -105,6 +105,7 @@ pub enum Definition<'p> {
     Param {
         decl: &'p Decl,
         default: &'p Expr,
+        range: Option<&'p Range>,
     },
     Input {
         decl: &'p Decl,
