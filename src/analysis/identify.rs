@@ -288,7 +288,7 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, AnalysisError> {
                     return Err(at(AnalysisError::Invalid(format!(
                         "{} = {}: the shearer must be slower than the chain ({} m/s)",
                         key("cut.shearer_speed_m_per_min"),
-                        c.shearer_speed_m_per_min,
+                        num(c.shearer_speed_m_per_min),
                         d.conveyor.chain_speed_m_per_s
                     ))));
                 }
@@ -375,6 +375,84 @@ fn terms(d: &DataFile, r: &Record, eta: f64, alpha: f64, m_chain: f64) -> Record
     }
 }
 
+/// `v` for a message: in exponent notation when very large or very small (1e308, not 309 digits).
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-6..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Fails when a term of record `i` is not finite (an input so large that a product overflows): the
+/// message names the record, the term and the inputs it comes from, with their values.
+fn check_terms(d: &DataFile, i: usize, r: &Record, t: &RecordTerms) -> Result<(), AnalysisError> {
+    let c = &d.conveyor;
+    let cut = |f: fn(&Cut) -> f64| r.cut.as_ref().map_or(0.0, f);
+    let cut_inputs = || {
+        format!(
+            "cut.shearer_speed_m_per_min = {}, cut.web_m = {}, cut.height_m = {}, material.density_kg_per_m3 = {}",
+            num(cut(|c| c.shearer_speed_m_per_min)),
+            num(cut(|c| c.web_m)),
+            num(cut(|c| c.height_m)),
+            num(d.material.density_kg_per_m3)
+        )
+    };
+    let checks: [(&str, f64, String); 6] = [
+        (
+            "the force on the chain eta P / v",
+            t.force_n,
+            format!(
+                "power_mg_kw = {}, power_tg_kw = {}, conveyor.chain_speed_m_per_s = {}",
+                num(r.power_mg_kw),
+                num(r.power_tg_kw),
+                num(c.chain_speed_m_per_s)
+            ),
+        ),
+        ("the loading rate dm/dt", t.loading_rate_kg_per_s, cut_inputs()),
+        ("the loaded mass per metre m_l", t.loaded_kg_per_m, cut_inputs()),
+        (
+            "the coal mass on the top race",
+            t.m_top_kg,
+            format!("{}, top_loaded_length_m = {}", cut_inputs(), num(r.top_loaded_length_m)),
+        ),
+        (
+            "the carry-back mass on the bottom race",
+            t.m_bottom_kg,
+            format!("{}, bottom_loaded_length_m = {}", cut_inputs(), num(r.bottom_loaded_length_m)),
+        ),
+        (
+            "the chain's friction term m_chain g cos(a)",
+            t.row[0],
+            format!(
+                "conveyor.chain_density_kg_per_m = {}, conveyor.chain_length_m = {}, conveyor.g = {}",
+                num(c.chain_density_kg_per_m),
+                num(c.chain_length_m),
+                num(c.g)
+            ),
+        ),
+    ];
+    let bad = checks
+        .iter()
+        .find(|(_, v, _)| !v.is_finite())
+        .map(|(what, v, from)| (*what, *v, from.clone()))
+        .or_else(|| {
+            let rest = [t.row[1], t.row[2], t.gravity_n];
+            rest.iter().find(|v| !v.is_finite()).map(|&v| ("a gravity or friction term", v, cut_inputs()))
+        });
+    match bad {
+        None => Ok(()),
+        Some((what, v, from)) => Err(AnalysisError::Invalid(format!(
+            "record[{}] (\"{}\"): {what} is {v}, from {from}: a value is far too large (or the combination overflows); check the record's and the conveyor's values and their units",
+            i + 1,
+            r.name
+        ))),
+    }
+}
+
+/// The most QR sweeps the SVD of [`solve`] may take; a 3-column system converges in a few dozen.
+const SVD_MAX_ITERATIONS: usize = 1000;
+
 /// Solves `rows` (each `(label, row, rhs)`) for the coefficients, least squares when overdetermined.
 fn solve(label: &str, rows: &[(String, [f64; 3], f64)], force_to_kw: f64) -> Result<Fit, AnalysisError> {
     for (j, name) in COEFFICIENTS.iter().enumerate() {
@@ -390,7 +468,32 @@ fn solve(label: &str, rows: &[(String, [f64; 3], f64)], force_to_kw: f64) -> Res
     let scales: Vec<f64> = (0..3).map(|j| rows.iter().fold(0.0_f64, |a, r| a.max(r.1[j].abs()))).collect();
     let a = DMatrix::from_fn(n, 3, |i, j| rows[i].1[j] / scales[j]);
     let b = DVector::from_iterator(n, rows.iter().map(|r| r.2));
-    let svd = a.clone().svd(true, true);
+    // The SVD does not converge on values that are not finite; `try_svd` (with the tolerance of
+    // `svd`) also caps its iterations.
+    if let Some((i, j)) =
+        (0..n).flat_map(|i| (0..3).map(move |j| (i, j))).find(|&(i, j)| !a[(i, j)].is_finite())
+    {
+        return Err(AnalysisError::Invalid(format!(
+            "{label}: equation {} (\"{}\") has a coefficient of {} that is {}: a value of the data file is far too large or too small",
+            i + 1,
+            rows[i].0,
+            COEFFICIENTS[j],
+            a[(i, j)]
+        )));
+    }
+    if let Some(i) = (0..n).find(|&i| !b[i].is_finite()) {
+        return Err(AnalysisError::Invalid(format!(
+            "{label}: equation {} (\"{}\") has a right-hand side (force) of {}: a value of the data file is far too large",
+            i + 1,
+            rows[i].0,
+            b[i]
+        )));
+    }
+    let svd = a.clone().try_svd(true, true, 5.0 * f64::EPSILON, SVD_MAX_ITERATIONS).ok_or_else(|| {
+        AnalysisError::Invalid(format!(
+            "{label}: the singular value decomposition of the {n} equations did not converge in {SVD_MAX_ITERATIONS} iterations; check the data file's values"
+        ))
+    })?;
     let smax = svd.singular_values.max();
     let rank = svd.singular_values.iter().filter(|&&s| s > 1e-10 * smax).count();
     if rank < 3 {
@@ -414,6 +517,9 @@ pub fn identify(d: &DataFile) -> Result<Identification, AnalysisError> {
     let alpha = d.conveyor.gradient.atan();
     let m_chain = d.conveyor.chain_density_kg_per_m * d.conveyor.chain_length_m;
     let records: Vec<RecordTerms> = d.records.iter().map(|r| terms(d, r, eta, alpha, m_chain)).collect();
+    for (i, (r, t)) in d.records.iter().zip(&records).enumerate() {
+        check_terms(d, i, r, t)?;
+    }
     let by_name = |n: &str| records.iter().find(|r| r.name == n).expect("checked in parse");
     // Force on the chain (N) back to motor power (kW).
     let force_to_kw = d.conveyor.chain_speed_m_per_s / eta / 1e3;
