@@ -3,8 +3,28 @@
 //! a step budget, and sweeps asking for 0 or very many workers. Each runs in well under a second.
 
 use std::path::Path;
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
 
 use afc::analysis::identify::{identify, parse};
+
+fn afc(dir: &Path, args: &[&str]) -> (Output, Duration) {
+    let start = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("the afc binary runs");
+    (out, start.elapsed())
+}
+
+/// Asserts that the command failed with exit code 1 within `secs` and returns its stderr.
+fn fails_within(out: &(Output, Duration), secs: f64) -> String {
+    let stderr = String::from_utf8_lossy(&out.0.stderr).into_owned();
+    assert_eq!(out.0.status.code(), Some(1), "expected exit code 1; stderr:\n{stderr}");
+    assert!(out.1.as_secs_f64() < secs, "took {:?}; stderr:\n{stderr}", out.1);
+    stderr
+}
 
 fn shipped_identify_data() -> String {
     std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/identify_thesis.toml")).unwrap()
@@ -37,4 +57,86 @@ fn identify_with_a_huge_power_names_the_force() {
     let e = identify(&d).unwrap_err().to_string();
     assert!(e.contains("record[1]") && e.contains("the force on the chain eta P / v is inf"), "{e}");
     assert!(e.contains("power_mg_kw = 1e307"), "{e}");
+}
+
+/// A mass on a spring: Verlet's stability bound is `2/sqrt(k/m)`.
+const SPRING: &str = r#"
+model spring "a mass on a spring" {
+    param m: kg = 1 "mass"
+    param k: N/m = 100 "stiffness"
+    state x: m = 0.1 "position"
+    state v: m/s = 0 "velocity"
+    der(x) = v
+    der(v) = -k*x/m
+    output x_out: m = x "position"
+}
+"#;
+
+fn spring_scenario(dir: &Path, integrator: &str) {
+    std::fs::write(dir.join("spring.model"), SPRING).unwrap();
+    std::fs::write(
+        dir.join("spring.toml"),
+        format!(
+            "system = \"spring.model\"\nt_end = 1.0\n[integrator]\n{integrator}\n[record]\ninterval = 0.01\n"
+        ),
+    )
+    .unwrap();
+}
+
+#[test]
+fn verlet_with_a_zero_mass_fails_with_the_stability_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    spring_scenario(dir.path(), "method = \"verlet\"");
+    let e = fails_within(&afc(dir.path(), &["run", "spring.toml", "--set", "m=0", "--out", "o"]), 5.0);
+    assert!(e.contains("the Verlet step would be 0.5 x the stability bound 2/omega = 0 s"), "{e}");
+    assert!(e.contains("omega^2 = inf") && e.contains("a mass or inertia that is zero"), "{e}");
+    assert!(!dir.path().join("o").exists());
+}
+
+#[test]
+fn an_adaptive_run_over_its_step_budget_fails_with_the_time_reached() {
+    let dir = tempfile::tempdir().unwrap();
+    spring_scenario(dir.path(), "method = \"adaptive\"\nmax_steps = 50");
+    let e = fails_within(&afc(dir.path(), &["run", "spring.toml", "--out", "o"]), 5.0);
+    assert!(e.contains("the adaptive step took 50 steps (accepted and rejected), the most allowed"), "{e}");
+    assert!(e.contains("reached only t = ") && e.contains("of t_end = 1 s"), "{e}");
+    assert!(e.contains("ill-posed or too stiff") && e.contains("`rodas`"), "{e}");
+    assert!(!dir.path().join("o").exists());
+    spring_scenario(dir.path(), "method = \"rodas\"\nmax_steps = 50");
+    let e = fails_within(&afc(dir.path(), &["run", "spring.toml", "--out", "o"]), 5.0);
+    assert!(e.contains("the stiff method's step took 50 steps"), "{e}");
+    // The default budget is generous: the same run completes.
+    spring_scenario(dir.path(), "method = \"adaptive\"");
+    let (out, _) = afc(dir.path(), &["run", "spring.toml", "--out", "o"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    spring_scenario(dir.path(), "method = \"adaptive\"\nmax_steps = 0");
+    let e = fails_within(&afc(dir.path(), &["run", "spring.toml", "--out", "o2"]), 5.0);
+    assert!(e.contains("max_steps must be at least 1"), "{e}");
+}
+
+/// A forcing so fast that the adaptive step is tiny, over a span so long that it would take years.
+const FAST: &str = r#"
+model fast "a fast forcing" {
+    param w: 1/s = 1e8 "frequency"
+    state x: 1 = 0 "value"
+    der(x) = w*sin(w*t)
+    output x_out: 1 = x "value"
+}
+"#;
+
+#[test]
+fn an_adaptive_run_whose_time_does_not_advance_is_stopped_as_stalled() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("fast.model"), FAST).unwrap();
+    std::fs::write(
+        dir.path().join("fast.toml"),
+        "system = \"fast.model\"\nt_end = 1e7\n[integrator]\nmethod = \"adaptive\"\n[record]\ninterval = 1e5\n",
+    )
+    .unwrap();
+    let e = fails_within(&afc(dir.path(), &["run", "fast.toml", "--out", "o"]), 5.0);
+    assert!(
+        e.contains("the adaptive step has stalled: 100000 steps advanced the time only from t = 0 s"),
+        "{e}"
+    );
+    assert!(e.contains("ill-posed or too stiff"), "{e}");
 }

@@ -146,6 +146,9 @@ pub struct IntegratorFile {
     pub max_step: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_step: Option<f64>,
+    /// The most steps, accepted and rejected, of the adaptive and stiff methods.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<u64>,
     /// Precision of located event times in seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub event_tol: Option<f64>,

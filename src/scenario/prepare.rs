@@ -10,7 +10,8 @@ use super::ScenarioError;
 use crate::output::format::list_names;
 use crate::output::record::{ProfileSpec, Signal, SignalSource};
 use crate::solve::{
-    Adaptive, Inputs, Method, Schedule, Settings, DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP,
+    Adaptive, Inputs, Method, Schedule, Settings, DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP,
+    DEFAULT_VERLET_STEP,
 };
 use crate::system::{self, parse_assignment, parse_key, System};
 
@@ -422,6 +423,7 @@ fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, Sc
         t_end: file.t_end,
         record_interval: interval,
         event_tol: ig.event_tol.unwrap_or(DEFAULT_EVENT_TOL),
+        max_steps: ig.max_steps.unwrap_or(DEFAULT_MAX_STEPS),
     };
     settings.check().map_err(|e| ScenarioError::SolveAt { at: origin.to_string(), source: e })?;
     Ok(settings)

@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::schedule::{Inputs, Side};
-use super::settings::{EventRecord, Progress, Recorder, Stats, MAX_EVENTS};
+use super::settings::{EventRecord, Progress, Recorder, Stats, MAX_EVENTS, STALL_FRACTION, STALL_STEPS};
 use super::SolveError;
 use crate::system::System;
 
@@ -86,6 +86,12 @@ pub(crate) struct Core<'a, 'r, 'p> {
     pub(crate) event_tol: f64,
     /// Per state, the error tests it led ([`Outcome::step_limiters`]); empty for RK4 and Verlet.
     pub(crate) leads: Vec<u64>,
+    /// The step budget of the adaptive methods ([`Settings::max_steps`](super::Settings::max_steps)).
+    pub(crate) max_steps: u64,
+    /// The stall check of the adaptive methods: the time at the start of the current window of
+    /// [`STALL_STEPS`] steps, and the steps taken in it.
+    pub(crate) stall_t0: f64,
+    pub(crate) stall_steps: u64,
 }
 
 impl Core<'_, '_, '_> {
@@ -153,6 +159,39 @@ impl Core<'_, '_, '_> {
             self.last_progress = frac;
             (self.progress)(frac);
         }
+    }
+
+    /// Called by the adaptive methods before every step attempt from `t` with step `h`: fails when
+    /// the run has used up its step budget, or when the last [`STALL_STEPS`] attempts advanced the
+    /// time by less than [`STALL_FRACTION`] of the time span. `what` names the method's step and
+    /// `hint` says what to do.
+    pub(crate) fn check_budget(
+        &mut self,
+        t: f64,
+        h: f64,
+        what: &'static str,
+        hint: &'static str,
+    ) -> Result<(), SolveError> {
+        if self.stats.steps + self.stats.rejected >= self.max_steps {
+            return Err(SolveError::StepBudget { what, max: self.max_steps, t, t_end: self.t_end, h, hint });
+        }
+        self.stall_steps += 1;
+        if self.stall_steps >= STALL_STEPS {
+            if t - self.stall_t0 < STALL_FRACTION * (self.t_end - self.t_start) {
+                return Err(SolveError::Stalled {
+                    what,
+                    steps: self.stall_steps,
+                    t0: self.stall_t0,
+                    t,
+                    t_end: self.t_end,
+                    h,
+                    hint,
+                });
+            }
+            self.stall_t0 = t;
+            self.stall_steps = 0;
+        }
+        Ok(())
     }
 
     pub(crate) fn check_finite(&self, t: f64, x: &[f64]) -> Result<(), SolveError> {

@@ -156,6 +156,7 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             rtol,
             atol,
         )?;
+        core.check_budget(t, h, "the adaptive step", "check the model's parameters or try method `rodas`")?;
         for i in 0..n {
             y[i] = x[i] + h * A21 * k1[i];
         }

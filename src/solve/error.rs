@@ -33,6 +33,8 @@ pub enum SolveError {
     Rtol(f64),
     #[error("atol must be zero or a positive number, not {0}")]
     Atol(f64),
+    #[error("max_steps must be at least 1")]
+    MaxSteps,
     #[error("max_step must be a positive number of seconds, not {0}")]
     MaxStep(f64),
 
@@ -53,6 +55,26 @@ pub enum SolveError {
         "{what} fell below {h_min:e} s at t = {t} s: the model is {why} for rtol = {rtol}, atol = {atol}"
     )]
     StepCollapsed { what: &'static str, h_min: f64, t: f64, why: &'static str, rtol: f64, atol: f64 },
+    /// A fixed step (`what`) that is zero, negative, not finite or below the round-off of the time.
+    #[error(
+        "{what} is {h} s, which cannot advance the time from {t_start} s to {t_end} s (it must be positive, finite and above the round-off of the time); {hint}"
+    )]
+    FixedStepUnusable { what: &'static str, h: f64, t_start: f64, t_end: f64, hint: &'static str },
+    /// Verlet's stability bound `2/omega` is zero or not a number, so its step would be too.
+    #[error(
+        "the Verlet step would be {safety} x the stability bound 2/omega = {bound} s (omega^2 = {omega2} from the Jacobian's position columns at t = {t} s), which is no usable step: a mass or inertia that is zero (a division by it) or a stiffness that is infinite or not a number; check the model's parameters (for example a mass set to 0), or use another method"
+    )]
+    VerletBound { safety: f64, bound: f64, omega2: f64, t: f64 },
+    /// An adaptive method (`what`) used up its step budget.
+    #[error(
+        "{what} took {max} steps (accepted and rejected), the most allowed, and reached only t = {t} s of t_end = {t_end} s, the step now {h:e} s: the model is probably ill-posed or too stiff for the method; {hint}, or raise [integrator] max_steps if the run is legitimately this long"
+    )]
+    StepBudget { what: &'static str, max: u64, t: f64, t_end: f64, h: f64, hint: &'static str },
+    /// An adaptive method (`what`) whose time stopped advancing.
+    #[error(
+        "{what} has stalled: {steps} steps advanced the time only from t = {t0} s to t = {t} s (of t_end = {t_end} s), the step now {h:e} s: the model is probably ill-posed or too stiff for the method; {hint}"
+    )]
+    Stalled { what: &'static str, steps: u64, t0: f64, t: f64, t_end: f64, h: f64, hint: &'static str },
     /// Velocity Verlet found a position state `q` whose derivative is not the velocity state `p`.
     #[error("at t = {t} s the derivative of `{q}` is {dq} but `{p}` is {p_value}: the verlet method needs a state whose derivative is another state to stay so between events (it was at the last start); use another method")]
     NotSecondOrder { t: f64, q: String, dq: f64, p: String, p_value: f64 },

@@ -74,15 +74,27 @@ impl Fixed<'_> {
 
 /// The fixed-step driver of RK4 and Verlet: the grid, breakpoints, events and recording. `f0`,
 /// when given, is the derivative at the start, already evaluated (and the stepper restarted on it).
+/// `what` names the step `h` in the error when it cannot advance the time.
 pub(crate) fn fixed(
     core: &mut Core,
     x0: &[f64],
     h: f64,
+    what: &'static str,
     stepper: &mut Fixed,
     f0: Option<Vec<f64>>,
 ) -> Result<Vec<f64>, SolveError> {
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
+    // A step that is zero, negative, not a number or lost in the round-off of the time would
+    // leave every grid point at the start, and the loop below would never end.
+    let t_max = t_start.abs().max(t_end.abs());
+    if !(h.is_finite() && h > 0.0 && t_max + h > t_max) {
+        let hint = match stepper {
+            Fixed::Rk4(_) => "check [integrator] step",
+            Fixed::Verlet(_) => "check [integrator] step and the model's masses and stiffnesses, which give Verlet's stability bound",
+        };
+        return Err(SolveError::FixedStepUnusable { what, h, t_start, t_end, hint });
+    }
     let n_steps = (((t_end - t_start) / h) - 1e-9).ceil().max(1.0) as u64;
     let snap_tol = 1e-6 * h;
     let breakpoints: Vec<f64> = core.inputs.breakpoints().to_vec();

@@ -64,7 +64,8 @@ pub use error::SolveError;
 pub use schedule::{Inputs, Schedule, Side};
 pub use settings::{
     Adaptive, EventRecord, Method, Outcome, Progress, Recorder, Settings, Stats, StepLimiter,
-    DEFAULT_EVENT_TOL, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP, MAX_EVENTS, VERLET_SAFETY,
+    DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP, MAX_EVENTS, STALL_FRACTION,
+    STALL_STEPS, VERLET_SAFETY,
 };
 
 use self::core::{state_name, Clock, Core};
@@ -132,13 +133,16 @@ pub fn integrate(
         } else {
             vec![0; n]
         },
+        max_steps: settings.max_steps,
+        stall_t0: settings.t_start,
+        stall_steps: 0,
     };
     let (mut fixed_step, mut stability_bound) = (None, None);
     let x = match &settings.method {
         Method::Rk4 { step } => {
             let mut w = Rk4Work { k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] };
             fixed_step = Some(*step);
-            fixed(&mut core, x0, *step, &mut Fixed::Rk4(&mut w), None)?
+            fixed(&mut core, x0, *step, "the RK4 step", &mut Fixed::Rk4(&mut w), None)?
         }
         Method::Verlet { step } => {
             let mut w = VerletWork::new(&mut core);
@@ -147,9 +151,19 @@ pub fn integrate(
             core.f(t0, Side::Right, x0, &mut f0);
             w.restart(&mut core, t0, x0, &f0);
             let bound = w.stability_bound();
+            // A zero mass makes omega infinite and the bound 0; a Jacobian that is not a number
+            // makes it NaN, which `min` would ignore.
+            if !(bound > 0.0) {
+                return Err(SolveError::VerletBound {
+                    safety: VERLET_SAFETY,
+                    bound,
+                    omega2: w.omega2(),
+                    t: t0,
+                });
+            }
             let h = step.min(VERLET_SAFETY * bound);
             (fixed_step, stability_bound) = (Some(h), Some(bound).filter(|b| b.is_finite()));
-            fixed(&mut core, x0, h, &mut Fixed::Verlet(&mut w), Some(f0))?
+            fixed(&mut core, x0, h, "the Verlet step", &mut Fixed::Verlet(&mut w), Some(f0))?
         }
         Method::Adaptive(a) => dopri5::dopri(&mut core, x0, a)?,
         Method::Rodas(a) => rodas::rodas(&mut core, x0, a)?,

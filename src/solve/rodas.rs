@@ -220,6 +220,12 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         let (hit_stop, t_stop);
         (h, hit_stop, t_stop) =
             clip_step(core, t, h, t_end, tol_t, "the stiff method's step", "too discontinuous", rtol, atol)?;
+        core.check_budget(
+            t,
+            h,
+            "the stiff method's step",
+            "check the model's parameters (a zero or negative mass, inertia or efficiency?)",
+        )?;
         if need_jac {
             core.f(t, Side::Right, &x, &mut f0);
             core.inputs.eval(t, Side::Right, &mut u_in);

@@ -21,6 +21,15 @@ pub const DEFAULT_EVENT_TOL: f64 = 1e-9;
 /// The most events one run may apply; more means that the model's events chatter.
 pub const MAX_EVENTS: u64 = 1_000_000;
 
+/// The default most steps (accepted and rejected) an adaptive or stiff run may take
+/// ([`Settings::max_steps`]): some 15 s of a decoupled benchmark's adaptive steps.
+pub const DEFAULT_MAX_STEPS: u64 = 10_000_000;
+/// An adaptive or stiff run has stalled when [`STALL_STEPS`] consecutive steps advance the time
+/// by less than this fraction of the time span.
+pub const STALL_FRACTION: f64 = 1e-9;
+/// See [`STALL_FRACTION`].
+pub const STALL_STEPS: u64 = 100_000;
+
 /// Settings of the adaptive Dormand-Prince method.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Adaptive {
@@ -81,11 +90,22 @@ pub struct Settings {
     pub record_interval: f64,
     /// Precision of located event times, in seconds.
     pub event_tol: f64,
+    /// The most steps, accepted and rejected, the adaptive and stiff methods may take (default
+    /// [`DEFAULT_MAX_STEPS`]); more fail with [`SolveError::StepBudget`]. The fixed-step methods
+    /// take the number their step gives.
+    pub max_steps: u64,
 }
 
 impl Settings {
     pub fn new(method: Method, t_end: f64, record_interval: f64) -> Settings {
-        Settings { method, t_start: 0.0, t_end, record_interval, event_tol: DEFAULT_EVENT_TOL }
+        Settings {
+            method,
+            t_start: 0.0,
+            t_end,
+            record_interval,
+            event_tol: DEFAULT_EVENT_TOL,
+            max_steps: DEFAULT_MAX_STEPS,
+        }
     }
 
     /// Checks the settings; the message says which setting is wrong and why.
@@ -105,6 +125,9 @@ impl Settings {
         }
         positive("the recording interval", self.record_interval)?;
         positive("the event time tolerance", self.event_tol)?;
+        if self.max_steps == 0 {
+            return Err(SolveError::MaxSteps);
+        }
         match &self.method {
             Method::Rk4 { step } => positive("the RK4 step", *step)?,
             Method::Verlet { step } => positive("the Verlet step", *step)?,

@@ -47,6 +47,11 @@ impl VerletWork {
         2.0 / self.omega2.sqrt()
     }
 
+    /// The bound on `omega^2` at the last restart (see [`VerletWork::stability_bound`]).
+    pub(crate) fn omega2(&self) -> f64 {
+        self.omega2
+    }
+
     /// Decides the kinematic pairs at a (re)start from `(t, x)` with its exact derivative `f`: the
     /// candidates whose Jacobian entry is exactly 1 there and whose derivative equals their state,
     /// to the bit (the Jacobian tells `der(q) = p` from `der(q) = p/N` at rest, where both are 0).
