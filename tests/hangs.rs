@@ -7,6 +7,7 @@ use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 use afc::analysis::identify::{identify, parse};
+use afc::sweep::worker_count;
 
 fn afc(dir: &Path, args: &[&str]) -> (Output, Duration) {
     let start = Instant::now();
@@ -139,4 +140,53 @@ fn an_adaptive_run_whose_time_does_not_advance_is_stopped_as_stalled() {
         "{e}"
     );
     assert!(e.contains("ill-posed or too stiff"), "{e}");
+}
+
+#[test]
+fn sweep_workers_must_be_at_least_one_and_are_capped() {
+    let e = worker_count(Some((0, "--jobs")), 5, 2, "s.toml").unwrap_err().to_string();
+    assert!(e.contains("s.toml: --jobs = 0: the number of runs at once must be at least 1"), "{e}");
+    let e = worker_count(Some((0, "jobs")), 5, 2, "s.toml").unwrap_err().to_string();
+    assert!(e.contains("s.toml: jobs = 0"), "{e}");
+    // Capped to the runs, and to 4 per core.
+    assert_eq!(worker_count(Some((100_000, "jobs")), 5, 2, "s").unwrap(), (5, Some(100_000)));
+    assert_eq!(worker_count(Some((100_000, "jobs")), 50, 2, "s").unwrap(), (8, Some(100_000)));
+    assert_eq!(worker_count(Some((3, "jobs")), 50, 2, "s").unwrap(), (3, None));
+    assert_eq!(worker_count(None, 50, 2, "s").unwrap(), (2, None));
+    assert_eq!(worker_count(None, 1, 2, "s").unwrap(), (1, None));
+}
+
+const SWEEP: &str = r#"
+scenario = "fc_bench_small_step"
+mode = "each"
+t_end = 0.5
+method = "adaptive"
+metrics = ["T_e"]
+jobs = 100000
+[values]
+"drive.J_s" = [100.0, 300.0]
+"#;
+
+#[test]
+fn a_sweep_caps_its_workers_and_refuses_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), SWEEP).unwrap();
+    let (out, took) = afc(dir.path(), &["sweep", "s.toml", "--out", "o"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("2 runs on 2 workers (capped from 100000: at most the number of runs"),
+        "{stdout}"
+    );
+    assert!(took.as_secs_f64() < 10.0, "took {took:?}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("o/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["jobs"], 2);
+    assert_eq!(summary["jobs_capped_from"], 100000);
+    let e = fails_within(&afc(dir.path(), &["sweep", "s.toml", "--jobs", "0", "--out", "o0"]), 5.0);
+    assert!(e.contains("s.toml: --jobs = 0: the number of runs at once must be at least 1"), "{e}");
+    std::fs::write(dir.path().join("z.toml"), SWEEP.replace("jobs = 100000", "jobs = 0")).unwrap();
+    let e = fails_within(&afc(dir.path(), &["sweep", "z.toml", "--out", "o0"]), 5.0);
+    assert!(e.contains("z.toml: jobs = 0: the number of runs at once must be at least 1"), "{e}");
+    assert!(!dir.path().join("o0").exists());
 }

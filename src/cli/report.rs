@@ -71,11 +71,18 @@ pub fn describe_run(report: &Report) -> String {
 /// What the command prints.
 pub fn describe_sweep(r: &SweepReport) -> String {
     format!(
-        "wrote {}\n  {} runs on {} worker{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
+        "wrote {}\n  {} runs on {} worker{}{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
         r.out_dir.display(),
         r.runs,
         r.jobs,
         if r.jobs == 1 { "" } else { "s" },
+        match r.jobs_capped_from {
+            Some(asked) => format!(
+                " (capped from {asked}: at most the number of runs and {} per core)",
+                crate::sweep::MAX_JOBS_PER_CORE
+            ),
+            None => String::new(),
+        },
         r.wall_time,
         r.run_wall_sum,
         if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 },

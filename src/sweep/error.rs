@@ -29,6 +29,11 @@ pub enum SweepError {
     /// Run `run` (1-based, with its values `values`) failed.
     #[error("run {run} ({values}): {source}")]
     Run { run: usize, values: String, source: Box<RunError> },
+    /// `jobs = 0` in the file (`key` = "jobs") or `--jobs 0` (`key` = "--jobs").
+    #[error(
+        "{origin}: {key} = 0: the number of runs at once must be at least 1 (leave it out to use every core)"
+    )]
+    NoWorkers { origin: String, key: String },
     #[error("cannot start {jobs} worker threads: {source}")]
     Threads { jobs: usize, source: rayon::ThreadPoolBuildError },
     /// A key of the sweep file with a value that cannot be swept; the text says which and why.

@@ -54,9 +54,9 @@ pub struct SweepFile {
     pub t_end: Option<f64>,
     #[serde(default)]
     pub method: Option<String>,
-    /// Runs at once; 0 (the default) uses every core.
+    /// Runs at once, at least 1; absent, every core. See [`worker_count`] for the cap.
     #[serde(default)]
-    pub jobs: usize,
+    pub jobs: Option<usize>,
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
@@ -149,6 +149,8 @@ pub struct SweepReport {
     pub out_dir: PathBuf,
     pub runs: usize,
     pub jobs: usize,
+    /// The number of workers asked for (`--jobs` or the file's `jobs`) when it was capped to `jobs`.
+    pub jobs_capped_from: Option<usize>,
     /// Wall time of the whole sweep and the sum of the runs' own wall times, s.
     pub wall_time: f64,
     pub run_wall_sum: f64,
@@ -216,9 +218,17 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         }
     }
 
-    let jobs = jobs
-        .or(Some(file.jobs).filter(|j| *j > 0))
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let (jobs, jobs_capped_from) = worker_count(
+        match (jobs, file.jobs) {
+            (Some(j), _) => Some((j, "--jobs")),
+            (None, Some(j)) => Some((j, "jobs")),
+            (None, None) => None,
+        },
+        specs.len(),
+        cores,
+        &origin,
+    )?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
@@ -274,6 +284,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
             "t_end": file.t_end,
             "method": file.method,
             "jobs": jobs,
+            "jobs_capped_from": jobs_capped_from,
             "runs": rows.len(),
             "wall_time_s": wall,
             "run_wall_time_sum_s": run_sum,
@@ -291,7 +302,37 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     })?;
     let wall_time = start.elapsed().as_secs_f64();
     let run_wall_sum = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
-    Ok(SweepReport { out_dir, runs: rows.len(), jobs, wall_time, run_wall_sum, csv: table(&file, &rows) })
+    Ok(SweepReport {
+        out_dir,
+        runs: rows.len(),
+        jobs,
+        jobs_capped_from,
+        wall_time,
+        run_wall_sum,
+        csv: table(&file, &rows),
+    })
+}
+
+/// The most workers per core: more only add threads that wait.
+pub const MAX_JOBS_PER_CORE: usize = 4;
+
+/// The number of workers for `runs` runs on `cores` cores: `asked` (the number and where it was
+/// given, `--jobs` or the file's `jobs`), else `cores`; capped to the number of runs and to
+/// [`MAX_JOBS_PER_CORE`] x `cores`. Returns it and, when it was capped, the number asked for. A
+/// request for 0 workers is an error.
+pub fn worker_count(
+    asked: Option<(usize, &str)>,
+    runs: usize,
+    cores: usize,
+    origin: &str,
+) -> Result<(usize, Option<usize>), SweepError> {
+    let limit = runs.min(MAX_JOBS_PER_CORE * cores.max(1)).max(1);
+    match asked {
+        Some((0, key)) => Err(SweepError::NoWorkers { origin: origin.to_string(), key: key.to_string() }),
+        Some((j, _)) if j > limit => Ok((limit, Some(j))),
+        Some((j, _)) => Ok((j, None)),
+        None => Ok((cores.max(1).min(limit), None)),
+    }
 }
 
 fn describe_run(r: &RunSpec) -> String {
