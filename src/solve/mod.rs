@@ -153,7 +153,7 @@ pub fn integrate(
             let bound = w.stability_bound();
             // A zero mass makes omega infinite and the bound 0; a Jacobian that is not a number
             // makes it NaN, which `min` would ignore.
-            if !(bound > 0.0) {
+            if bound.is_nan() || bound <= 0.0 {
                 return Err(SolveError::VerletBound {
                     safety: VERLET_SAFETY,
                     bound,
