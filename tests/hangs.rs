@@ -7,6 +7,7 @@ use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 use afc::analysis::identify::{identify, parse};
+use afc::solve::{integrate, Inputs, Method, Settings};
 use afc::sweep::worker_count;
 
 fn afc(dir: &Path, args: &[&str]) -> (Output, Duration) {
@@ -154,6 +155,28 @@ fn sweep_workers_must_be_at_least_one_and_are_capped() {
     assert_eq!(worker_count(Some((3, "jobs")), 50, 2, "s").unwrap(), (3, None));
     assert_eq!(worker_count(None, 50, 2, "s").unwrap(), (2, None));
     assert_eq!(worker_count(None, 1, 2, "s").unwrap(), (1, None));
+}
+
+#[test]
+fn an_rk4_step_lost_in_the_round_off_of_the_time_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("spring.model"), SPRING).unwrap();
+    let mut sys = afc::system::open(dir.path().join("spring.model").to_str().unwrap(), dir.path()).unwrap();
+    let mut x0 = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x0);
+    // 1e-12 s is positive, but 1e6 + 1e-12 == 1e6: every grid point would be the start.
+    let mut settings = Settings::new(Method::Rk4 { step: 1e-12 }, 1e6 + 1.0, 0.5);
+    settings.t_start = 1e6;
+    let start = Instant::now();
+    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &settings, &mut |_, _, _, _| {}, &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(start.elapsed().as_secs_f64() < 1.0);
+    assert!(
+        e.contains("the RK4 step is 0.000000000001 s, which cannot advance the time from 1000000 s"),
+        "{e}"
+    );
+    assert!(e.contains("above the round-off of the time") && e.contains("check [integrator] step"), "{e}");
 }
 
 const SWEEP: &str = r#"
