@@ -135,7 +135,8 @@ enum Command {
     Sweep {
         /// The sweep file, e.g. sweeps/table_7_3.toml.
         file: PathBuf,
-        /// Runs at once (default: the file's `jobs`, else every core).
+        /// Runs at once, at least 1 (default: the file's `jobs`, else every core); capped to the
+        /// number of runs and 4 per core.
         #[arg(long)]
         jobs: Option<usize>,
         /// The result folder (default `results/<sweep name>`).
