@@ -133,21 +133,9 @@ impl<'a> Checker<'a> {
             match scope.components.get(&comp.name) {
                 Some(next) => model = next.clone(),
                 None => {
-                    let suggestion =
-                        suggest(&comp.name, scope.components.keys().map(String::as_str)).map(str::to_string);
-                    let owner = if walked.is_empty() {
-                        format!("model `{model}`")
-                    } else {
-                        format!("component `{}`", path_text(&walked))
-                    };
-                    self.error(
-                        comp.span,
-                        format!("{owner} has no component `{}`", comp.name),
-                        format!("not a component of model `{model}`"),
-                    );
-                    if let Some(s) = suggestion {
-                        self.note(format!("did you mean `{s}`?"));
-                    }
+                    let known: Vec<String> = scope.components.keys().cloned().collect();
+                    let message = format!("{} has no component `{}`", owner(&model, &walked), comp.name);
+                    self.not_found(comp, message, format!("not a component of model `{model}`"), &known);
                     return None;
                 }
             }
@@ -155,20 +143,9 @@ impl<'a> Checker<'a> {
         }
         let scope = self.scope(&model)?;
         let Some(sym) = scope.syms.get(&param.name).cloned() else {
-            let suggestion = suggest(&param.name, scope.syms.keys().map(String::as_str)).map(str::to_string);
-            let owner = if walked.is_empty() {
-                format!("model `{model}`")
-            } else {
-                format!("component `{}`", path_text(&walked))
-            };
-            self.error(
-                param.span,
-                format!("{owner} has no `{}`", param.name),
-                format!("not declared in model `{model}`"),
-            );
-            if let Some(s) = suggestion {
-                self.note(format!("did you mean `{s}`?"));
-            }
+            let known: Vec<String> = scope.syms.keys().cloned().collect();
+            let message = format!("{} has no `{}`", owner(&model, &walked), param.name);
+            self.not_found(param, message, format!("not declared in model `{model}`"), &known);
             return None;
         };
         walked.push(param.clone());
@@ -183,6 +160,15 @@ impl<'a> Checker<'a> {
             return None;
         }
         Some(sym)
+    }
+
+    /// Reports a name on a path that its model does not declare, with the nearest known name.
+    fn not_found(&mut self, name: &Ident, message: String, label: String, known: &[String]) {
+        let suggestion = suggest(&name.name, known.iter().map(String::as_str)).map(str::to_string);
+        self.error(name.span, message, label);
+        if let Some(s) = suggestion {
+            self.note(format!("did you mean `{s}`?"));
+        }
     }
 
     /// The checks every new default gets: one per parameter, in the parameter's unit.
@@ -347,4 +333,13 @@ impl<'a> Checker<'a> {
 /// A path as written: `mg.gb.N`.
 fn path_text(parts: &[Ident]) -> String {
     parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(".")
+}
+
+/// What a path walked so far names, for messages: the model at its start, or the component.
+fn owner(model: &str, walked: &[Ident]) -> String {
+    if walked.is_empty() {
+        format!("model `{model}`")
+    } else {
+        format!("component `{}`", path_text(walked))
+    }
 }
