@@ -1,5 +1,7 @@
-//! A folder or a device given where a model or scenario file is expected is named as what it is,
-//! not reported as missing (it used to read "does not exist").
+//! Paths and names that used to go wrong: a folder or a device given where a model or scenario file
+//! is expected is named as what it is (it read "does not exist"), a sweep's name cannot place its
+//! result folder outside results/, and `model eval --json` writes infinities and NaN as strings
+//! (they were `null`).
 
 use std::process::Command;
 
@@ -26,4 +28,60 @@ fn a_folder_or_a_device_as_a_model_or_a_scenario() {
     let missing = format!("{folder}/missing.model");
     let err = stderr_of(&["simulate", &missing, "--t-end", "1"]);
     assert!(err.contains("does not exist"), "{err}");
+}
+
+#[test]
+fn a_scenario_or_sweep_name_cannot_leave_results() {
+    // A sweep named `../x` wrote its result folder outside results/ (a scenario's name was checked).
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scenario =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/fc_bench_startup.toml"))
+            .expect("scenario")
+            .replacen("name = \"fc_bench_startup\"", "name = \"../x\"", 1);
+    assert!(scenario.contains("name = \"../x\""));
+    std::fs::write(dir.path().join("s.toml"), scenario).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir.path())
+        .args(["run", "s.toml", "--t-end", "0.01"])
+        .output()
+        .expect("afc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("name = \"../x\""), "{err}");
+    assert!(!dir.path().join("x").exists());
+
+    std::fs::write(
+        dir.path().join("w.toml"),
+        "name = \"../x\"\nscenario = \"fc_bench_startup\"\nmetrics = [\"T_e\"]\n[values]\n\"drive.motor.J\" = [30.0, 40.0]\n",
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir.path())
+        .args(["sweep", "w.toml"])
+        .output()
+        .expect("afc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("name = \"../x\": the name `../x` cannot name a result folder"), "{err}");
+    assert!(!dir.path().join("x").exists());
+}
+
+#[test]
+fn model_eval_json_writes_infinities_and_nan_as_strings() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(
+        dir.path().join("div.model"),
+        "model div \"A division by a zero parameter\" {\n    param a: 1 = 0 \"zero\"\n    state x: 1 = 0 \"a state\"\n    der(x) = 0\n    output y: 1 = 1/a \"infinite\"\n    output z: 1 = -1/a \"minus infinite\"\n    output w: 1 = sqrt(a - 1) \"not a number\"\n}\n",
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir.path())
+        .args(["model", "eval", "div.model", "--json"])
+        .output()
+        .expect("afc runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["outputs"]["y"], "inf");
+    assert_eq!(v["outputs"]["z"], "-inf");
+    assert_eq!(v["outputs"]["w"], "NaN");
 }

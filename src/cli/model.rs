@@ -149,14 +149,19 @@ pub fn eval(file: &Path, sets: &[String], json: bool, t: f64) -> CmdResult {
         }
     }
     if json {
+        // JSON has no NaN or infinity: they are written as the strings "NaN", "inf" and "-inf"
+        // rather than as null, which would hide which one it was.
+        let number =
+            |v: f64| if v.is_finite() { serde_json::json!(v) } else { serde_json::json!(format!("{v}")) };
+        let numbers = |vs: &[f64]| vs.iter().map(|&v| number(v)).collect::<Vec<_>>();
         let mut outputs = serde_json::Map::new();
         for (o, v) in p.model.model.outputs.iter().zip(&y) {
-            outputs.insert(o.name.clone(), serde_json::json!(v));
+            outputs.insert(o.name.clone(), number(*v));
         }
         let obj = serde_json::json!({
             "states": p.state_names,
-            "rhs": dx,
-            "jacobian": { "rows": rows, "cols": col_idx, "values": values },
+            "rhs": numbers(&dx),
+            "jacobian": { "rows": rows, "cols": col_idx, "values": numbers(&values) },
             "outputs": outputs,
         });
         println!("{obj}");

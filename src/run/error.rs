@@ -27,6 +27,9 @@ pub enum RunError {
     /// The spectrum of a `[[psd]]` table of the scenario `origin`.
     #[error("{origin}: [[psd]] \"{name}\": {source}")]
     Psd { origin: String, name: String, source: Box<AnalysisError> },
+    /// A scenario or sweep name that cannot be a folder under `results/`.
+    #[error("the name `{name}` cannot name a result folder under results/: {why}; rename it or give --out")]
+    BadName { name: String, why: &'static str },
     #[error("cannot write the scenario as TOML: {0}")]
     ScenarioToml(#[from] toml::ser::Error),
     #[error("cannot write summary.json: {0}")]

@@ -181,7 +181,11 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     let name = file.name.clone().unwrap_or_else(|| {
         path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into())
     });
-    let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| run::default_out_dir(&name));
+    let out_dir = match out {
+        Some(o) => o.to_path_buf(),
+        None => run::default_out_dir(&name)
+            .map_err(|e| SweepError::Invalid(format!("{origin}: name = \"{name}\": {e}")))?,
+    };
     let specs = runs_of(&file);
     let overrides_of = |r: &RunSpec| Overrides {
         sets: file
