@@ -1,7 +1,7 @@
 //! Paths and names that used to go wrong: a folder or a device given where a model or scenario file
 //! is expected is named as what it is (it read "does not exist"), a sweep's name cannot place its
-//! result folder outside results/, and `model eval --json` writes infinities and NaN as strings
-//! (they were `null`).
+//! result folder outside results/, `model eval --json` writes infinities and NaN as strings (they
+//! were `null`), and a sweep metric or an `--input` given twice is an error (the last one won).
 
 use std::process::Command;
 
@@ -84,4 +84,36 @@ fn model_eval_json_writes_infinities_and_nan_as_strings() {
     assert_eq!(v["outputs"]["y"], "inf");
     assert_eq!(v["outputs"]["z"], "-inf");
     assert_eq!(v["outputs"]["w"], "NaN");
+}
+
+#[test]
+fn a_metric_or_an_input_given_twice() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(
+        dir.path().join("w.toml"),
+        "scenario = \"fc_bench_startup\"\nmetrics = [\"T_e\", \"w_m\", \"T_e\"]\n[values]\n\"drive.motor.J\" = [30.0, 40.0]\n",
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir.path())
+        .args(["sweep", "w.toml"])
+        .output()
+        .expect("afc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("metrics: \"T_e\" is named twice"), "{err}");
+
+    std::fs::write(
+        dir.path().join("m.model"),
+        "model m \"A first-order lag\" {\n    input u: 1 = 0 \"input\"\n    state x: 1 = 0 \"state\"\n    der(x) = u - x\n}\n",
+    )
+    .expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir.path())
+        .args(["simulate", "m.model", "--t-end", "1", "--input", "u=1", "--input", "u=0:0,1:2"])
+        .output()
+        .expect("afc runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("`u` already has a schedule from an earlier --input"), "{err}");
 }

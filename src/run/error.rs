@@ -27,6 +27,11 @@ pub enum RunError {
     /// The spectrum of a `[[psd]]` table of the scenario `origin`.
     #[error("{origin}: [[psd]] \"{name}\": {source}")]
     Psd { origin: String, name: String, source: Box<AnalysisError> },
+    /// The same input given a schedule twice on the command line.
+    #[error(
+        "--input `{text}`: `{name}` already has a schedule from an earlier --input; give each input once"
+    )]
+    InputTwice { text: String, name: String },
     /// A scenario or sweep name that cannot be a folder under `results/`.
     #[error("the name `{name}` cannot name a result folder under results/: {why}; rename it or give --out")]
     BadName { name: String, why: &'static str },

@@ -442,7 +442,9 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, RunEr
         let (name, sched) = text.split_once('=').ok_or_else(|| RunError::InputForm(text.clone()))?;
         let s = crate::solve::Schedule::parse_cli(sched)
             .map_err(|source| RunError::Input { text: text.clone(), source })?;
-        file.inputs.insert(name.trim().to_string(), crate::scenario::schedule_value(&s));
+        if file.inputs.insert(name.trim().to_string(), crate::scenario::schedule_value(&s)).is_some() {
+            return Err(RunError::InputTwice { text: text.clone(), name: name.trim().to_string() });
+        }
     }
     if let Some(m) = &args.method {
         file.integrator.method = Some(crate::scenario::MethodName::parse(m).map_err(|e| {

@@ -141,6 +141,13 @@ pub fn load(path: &Path) -> Result<SweepFile, SweepError> {
             "{origin}: metrics = []: name at least one recorded signal"
         )));
     }
+    for (k, m) in file.metrics.iter().enumerate() {
+        if file.metrics[..k].contains(m) {
+            return Err(SweepError::Invalid(format!(
+                "{origin}: metrics: \"{m}\" is named twice; name each signal once"
+            )));
+        }
+    }
     Ok(file)
 }
 
