@@ -107,18 +107,7 @@ impl<'a> Checker<'a> {
             }
             return;
         }
-        if let Some(first) = self.set_seen.get(&shown).copied() {
-            let line = self.line(first);
-            self.error(target.span, format!("`{shown}` is set twice"), "expected one `set` per parameter");
-            self.note(format!("the first `set` is on line {line}"));
-            return;
-        }
-        self.set_seen.insert(shown.clone(), target.span);
-        if let Some(unit) = &sym.unit {
-            self.expect_unit(v, unit.dim, value.span, true, |found| {
-                format!("the value set for `{shown}` is {found}, not in the parameter's unit")
-            });
-        }
+        self.check_param_value(&shown, &sym, target.span, v, value.span, "set");
     }
 
     /// The parameter at `parts` (components, then the parameter) inside `model`, reporting an
