@@ -19,6 +19,20 @@ use std::path::{Path, PathBuf};
 
 use super::OutputError;
 
+/// Why `name` cannot be the one folder a result gets below `results/`, if it cannot: empty, holding a
+/// path separator, or `.`/`..` (any of which would put the result elsewhere).
+pub fn result_name_problem(name: &str) -> Option<&'static str> {
+    if name.is_empty() {
+        Some("it is empty")
+    } else if name.contains(['/', '\\']) {
+        Some("it holds a path separator")
+    } else if name == "." || name == ".." {
+        Some("it names the folder itself or its parent")
+    } else {
+        None
+    }
+}
+
 /// Writes a folder atomically: `fill` writes into a fresh temporary sibling of `dest`, which then
 /// replaces `dest`. On any error the temporary folder is removed and `dest` is left as it was.
 pub fn write_atomically<E: From<OutputError>>(

@@ -32,9 +32,6 @@ pub enum RunError {
         "--input `{text}`: `{name}` already has a schedule from an earlier --input; give each input once"
     )]
     InputTwice { text: String, name: String },
-    /// A scenario or sweep name that cannot be a folder under `results/`.
-    #[error("the name `{name}` cannot name a result folder under results/: {why}; rename it or give --out")]
-    BadName { name: String, why: &'static str },
     #[error("cannot write the scenario as TOML: {0}")]
     ScenarioToml(#[from] toml::ser::Error),
     #[error("cannot write summary.json: {0}")]

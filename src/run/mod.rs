@@ -38,20 +38,9 @@ pub enum ProgressMode {
 }
 
 /// The default result folder of a scenario: `results/<name>`.
-///
-/// The name becomes one folder below `results/`, so it may not climb out of it or reach below it.
-pub fn default_out_dir(name: &str) -> Result<PathBuf, RunError> {
-    let bad = |why| Err(RunError::BadName { name: name.to_string(), why });
-    if name.is_empty() {
-        return bad("it is empty");
-    }
-    if name.contains('/') || name.contains('\\') {
-        return bad("it holds a path separator");
-    }
-    if name == "." || name == ".." {
-        return bad("it names the folder itself or its parent");
-    }
-    Ok(Path::new("results").join(name))
+/// The name was checked with [`crate::output::folder::result_name_problem`] when it was read.
+pub fn default_out_dir(name: &str) -> PathBuf {
+    Path::new("results").join(name)
 }
 
 /// The integrator settings as JSON.
@@ -131,10 +120,7 @@ pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
 
 /// Runs the scenario and writes its result folder to `out` (default `results/<name>`).
 pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, RunError> {
-    let out_dir = match out {
-        Some(o) => o.to_path_buf(),
-        None => default_out_dir(&p.name)?,
-    };
+    let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
     let signals = p.signals.clone();
     let start = Instant::now();
     let (outcome, rec, profiles) = integrate_recording(&mut p, &signals, mode, start)?;

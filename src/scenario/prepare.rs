@@ -196,7 +196,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     })?;
     let from_cli = merge_overrides(&mut file, &overrides, &*sys)?;
     let name = file.name.clone().unwrap_or_else(|| source.stem.clone());
-    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+    if crate::output::folder::result_name_problem(&name).is_some() {
         return Err(ScenarioError::Invalid(format!("{origin}: name = \"{name}\": a scenario name must be non-empty and contain no `/`, since it names the result folder")));
     }
     if !(file.t_end.is_finite() && file.t_end > 0.0) {

@@ -190,8 +190,15 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
     });
     let out_dir = match out {
         Some(o) => o.to_path_buf(),
-        None => run::default_out_dir(&name)
-            .map_err(|e| SweepError::Invalid(format!("{origin}: name = \"{name}\": {e}")))?,
+        None => {
+            if let Some(why) = output::folder::result_name_problem(&name) {
+                return Err(SweepError::Invalid(format!(
+                    "{origin}: name = \"{name}\": the name `{name}` cannot name a result folder under \
+                     results/: {why}; rename it or give --out"
+                )));
+            }
+            run::default_out_dir(&name)
+        }
     };
     let specs = runs_of(&file);
     let overrides_of = |r: &RunSpec| Overrides {
