@@ -313,8 +313,9 @@ impl Interpreted {
             let Some(range) = p.range else { continue };
             let values =
                 if p.size.is_some() { &pv.arrays[k][..] } else { std::slice::from_ref(&pv.scalars[k]) };
+            let origin = p.origin.to_string();
             for &v in values {
-                afc_runtime::check_range(&p.name, v, range, &p.origin.to_string())?;
+                afc_runtime::check_range(&p.name, v, range, &origin)?;
             }
         }
         Ok(())
