@@ -3,30 +3,37 @@
 //! result folder outside results/, `model eval --json` writes infinities and NaN as strings (they
 //! were `null`), and a sweep metric or an `--input` given twice is an error (the last one won).
 
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
 
-fn stderr_of(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_afc")).args(args).output().expect("afc runs");
-    assert!(!out.status.success(), "{args:?} succeeded");
-    String::from_utf8_lossy(&out.stderr).into_owned()
+fn afc_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir).args(args).output().expect("afc runs")
+}
+
+/// The standard error of a command that must fail.
+fn failure_in(dir: &Path, args: &[&str]) -> String {
+    let out = afc_in(dir, args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{args:?} succeeded: {err}");
+    err
 }
 
 #[test]
 fn a_folder_or_a_device_as_a_model_or_a_scenario() {
     let dir = tempfile::tempdir().expect("temp dir");
     let folder = dir.path().to_str().expect("utf-8 path");
-    let err = stderr_of(&["simulate", folder, "--t-end", "1"]);
+    let err = failure_in(dir.path(), &["simulate", folder, "--t-end", "1"]);
     assert!(err.contains("is a folder, not a model file"), "{err}");
-    let err = stderr_of(&["run", &format!("{folder}/")]);
+    let err = failure_in(dir.path(), &["run", &format!("{folder}/")]);
     assert!(err.contains("is a folder, not a scenario file"), "{err}");
     if std::path::Path::new("/dev/null").exists() {
-        let err = stderr_of(&["simulate", "/dev/null", "--t-end", "1"]);
+        let err = failure_in(dir.path(), &["simulate", "/dev/null", "--t-end", "1"]);
         assert!(err.contains("`/dev/null` is a device or another special file, not a model file"), "{err}");
-        let err = stderr_of(&["run", "/dev/null"]);
+        let err = failure_in(dir.path(), &["run", "/dev/null"]);
         assert!(err.contains("not a scenario file"), "{err}");
     }
     let missing = format!("{folder}/missing.model");
-    let err = stderr_of(&["simulate", &missing, "--t-end", "1"]);
+    let err = failure_in(dir.path(), &["simulate", &missing, "--t-end", "1"]);
     assert!(err.contains("does not exist"), "{err}");
 }
 
@@ -40,13 +47,7 @@ fn a_scenario_or_sweep_name_cannot_leave_results() {
             .replacen("name = \"fc_bench_startup\"", "name = \"../x\"", 1);
     assert!(scenario.contains("name = \"../x\""));
     std::fs::write(dir.path().join("s.toml"), scenario).expect("write");
-    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
-        .current_dir(dir.path())
-        .args(["run", "s.toml", "--t-end", "0.01"])
-        .output()
-        .expect("afc runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
+    let err = failure_in(dir.path(), &["run", "s.toml", "--t-end", "0.01"]);
     assert!(err.contains("name = \"../x\""), "{err}");
     assert!(!dir.path().join("x").exists());
 
@@ -55,13 +56,7 @@ fn a_scenario_or_sweep_name_cannot_leave_results() {
         "name = \"../x\"\nscenario = \"fc_bench_startup\"\nmetrics = [\"T_e\"]\n[values]\n\"drive.motor.J\" = [30.0, 40.0]\n",
     )
     .expect("write");
-    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
-        .current_dir(dir.path())
-        .args(["sweep", "w.toml"])
-        .output()
-        .expect("afc runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
+    let err = failure_in(dir.path(), &["sweep", "w.toml"]);
     assert!(err.contains("name = \"../x\": the name `../x` cannot name a result folder"), "{err}");
     assert!(!dir.path().join("x").exists());
 }
@@ -74,11 +69,7 @@ fn model_eval_json_writes_infinities_and_nan_as_strings() {
         "model div \"A division by a zero parameter\" {\n    param a: 1 = 0 \"zero\"\n    state x: 1 = 0 \"a state\"\n    der(x) = 0\n    output y: 1 = 1/a \"infinite\"\n    output z: 1 = -1/a \"minus infinite\"\n    output w: 1 = sqrt(a - 1) \"not a number\"\n}\n",
     )
     .expect("write");
-    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
-        .current_dir(dir.path())
-        .args(["model", "eval", "div.model", "--json"])
-        .output()
-        .expect("afc runs");
+    let out = afc_in(dir.path(), &["model", "eval", "div.model", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(v["outputs"]["y"], "inf");
@@ -94,13 +85,7 @@ fn a_metric_or_an_input_given_twice() {
         "scenario = \"fc_bench_startup\"\nmetrics = [\"T_e\", \"w_m\", \"T_e\"]\n[values]\n\"drive.motor.J\" = [30.0, 40.0]\n",
     )
     .expect("write");
-    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
-        .current_dir(dir.path())
-        .args(["sweep", "w.toml"])
-        .output()
-        .expect("afc runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
+    let err = failure_in(dir.path(), &["sweep", "w.toml"]);
     assert!(err.contains("metrics: \"T_e\" is named twice"), "{err}");
 
     std::fs::write(
@@ -108,12 +93,9 @@ fn a_metric_or_an_input_given_twice() {
         "model m \"A first-order lag\" {\n    input u: 1 = 0 \"input\"\n    state x: 1 = 0 \"state\"\n    der(x) = u - x\n}\n",
     )
     .expect("write");
-    let out = Command::new(env!("CARGO_BIN_EXE_afc"))
-        .current_dir(dir.path())
-        .args(["simulate", "m.model", "--t-end", "1", "--input", "u=1", "--input", "u=0:0,1:2"])
-        .output()
-        .expect("afc runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{err}");
+    let err = failure_in(
+        dir.path(),
+        &["simulate", "m.model", "--t-end", "1", "--input", "u=1", "--input", "u=0:0,1:2"],
+    );
     assert!(err.contains("`u` already has a schedule from an earlier --input"), "{err}");
 }

@@ -9,6 +9,12 @@ fn compile(source: &str) -> Result<codegen::Compiled, String> {
     codegen::compile_file(&path).map_err(|e| e.replace(&dir.path().display().to_string(), "<dir>"))
 }
 
+/// The source, then the diagnostic of a model that must not compile.
+fn diagnostic(source: &str) -> String {
+    let err = compile(source).err().expect("refused");
+    format!("{source}\n----- diagnostic -----\n{err}")
+}
+
 const BIG: &str = r#"model big "An array too large to allocate" {
     param n: 1 = 4294967296 "number of elements"
     param m_load[n]: kg/s = 0 "loading rate per element"
@@ -20,8 +26,7 @@ const BIG: &str = r#"model big "An array too large to allocate" {
 #[test]
 fn an_array_size_above_the_limit_in_the_model_file() {
     // This passed `model check` and then aborted `model eval`, allocating 34 GB.
-    let err = compile(BIG).err().expect("refused");
-    insta::assert_snapshot!(format!("{BIG}\n----- diagnostic -----\n{err}"));
+    insta::assert_snapshot!(diagnostic(BIG));
 }
 
 #[test]
@@ -76,26 +81,17 @@ fn ranges_are_checked_at_run_time_with_the_declaration_line() {
 #[test]
 fn a_default_outside_its_range() {
     let bad = RANGED.replace("param eta: 1 = 0.95", "param eta: 1 = 1.2");
-    insta::assert_snapshot!(format!(
-        "{bad}\n----- diagnostic -----\n{}",
-        compile(&bad).err().expect("refused")
-    ));
+    insta::assert_snapshot!(diagnostic(&bad));
 }
 
 #[test]
 fn an_empty_range() {
     let bad = RANGED.replace("in [0.5, 2]", "in [2, 0.5]");
-    insta::assert_snapshot!(format!(
-        "{bad}\n----- diagnostic -----\n{}",
-        compile(&bad).err().expect("refused")
-    ));
+    insta::assert_snapshot!(diagnostic(&bad));
 }
 
 #[test]
 fn a_range_bound_in_another_unit() {
     let bad = RANGED.replace("param c: N*m*s = 0 in [0, inf)", "param c: N*m*s = 0 in [0, J)");
-    insta::assert_snapshot!(format!(
-        "{bad}\n----- diagnostic -----\n{}",
-        compile(&bad).err().expect("refused")
-    ));
+    insta::assert_snapshot!(diagnostic(&bad));
 }
