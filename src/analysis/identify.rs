@@ -181,6 +181,8 @@ pub struct Identification {
     /// All records, least squares, each on its own.
     pub all_records: Option<Fit>,
     pub thesis: Option<Thesis>,
+    /// Negative coefficients, printed on stderr and kept in summary.json.
+    pub warnings: Vec<String>,
 }
 
 fn positive(key: &str, v: f64) -> Result<(), AnalysisError> {
@@ -257,6 +259,7 @@ pub fn parse(text: &str, origin: &str) -> Result<DataFile, AnalysisError> {
         non_negative(&key("power_mg_kw"), r.power_mg_kw).map_err(at)?;
         non_negative(&key("power_tg_kw"), r.power_tg_kw).map_err(at)?;
         if let Some(t) = r.power_total_kw {
+            non_negative(&key("power_total_kw"), t).map_err(at)?;
             if (t - r.power_mg_kw - r.power_tg_kw).abs() > 0.5 {
                 return Err(at(AnalysisError::Invalid(format!(
                     "{} = {t}: the table's total differs from power_mg_kw + power_tg_kw = {}",
@@ -545,13 +548,17 @@ pub fn identify(d: &DataFile) -> Result<Identification, AnalysisError> {
             .collect()
     };
     let fit = solve("the [[equation]] set", &eq_rows, force_to_kw)?;
+    check_fit(d, &fit, m_chain)?;
     let all_rows: Vec<(String, [f64; 3], f64)> =
         records.iter().map(|r| (r.name.clone(), row_of(r).0, row_of(r).1)).collect();
     let all_records = if d.equations.is_empty() {
         None
     } else {
-        solve("all records, least squares", &all_rows, force_to_kw).ok()
+        solve("all records, least squares", &all_rows, force_to_kw)
+            .ok()
+            .filter(|f| check_fit(d, f, m_chain).is_ok())
     };
+    let warnings = std::iter::once(&fit).chain(all_records.as_ref()).flat_map(negative_warnings).collect();
     Ok(Identification {
         title: d.title.clone(),
         eta,
@@ -561,7 +568,65 @@ pub fn identify(d: &DataFile) -> Result<Identification, AnalysisError> {
         fit,
         all_records,
         thesis: d.thesis.clone(),
+        warnings,
     })
+}
+
+/// Fails when a fitted coefficient or residual is not finite, naming the inputs it comes from: a
+/// term so small that dividing by it overflows (a chain density of 1e-320 kg/m gives
+/// `mu_chain = inf`).
+fn check_fit(d: &DataFile, f: &Fit, m_chain: f64) -> Result<(), AnalysisError> {
+    let c = &d.conveyor;
+    let from = |j: usize| {
+        match j {
+        0 => format!(
+            "the chain mass {} kg = conveyor.chain_density_kg_per_m = {} times conveyor.chain_length_m = {}",
+            num(m_chain),
+            num(c.chain_density_kg_per_m),
+            num(c.chain_length_m)
+        ),
+        1 => format!(
+            "the coal on the top race (the cuts' web, height and shearer speed, material.density_kg_per_m3 = {})",
+            num(d.material.density_kg_per_m3)
+        ),
+        _ => format!(
+            "the carry-back on the bottom race (conveyor.carry_back = {} and the cuts)",
+            num(c.carry_back)
+        ),
+    }
+    };
+    if let Some(j) = (0..3).find(|&j| !f.mu[j].is_finite()) {
+        return Err(AnalysisError::Invalid(format!(
+            "{}: {} comes out as {}: the force it multiplies, from {}, is too small to divide by; check those values and their units",
+            f.label,
+            COEFFICIENTS[j],
+            f.mu[j],
+            from(j)
+        )));
+    }
+    if let Some((e, r)) = f.equations.iter().zip(&f.residual_kw).find(|(_, r)| !r.is_finite()) {
+        return Err(AnalysisError::Invalid(format!(
+            "{}: the residual of \"{e}\" is {r} kW: a value of the data file is far too large or too small",
+            f.label
+        )));
+    }
+    Ok(())
+}
+
+/// A warning for each negative coefficient of `f`: friction that drives the chain is not physical,
+/// and usually means a power reading or a loaded length is wrong.
+fn negative_warnings(f: &Fit) -> Vec<String> {
+    (0..3)
+        .filter(|&j| f.mu[j] < 0.0)
+        .map(|j| {
+            format!(
+                "{}: {} = {:.4} is negative, which no friction can be; check the records' powers and loaded lengths",
+                f.label,
+                COEFFICIENTS[j],
+                f.mu[j]
+            )
+        })
+        .collect()
 }
 
 impl Identification {
@@ -663,6 +728,7 @@ impl Identification {
             "thesis": self.thesis.as_ref().map(|t| serde_json::json!({
                 "source": t.source, "mu_chain": t.mu_chain, "mu_coal": t.mu_coal, "mu_carry_back": t.mu_carry_back
             })),
+            "warnings": self.warnings,
         })
     }
 }
@@ -674,6 +740,9 @@ pub fn run(file: &Path, out: Option<&Path>) -> Result<String, AnalysisError> {
         .map_err(|source| AnalysisError::Read { path: file.to_path_buf(), source })?;
     let d = parse(&text, &file.display().to_string())?;
     let id = identify(&d)?;
+    for w in &id.warnings {
+        eprintln!("warning: {w}");
+    }
     let dest: PathBuf = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("results/identify"));
     let summary = serde_json::to_string_pretty(&id.summary())?;
     let csv = id.csv();

@@ -32,6 +32,12 @@ pub enum RunError {
         "--input `{text}`: `{name}` already has a schedule from an earlier --input; give each input once"
     )]
     InputTwice { text: String, name: String },
+    /// `--set` and `--input` for the same input.
+    #[error("--set `{set}` and --input `{input}` both give that input; give it once (--input takes a schedule, --set a constant)")]
+    SetAndInput { set: String, input: String },
+    /// An integrator flag that the chosen method ignores.
+    #[error("{flag} {value}: the {method} method does not use {flag} (it applies to {applies_to}); remove it or choose another --method")]
+    FlagIgnored { flag: &'static str, value: f64, method: &'static str, applies_to: &'static str },
     #[error("cannot write the scenario as TOML: {0}")]
     ScenarioToml(#[from] toml::ser::Error),
     #[error("cannot write summary.json: {0}")]

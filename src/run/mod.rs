@@ -121,6 +121,8 @@ pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
 /// Runs the scenario and writes its result folder to `out` (default `results/<name>`).
 pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, RunError> {
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
+    // Locked before the run, so that a second writer of the folder fails before it computes.
+    let lock = output::OutputLock::acquire(&out_dir)?;
     let signals = p.signals.clone();
     let start = Instant::now();
     let (outcome, rec, profiles) = integrate_recording(&mut p, &signals, mode, start)?;
@@ -140,7 +142,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         .collect::<Result<_, _>>()?;
     let psd_files = psd_results(&p, &signals, &rec, &out_dir, &mut summary)?;
     let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
-    write_results(&p, &out_dir, &signals, &rec, &profile_files, &psd_files, &summary_text)?;
+    write_results(&p, &lock, &signals, &rec, &profile_files, &psd_files, &summary_text)?;
+    drop(lock);
     Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
 }
 
@@ -311,7 +314,7 @@ fn psd_results(
 /// spectra and, last, the summary.
 fn write_results(
     p: &Prepared,
-    out_dir: &Path,
+    lock: &output::OutputLock,
     signals: &[output::Signal],
     rec: &Recording,
     profile_files: &[(String, String, String)],
@@ -326,7 +329,7 @@ fn write_results(
     } else {
         format!("{}: {}", p.name, format::shorten(&p.description, 90))
     };
-    output::write_atomically(out_dir, |dir| {
+    output::write_locked(lock, |dir| {
         output::write_file(dir, "signals.csv", &csv)?;
         output::write_file(dir, "scenario.toml", &copy)?;
         for (k, panel) in panels.iter().enumerate() {
@@ -344,7 +347,7 @@ fn write_results(
         for (folder, files) in psd_files {
             files.write(&dir.join(folder))?;
         }
-        // The summary goes last: a folder with summary.json is a complete result.
+        // The summary goes last; write_locked adds the mark once everything is written.
         output::write_file(dir, "summary.json", summary_text)
     })
 }
@@ -408,6 +411,41 @@ pub struct SimulateArgs {
     pub out: Option<PathBuf>,
 }
 
+/// Refuses `afc simulate` flags that contradict each other: `--set` and `--input` for the same
+/// input, and integrator flags that the chosen method ignores.
+fn check_flags(args: &SimulateArgs) -> Result<(), RunError> {
+    for set in &args.sets {
+        let name = crate::system::assigned_key(set);
+        if let Some(input) =
+            args.inputs.iter().find(|i| i.split_once('=').is_some_and(|(n, _)| n.trim() == name))
+        {
+            return Err(RunError::SetAndInput { set: set.clone(), input: input.clone() });
+        }
+    }
+    let method = match &args.method {
+        Some(m) => crate::scenario::MethodName::parse(m).map_err(|e| crate::scenario::ScenarioError::At {
+            at: format!("--method {m}"),
+            source: Box::new(e),
+        })?,
+        None => crate::scenario::MethodName::default(),
+    };
+    let given = |flag: &'static str, v: Option<f64>| v.map(|v| (flag, v));
+    let ignored = if method.is_fixed_step() {
+        given("--rtol", args.rtol).or(given("--atol", args.atol))
+    } else {
+        given("--step", args.step)
+    };
+    match ignored {
+        Some((flag, value)) => Err(RunError::FlagIgnored {
+            flag,
+            value,
+            method: method.name(),
+            applies_to: if method.is_fixed_step() { "adaptive and rodas" } else { "rk4 and verlet" },
+        }),
+        None => Ok(()),
+    }
+}
+
 /// `afc simulate`: a model file at run time, every input at its default unless given a schedule.
 pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, RunError> {
     if !args.file.is_file() {
@@ -424,6 +462,7 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, RunEr
         t_end: args.t_end,
         ..Default::default()
     };
+    check_flags(args)?;
     for text in &args.inputs {
         let (name, sched) = text.split_once('=').ok_or_else(|| RunError::InputForm(text.clone()))?;
         let s = crate::solve::Schedule::parse_cli(sched)

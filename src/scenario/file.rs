@@ -127,6 +127,22 @@ impl MethodName {
             _ => Err(ScenarioError::UnknownMethod(text.to_string())),
         }
     }
+
+    /// The name as written in a scenario file and after `--method`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MethodName::Rk4 => "rk4",
+            MethodName::Adaptive => "adaptive",
+            MethodName::Rodas => "rodas",
+            MethodName::Verlet => "verlet",
+        }
+    }
+
+    /// Whether the method takes a fixed step (`step`) rather than tolerances (`rtol`, `atol`,
+    /// `max_step`, `initial_step`).
+    pub fn is_fixed_step(self) -> bool {
+        matches!(self, MethodName::Rk4 | MethodName::Verlet)
+    }
 }
 
 /// The `[integrator]` table.

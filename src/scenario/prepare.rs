@@ -133,9 +133,14 @@ fn merge_overrides(
         let method = MethodName::parse(m)
             .map_err(|e| ScenarioError::At { at: format!("--method {m}"), source: Box::new(e) })?;
         // A fixed step belongs to the file's method: `--method rk4` on a Verlet scenario takes
-        // RK4's default step (the thesis' 1e-5 s), not Verlet's.
+        // RK4's default step (the thesis' 1e-5 s), not Verlet's; likewise the tolerances of an
+        // adaptive scenario do not follow it to a fixed-step method.
         if file.integrator.method.unwrap_or_default() != method {
             file.integrator.step = None;
+            if method.is_fixed_step() {
+                let ig = &mut file.integrator;
+                (ig.rtol, ig.atol, ig.max_step, ig.initial_step) = (None, None, None, None);
+            }
         }
         file.integrator.method = Some(method);
     }
@@ -143,8 +148,15 @@ fn merge_overrides(
     let inputs = sys.input_names();
     let states = sys.state_names();
     let state_bases: Vec<&str> = states.iter().map(|s| s.split('[').next().unwrap_or(s)).collect();
+    let mut seen: BTreeMap<String, &String> = BTreeMap::new();
     for text in &ov.sets {
         let a = parse_assignment(text, "`J=40` or `x[3]=0.1`")?;
+        if let Some(earlier) = seen.insert(a.key.clone(), text) {
+            return Err(ScenarioError::Invalid(format!(
+                "--set `{text}`: `{}` is already set by --set `{earlier}`; give each once",
+                a.key
+            )));
+        }
         let name = a.name;
         let target = if params.contains(&name) {
             SetTarget::Param
@@ -375,7 +387,29 @@ fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, Sc
             )));
         }
     }
-    let method = match ig.method.unwrap_or_default() {
+    let name = ig.method.unwrap_or_default();
+    // A setting that the method ignores is refused rather than silently dropped.
+    if name.is_fixed_step() {
+        for (key, v) in [
+            ("rtol", ig.rtol),
+            ("atol", ig.atol),
+            ("max_step", ig.max_step),
+            ("initial_step", ig.initial_step),
+        ] {
+            if let Some(v) = v {
+                return Err(ScenarioError::Invalid(format!(
+                    "{origin}: [integrator] {key} = {v}: method = \"{}\" takes a fixed step, so {key} has no effect (it applies to adaptive and rodas); remove it or change the method",
+                    name.name()
+                )));
+            }
+        }
+    } else if let Some(v) = ig.step {
+        return Err(ScenarioError::Invalid(format!(
+            "{origin}: [integrator] step = {v}: method = \"{}\" chooses its own steps, so step has no effect (it applies to rk4 and verlet); remove it, or bound the steps with max_step or initial_step",
+            name.name()
+        )));
+    }
+    let method = match name {
         MethodName::Rk4 => Method::Rk4 { step: ig.step.unwrap_or(DEFAULT_RK4_STEP) },
         MethodName::Verlet => Method::Verlet { step: ig.step.unwrap_or(DEFAULT_VERLET_STEP) },
         MethodName::Adaptive | MethodName::Rodas => {

@@ -119,6 +119,25 @@ pub fn load(path: &Path) -> Result<SweepFile, SweepError> {
             "{origin}: [values] is empty: name at least one parameter and its values"
         )));
     }
+    for (k, entry) in file.set.iter().enumerate() {
+        let key = crate::system::assigned_key(entry);
+        if let Some(earlier) = file.set[..k].iter().find(|e| crate::system::assigned_key(e) == key) {
+            return Err(SweepError::Invalid(format!(
+                "{origin}: set = [.. \"{entry}\" ..]: `{key}` is already set by \"{earlier}\"; set it once"
+            )));
+        }
+        // Each entry is checked here, so that one without `=` is not taken for a parameter name.
+        let Some((lhs, rhs)) = entry.split_once('=') else {
+            return Err(SweepError::Invalid(format!(
+                "{origin}: set = [.. \"{entry}\" ..]: an entry needs the form NAME=VALUE, like \"drive.motor.J=40\""
+            )));
+        };
+        if lhs.trim().is_empty() || rhs.trim().parse::<f64>().is_err() {
+            return Err(SweepError::Invalid(format!(
+                "{origin}: set = [.. \"{entry}\" ..]: an entry needs the form NAME=VALUE with a number as the value, like \"drive.motor.J=40\""
+            )));
+        }
+    }
     for (name, vals) in &file.values {
         if vals.is_empty() {
             return Err(SweepError::Invalid(format!(
