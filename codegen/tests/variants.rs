@@ -273,3 +273,114 @@ fn a_structural_parameter_set_at_run_time_is_refused() {
     let refused = m.set_param(&mut p, "n", None, 3.0).expect_err("n is structural");
     insta::assert_snapshot!(refused);
 }
+
+// ----- Defaults derived from components' parameters -----
+
+#[test]
+fn a_default_from_a_component_parameter_at_depth_one_to_three() {
+    // Hand derivation: d.gb.m.J = 7 and d.gb.N = 35 (plant's modifiers), d.gb2.N = 3 (drive's
+    // modifier); so J_out = 7*35^2 = 8575, ratio = 35/3, and the set gives d.gb2.m.J = 2*35 = 70.
+    let derived = r#"model derived "defaults computed from the components' parameters" {
+    component p = plant
+    param J_unit: kg*m^2 = 1 "one inertia unit"
+    param J_out: kg*m^2 = p.d.gb.m.J*p.d.gb.N^2 "the rotor inertia referred to the output"
+    param ratio: 1 = p.d.gb.N/p.d.gb2.N "the ratio of the two stages"
+    set p.d.gb2.m.J = 2*p.d.gb.N*J_unit
+    output w: rad/s = p.w "speed"
+}
+"#;
+    let dir = library("derived", &[("derived", derived)]);
+    let c = compiled(dir.path(), "derived");
+    assert_eq!(default_of(&c, "J_out"), 8575.0);
+    assert_eq!(default_of(&c, "ratio"), 35.0 / 3.0);
+    assert_eq!(default_of(&c, "p.d.gb2.m.J"), 70.0);
+    // What a default was computed from cannot change at run time: it is structural.
+    let n = c.model.params.iter().find(|p| p.name == "p.d.gb.N").expect("p.d.gb.N");
+    assert_eq!(n.derived, ["J_out", "ratio", "p.d.gb2.m.J"]);
+}
+
+#[test]
+fn a_sibling_component_parameter_in_a_modifier() {
+    // e's second stage takes its ratio from d's first stage: 35 (d's modifier) + 1.
+    let sibling = r#"model sibling "a modifier computed from a sibling component" {
+    component d = drive(gb.N = 35)
+    component e = drive(gb2.N = d.gb.N + 1)
+    output w: rad/s = d.w_out "drive speed"
+}
+"#;
+    let dir = library("sibling", &[("sibling", sibling)]);
+    let c = compiled(dir.path(), "sibling");
+    assert_eq!(default_of(&c, "e.gb2.N"), 36.0);
+    assert_eq!(default_of(&c, "e.gb.N"), 10.0, "e's own first stage keeps gear's default");
+}
+
+#[test]
+fn a_let_uses_a_parameter_two_components_down() {
+    // A let is computed during the run, so the parameter stays free to change.
+    let deep = r#"model deep "a let of a deeper parameter" {
+    component d = drive
+    let J_ref: kg*m^2 = d.gb.m.J*d.gb.N^2
+    output J_out: kg*m^2 = J_ref "the rotor inertia referred to the output"
+}
+"#;
+    let dir = library("deep-let", &[("deep", deep)]);
+    let c = compiled(dir.path(), "deep");
+    let m = codegen::interp::Interpreted::new(c.model).expect("structure");
+    let mut p = m.default_params();
+    m.set_param(&mut p, "d.gb.N", None, 4.0).expect("d.gb.N is not structural");
+    // Hand check at the defaults: 1 kg m2 * 10^2 = 100 kg m2; with d.gb.N = 4, 16 kg m2.
+    let out = |p: &codegen::interp::ParamValues| {
+        let mut x = vec![0.0; m.n_states(p)];
+        m.initial_state(p, &mut x);
+        let u: Vec<f64> = m.model.inputs.iter().map(|i| i.default).collect();
+        let mut y = vec![0.0; m.model.outputs.len()];
+        m.outputs(0.0, &x, &u, p, &mut y);
+        y[0]
+    };
+    assert_eq!(out(&m.default_params()), 100.0);
+    assert_eq!(out(&p), 16.0);
+}
+
+#[test]
+fn a_default_that_depends_on_itself_through_a_component() {
+    let bad = r#"model bad "a default and a modifier that need each other" {
+    param N_0: 1 = d.gb.N "the ratio of the drive"
+    component d = drive(gb.N = 2*N_0)
+}
+"#;
+    let dir = library("derived-cycle", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_default_from_a_component_let() {
+    let bad = r#"model bad "a let is not constant" {
+    component d = drive
+    param w_0: rad/s = d.w_out "the drive's output speed"
+}
+"#;
+    let dir = library("derived-let", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn a_misspelled_component_parameter_in_a_default() {
+    let bad = r#"model bad "a parameter that is not there" {
+    component d = drive
+    param N_0: 1 = d.gb.Nx "the ratio of the drive"
+}
+"#;
+    let dir = library("derived-misspelled", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}
+
+#[test]
+fn an_equation_that_reaches_a_deep_state() {
+    let bad = r#"model bad "only parameters are reached deeper than one level" {
+    component d = drive
+    output w: rad/s = d.gb.m.w "the motor speed"
+}
+"#;
+    let dir = library("deep-state", &[("bad", bad)]);
+    insta::assert_snapshot!(diagnostic(dir.path(), "bad"));
+}

@@ -11,11 +11,15 @@ impl<'p> Flattener<'p> {
         match s {
             ast::Size::Param(id) => match self.instances[inst].ids.get(&id.name) {
                 Some(Sym::Param(p)) => {
-                    // Checked here, where the array names it, so that nothing is ever allocated
-                    // for a size no run could use.
-                    afc_runtime::check_size(&id.name, self.params[*p as usize].default)
-                        .map_err(|e| self.err(inst, id.span, format!("the size of this array: {e}")))?;
-                    Ok(*p)
+                    // Checked where the array names it (or, while defaults are still being
+                    // computed, as soon as they are), so that nothing is ever allocated for a size
+                    // no run could use.
+                    let p = *p;
+                    match self.param_values.borrow()[p as usize] {
+                        ParamValue::Done(v) => self.check_size(inst, id.span, &id.name, v)?,
+                        _ => self.size_checks.push((inst, id.span, id.name.clone(), p)),
+                    }
+                    Ok(p)
                 }
                 _ => Err(self.err(
                     inst,
@@ -43,6 +47,7 @@ impl<'p> Flattener<'p> {
                     range: None,
                     origin: self.origin(inst, *span),
                 });
+                self.param_values.borrow_mut().push(ParamValue::Done(*v as f64));
                 Ok(id)
             }
         }
@@ -59,6 +64,105 @@ impl<'p> Flattener<'p> {
             ));
         }
         hi.size.ok_or_else(|| self.err(inst, f.hi.span, "expected a size parameter"))
+    }
+
+    fn check_size(&self, inst: usize, span: ast::Span, name: &str, v: f64) -> Res<()> {
+        afc_runtime::check_size(name, v)
+            .map_err(|e| self.err(inst, span, format!("the size of this array: {e}")))
+    }
+
+    /// The default of parameter `id`, computed now if it was not yet. `inst` and `span` are where
+    /// it is used, for the message when a default depends on itself.
+    pub(super) fn param_value(&self, id: u32, inst: usize, span: ast::Span) -> Res<f64> {
+        let state = self.param_values.borrow()[id as usize];
+        let (value, scope) = match state {
+            ParamValue::Done(v) => return Ok(v),
+            ParamValue::InProgress(_) => {
+                let cycle = self.cycle_through(id);
+                return Err(self.err(
+                    inst,
+                    span,
+                    format!("the default of `{}` depends on itself: {cycle}", self.params[id as usize].name),
+                ));
+            }
+            ParamValue::Pending { value, scope, .. } => (value, scope),
+        };
+        let depth =
+            self.param_values.borrow().iter().filter(|v| matches!(v, ParamValue::InProgress(_))).count();
+        self.param_values.borrow_mut()[id as usize] = ParamValue::InProgress(depth);
+        // The reads of this default are its own, apart from those of the default that uses it.
+        let outer = std::mem::take(&mut *self.const_reads.borrow_mut());
+        let result = self.const_eval(scope, value);
+        let mut reads = std::mem::replace(&mut *self.const_reads.borrow_mut(), outer);
+        let v = result?;
+        reads.sort_unstable();
+        reads.dedup();
+        self.derived_from.borrow_mut().extend(reads.into_iter().map(|r| (r, id)));
+        self.param_values.borrow_mut()[id as usize] = ParamValue::Done(v);
+        Ok(v)
+    }
+
+    /// The parameters being computed, as the chain `` `a` -> `b` -> `a` `` that closes at `id`.
+    fn cycle_through(&self, id: u32) -> String {
+        let values = self.param_values.borrow();
+        let mut chain: Vec<(usize, &str)> = values
+            .iter()
+            .enumerate()
+            .filter_map(|(k, v)| match v {
+                ParamValue::InProgress(depth) => Some((*depth, self.params[k].name.as_str())),
+                _ => None,
+            })
+            .collect();
+        chain.sort_unstable();
+        let start = match values[id as usize] {
+            ParamValue::InProgress(depth) => depth,
+            _ => 0,
+        };
+        let mut names: Vec<String> =
+            chain.iter().filter(|(d, _)| *d >= start).map(|(_, n)| format!("`{n}`")).collect();
+        names.push(format!("`{}`", self.params[id as usize].name));
+        names.join(" -> ")
+    }
+
+    /// Computes every parameter's default in id order, then records what each was derived from and
+    /// checks the sizes and declared ranges that needed the values.
+    pub(super) fn compute_params(&mut self, ranges: Vec<super::instances::PendingRange<'p>>) -> Res<()> {
+        for id in 0..self.params.len() as u32 {
+            let inst = match self.param_values.borrow()[id as usize] {
+                ParamValue::Pending { inst, .. } => inst,
+                _ => continue,
+            };
+            let span = self.model_of(inst).syntax.span;
+            self.param_value(id, inst, span)?;
+        }
+        // The values stay in `param_values` too: inputs' defaults, tables and initial values of
+        // discrete variables are computed after this, through `const_eval`.
+        for (id, v) in self.param_values.borrow().iter().enumerate() {
+            let ParamValue::Done(v) = *v else { unreachable!("every default was computed") };
+            self.params[id].default = v;
+        }
+        for (read, by) in self.derived_from.take() {
+            let name = self.params[by as usize].name.clone();
+            self.params[read as usize].derived.push(name);
+        }
+        for (inst, span, name, p) in std::mem::take(&mut self.size_checks) {
+            self.check_size(inst, span, &name, self.params[p as usize].default)?;
+        }
+        for r in ranges {
+            let range = self.param_range(r.inst, r.range)?;
+            let (value, name) = (self.params[r.param as usize].default, &self.params[r.param as usize].name);
+            // A default outside the range is an error of the model file, not of a run.
+            if !range.contains(value) {
+                let from = if r.set { " (the value a `set`, modifier or variant gave it)" } else { "" };
+                return Err(self.err(
+                    r.inst,
+                    r.name,
+                    format!("the default of `{name}` is {value}{from}, outside its admissible range {range}"),
+                ));
+            }
+            self.params[r.param as usize].range = Some(range);
+        }
+        Ok(())
     }
 
     /// The bounds of a declared range, as constants; they are fixed when the model is compiled and
@@ -87,19 +191,27 @@ impl<'p> Flattener<'p> {
         let v = match &e.kind {
             ExprKind::Number(v) => *v,
             ExprKind::Name(p) if p.parts.len() == 1 && p.parts[0].name == "pi" => std::f64::consts::PI,
-            ExprKind::Name(p) if p.parts.len() == 1 => match self.instances[inst].ids.get(&p.parts[0].name) {
-                Some(Sym::Param(id)) => {
-                    self.const_reads.borrow_mut().push(*id);
-                    self.params[*id as usize].default
+            ExprKind::Name(p) => {
+                // `P`, or a component's parameter at any depth, `motor.em.T_FL`: the checks made
+                // sure that the path exists.
+                let (name, comps) = p.parts.split_last().expect("a name has a part");
+                let comps: Vec<String> = comps.iter().map(|c| c.name.clone()).collect();
+                let at = if comps.is_empty() { inst } else { self.walk(inst, &comps) };
+                match self.instances[at].ids.get(&name.name) {
+                    Some(Sym::Param(id)) => {
+                        let v = self.param_value(*id, inst, e.span)?;
+                        self.const_reads.borrow_mut().push(*id);
+                        v
+                    }
+                    _ => {
+                        return Err(self.err(
+                            inst,
+                            e.span,
+                            "expected a constant: a number or a parameter declared before this one",
+                        ))
+                    }
                 }
-                _ => {
-                    return Err(self.err(
-                        inst,
-                        e.span,
-                        "expected a constant: a number or a parameter declared before this one",
-                    ))
-                }
-            },
+            }
             ExprKind::Unary(UnOp::Neg, a) => -self.const_eval(inst, a)?,
             ExprKind::Binary(op, a, b) => {
                 let (a, b) = (self.const_eval(inst, a)?, self.const_eval(inst, b)?);

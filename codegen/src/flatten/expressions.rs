@@ -184,10 +184,12 @@ impl<'p> Flattener<'p> {
         lp: Option<&LoopEnv>,
         span: ast::Span,
     ) -> Res<ExprId> {
-        // Component members resolve in the component with no loop binding.
-        if p.parts.len() == 2 {
-            let child = self.component(inst, &p.parts[0].name);
-            let member = ast::Path { parts: vec![p.parts[1].clone()], span: p.parts[1].span };
+        // Component members resolve in the component with no loop binding; deeper than one
+        // level, the checks allowed parameters only.
+        if let Some((last, comps)) = p.parts.split_last().filter(|(_, c)| !c.is_empty()) {
+            let comps: Vec<String> = comps.iter().map(|c| c.name.clone()).collect();
+            let child = self.walk(inst, &comps);
+            let member = ast::Path { parts: vec![last.clone()], span: last.span };
             if idx.is_some() {
                 return Err(self.err(
                     inst,

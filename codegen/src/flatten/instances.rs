@@ -36,6 +36,17 @@ impl<'p> Shafts<'p> {
     }
 }
 
+/// A parameter's declared range, checked once its default is known.
+pub(super) struct PendingRange<'p> {
+    pub(super) param: u32,
+    pub(super) inst: usize,
+    pub(super) range: &'p ast::Range,
+    /// The span of the parameter's name, where a default outside the range is reported.
+    pub(super) name: ast::Span,
+    /// Whether the default came from a `set`, a modifier or a variant.
+    pub(super) set: bool,
+}
+
 /// A state declared as an array, allocated after every scalar state.
 struct ArrayState<'p> {
     inst: usize,
@@ -98,7 +109,7 @@ impl<'p> Flattener<'p> {
     }
 
     /// The instance at a path of component names below `inst`.
-    fn walk(&self, inst: usize, path: &[String]) -> usize {
+    pub(super) fn walk(&self, inst: usize, path: &[String]) -> usize {
         path.iter().fold(self.declaring(inst), |at, name| self.component(at, name))
     }
 
@@ -114,6 +125,13 @@ impl<'p> Flattener<'p> {
     pub(super) fn allocate(&mut self) -> Res<()> {
         let mut shafts = self.shafts();
         let arrays = self.allocate_states(&mut shafts);
+        // Every parameter of every instance is numbered before any default is computed, since a
+        // default may use a parameter of a component declared further on.
+        let mut ranges = Vec::new();
+        for inst in 0..self.instances.len() {
+            self.allocate_params(inst, &mut ranges)?;
+        }
+        self.compute_params(ranges)?;
         for inst in 0..self.instances.len() {
             self.allocate_values(inst)?;
         }
@@ -223,60 +241,51 @@ impl<'p> Flattener<'p> {
         arrays
     }
 
-    /// Allocates the parameters, inputs, tables and discrete variables of an instance and binds its
-    /// lets and outputs.
+    /// Numbers the parameters of an instance, with their defaults still to be computed; `ranges`
+    /// gets each declared range, to be checked once the defaults are known.
+    fn allocate_params(&mut self, inst: usize, ranges: &mut Vec<PendingRange<'p>>) -> Res<()> {
+        let prefix = self.instances[inst].prefix.clone();
+        for (name, d) in self.model_of(inst).declarations() {
+            let Definition::Param { decl, default, range } = d.definition else { continue };
+            let (value, scope) = self.instances[inst].sets.get(name).copied().unwrap_or((default, inst));
+            let size = match &decl.size {
+                None => None,
+                Some(s) => Some(self.size_param(inst, s)?),
+            };
+            let id = self.params.len() as u32;
+            if let Some(range) = range {
+                ranges.push(PendingRange {
+                    param: id,
+                    inst,
+                    range,
+                    name: decl.name.span,
+                    set: scope != inst,
+                });
+            }
+            self.params.push(ParamInfo {
+                name: format!("{prefix}{name}"),
+                unit: unit_text(&decl.unit),
+                doc: decl.doc.clone().unwrap_or_default(),
+                default: f64::NAN,
+                size,
+                is_size: false,
+                derived: Vec::new(),
+                range: None,
+                origin: self.origin(inst, decl.span),
+            });
+            self.param_values.borrow_mut().push(ParamValue::Pending { value, scope, inst });
+            self.instances[inst].ids.insert(name.to_string(), Sym::Param(id));
+        }
+        Ok(())
+    }
+
+    /// Allocates the inputs, tables and discrete variables of an instance and binds its lets and
+    /// outputs; its parameters have their ids and defaults already.
     fn allocate_values(&mut self, inst: usize) -> Res<()> {
         let prefix = self.instances[inst].prefix.clone();
         let model = self.model_of(inst);
         for (name, d) in model.declarations() {
             let sym = match d.definition {
-                Definition::Param { decl, default, range } => {
-                    self.const_reads.borrow_mut().clear();
-                    let value = match self.instances[inst].sets.get(name).copied() {
-                        Some((set, setter)) => self.const_eval(setter, set)?,
-                        None => self.const_eval(inst, default)?,
-                    };
-                    // Every parameter read for this default now has it among its derived ones.
-                    let mut reads = std::mem::take(&mut *self.const_reads.borrow_mut());
-                    reads.sort_unstable();
-                    reads.dedup();
-                    for r in reads {
-                        self.params[r as usize].derived.push(format!("{prefix}{name}"));
-                    }
-                    let size = match &decl.size {
-                        None => None,
-                        Some(s) => Some(self.size_param(inst, s)?),
-                    };
-                    let range = match range {
-                        Some(r) => Some(self.param_range(inst, r)?),
-                        None => None,
-                    };
-                    // A default outside the range is an error of the model file, not of a run.
-                    if let Some(r) = range.filter(|r| !r.contains(value)) {
-                        let from = if self.instances[inst].sets.contains_key(name) {
-                            " (the value a `set`, modifier or variant gave it)"
-                        } else {
-                            ""
-                        };
-                        return Err(self.err(
-                            inst,
-                            decl.name.span,
-                            format!("the default of `{prefix}{name}` is {value}{from}, outside its admissible range {r}"),
-                        ));
-                    }
-                    self.params.push(ParamInfo {
-                        name: format!("{prefix}{name}"),
-                        unit: unit_text(&decl.unit),
-                        doc: decl.doc.clone().unwrap_or_default(),
-                        default: value,
-                        size,
-                        is_size: false,
-                        derived: Vec::new(),
-                        range,
-                        origin: self.origin(inst, decl.span),
-                    });
-                    Sym::Param(self.params.len() as u32 - 1)
-                }
                 Definition::Input { decl, default } => {
                     if self.instances[inst].connections.contains_key(name) {
                         continue;

@@ -137,6 +137,30 @@ struct Flattener<'p> {
     held_count: HashMap<usize, usize>,
     /// The parameters `const_eval` read since it was last cleared: what a default is derived from.
     const_reads: RefCell<Vec<u32>>,
+    /// Each parameter's default while defaults are computed. A default may use parameters of other
+    /// instances (`motor.em.T_FL`), which are numbered before any is computed, so each is computed
+    /// when it is first used (see `constants::param_value`).
+    param_values: RefCell<Vec<ParamValue<'p>>>,
+    /// Pairs (read, by): the default of parameter `by` was computed from parameter `read`.
+    derived_from: RefCell<Vec<(u32, u32)>>,
+    /// Array sizes whose parameter was not yet computed when the array named it: checked after.
+    size_checks: Vec<(usize, ast::Span, String, u32)>,
+}
+
+/// A parameter's default on its way to a number.
+#[derive(Clone, Copy, Debug)]
+enum ParamValue<'p> {
+    /// Not computed yet: the expression, the instance whose names it uses (the declaring one, or
+    /// the one whose `set` or modifier gave it) and the declaring instance.
+    Pending {
+        value: &'p ast::Expr,
+        scope: usize,
+        inst: usize,
+    },
+    /// Being computed, at this depth of the chain of defaults being computed: a use now is a
+    /// default that depends on itself.
+    InProgress(usize),
+    Done(f64),
 }
 
 /// A written unit as text, the way the generated metadata shows it.
@@ -217,6 +241,9 @@ impl<'p> Flattener<'p> {
             starts: Vec::new(),
             held_count: HashMap::new(),
             const_reads: RefCell::new(Vec::new()),
+            param_values: RefCell::new(Vec::new()),
+            derived_from: RefCell::new(Vec::new()),
+            size_checks: Vec::new(),
         }
     }
 

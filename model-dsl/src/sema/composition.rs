@@ -114,6 +114,28 @@ impl<'a> Checker<'a> {
     /// unknown component, an unknown member or a member that is not a parameter. `before` is the
     /// path already walked, for messages.
     fn param_in(&mut self, model: &str, parts: &[Ident], before: &[Ident], what: &str) -> Option<Sym> {
+        let (sym, shown) = self.member_at(model, parts, before)?;
+        if sym.kind != Kind::Param {
+            let param = parts.last().expect("a path has a last part");
+            self.error(
+                param.span,
+                format!("`{shown}` is {}, not a parameter", sym.kind.describe()),
+                "expected a parameter",
+            );
+            self.note(format!("only parameters take new defaults, with `{what}` or a modifier"));
+            return None;
+        }
+        Some(sym)
+    }
+
+    /// The member at `parts` (components, then the member) inside `model`, with the whole path as
+    /// written, reporting an unknown component or member. `before` is the path already walked.
+    pub(super) fn member_at(
+        &mut self,
+        model: &str,
+        parts: &[Ident],
+        before: &[Ident],
+    ) -> Option<(Sym, String)> {
         let mut model = model.to_string();
         let mut walked: Vec<Ident> = before.to_vec();
         let (param, comps) = parts.split_last()?;
@@ -138,17 +160,7 @@ impl<'a> Checker<'a> {
             return None;
         };
         walked.push(param.clone());
-        if sym.kind != Kind::Param {
-            let shown = path_text(&walked);
-            self.error(
-                param.span,
-                format!("`{shown}` is {}, not a parameter", sym.kind.describe()),
-                "expected a parameter",
-            );
-            self.note(format!("only parameters take new defaults, with `{what}` or a modifier"));
-            return None;
-        }
-        Some(sym)
+        Some((sym, path_text(&walked)))
     }
 
     /// Reports a name on a path that its model does not declare, with the nearest known name.

@@ -477,24 +477,24 @@ impl<'a> Checker<'a> {
         match rule {
             Rule::ParamDefault(_) => {
                 self.error(span, "a parameter's default must be constant", format!("{what} is not constant"));
-                self.note("a default may use numbers, `pi` and parameters declared before it");
+                self.note("a default may use numbers, `pi`, parameters declared before it and components' parameters");
             }
             Rule::Constant(place) => {
                 self.error(span, format!("{place} must be constant"), format!("{what} is not constant"));
-                self.note("a constant may use numbers, `pi` and parameters");
+                self.note("a constant may use numbers, `pi`, parameters and components' parameters");
             }
             Rule::Any => {}
         }
     }
 
     pub(super) fn eval_name(&mut self, path: &Path, index: Option<&'a Expr>, cx: Cx<'a>) -> Val {
+        if cx.rule != Rule::Any && path.parts.len() >= 2 {
+            return self.eval_component_param(path, index, cx);
+        }
         let (id, member) = match path.parts.as_slice() {
             [id] => (id, None),
             [comp, member] => (comp, Some(member)),
-            _ => {
-                self.deep_path(path);
-                return Val::unknown();
-            }
+            _ => return self.eval_deep_param(path, index),
         };
         if let Some(member) = member {
             return self.eval_member(id, member, path.span, index, cx);
@@ -664,6 +664,73 @@ impl<'a> Checker<'a> {
                 let size = size.clone();
                 self.check_index(&shown, &size, idx, cx, true);
             }
+        }
+        Val::of(sym.unit.map(|u| u.dim))
+    }
+
+    /// A component's parameter in a constant (a default, a `set` or modifier value), at any depth:
+    /// `motor.em.T_FL`. Constants are computed when the model is compiled, so the path may reach
+    /// further than an equation's one level; the value is the parameter's default after every
+    /// `set` and modifier, and the parameter becomes structural (it cannot change at run time).
+    fn eval_component_param(&mut self, path: &Path, index: Option<&'a Expr>, cx: Cx<'a>) -> Val {
+        let (first, rest) = path.parts.split_first().expect("a path of two or more parts");
+        let Some(c) = self.components.get(&first.name) else {
+            self.unknown_component(first);
+            return Val::unknown();
+        };
+        let model = c.model.clone();
+        let Some((sym, shown)) = self.member_at(&model, rest, std::slice::from_ref(first)) else {
+            return Val::unknown();
+        };
+        if sym.kind != Kind::Param {
+            self.not_constant(path.span, cx.rule, &format!("`{shown}`, {},", sym.kind.describe()));
+            return Val::unknown();
+        }
+        if let Some(idx) = index {
+            self.error(
+                idx.span,
+                format!("`{shown}` is indexed in a constant"),
+                "a constant may use a component's scalar parameters",
+            );
+            return Val::unknown();
+        }
+        if sym.size.is_some() {
+            self.error(
+                path.span,
+                format!("`{shown}` is an array parameter of a component"),
+                "a constant may use a component's scalar parameters",
+            );
+            return Val::unknown();
+        }
+        Val::of(sym.unit.map(|u| u.dim))
+    }
+
+    /// A parameter of a component's component, `drive.gb.eta_gb`, in an equation, a let or an
+    /// output. Parameters are the one kind of member that may be reached through more than one
+    /// component: they are fixed during a run, so using one does not reach into another model's
+    /// equations. Anything else deeper than one level needs an output of the component.
+    fn eval_deep_param(&mut self, path: &Path, index: Option<&'a Expr>) -> Val {
+        let (first, rest) = path.parts.split_first().expect("a path of three or more parts");
+        let Some(c) = self.components.get(&first.name) else {
+            self.unknown_component(first);
+            return Val::unknown();
+        };
+        let model = c.model.clone();
+        let Some((sym, shown)) = self.member_at(&model, rest, std::slice::from_ref(first)) else {
+            return Val::unknown();
+        };
+        if sym.kind != Kind::Param || sym.size.is_some() || index.is_some() {
+            let what = if sym.kind == Kind::Param { "an array parameter" } else { sym.kind.describe() };
+            self.error(
+                path.span,
+                format!("`{shown}` reaches through more than one component to {what}"),
+                "expected `component.name`, or a scalar parameter deeper down",
+            );
+            self.note(format!(
+                "only scalar parameters may be reached through more than one component; give `{}` an output for the value",
+                first.name
+            ));
+            return Val::unknown();
         }
         Val::of(sym.unit.map(|u| u.dim))
     }
