@@ -13,6 +13,7 @@ use afc::scenario::{load, prepare, Overrides};
 use afc::solve::{integrate, Method};
 
 fn main() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/afc_fc_startup.toml");
     let (file, source) = load(&path).expect("the built-in scenario loads");
     let overrides = Overrides { t_end: Some(1.0), ..Overrides::default() };

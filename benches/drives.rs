@@ -14,6 +14,7 @@ use afc::scenario::{load, prepare, Overrides};
 use afc::solve::{integrate, Adaptive, Method};
 
 fn run(method: Method) -> (f64, f64, u64) {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fc_bench_startup.toml");
     let (file, source) = load(&path).expect("the built-in scenario loads");
     let mut p = prepare(file, source, Overrides::default()).expect("the scenario is valid");

@@ -63,6 +63,7 @@ fn label(m: &Method) -> String {
 }
 
 fn run(scenario: &str, t_end: f64, method: Method, peak_of: &str) -> Run {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{scenario}.toml"));
     let (file, source) = load(&path).expect("the scenario loads");
     let mut p = prepare(file, source, Overrides { t_end: Some(t_end), ..Overrides::default() })
@@ -122,6 +123,7 @@ fn report(scenario: &str, t_end: f64, peak_of: &str, runs: &[Run]) {
 /// The cost of one factorisation and one solve of the conveyor's iteration matrix at the initial
 /// state (full chain), and of one Jacobian and one right-hand side evaluation.
 fn lu_timing() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     use afc::solve::Side;
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/afc_fc_startup.toml");
     let (file, source) = load(&path).expect("the scenario loads");

@@ -647,6 +647,7 @@ fn loading_momentum_matches_the_hand_derivation() {
 /// M_i = m + m_load + M_jam, and the other elements do not change.
 #[test]
 fn jam_mass_adds_inertia_and_friction() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     use afc::system::{Compiled, System};
     let n = N_RED;
     let mut sys = Compiled::by_name("afc_fluid_coupling").expect("afc_fluid_coupling is compiled in");

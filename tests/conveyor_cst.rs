@@ -248,6 +248,7 @@ fn two_plus_two_variant_splits_the_tg_torque_and_counts_four_motors() {
 /// (PCD/2)/eta_sp * 38*mu_c*m*g*cos(alpha), computed here.
 #[test]
 fn cst_conveyor_start_up_brings_the_sprockets_to_the_reference() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let n = N_RED;
     let gm = reduced("afc_cst", &[]);
     let mut sys = Compiled::by_name("afc_cst").expect("afc_cst is compiled in");

@@ -2,8 +2,8 @@
 //! interpreter and through generated Rust.
 //!
 //! The models are fixtures in `codegen/tests/fixtures/` (not in `models/`, so that they are not part
-//! of the simulator's model set); generated/build.rs compiles them into `generated::fixtures` when
-//! the tests build `generated` with its `fixtures` feature.
+//! of the simulator's model set); generated/fixtures/build.rs compiles them into `generated::fixtures`
+//! when the tests build `generated` with its `fixtures` feature.
 //!
 //! A tiny fixed-step RK4 integrator with event location by bisection drives both evaluators: the
 //! latched trip of `discrete_demo` fires at t = 2 and its timer at t = 3.5, and the drives of
@@ -16,7 +16,7 @@ use common::*;
 
 use codegen::interp::{Interpreted, ParamValues};
 
-// The fixtures are compiled into `generated::fixtures` by generated/build.rs, like models/.
+// The fixtures are compiled into `generated::fixtures` by generated/fixtures/build.rs, like models/.
 use generated::fixtures::{discrete_demo, trip_system};
 use generated::Model;
 

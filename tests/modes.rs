@@ -7,6 +7,7 @@ use std::f64::consts::PI;
 use afc::analysis::modes::{analyse, open_chain_frequencies, ring_frequencies, Modes, ModesOptions};
 
 fn chain(sets: &[String]) -> Modes {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let mut opts = ModesOptions::new("chain");
     opts.sets = sets.to_vec();
     analyse(&opts).expect("the chain linearises")
@@ -124,6 +125,7 @@ fn the_command_writes_its_result_folder() {
 
 #[test]
 fn the_carried_load_of_the_sprocket_chain_lowers_every_frequency_by_sqrt_m_over_m_plus_load() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     // chain_sprocket carries its load as states (m_load[i], the loading dynamics); the eigen-analysis
     // takes the masses at the operating point from them. A uniform load lambda per metre on every
     // element scales the mass matrix by (m + lambda*l)/m and leaves the stiffness (links and engaged

@@ -247,6 +247,7 @@ fn the_command_on_a_real_run() {
 
 #[test]
 fn a_scenario_psd_table_writes_the_spectrum_with_the_results() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     // `[[psd]]` in a scenario analyses the recording in memory; the result must equal `afc psd` on
     // the signals.csv the same run wrote (the CSV holds every digit), and bad keys are refused
     // before the run with the key named.

@@ -14,6 +14,7 @@ fn run(name: &str) -> Report {
 
 /// The run's report and its `signals.csv`.
 fn run_with_csv(name: &str) -> (Report, String) {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let out: PathBuf = std::env::temp_dir().join(format!("afc-scenario-{name}-{}", std::process::id()));
     let overrides = Overrides { method: Some("adaptive".into()), ..Overrides::default() };
     let report = run_scenario(name, overrides, Some(&out), ProgressMode::Hidden)

@@ -501,6 +501,7 @@ fn events_reach_the_result_folder() {
 /// integrations of the same equations and must agree.
 #[test]
 fn rk4_and_adaptive_agree_on_the_compiled_models() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     for &name in generated::NAMES {
         let mut sys = system::open(name, Path::new(".")).unwrap();
         if sys.n_states() > 50 {
@@ -707,6 +708,7 @@ model scaled "a position whose speed is scaled by an input" {
 /// asked for.
 #[test]
 fn verlet_caps_its_step_at_the_chains_stability_bound() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let mut sys = system::Compiled::by_name("chain").expect("chain is compiled in");
     sys.set_param("n", None, 20.0).unwrap();
     let (k, m) = (2.6e9f64, 55.6f64);

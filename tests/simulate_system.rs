@@ -12,6 +12,7 @@ fn models_dir() -> std::path::PathBuf {
 
 /// Both adapters of every compiled model, with the parameter changes `sets` applied to both.
 fn both(name: &str, sets: &[(&str, f64)]) -> (Box<dyn System>, Box<dyn System>) {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let mut c: Box<dyn System> = Box::new(Compiled::by_name(name).unwrap());
     let mut l: Box<dyn System> = Box::new(Loaded::open(&models_dir().join(format!("{name}.model"))).unwrap());
     for (k, v) in sets {
@@ -87,6 +88,7 @@ fn array_states_are_named_by_element() {
 
 #[test]
 fn open_picks_the_adapter_and_names_what_exists() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let dir = tempfile::tempdir().unwrap();
     let name = generated::NAMES[0];
     let s = system::open(name, dir.path()).unwrap();

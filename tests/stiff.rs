@@ -335,6 +335,7 @@ fn events_at_the_analytic_switching_times() {
 /// pivoting: the same solution to round-off.
 #[test]
 fn structured_lu_matches_a_dense_solve_on_the_conveyor_pattern() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let mut sys = Compiled::by_name("afc_fluid_coupling").expect("the conveyor is compiled in");
     sys.set_param("chain.n", None, 40.0).unwrap();
     let n = sys.n_states();
@@ -381,6 +382,7 @@ fn structured_lu_matches_a_dense_solve_on_the_conveyor_pattern() {
 /// tolerance: the recorded outputs agree.
 #[test]
 fn fc_bench_start_up_agrees_with_the_adaptive_method() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fc_bench_startup.toml");
     let run_with = |m: Method| {
         let (file, source) = load(&path).unwrap();

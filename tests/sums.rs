@@ -1,7 +1,7 @@
 //! Reductions over arrays (`sum(i in 1..n, ...)`) and the functions `floor` and `mod`, end to end:
 //! the fixture `codegen/tests/fixtures/sum_demo.model` (a sprocket driven through the tangential
 //! forces of a closed chain) through the interpreter and through its generated Rust, which
-//! generated/build.rs compiles into `generated::fixtures` (its snapshots are in codegen/tests/snapshots.rs).
+//! generated/fixtures/build.rs compiles into `generated::fixtures` (its snapshots are in codegen/tests/snapshots.rs).
 //!
 //! The generated code is compared with the interpreter (1e-12), its Jacobian (with the dense rows of
 //! the scalar equations that read the arrays through sums) with central differences, the sum of a
@@ -13,7 +13,7 @@ use common::*;
 
 use codegen::interp::{Interpreted, ParamValues};
 
-// The fixture is compiled into `generated::fixtures` by generated/build.rs, like models/.
+// The fixture is compiled into `generated::fixtures` by generated/fixtures/build.rs, like models/.
 use generated::fixtures::sum_demo;
 use generated::Model;
 

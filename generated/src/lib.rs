@@ -1,11 +1,12 @@
-//! Models compiled from `models/` at build time.
+//! Models compiled from `models/` at build time, in one registry.
 //!
-//! `build.rs` runs the compiler (`codegen`) over every `models/*.model` file and writes one module
-//! per model into `OUT_DIR`; this file includes them. Each module has a `Params` struct with the
-//! model file's defaults, the state layout, `rhs`, `jacobian` with `jacobian_pattern`, `outputs` and
-//! `initial_state`, and for discrete logic `DISCRETES`, `EVENTS`, `event_values`, `apply_event`,
-//! `reset_discretes` and `init_events`. Editing a model file and running `cargo build` is all it
-//! takes to change them.
+//! Each `models/NAME.model` is compiled by a crate of its own, `generated/models/NAME/`
+//! (`model-NAME`), whose build script runs the compiler (`codegen`) over that file alone, so that
+//! editing one model file recompiles only the models made from it. This crate re-exports their
+//! modules (`generated::gearbox`) and lists them ([`NAMES`], [`by_name`]). Each module has a
+//! `Params` struct with the model file's defaults, the state layout, `rhs`, `jacobian` with
+//! `jacobian_pattern`, `outputs` and `initial_state`, and for discrete logic `DISCRETES`, `EVENTS`,
+//! `event_values`, `apply_event`, `reset_discretes` and `init_events`.
 //!
 //! Every module implements [`Model`] and describes itself with the [`meta`] types, both from the
 //! run-time crate `afc_runtime` (re-exported here), which is all the emitted code links at run
@@ -13,19 +14,11 @@
 //!
 //! Invariant: nothing in this crate is written by hand; the equations come only from model files.
 
-// What the generated code needs, in one place: its doc comments give each item's unit in brackets
-// (`[N*m]`, `[1]`), which rustdoc would read as intra-doc links. They are units, shown as written.
-#![allow(rustdoc::broken_intra_doc_links)]
-
 pub use afc_runtime::{meta, Model};
 
-include!(concat!(env!("OUT_DIR"), "/models.rs"));
+include!(concat!(env!("OUT_DIR"), "/registry.rs"));
 
 /// The compiler's test models from `codegen/tests/fixtures/` (models with discrete logic and sums
 /// that are not part of the product), compiled like `models/` when the `fixtures` feature is on.
 #[cfg(feature = "fixtures")]
-pub mod fixtures {
-    use crate::Model;
-
-    include!(concat!(env!("OUT_DIR"), "/fixtures.rs"));
-}
+pub use generated_fixtures as fixtures;

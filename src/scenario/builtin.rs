@@ -6,10 +6,11 @@ use super::file::load;
 use super::ScenarioError;
 use crate::output::format::list_names;
 
-/// The folder of the built-in scenarios: `scenarios/` of the workspace this binary was built from,
-/// or `./scenarios` when that is gone.
+/// The folder of the built-in scenarios: `scenarios/` of the workspace this binary was built from
+/// (the parent of `sim/`, this library's manifest folder), or `./scenarios` when that is gone.
 pub fn builtin_dir() -> PathBuf {
-    let baked = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let sim = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let baked = sim.parent().unwrap_or(sim).join("scenarios");
     if baked.is_dir() {
         baked
     } else {

@@ -1,16 +1,18 @@
-//! The adapter of a model compiled in at build time (`generated`).
+//! The adapter of a model compiled in at build time (`generated`, installed by the binary).
 
 use super::interface::{ParamDesc, System};
+use super::registry::compiled_by_name;
 use super::states::expand_states;
 use super::SystemError;
 
 /// A model compiled in at build time by the `generated` crate.
-pub struct Compiled(pub Box<dyn generated::Model>);
+pub struct Compiled(pub Box<dyn afc_runtime::Model>);
 
 impl Compiled {
-    /// The compiled model named `name`, with its default parameters.
+    /// The compiled model named `name`, with its default parameters; `None` when no model of that
+    /// name was installed ([`install_compiled`](super::install_compiled)).
     pub fn by_name(name: &str) -> Option<Compiled> {
-        generated::by_name(name).map(Compiled)
+        compiled_by_name(name).map(Compiled)
     }
 
     fn state_layout(&self) -> (Vec<String>, Vec<String>) {

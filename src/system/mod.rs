@@ -11,7 +11,8 @@
 //!
 //! [`assign`] parses the `NAME=VALUE` and `x[3]=VALUE` assignments of the command line and the
 //! `"x[3]"` keys of scenario files, with one set of rules for every command. This folder is the
-//! bottom of the simulator: it depends on `generated` and `codegen` only.
+//! bottom of the simulator: it depends on `codegen` and `afc-runtime` only. The compiled models are
+//! not a dependency: the binary installs them ([`install_compiled`], see [`registry`]).
 
 use std::path::Path;
 
@@ -20,6 +21,7 @@ mod compiled;
 mod error;
 mod interface;
 mod loaded;
+pub mod registry;
 pub mod search;
 mod states;
 
@@ -28,6 +30,7 @@ pub use compiled::Compiled;
 pub use error::SystemError;
 pub use interface::{ParamDesc, System};
 pub use loaded::Loaded;
+pub use registry::{compiled_names, install_compiled};
 pub use search::model_search_path;
 
 /// What a path that exists but is not a regular file is, for messages: "a folder", "a device or
@@ -71,7 +74,11 @@ pub fn open(system: &str, base_dir: &Path) -> Result<Box<dyn System>, SystemErro
     match Compiled::by_name(system) {
         Some(c) => Ok(Box::new(c)),
         None => {
-            Err(SystemError::UnknownModel { name: system.to_string(), known: generated::NAMES.join(", ") })
+            let known = match compiled_names() {
+                [] => "none (no compiled models were installed in this program)".to_string(),
+                names => names.join(", "),
+            };
+            Err(SystemError::UnknownModel { name: system.to_string(), known })
         }
     }
 }

@@ -5,9 +5,10 @@
 //! 2. the folders of the environment variable [`MODEL_PATH_VAR`] (separated as `PATH` is),
 //! 3. the shipped `models/` folder of this checkout, when it exists.
 //!
-//! The command line sets the first part once, at its start ([`set_command_line_folders`]); that is
-//! the only process-wide state of the simulator, kept here so that every way of loading a model
-//! file (`afc simulate`, `afc run` with a model path, `afc model ...`) uses the same path.
+//! The command line sets the first part once, at its start ([`set_command_line_folders`]); that and
+//! the installed compiled models ([`registry`](super::registry)) are the only process-wide state of
+//! the simulator, kept here so that every way of loading a model file (`afc simulate`, `afc run` with
+//! a model path, `afc model ...`) uses the same path.
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -17,8 +18,12 @@ use model_dsl::source::SearchPath;
 /// The environment variable with more folders of model files.
 pub const MODEL_PATH_VAR: &str = "AFC_MODEL_PATH";
 
-/// The shipped model files, as the build saw them.
-const SHIPPED_MODELS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
+/// The shipped model files, as the build saw them: `models/` of the workspace whose `sim/` holds
+/// this library's manifest.
+fn shipped_models() -> PathBuf {
+    let sim = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    sim.parent().unwrap_or(sim).join("models")
+}
 
 static COMMAND_LINE_FOLDERS: OnceLock<Vec<PathBuf>> = OnceLock::new();
 
@@ -38,7 +43,7 @@ pub fn model_search_path() -> SearchPath {
             path.push(folder);
         }
     }
-    let shipped = PathBuf::from(SHIPPED_MODELS);
+    let shipped = shipped_models();
     if shipped.is_dir() {
         path.push(shipped);
     }
