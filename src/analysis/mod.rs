@@ -1,13 +1,16 @@
 //! Analyses of models and results: natural frequencies of the chain ([`modes`]), power spectral
 //! densities of recorded signals ([`psd`]), friction coefficients from test data ([`identify`])
-//! and the torque-speed curve of a motor model ([`motor_curve`]).
+//! the torque-speed curve of a motor model ([`motor_curve`]) and a motor's equivalent circuit fitted
+//! to its datasheet ([`motor_fit`]), both on the steady-state circuit of [`circuit`].
 //!
 //! This folder may depend on [`crate::output`], [`crate::solve`] and [`crate::system`].
 
+pub mod circuit;
 mod error;
 pub mod identify;
 pub mod modes;
 pub mod motor_curve;
+pub mod motor_fit;
 pub mod psd;
 
 pub use error::AnalysisError;

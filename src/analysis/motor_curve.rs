@@ -4,11 +4,12 @@
 //! held at each rotor speed and integrated from rest in the synchronously rotating frame, where the
 //! steady state is an equilibrium, until its transients have died away; its settled torque and RMS
 //! current are plotted against the steady-state equivalent circuit computed here from the same
-//! parameters (stator branch, magnetising branch, rotor branch `R_r/s`). The two are independent
+//! parameters ([`super::circuit`]: stator branch, magnetising branch, rotor branch `R_r/s`). The two are independent
 //! routes to the same curve, so their agreement checks the per-unit model.
 
 use std::path::{Path, PathBuf};
 
+pub use super::circuit::Circuit;
 use super::AnalysisError;
 use crate::output::write_atomically;
 use crate::solve::{integrate, Method, Settings};
@@ -27,56 +28,6 @@ pub struct Point {
     /// Equivalent circuit at the same slip.
     pub torque_ec: f64,
     pub current_ec: f64,
-}
-
-/// The motor's equivalent-circuit data, read from the model's parameters.
-#[derive(Clone, Copy, Debug)]
-pub struct Circuit {
-    pub r_s: f64,
-    pub x_ls: f64,
-    pub r_r: f64,
-    pub x_lr: f64,
-    pub x_m: f64,
-    pub v_rated: f64,
-    pub f_rated: f64,
-    pub poles: f64,
-}
-
-impl Circuit {
-    fn read(sys: &dyn System) -> Result<Circuit, AnalysisError> {
-        let get =
-            |n: &str| sys.get_param(n, None).ok_or_else(|| AnalysisError::NoMotorParameter(n.to_string()));
-        Ok(Circuit {
-            r_s: get("R_s")?,
-            x_ls: get("X_ls")?,
-            r_r: get("R_r")?,
-            x_lr: get("X_lr")?,
-            x_m: get("X_m")?,
-            v_rated: get("V_rated")?,
-            f_rated: get("f_rated")?,
-            poles: get("P")?,
-        })
-    }
-
-    /// Torque (N m) and RMS stator current (A) at slip `s` and rated voltage and frequency.
-    pub fn at(&self, s: f64) -> (f64, f64) {
-        let c = |re: f64, im: f64| (re, im);
-        let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
-        let div = |a: (f64, f64), b: (f64, f64)| {
-            let d = b.0 * b.0 + b.1 * b.1;
-            ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
-        };
-        let add = |a: (f64, f64), b: (f64, f64)| (a.0 + b.0, a.1 + b.1);
-        let abs = |a: (f64, f64)| a.0.hypot(a.1);
-        let v = self.v_rated / 3f64.sqrt();
-        let w_sync = 2.0 * std::f64::consts::PI * self.f_rated * 2.0 / self.poles;
-        let z_m = c(0.0, self.x_m);
-        let z_r = c(self.r_r / s, self.x_lr);
-        let z = add(c(self.r_s, self.x_ls), div(mul(z_m, z_r), add(z_m, z_r)));
-        let i_s = div(c(v, 0.0), z);
-        let i_r = div(mul(i_s, z_m), add(z_m, z_r));
-        (3.0 * abs(i_r).powi(2) * self.r_r / s / w_sync, abs(i_s))
-    }
 }
 
 /// The settled dynamic model at slip `slip`.

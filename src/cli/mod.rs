@@ -48,6 +48,17 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Fit a motor's equivalent circuit to its datasheet and write the motor as a model variant.
+    MotorFit {
+        /// The datasheet, e.g. data/motor_thesis.toml (docs/analyses.md gives the format).
+        file: PathBuf,
+        /// The fitted model's name (default: the datasheet's file stem).
+        #[arg(long, value_name = "NAME")]
+        name: Option<String>,
+        /// The model file to write (default `results/motor_fit/NAME.model`).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
     /// Natural frequencies of the chain from an eigen-analysis of the linearised model (Table 7.2).
     Modes {
         /// A compiled model name or a path to a .model file.
@@ -239,6 +250,14 @@ pub fn main() -> ExitCode {
             .map_err(CliError::from),
         Command::MotorCurve { model, points, settle, out } => {
             crate::analysis::motor_curve::run(&model, points, settle, out.as_deref())
+                .map(|r| {
+                    print!("{r}");
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from)
+        }
+        Command::MotorFit { file, name, out } => {
+            crate::analysis::motor_fit::run(&file, name.as_deref(), out.as_deref())
                 .map(|r| {
                     print!("{r}");
                     ExitCode::SUCCESS
