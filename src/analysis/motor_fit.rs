@@ -164,7 +164,7 @@ fn check(d: &Datasheet) -> Result<(), AnalysisError> {
     positive("motor.power_kW", d.motor.power_kw)?;
     positive("motor.voltage_V", d.motor.voltage)?;
     positive("motor.frequency_Hz", d.motor.frequency)?;
-    if d.motor.poles < 2 || d.motor.poles % 2 != 0 {
+    if d.motor.poles < 2 || !d.motor.poles.is_multiple_of(2) {
         return Err(invalid("motor.poles", d.motor.poles as f64, "must be an even number, 2 or more"));
     }
     if let Some(j) = d.motor.inertia {
