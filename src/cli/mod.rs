@@ -206,6 +206,10 @@ enum ModelCommand {
 
 fn finished(report: &crate::run::Report) -> ExitCode {
     print!("{}", report::describe_run(report));
+    // Each warning once, on stderr, as it is in summary.json.
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
     ExitCode::SUCCESS
 }
 

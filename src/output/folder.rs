@@ -5,7 +5,10 @@
 //! - `signals.csv`: a `time_s` column, then one column per recorded signal named with its unit, like
 //!   `T_e [N*m]`, each followed by `T_e [pu]` when the signal has a per-unit base;
 //! - `summary.json`: the scenario, the system, the integrator settings, the work counters, per signal
-//!   the minimum, the maximum, their times and the final value, and the event log;
+//!   the minimum, the maximum, their times (true extremes, tracked at every integrator step, see
+//!   [`super::Extremes`]), the recorded samples' extremes and the final value, the event log, and
+//!   `warnings`: a list of sentences, empty when there are none (an RK4 step near its stability
+//!   bound, a signal that the recording interval aliases), each also printed once on stderr;
 //! - `plots/*.svg`: one file per plot panel and `plots/overview.svg` with all panels stacked;
 //! - for each `[[profile]]`, `profiles/NAME.csv` (per position bin the largest and smallest value
 //!   of an indexed output over the run, see [`super::Profile`]) and `plots/profile_NAME.svg`;

@@ -13,4 +13,4 @@ pub mod record;
 
 pub use error::OutputError;
 pub use folder::{write_atomically, write_file};
-pub use record::{Profile, ProfileSpec, Recording, Signal, SignalSource};
+pub use record::{Extremes, Profile, ProfileSpec, Recording, Signal, SignalSource};

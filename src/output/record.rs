@@ -94,12 +94,29 @@ pub fn sample(
     y: &mut Vec<f64>,
     row: &mut [f64],
 ) {
-    if signals.iter().any(|s| matches!(s.source, SignalSource::Output(_))) {
+    sample_some(signals, sys, t, x, u, y, row, true);
+}
+
+/// [`sample`], leaving the outputs out (as NaN, without evaluating them) unless `with_outputs`:
+/// states and inputs cost nothing to read, the outputs one evaluation of the model's output code.
+#[allow(clippy::too_many_arguments)]
+pub fn sample_some(
+    signals: &[Signal],
+    sys: &dyn System,
+    t: f64,
+    x: &[f64],
+    u: &[f64],
+    y: &mut Vec<f64>,
+    row: &mut [f64],
+    with_outputs: bool,
+) {
+    if with_outputs && signals.iter().any(|s| matches!(s.source, SignalSource::Output(_))) {
         y.resize(sys.output_names().len(), 0.0);
         sys.outputs(t, x, u, y);
     }
     for (r, s) in row.iter_mut().zip(signals) {
         *r = match s.source {
+            SignalSource::Output(_) if !with_outputs => f64::NAN,
             SignalSource::Output(k) => y.get(k).copied().unwrap_or(f64::NAN),
             SignalSource::State(k) => x.get(k).copied().unwrap_or(f64::NAN),
             SignalSource::Input(k) => u.get(k).copied().unwrap_or(f64::NAN),
@@ -118,6 +135,101 @@ pub struct SignalStats {
     /// Samples that were not finite (infinite or NaN): left out of the extremes, and reported so
     /// that an overflowing signal is not mistaken for its largest finite value.
     pub non_finite: usize,
+}
+
+/// The extremes of every recorded signal over all the values handed to [`Extremes::fold`]: the
+/// solution at every accepted integrator step and event (see [`crate::solve::Observer`]), so that a
+/// peak between two recorded samples is not missed. Values that are not finite are left out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Extremes {
+    /// Per signal `(value, time)` of the first minimum and maximum; NaN while nothing was folded.
+    pub min: Vec<(f64, f64)>,
+    pub max: Vec<(f64, f64)>,
+}
+
+impl Extremes {
+    pub fn new(n_signals: usize) -> Extremes {
+        Extremes { min: vec![(f64::NAN, f64::NAN); n_signals], max: vec![(f64::NAN, f64::NAN); n_signals] }
+    }
+
+    /// Folds in the signals' values `row` at time `t`.
+    pub fn fold(&mut self, t: f64, row: &[f64]) {
+        for ((lo, hi), &v) in self.min.iter_mut().zip(self.max.iter_mut()).zip(row) {
+            // NaN comparisons are false, so a NaN value never enters and a NaN extreme is replaced.
+            if v.is_finite() {
+                if !(v >= lo.0) {
+                    *lo = (v, t);
+                }
+                if !(v <= hi.0) {
+                    *hi = (v, t);
+                }
+            }
+        }
+    }
+
+    /// The statistics `s` of signal `k` from the recorded samples, with the minimum and maximum
+    /// (and their times) replaced by the tracked ones where those are more extreme.
+    pub fn widen(&self, k: usize, s: &SignalStats) -> SignalStats {
+        let mut w = s.clone();
+        if let Some(&(v, t)) = self.min.get(k) {
+            if v < w.min || (w.min.is_nan() && v.is_finite()) {
+                (w.min, w.t_min) = (v, t);
+            }
+        }
+        if let Some(&(v, t)) = self.max.get(k) {
+            if v > w.max || (w.max.is_nan() && v.is_finite()) {
+                (w.max, w.t_max) = (v, t);
+            }
+        }
+        w
+    }
+}
+
+/// The recorded samples alias a signal when their extreme misses the true one (from [`Extremes`])
+/// by more than this fraction of the signal's true range. 5 % is well above the round-off of any
+/// extreme, and at it a peak of 1 p.u. reads 0.95 p.u. in `signals.csv`.
+pub const ALIAS_FRACTION: f64 = 0.05;
+/// The fraction of the range the suggested recording interval aims to miss by at most: near a
+/// smooth extreme the miss grows with the square of the interval, so the suggestion is the
+/// interval times `sqrt(ALIAS_TARGET * range / miss)`.
+pub const ALIAS_TARGET: f64 = 0.01;
+
+/// A warning when the recording interval `interval` aliases the signal `name`: the recorded
+/// samples' extremes `recorded` miss the true ones `true_stats` by more than [`ALIAS_FRACTION`] of
+/// the true range. It gives both values and a suggested interval.
+pub fn alias_warning(
+    name: &str,
+    unit: &str,
+    interval: f64,
+    recorded: &SignalStats,
+    true_stats: &SignalStats,
+) -> Option<String> {
+    let range = true_stats.max - true_stats.min;
+    if !(range.is_finite() && range > 0.0) {
+        return None;
+    }
+    let miss_max = true_stats.max - recorded.max;
+    let miss_min = recorded.min - true_stats.min;
+    let unit = if unit.is_empty() || unit == "1" { String::new() } else { format!(" {unit}") };
+    let (miss, what, t, v, r) = if miss_max >= miss_min {
+        (miss_max, "largest", true_stats.t_max, true_stats.max, recorded.max)
+    } else {
+        (miss_min, "smallest", true_stats.t_min, true_stats.min, recorded.min)
+    };
+    if !(miss > ALIAS_FRACTION * range) {
+        return None;
+    }
+    let suggested = crate::solve::round_down_125(interval * (ALIAS_TARGET * range / miss).sqrt());
+    Some(format!(
+        "the recording interval {} s aliases `{name}`: its {what} value is {}{unit} at t = {} s, but the recorded samples' {what} is {}{unit} ({:.0} % of its range {}); summary.json has the true extremes, and a [record] interval of {} s or less shows them in signals.csv",
+        format_number(interval),
+        format_number(v),
+        format_number(t),
+        format_number(r),
+        100.0 * miss / range,
+        if what == "largest" { "lower" } else { "higher" },
+        format_number(suggested),
+    ))
 }
 
 /// The statistics of signal `k`, over its finite samples.
@@ -314,6 +426,22 @@ impl Profile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tracked_extremes_widen_the_recorded_ones() {
+        let mut rec = Recording::new(2);
+        rec.push(0.0, &[0.0, 1.0]);
+        rec.push(1.0, &[0.5, 2.0]);
+        let mut ex = Extremes::new(2);
+        // Between the samples signal 0 peaks at 0.9; signal 1's tracked values stay inside.
+        for (t, row) in [(0.3, [0.9, 1.5]), (0.6, [f64::NAN, 1.2]), (0.8, [0.2, 1.9])] {
+            ex.fold(t, &row);
+        }
+        let s0 = ex.widen(0, &stats(&rec, 0));
+        assert_eq!((s0.min, s0.t_min, s0.max, s0.t_max, s0.final_value), (0.0, 0.0, 0.9, 0.3, 0.5));
+        let s1 = ex.widen(1, &stats(&rec, 1));
+        assert_eq!((s1.min, s1.t_min, s1.max, s1.t_max), (1.0, 0.0, 2.0, 1.0));
+    }
 
     #[test]
     fn stats_find_extremes() {

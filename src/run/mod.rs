@@ -10,7 +10,7 @@ use std::time::Instant;
 use serde_json::json;
 
 use crate::output::plot::{self, Line, Panel};
-use crate::output::{self, csv, format, OutputError, Profile, Recording};
+use crate::output::{self, csv, format, Extremes, OutputError, Profile, Recording};
 use crate::scenario::{Prepared, ScenarioFile, Source};
 use crate::solve::{self, Method, Outcome};
 
@@ -27,6 +27,8 @@ pub struct Report {
     pub samples: usize,
     /// The contents of `summary.json`.
     pub summary: serde_json::Value,
+    /// The run's warnings, as in `summary.json`'s `warnings`: the integrator's and the recording's.
+    pub warnings: Vec<String>,
 }
 
 /// How to show progress.
@@ -123,10 +125,10 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
     let signals = p.signals.clone();
     let start = Instant::now();
-    let (outcome, rec, profiles) = integrate_recording(&mut p, &signals, mode, start)?;
+    let (outcome, rec, profiles, extremes) = integrate_recording(&mut p, &signals, mode, start)?;
     let wall_time = start.elapsed().as_secs_f64();
 
-    let mut summary = summary_json(&p, &signals, &rec, &outcome, wall_time);
+    let (mut summary, warnings) = summary_json(&p, &signals, &rec, &extremes, &outcome, wall_time);
     if !profiles.is_empty() {
         let map: serde_json::Map<String, serde_json::Value> =
             profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
@@ -141,18 +143,38 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let psd_files = psd_results(&p, &signals, &rec, &out_dir, &mut summary)?;
     let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
     write_results(&p, &out_dir, &signals, &rec, &profile_files, &psd_files, &summary_text)?;
-    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary })
+    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings })
 }
 
-/// Integrates the prepared run, recording its signals and profiles, with a progress bar on a
-/// terminal (`mode`) once the run has taken more than a second since `start`.
+/// Integrates the prepared run, recording its signals and profiles and tracking the signals'
+/// extremes at every accepted step, with a progress bar on a terminal (`mode`) once the run has
+/// taken more than a second since `start`.
 fn integrate_recording(
     p: &mut Prepared,
     signals: &[output::Signal],
     mode: ProgressMode,
     start: Instant,
-) -> Result<(Outcome, Recording, Vec<Profile>), RunError> {
+) -> Result<(Outcome, Recording, Vec<Profile>, Extremes), RunError> {
     let mut rec = Recording::new(signals.len());
+    // The extremes between recorded samples, of the recorded signals only (no indexed outputs):
+    // states and inputs at every accepted step's end and event, the outputs as well at every one
+    // but with Verlet, at every fourth. Verlet's step costs one right-hand side, and the outputs
+    // of the conveyors cost about as much again (they evaluate the chain's forces), so that every
+    // step would nearly double its run time (measured on afc_fc_startup); every fourth step
+    // (2.5e-4 s at Verlet's 6.2e-5 s) keeps the cost near a quarter of that and the sampling four
+    // times finer than the conveyors' 1 ms recording. The other methods take four or more
+    // right-hand sides a step.
+    let output_stride: u64 = if matches!(p.settings.method, Method::Verlet { .. }) { 4 } else { 1 };
+    let mut extremes = Extremes::new(signals.len());
+    let mut step_row = vec![0.0; signals.len()];
+    let mut step_y = Vec::new();
+    let mut calls = 0u64;
+    let mut observe = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
+        calls += 1;
+        let with_outputs = calls % output_stride == 0;
+        output::record::sample_some(signals, sys, t, x, u, &mut step_y, &mut step_row, with_outputs);
+        extremes.fold(t, &step_row);
+    };
     let mut profiles: Vec<Profile> = p.profiles.iter().map(Profile::new).collect();
     let mut row = vec![0.0; signals.len()];
     let mut y = Vec::new();
@@ -191,27 +213,46 @@ fn integrate_recording(
                 b.set_position((frac * 1000.0) as u64);
             }
         };
-        let r = solve::integrate(&mut *p.system, &p.inputs, &p.x0, &p.settings, &mut record, &mut progress);
+        let r = solve::integrate_observed(
+            &mut *p.system,
+            &p.inputs,
+            &p.x0,
+            &p.settings,
+            &mut record,
+            Some(&mut observe),
+            &mut progress,
+        );
         if let Some(b) = &bar {
             b.finish_and_clear();
         }
         r.map_err(|source| RunError::Failed { origin: p.source.origin.clone(), source })?
     };
-    Ok((outcome, rec, profiles))
+    Ok((outcome, rec, profiles, extremes))
 }
 
-/// The run's `summary.json` without the profiles and spectra: the scenario, the integrator's
-/// statistics, the extremes of every signal and the event log.
+/// The run's `summary.json` without the profiles and spectra (the scenario, the integrator's
+/// statistics, the true extremes of every signal, the event log and the warnings), and the
+/// warnings: the integrator's, then one per signal that the recording interval aliases.
 fn summary_json(
     p: &Prepared,
     signals: &[output::Signal],
     rec: &Recording,
+    extremes: &Extremes,
     outcome: &Outcome,
     wall_time: f64,
-) -> serde_json::Value {
+) -> (serde_json::Value, Vec<String>) {
+    let mut warnings: Vec<String> = outcome.warnings.iter().map(|w| w.to_string()).collect();
     let mut sig_json = serde_json::Map::new();
     for (k, s) in signals.iter().enumerate() {
-        let st = output::record::stats(rec, k);
+        let recorded = output::record::stats(rec, k);
+        let st = extremes.widen(k, &recorded);
+        warnings.extend(output::record::alias_warning(
+            &s.name,
+            &s.unit,
+            p.settings.record_interval,
+            &recorded,
+            &st,
+        ));
         sig_json.insert(
             s.name.clone(),
             json!({
@@ -221,6 +262,8 @@ fn summary_json(
                 "t_min": st.t_min,
                 "max": st.max,
                 "t_max": st.t_max,
+                "recorded_min": recorded.min,
+                "recorded_max": recorded.max,
                 "final": st.final_value,
                 "non_finite": st.non_finite,
             }),
@@ -243,7 +286,7 @@ fn summary_json(
             json!({ "state": name, "error_tests": l.tests, "share": l.tests as f64 / tests as f64 })
         })
         .collect();
-    json!({
+    let summary = json!({
         "scenario": p.name,
         "description": p.description,
         "system": p.system_spec,
@@ -266,7 +309,9 @@ fn summary_json(
         "samples": rec.len(),
         "signals": sig_json,
         "events": events,
-    })
+        "warnings": warnings,
+    });
+    (summary, warnings)
 }
 
 /// The spectra of recorded signals (`[[psd]]`), from the recording in memory: their files, each

@@ -6,12 +6,19 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::schedule::{Inputs, Side};
-use super::settings::{EventRecord, Progress, Recorder, Stats, MAX_EVENTS, STALL_FRACTION, STALL_STEPS};
+use super::settings::{
+    EventRecord, Observer, Progress, Recorder, Stats, MAX_EVENTS, STALL_FRACTION, STALL_STEPS,
+};
 use super::SolveError;
 use crate::system::System;
 
 pub(crate) fn state_name(sys: &dyn System, k: usize) -> String {
     sys.state_names().get(k).cloned().unwrap_or_else(|| format!("#{}", k + 1))
+}
+
+/// The index and value of the first entry of `v` that is not finite.
+pub(crate) fn first_non_finite(v: &[f64]) -> Option<(usize, f64)> {
+    v.iter().position(|a| !a.is_finite()).map(|k| (k, v[k]))
 }
 
 /// The recording times: `t_start + j * interval` up to `t_end`, and `t_end`.
@@ -66,7 +73,7 @@ pub(crate) enum G {
 }
 
 /// State shared by both methods: the system, the counters, the event buffers and the recorder.
-pub(crate) struct Core<'a, 'r, 'p> {
+pub(crate) struct Core<'a, 'r, 'p, 'o> {
     pub(crate) sys: &'a mut dyn System,
     pub(crate) inputs: &'a Inputs,
     pub(crate) u: Vec<f64>,
@@ -79,6 +86,8 @@ pub(crate) struct Core<'a, 'r, 'p> {
     pub(crate) clock: Clock,
     pub(crate) xr: Vec<f64>,
     pub(crate) record: &'a mut Recorder<'r>,
+    /// Called at every accepted step's end and at events ([`Observer`]).
+    pub(crate) observe: Option<&'a mut Observer<'o>>,
     pub(crate) progress: &'a mut Progress<'p>,
     pub(crate) last_progress: f64,
     pub(crate) t_start: f64,
@@ -92,9 +101,33 @@ pub(crate) struct Core<'a, 'r, 'p> {
     /// [`STALL_STEPS`] steps, and the steps taken in it.
     pub(crate) stall_t0: f64,
     pub(crate) stall_steps: u64,
+    /// The adaptive methods' last rejection for a value that was not finite, since the last
+    /// accepted step: the state, its value and the step's start.
+    pub(crate) non_finite: Option<(usize, f64, f64)>,
 }
 
-impl Core<'_, '_, '_> {
+impl Core<'_, '_, '_, '_> {
+    /// Hands `(t, x)` with the inputs from `side` to the observer, if there is one.
+    pub(crate) fn observe(&mut self, t: f64, side: Side, x: &[f64]) {
+        if let Some(obs) = self.observe.as_mut() {
+            self.inputs.eval(t, side, &mut self.u);
+            obs(&*self.sys, t, x, &self.u);
+        }
+    }
+
+    /// Notes, for an adaptive step from `t` rejected because its result `y` or its error estimate
+    /// `err` is not finite, the first state that is not finite (in `y`, else in `err`).
+    pub(crate) fn note_non_finite(&mut self, t: f64, y: &[f64], err: &[f64]) {
+        let hit = y
+            .iter()
+            .position(|v| !v.is_finite())
+            .map(|k| (k, y[k]))
+            .or_else(|| err.iter().position(|v| !v.is_finite()).map(|k| (k, err[k])));
+        if let Some((k, v)) = hit {
+            self.non_finite = Some((k, v, t));
+        }
+    }
+
     pub(crate) fn f(&mut self, t: f64, side: Side, x: &[f64], dx: &mut [f64]) {
         self.inputs.eval(t, side, &mut self.u);
         self.sys.rhs(t, x, &self.u, dx);
@@ -310,6 +343,17 @@ pub(crate) fn clip_step(
     let (h, hit_stop) = if t + 1.0001 * h >= t_stop { (t_stop - t, true) } else { (h, false) };
     let h_min = 1e-14 * t.abs().max(1.0);
     if h < h_min {
+        // A step cut to round-off by results that were not finite is a model that is not finite
+        // there, not a stiff one: name the state.
+        if let Some((k, value, t0)) = core.non_finite {
+            return Err(SolveError::NotFinite {
+                what,
+                state: state_name(&*core.sys, k),
+                value,
+                t: t0,
+                h_min,
+            });
+        }
         return Err(SolveError::StepCollapsed { what, h_min, t, why, rtol, atol });
     }
     Ok((h, hit_stop, t_stop))
@@ -340,7 +384,9 @@ pub(crate) fn locate_and_apply(
     interp(t_star, xe);
     core.check_finite(t_star, xe)?;
     core.record_until(t_star, xe, tol_t, &mut |tr, out| interp(tr, out));
+    core.observe(t_star, Side::Right, xe);
     core.apply_events(t_star, xe, primary, &scale)?;
+    core.observe(t_star, Side::Right, xe);
     Ok(t_star)
 }
 

@@ -4,7 +4,7 @@
 // Index loops over several state vectors at once read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use super::core::{clip_step, err_norm, err_test, locate_and_apply, Core, G};
+use super::core::{clip_step, err_norm, err_test, first_non_finite, locate_and_apply, Core, G};
 use super::schedule::Side;
 use super::settings::Adaptive;
 use super::SolveError;
@@ -187,6 +187,12 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         }
         let e = err_test(&mut core.leads, &err, &x, &y1, rtol, atol);
         if !e.is_finite() || y1.iter().any(|v| !v.is_finite()) {
+            // The first stage whose derivative is not finite names the state it came from; the
+            // later stages and the result may have it in states that only read it.
+            match [&k1, &k2, &k3, &k4, &k5, &k6, &k7].iter().find_map(|k| first_non_finite(k)) {
+                Some((k, v)) => core.non_finite = Some((k, v, t)),
+                None => core.note_non_finite(t, &y1, &err),
+            }
             core.stats.rejected += 1;
             last_rejected = true;
             h *= fac_min;
@@ -201,6 +207,7 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         }
         // Accepted.
         core.stats.steps += 1;
+        core.non_finite = None;
         let fac = (fac11 / facold.powf(beta) / safe).clamp(1.0 / fac_max, 1.0 / fac_min);
         let mut h_new = h / fac;
         facold = e.max(1e-4);
@@ -238,6 +245,7 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         }
         let d = &dense;
         core.record_until(t1, &y1, tol_t, &mut |tr, out| d.eval(tr, out));
+        core.observe(t1, Side::Left, &y1);
         std::mem::swap(&mut core.g_prev, &mut core.g_new);
         std::mem::swap(&mut x, &mut y1);
         t = t1;

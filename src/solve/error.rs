@@ -65,6 +65,31 @@ pub enum SolveError {
         "the Verlet step would be {safety} x the stability bound 2/omega = {bound} s (omega^2 = {omega2} from the Jacobian's position columns at t = {t} s), which is no usable step: a mass or inertia that is zero (a division by it) or a stiffness that is infinite or not a number; check the model's parameters (for example a mass set to 0), or use another method"
     )]
     VerletBound { safety: f64, bound: f64, omega2: f64, t: f64 },
+    /// The RK4 step is above [`super::RK4_REFUSE`] times its stability bound `2.785/rho` at `t`.
+    #[error(
+        "the RK4 step {h} s is {ratio:.2} x its stability bound {bound:.4e} s ({limit}/rho, rho = {rho:.4e} 1/s the spectral radius of the Jacobian at t = {t} s, estimated by power iteration): the fastest mode would be wrong by more than half each step or unstable, so the result would be wrong; use a step of {suggested} s or less, or the adaptive, rodas or verlet method", ratio = .h / .bound, limit = super::RK4_REAL_LIMIT
+    )]
+    Rk4Unstable { h: f64, bound: f64, rho: f64, t: f64, suggested: f64 },
+    /// A fixed-step run (`what` names the step) whose grid has more steps than the budget.
+    #[error(
+        "{what} {h} s would take {steps:.4e} steps from {t_start} s to {t_end} s, more than max_steps = {max}: {hint}; or raise [integrator] max_steps if the run is legitimately this long"
+    )]
+    FixedStepBudget {
+        what: &'static str,
+        h: f64,
+        steps: f64,
+        t_start: f64,
+        t_end: f64,
+        max: u64,
+        hint: &'static str,
+    },
+    /// An adaptive method (`what`) cut its step to round-off because a state, its derivative or its
+    /// error estimate stayed not finite: `state` (the first stage derivative that was not finite,
+    /// else the result or the error estimate) was `value` on the last step tried from `t`.
+    #[error(
+        "the state `{state}` or its derivative became {value} on every step tried from t = {t} s, with {what} cut down to {h_min:e} s: the model's right-hand side is not finite there (a division by zero, a root or logarithm of a negative number, an overflow); check the model's parameters and initial values"
+    )]
+    NotFinite { what: &'static str, state: String, value: f64, t: f64, h_min: f64 },
     /// An adaptive method (`what`) used up its step budget.
     #[error(
         "{what} took {max} steps (accepted and rejected), the most allowed, and reached only t = {t} s of t_end = {t_end} s, the step now {h:e} s: the model is probably ill-posed or too stiff for the method; {hint}, or raise [integrator] max_steps if the run is legitimately this long"
@@ -84,6 +109,10 @@ pub enum SolveError {
     PatternDecreasing { system: String, row: usize },
     #[error("`{system}`: the Jacobian pattern's row {row} has column indices out of range or unsorted")]
     PatternColumns { system: String, row: usize },
-    #[error("the Jacobian of `{system}` is not finite at t = {t} s")]
-    JacobianNotFinite { system: String, t: f64 },
+    /// The Jacobian entry of the derivative of `row` with respect to `column` is `value`.
+    #[error("the Jacobian of `{system}` is not finite at t = {t} s: the derivative of der({row}) with respect to `{column}` is {value}; check the model's parameters and initial values (a division by zero?)")]
+    JacobianNotFinite { system: String, t: f64, row: String, column: String, value: f64 },
+    /// The derivative of `state` is `value` at a step's start, where the state is finite.
+    #[error("the derivative of the state `{state}` is {value} at t = {t} s, where every state is finite ({what}): the model's right-hand side is not finite there (a division by zero, a root or logarithm of a negative number, an overflow); check the model's parameters and initial values")]
+    DerivativeNotFinite { what: &'static str, state: String, value: f64, t: f64 },
 }

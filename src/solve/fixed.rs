@@ -38,11 +38,15 @@ impl Fixed<'_> {
         matches!(self, Fixed::Verlet(_))
     }
 
-    /// Called with the exact derivative `f` at `(t, x)` whenever the driver (re)starts from it.
-    fn restart(&mut self, core: &mut Core, t: f64, x: &[f64], f: &[f64]) {
-        if let Fixed::Verlet(w) = self {
-            w.restart(core, t, x, f);
+    /// Called with the exact derivative `f` at `(t, x)` whenever the driver (re)starts from it:
+    /// Verlet decides its pairs, RK4 checks its step against its stability bound now and then
+    /// (RK4 restarts at every step, as it evaluates its first stage afresh).
+    fn restart(&mut self, core: &mut Core, t: f64, x: &[f64], f: &[f64]) -> Result<(), SolveError> {
+        match self {
+            Fixed::Verlet(w) => w.restart(core, t, x, f),
+            Fixed::Rk4(w) => w.check(core, t, x)?,
         }
+        Ok(())
     }
 
     /// One step from `(t0, x0)` with derivative `k1` over `h`, into `x1`. True when the step has
@@ -95,7 +99,25 @@ pub(crate) fn fixed(
         };
         return Err(SolveError::FixedStepUnusable { what, h, t_start, t_end, hint });
     }
-    let n_steps = (((t_end - t_start) / h) - 1e-9).ceil().max(1.0) as u64;
+    // The step budget, before anything is computed: a step of 1e-15 s would otherwise run for
+    // years.
+    let steps = (t_end - t_start) / h;
+    if steps > core.max_steps as f64 {
+        let hint = match stepper {
+            Fixed::Rk4(_) => "use a larger [integrator] step or another method",
+            Fixed::Verlet(_) => "Verlet's step is the smaller of [integrator] step and half the stability bound, which a very stiff model makes small; use a larger step or another method",
+        };
+        return Err(SolveError::FixedStepBudget {
+            what,
+            h,
+            steps,
+            t_start,
+            t_end,
+            max: core.max_steps,
+            hint,
+        });
+    }
+    let n_steps = ((steps - 1e-9).ceil().max(1.0)) as u64;
     let snap_tol = 1e-6 * h;
     let breakpoints: Vec<f64> = core.inputs.breakpoints().to_vec();
     // Grid point `k`, moved onto a breakpoint within `snap_tol`; the last one is `t_end`.
@@ -130,7 +152,7 @@ pub(crate) fn fixed(
         let step = t1 - t;
         if !have_k1 {
             core.f(t, Side::Right, &x, &mut k1);
-            stepper.restart(core, t, &x, &k1);
+            stepper.restart(core, t, &x, &k1)?;
         }
         let mut have_f1 = stepper.step(core, t, &x, &k1, step, &mut x1, &mut f1)?;
         core.check_finite(t1, &x1)?;
@@ -184,7 +206,9 @@ pub(crate) fn fixed(
             } else {
                 core.record_until(t_star, &xe, tol, &mut |_, _| {});
             }
+            core.observe(t_star, Side::Right, &xe);
             core.apply_events(t_star, &xe, primary, &scale)?;
+            core.observe(t_star, Side::Right, &xe);
             std::mem::swap(&mut x, &mut xe);
             t = t_star;
             have_k1 = false;
@@ -203,6 +227,7 @@ pub(crate) fn fixed(
         } else {
             core.record_until(t1, &x1, snap_tol, &mut |_, _| {});
         }
+        core.observe(t1, Side::Left, &x1);
         std::mem::swap(&mut core.g_prev, &mut core.g_new);
         std::mem::swap(&mut x, &mut x1);
         // The derivative at the step's end is the next step's first stage unless an input jumps here.

@@ -3,7 +3,8 @@
 //! Four methods are offered:
 //!
 //! - [`Method::Rk4`]: the classical fourth-order Runge-Kutta method with a fixed step, the method
-//!   of the thesis (default step [`DEFAULT_RK4_STEP`]). Steps lie on the grid `t_start + k h`; a grid
+//!   of the thesis (default step [`DEFAULT_RK4_STEP`]), checked against the stability bound from
+//!   the spectral radius of the Jacobian (`spectral.rs`). Steps lie on the grid `t_start + k h`; a grid
 //!   point within `1e-6 h` of an input breakpoint is moved onto it, and the last step is shortened
 //!   to end at `t_end` exactly. Event functions are checked at the end of every step; when one has
 //!   crossed, the crossing is located by bisection on the Hermite cubic through the step's end
@@ -58,15 +59,17 @@ mod rodas;
 pub mod schedule;
 pub mod settings;
 pub mod sparse;
+mod spectral;
 mod verlet;
 
 pub use error::SolveError;
 pub use schedule::{Inputs, Schedule, Side};
 pub use settings::{
-    Adaptive, EventRecord, Method, Outcome, Progress, Recorder, Settings, Stats, StepLimiter,
-    DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP, MAX_EVENTS, STALL_FRACTION,
-    STALL_STEPS, VERLET_SAFETY,
+    Adaptive, EventRecord, Method, Observer, Outcome, Progress, Recorder, Settings, SolveWarning, Stats,
+    StepLimiter, DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP, MAX_EVENTS,
+    RK4_REAL_LIMIT, RK4_REFUSE, RK4_WARN, STALL_FRACTION, STALL_STEPS, VERLET_SAFETY,
 };
+pub use spectral::round_down_125;
 
 use self::core::{state_name, Clock, Core};
 use self::fixed::{fixed, Fixed};
@@ -84,6 +87,21 @@ pub fn integrate(
     x0: &[f64],
     settings: &Settings,
     record: &mut Recorder<'_>,
+    progress: &mut Progress<'_>,
+) -> Result<Outcome, SolveError> {
+    integrate_observed(system, inputs, x0, settings, record, None, progress)
+}
+
+/// [`integrate`], with `observe` called at the end of every accepted step and at every event
+/// ([`Observer`]), for what must see more of the solution than the recorded samples (the true
+/// extremes of the signals). The observer does not change the solution.
+pub fn integrate_observed(
+    system: &mut dyn System,
+    inputs: &Inputs,
+    x0: &[f64],
+    settings: &Settings,
+    record: &mut Recorder<'_>,
+    observe: Option<&mut Observer<'_>>,
     progress: &mut Progress<'_>,
 ) -> Result<Outcome, SolveError> {
     settings.check()?;
@@ -123,6 +141,7 @@ pub fn integrate(
         clock: Clock::new(settings.t_start, settings.t_end, settings.record_interval),
         xr: vec![0.0; n],
         record,
+        observe,
         progress,
         last_progress: -1.0,
         t_start: settings.t_start,
@@ -136,13 +155,18 @@ pub fn integrate(
         max_steps: settings.max_steps,
         stall_t0: settings.t_start,
         stall_steps: 0,
+        non_finite: None,
     };
+    let mut warnings = Vec::new();
     let (mut fixed_step, mut stability_bound) = (None, None);
     let x = match &settings.method {
         Method::Rk4 { step } => {
-            let mut w = Rk4Work { k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] };
+            let mut w = Rk4Work::new(&core, *step);
             fixed_step = Some(*step);
-            fixed(&mut core, x0, *step, "the RK4 step", &mut Fixed::Rk4(&mut w), None)?
+            let x = fixed(&mut core, x0, *step, "the RK4 step", &mut Fixed::Rk4(&mut w), None)?;
+            stability_bound = w.start_bound;
+            warnings.extend(w.warning.take());
+            x
         }
         Method::Verlet { step } => {
             let mut w = VerletWork::new(&mut core);
@@ -185,5 +209,6 @@ pub fn integrate(
         x,
         fixed_step,
         stability_bound,
+        warnings,
     })
 }

@@ -40,7 +40,7 @@
 // Index loops over several state vectors at once read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use super::core::{clip_step, err_norm, err_test, locate_and_apply, Core, G};
+use super::core::{clip_step, err_norm, err_test, first_non_finite, locate_and_apply, state_name, Core, G};
 use super::schedule::Side;
 use super::settings::Adaptive;
 use super::sparse::Lu;
@@ -253,8 +253,23 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
                     fx[i] = (4.0 * fx[i] - 3.0 * f0[i] - yn[i]) / (2.0 * delt);
                 }
             }
-            if jac.iter().any(|v| !v.is_finite()) {
-                return Err(SolveError::JacobianNotFinite { system: core.sys.name().to_string(), t });
+            if let Some(k) = f0.iter().position(|v| !v.is_finite()) {
+                return Err(SolveError::DerivativeNotFinite {
+                    what: "the stiff method",
+                    state: state_name(&*core.sys, k),
+                    value: f0[k],
+                    t,
+                });
+            }
+            if let Some(k) = jac.iter().position(|v| !v.is_finite()) {
+                let row = row_ptr.partition_point(|&p| p <= k).saturating_sub(1);
+                return Err(SolveError::JacobianNotFinite {
+                    system: core.sys.name().to_string(),
+                    t,
+                    row: state_name(&*core.sys, row),
+                    column: state_name(&*core.sys, col_idx[k]),
+                    value: jac[k],
+                });
             }
             need_jac = false;
         }
@@ -266,6 +281,9 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             h *= 0.5;
             continue;
         }
+        // The first stage derivative that is not finite, if any: the linear solves mix a NaN into
+        // every state, so the stages' own values name the state it came from.
+        let mut bad: Option<(usize, f64)> = None;
         let (hc21, hc31, hc32) = (C21 / h, C31 / h, C32 / h);
         let (hc41, hc42, hc43) = (C41 / h, C42 / h, C43 / h);
         let (hc51, hc52, hc53, hc54) = (C51 / h, C52 / h, C53 / h, C54 / h);
@@ -280,6 +298,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             yn[i] = x[i] + A21 * k1[i];
         }
         core.f(t + C2 * h, Side::Right, &yn, &mut k2);
+        bad = bad.or_else(|| first_non_finite(&k2));
         for i in 0..n {
             k2[i] += hc21 * k1[i] + h * D2 * fx[i];
         }
@@ -289,6 +308,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             yn[i] = x[i] + A31 * k1[i] + A32 * k2[i];
         }
         core.f(t + C3 * h, Side::Right, &yn, &mut k3);
+        bad = bad.or_else(|| first_non_finite(&k3));
         for i in 0..n {
             k3[i] += hc31 * k1[i] + hc32 * k2[i] + h * D3 * fx[i];
         }
@@ -298,6 +318,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             yn[i] = x[i] + A41 * k1[i] + A42 * k2[i] + A43 * k3[i];
         }
         core.f(t + C4 * h, Side::Right, &yn, &mut k4);
+        bad = bad.or_else(|| first_non_finite(&k4));
         for i in 0..n {
             k4[i] += hc41 * k1[i] + hc42 * k2[i] + hc43 * k3[i] + h * D4 * fx[i];
         }
@@ -307,6 +328,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             yn[i] = x[i] + A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i];
         }
         core.f(t1, Side::Left, &yn, &mut k5);
+        bad = bad.or_else(|| first_non_finite(&k5));
         for i in 0..n {
             k5[i] += hc51 * k1[i] + hc52 * k2[i] + hc53 * k3[i] + hc54 * k4[i];
         }
@@ -316,6 +338,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             yn[i] += k5[i];
         }
         core.f(t1, Side::Left, &yn, &mut k6);
+        bad = bad.or_else(|| first_non_finite(&k6));
         for i in 0..n {
             k6[i] += hc61 * k1[i] + hc62 * k2[i] + hc63 * k3[i] + hc64 * k4[i] + hc65 * k5[i];
         }
@@ -325,6 +348,10 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         }
         let err = err_test(&mut core.leads, &k6, &x, &yn, rtol, atol);
         if !err.is_finite() || yn.iter().any(|v| !v.is_finite()) {
+            match bad {
+                Some((k, v)) => core.non_finite = Some((k, v, t)),
+                None => core.note_non_finite(t, &yn, &k6),
+            }
             core.stats.rejected += 1;
             last_rejected = true;
             h /= FAC1;
@@ -340,6 +367,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         }
         // Accepted.
         core.stats.steps += 1;
+        core.non_finite = None;
         n_accepted += 1;
         if n_accepted > 1 {
             let fac_gus = ((h_acc / h) * (err * err / err_acc).powf(0.25) / SAFE).clamp(FAC2, FAC1);
@@ -379,6 +407,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         }
         let d = &dense;
         core.record_until(t1, &yn, tol_t, &mut |tr, out| d.eval(tr, out));
+        core.observe(t1, Side::Left, &yn);
         std::mem::swap(&mut core.g_prev, &mut core.g_new);
         std::mem::swap(&mut x, &mut yn);
         t = t1;

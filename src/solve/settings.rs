@@ -1,5 +1,6 @@
 //! What a run is asked for ([`Settings`], [`Method`]) and what it reports ([`Outcome`]).
 
+pub use super::spectral::{RK4_REAL_LIMIT, RK4_REFUSE, RK4_WARN};
 use super::SolveError;
 use crate::system::System;
 
@@ -52,7 +53,12 @@ impl Default for Adaptive {
 /// An integration method with its settings.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Method {
-    /// Classical Runge-Kutta 4 with a fixed step in seconds.
+    /// Classical Runge-Kutta 4 with a fixed step in seconds. At the start and every thousandth of
+    /// the time span, the step is
+    /// checked against the stability bound `2.785/rho`, `rho` the spectral radius of the generated
+    /// Jacobian estimated by power iteration: a step above [`RK4_REFUSE`] times the bound fails with
+    /// [`SolveError::Rk4Unstable`], one above [`RK4_WARN`] times it runs with a
+    /// [`SolveWarning::Rk4NearBound`] (the thresholds are reasoned in `spectral.rs`).
     Rk4 { step: f64 },
     /// Velocity Verlet (second order, one right-hand side a step) with a fixed step in seconds: the
     /// smaller of `step` and [`VERLET_SAFETY`] times the stability bound `2/omega` at the start,
@@ -91,8 +97,9 @@ pub struct Settings {
     /// Precision of located event times, in seconds.
     pub event_tol: f64,
     /// The most steps, accepted and rejected, the adaptive and stiff methods may take (default
-    /// [`DEFAULT_MAX_STEPS`]); more fail with [`SolveError::StepBudget`]. The fixed-step methods
-    /// take the number their step gives.
+    /// [`DEFAULT_MAX_STEPS`]); more fail with [`SolveError::StepBudget`]. A fixed-step run whose
+    /// grid from `t_start` to `t_end` has more steps is refused before it starts
+    /// ([`SolveError::FixedStepBudget`]).
     pub max_steps: u64,
 }
 
@@ -192,8 +199,13 @@ pub struct Outcome {
     /// The step the fixed-step methods took (Verlet's may be below the one asked for, see
     /// [`Method::Verlet`]); `None` for the adaptive and stiff methods.
     pub fixed_step: Option<f64>,
-    /// Verlet's stability bound `2/omega` at the start, from the Jacobian (see [`Method::Verlet`]).
+    /// The fixed-step methods' stability bound at the start, from the Jacobian: Verlet's `2/omega`
+    /// (see [`Method::Verlet`]), RK4's `2.785/rho` (see [`Method::Rk4`]); `None` for the adaptive
+    /// and stiff methods, and when the Jacobian gave no finite bound.
     pub stability_bound: Option<f64>,
+    /// What the run did not refuse but should be looked at (an RK4 step near its stability bound),
+    /// once each.
+    pub warnings: Vec<SolveWarning>,
 }
 
 /// A state that led error tests: the one whose weighted local error `e / (atol + rtol |x|)` was the
@@ -206,5 +218,20 @@ pub struct StepLimiter {
 
 /// Called with the system, the time, the state and the inputs at every recording time.
 pub type Recorder<'a> = dyn FnMut(&dyn System, f64, &[f64], &[f64]) + 'a;
+/// Called like a [`Recorder`] at the end of every accepted step (inputs from the left) and at every
+/// located event, before and after it is applied: what the true extremes of the signals are
+/// tracked from ([`crate::solve::integrate_observed`]).
+pub type Observer<'a> = dyn FnMut(&dyn System, f64, &[f64], &[f64]) + 'a;
+
+/// A finding that does not stop a run but goes into its summary.
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
+pub enum SolveWarning {
+    /// The RK4 step `h` is above [`RK4_WARN`] times (but not above [`RK4_REFUSE`] times) its
+    /// stability bound, the largest ratio seen at time `t`.
+    #[error(
+        "the RK4 step {h} s is {ratio:.2} of its stability bound {bound:.4e} s ({limit}/rho, rho = {rho:.4e} 1/s the spectral radius of the Jacobian at t = {t} s): the fastest mode is off by 5-20 % a step, harmless for a stiff damped mode, wrong for one that carries physics; a step of {suggested} s or less resolves it", ratio = .h / .bound, limit = RK4_REAL_LIMIT
+    )]
+    Rk4NearBound { h: f64, bound: f64, rho: f64, t: f64, suggested: f64 },
+}
 /// Called with the fraction of the time span done, from 0 to 1.
 pub type Progress<'a> = dyn FnMut(f64) + 'a;

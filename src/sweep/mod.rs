@@ -280,6 +280,9 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                         describe_run(r),
                         report.wall_time
                     );
+                    for w in &report.warnings {
+                        eprintln!("  run {:03} warning: {w}", k + 1);
+                    }
                     let mut s = report.summary;
                     s["wall_time_s"] = json!(report.wall_time);
                     Ok(s)
