@@ -453,12 +453,23 @@ fn bad_settings_are_errors_not_panics() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("inputs"), "{e}");
-    // A diverging solution stops with the state and the time named.
+    // A step far beyond RK4's stability bound is refused at the start: `x' = 1e6 x` has the
+    // eigenvalue 1e6, so h rho = 1e4.
     sys.set_param("a", None, -1e6).unwrap();
     let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &rk4(1e-2, 10.0, 0.1), &mut rec, &mut prog)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("state `x`") && e.contains("t = "), "{e}");
+    assert!(
+        e.contains("the RK4 step 0.01 s is 3590.29 x its stability bound") && e.contains("t = 0 s"),
+        "{e}"
+    );
+    // A diverging solution at a step the check lets through (h rho = 0.1) stops with the state and
+    // the time named: x = exp(1000 t) overflows near t = 0.71 s.
+    sys.set_param("a", None, -1e3).unwrap();
+    let e = integrate(&mut *sys, &Inputs::constants(&[]), &x0, &rk4(1e-4, 10.0, 0.1), &mut rec, &mut prog)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("state `x`") && e.contains("t = 0.7"), "{e}");
 }
 
 #[test]

@@ -155,12 +155,11 @@ impl Extremes {
     /// Folds in the signals' values `row` at time `t`.
     pub fn fold(&mut self, t: f64, row: &[f64]) {
         for ((lo, hi), &v) in self.min.iter_mut().zip(self.max.iter_mut()).zip(row) {
-            // NaN comparisons are false, so a NaN value never enters and a NaN extreme is replaced.
             if v.is_finite() {
-                if !(v >= lo.0) {
+                if lo.0.is_nan() || v < lo.0 {
                     *lo = (v, t);
                 }
-                if !(v <= hi.0) {
+                if hi.0.is_nan() || v > hi.0 {
                     *hi = (v, t);
                 }
             }
@@ -216,7 +215,8 @@ pub fn alias_warning(
     } else {
         (miss_min, "smallest", true_stats.t_min, true_stats.min, recorded.min)
     };
-    if !(miss > ALIAS_FRACTION * range) {
+    // A NaN miss (no finite sample) is no aliasing either.
+    if miss.is_nan() || miss <= ALIAS_FRACTION * range {
         return None;
     }
     let suggested = crate::solve::round_down_125(interval * (ALIAS_TARGET * range / miss).sqrt());

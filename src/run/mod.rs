@@ -171,7 +171,7 @@ fn integrate_recording(
     let mut calls = 0u64;
     let mut observe = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
         calls += 1;
-        let with_outputs = calls % output_stride == 0;
+        let with_outputs = calls.is_multiple_of(output_stride);
         output::record::sample_some(signals, sys, t, x, u, &mut step_y, &mut step_row, with_outputs);
         extremes.fold(t, &step_row);
     };

@@ -53,8 +53,8 @@ impl Default for Adaptive {
 /// An integration method with its settings.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Method {
-    /// Classical Runge-Kutta 4 with a fixed step in seconds. At the start and every thousandth of
-    /// the time span, the step is
+    /// Classical Runge-Kutta 4 with a fixed step in seconds. At the start and every hundredth of
+    /// the time span (at most every 10 000 steps), the step is
     /// checked against the stability bound `2.785/rho`, `rho` the spectral radius of the generated
     /// Jacobian estimated by power iteration: a step above [`RK4_REFUSE`] times the bound fails with
     /// [`SolveError::Rk4Unstable`], one above [`RK4_WARN`] times it runs with a

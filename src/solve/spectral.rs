@@ -28,7 +28,8 @@
 //!   shipped conveyors have `h rho` well below 0.1.
 //!
 //! The Jacobian changes along the run (the rotor's speed turns the flux), so the check is repeated
-//! every thousandth of the time span, not only at the start; a refusal names the time.
+//! every hundredth of the time span (and at most every 10 000 steps), not only at the start; a
+//! refusal names the time.
 //!
 //! The estimate: `rho` is the geometric mean growth `|J v_{k+1}| / |J v_k|` over iterations 100 to
 //! 300 from a fixed pseudo-random start. A pair of complex eigenvalues makes single ratios
