@@ -48,12 +48,12 @@ pub(crate) struct Rk4Work {
     row_ptr: Vec<usize>,
     cols: Vec<usize>,
     jac: Vec<f64>,
-    /// The time of the last check, and the least time between two: a hundredth of the span and at
-    /// least 10 000 steps. An estimate costs 300 products with the Jacobian, about 27 ms on the
-    /// conveyor, as much as 200 of its RK4 steps; so the checks cost at most 2 % of a run, and a
-    /// hundred of them follow a Jacobian that changes with the run's slow variables (the motor's
-    /// speed turns its flux; on `fc_bench_startup` at 0.01 s, `rho` grows from 56 to 230 1/s
-    /// within the first second).
+    /// The time of the last check, and the least time between two: a hundredth of the span, and
+    /// at least 100 steps. An estimate costs 300 products with the Jacobian, about 27 ms on the
+    /// conveyor (as much as 200 of its RK4 steps, so some 0.3 % of a full run); a hundred checks
+    /// follow a Jacobian that changes with the run's slow variables (the motor's speed turns its
+    /// flux; on `fc_bench_startup` at 0.01 s, `rho` grows from 56 1/s at the start to 232 1/s at
+    /// 10.3 s, where the step is refused).
     last_check: Option<f64>,
     min_gap: f64,
     /// The bound at the start, when it was finite.
@@ -78,7 +78,7 @@ impl Rk4Work {
             cols,
             jac,
             last_check: None,
-            min_gap: (1e-2 * (core.t_end - core.t_start)).max(1e4 * h),
+            min_gap: (1e-2 * (core.t_end - core.t_start)).max(100.0 * h),
             start_bound: None,
             warning: None,
             worst_ratio: 0.0,

@@ -54,7 +54,7 @@ impl Default for Adaptive {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Method {
     /// Classical Runge-Kutta 4 with a fixed step in seconds. At the start and every hundredth of
-    /// the time span (at most every 10 000 steps), the step is
+    /// the time span (at most every 100 steps), the step is
     /// checked against the stability bound `2.785/rho`, `rho` the spectral radius of the generated
     /// Jacobian estimated by power iteration: a step above [`RK4_REFUSE`] times the bound fails with
     /// [`SolveError::Rk4Unstable`], one above [`RK4_WARN`] times it runs with a

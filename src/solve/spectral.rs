@@ -28,7 +28,7 @@
 //!   shipped conveyors have `h rho` well below 0.1.
 //!
 //! The Jacobian changes along the run (the rotor's speed turns the flux), so the check is repeated
-//! every hundredth of the time span (and at most every 10 000 steps), not only at the start; a
+//! every hundredth of the time span (and at most every 100 steps), not only at the start; a
 //! refusal names the time.
 //!
 //! The estimate: `rho` is the geometric mean growth `|J v_{k+1}| / |J v_k|` over iterations 100 to
