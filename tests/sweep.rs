@@ -124,3 +124,22 @@ fn bad_sweeps_are_refused_before_any_run() {
         assert!(!out.exists(), "a result folder was written for a bad sweep");
     }
 }
+
+/// Ten keys of ten values on a grid are 10^10 runs. The run list is built before any run is
+/// prepared, so without the cap on runs this sweep would run out of memory listing them; it must be
+/// refused when the file is read (fuzz/regressions/sweep/grid_10_pow_10.toml is the same case).
+#[test]
+fn a_sweep_of_too_many_runs_is_refused_before_its_runs_are_listed() {
+    let dir = tempfile::tempdir().unwrap();
+    let keys: String =
+        (0..10).map(|k| format!("\"drive.p{k}\" = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n")).collect();
+    let body = format!("scenario = \"fc_bench_small_step\"\nmetrics = [\"T_e\"]\n[values]\n{keys}");
+    let sweep = write_sweep(dir.path(), &body);
+    let o = afc().arg("sweep").arg(&sweep).arg("--out").arg(dir.path().join("out")).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("every combination of these values is 10000000000 runs, more than the 100000"),
+        "{err}"
+    );
+}

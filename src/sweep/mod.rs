@@ -109,11 +109,16 @@ fn format_value(v: f64) -> String {
 pub fn load(path: &Path) -> Result<SweepFile, SweepError> {
     let text = std::fs::read_to_string(path)
         .map_err(|source| SweepError::Read { path: path.to_path_buf(), source })?;
-    let file: SweepFile = toml::from_str(&text).map_err(|e| SweepError::Toml {
-        origin: path.display().to_string(),
+    parse(&text, &path.display().to_string())
+}
+
+/// Parses and checks sweep text; `origin` names the file in messages. The scenario and the names
+/// are checked later, by [`check_runs`].
+pub fn parse(text: &str, origin: &str) -> Result<SweepFile, SweepError> {
+    let file: SweepFile = toml::from_str(text).map_err(|e| SweepError::Toml {
+        origin: origin.to_string(),
         message: e.to_string().trim_end().to_string(),
     })?;
-    let origin = path.display();
     if file.values.is_empty() {
         return Err(SweepError::Invalid(format!(
             "{origin}: [values] is empty: name at least one parameter and its values"
@@ -148,7 +153,93 @@ pub fn load(path: &Path) -> Result<SweepFile, SweepError> {
             )));
         }
     }
+    let runs = run_count(&file);
+    if runs > MAX_RUNS {
+        let how = match file.mode {
+            Mode::Grid => "every combination of",
+            Mode::Each => "one at a time over",
+        };
+        let runs = if runs == usize::MAX { "more than 10^19".to_string() } else { runs.to_string() };
+        return Err(SweepError::Invalid(format!(
+            "{origin}: [values]: {how} these values is {runs} runs, more than the {MAX_RUNS} a sweep may \
+             have; give fewer values or split the sweep"
+        )));
+    }
     Ok(file)
+}
+
+/// The most runs one sweep may have: the run list is built before any run starts, so a grid of many
+/// keys (ten keys of ten values are 10^10 runs) must be refused before it is built.
+pub const MAX_RUNS: usize = 100_000;
+
+/// The number of runs [`runs_of`] gives, without building them; `usize::MAX` if it overflows.
+pub fn run_count(file: &SweepFile) -> usize {
+    let lens = file.values.values().map(Vec::len);
+    match file.mode {
+        Mode::Grid => lens.fold(1usize, |n, k| n.saturating_mul(k)),
+        Mode::Each => lens.fold(0usize, |n, k| n.saturating_add(k)),
+    }
+}
+
+/// The scenario file a sweep names: a `.toml` path relative to the sweep file's folder
+/// `base_dir`, else a built-in scenario name or path as `afc run` takes it.
+pub fn scenario_path(file: &SweepFile, origin: &str, base_dir: &Path) -> Result<PathBuf, SweepError> {
+    let p = base_dir.join(&file.scenario);
+    if file.scenario.ends_with(".toml") && p.is_file() {
+        return Ok(p);
+    }
+    scenario::find(&file.scenario).map_err(|source| SweepError::FindScenario {
+        origin: origin.to_string(),
+        scenario: file.scenario.clone(),
+        source: Box::new(source),
+    })
+}
+
+/// The overrides of one run: the sweep's fixed `set`, then the run's values.
+fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
+    Overrides {
+        sets: file
+            .set
+            .iter()
+            .cloned()
+            .chain(r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))))
+            .collect(),
+        t_end: file.t_end,
+        method: file.method.clone(),
+    }
+}
+
+/// Checks every run before any starts: each is prepared (names and values checked against the
+/// scenario's system), and the metrics must be recorded signals. Nothing is written or run.
+pub fn check_runs(
+    file: &SweepFile,
+    origin: &str,
+    scenario_path: &Path,
+    specs: &[RunSpec],
+) -> Result<(), SweepError> {
+    for (k, r) in specs.iter().enumerate() {
+        let (sf, source) = scenario::load(scenario_path)?;
+        let prepared =
+            scenario::prepare(sf, source, overrides_of(file, r)).map_err(|source| SweepError::Check {
+                origin: origin.to_string(),
+                run: k + 1,
+                values: describe_run(r),
+                source: Box::new(source),
+            })?;
+        if k == 0 {
+            for m in &file.metrics {
+                if !prepared.signals.iter().any(|s| &s.name == m) {
+                    let recorded: Vec<&str> = prepared.signals.iter().map(|s| s.name.as_str()).collect();
+                    return Err(SweepError::Invalid(format!(
+                        "{origin}: metrics: `{m}` is not recorded by scenario `{}`; its recorded signals are: {}",
+                        file.scenario,
+                        output::format::list_names(&recorded)
+                    )));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A finished sweep.
@@ -173,18 +264,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         .filter(|p| !p.as_os_str().is_empty())
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."));
-    let scenario_path = {
-        let p = base_dir.join(&file.scenario);
-        if file.scenario.ends_with(".toml") && p.is_file() {
-            p
-        } else {
-            scenario::find(&file.scenario).map_err(|source| SweepError::FindScenario {
-                origin: origin.clone(),
-                scenario: file.scenario.clone(),
-                source: Box::new(source),
-            })?
-        }
-    };
+    let scenario_path = scenario_path(&file, &origin, &base_dir)?;
     let name = file.name.clone().unwrap_or_else(|| {
         path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into())
     });
@@ -201,40 +281,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         }
     };
     let specs = runs_of(&file);
-    let overrides_of = |r: &RunSpec| Overrides {
-        sets: file
-            .set
-            .iter()
-            .cloned()
-            .chain(r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))))
-            .collect(),
-        t_end: file.t_end,
-        method: file.method.clone(),
-    };
-
-    // Check every run before any starts: names, values and metrics.
-    for (k, r) in specs.iter().enumerate() {
-        let (sf, source) = scenario::load(&scenario_path)?;
-        let prepared =
-            scenario::prepare(sf, source, overrides_of(r)).map_err(|source| SweepError::Check {
-                origin: origin.clone(),
-                run: k + 1,
-                values: describe_run(r),
-                source: Box::new(source),
-            })?;
-        if k == 0 {
-            for m in &file.metrics {
-                if !prepared.signals.iter().any(|s| &s.name == m) {
-                    let recorded: Vec<&str> = prepared.signals.iter().map(|s| s.name.as_str()).collect();
-                    return Err(SweepError::Invalid(format!(
-                        "{origin}: metrics: `{m}` is not recorded by scenario `{}`; its recorded signals are: {}",
-                        file.scenario,
-                        output::format::list_names(&recorded)
-                    )));
-                }
-            }
-        }
-    }
+    check_runs(&file, &origin, &scenario_path, &specs)?;
 
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let (jobs, jobs_capped_from) = worker_count(
@@ -264,7 +311,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                     let run_dir = dir.join("runs").join(format!("{:03}", k + 1));
                     let report = run::run_scenario(
                         &scenario_path.display().to_string(),
-                        overrides_of(r),
+                        overrides_of(&file, r),
                         Some(&run_dir),
                         ProgressMode::Hidden,
                     )
