@@ -93,7 +93,7 @@ pub fn compile(data: &[u8]) {
 pub fn interpret(data: &[u8]) {
     let Some(program) = text(data).and_then(load) else { return };
     let Ok(compiled) = codegen::compile_program(&program) else { return };
-    let big = |v: f64| !(v <= INTERP_LIMIT as f64);
+    let big = |v: f64| v.is_nan() || v > INTERP_LIMIT as f64;
     if compiled.model.params.iter().any(|p| p.is_size && big(p.default)) {
         return;
     }
@@ -177,8 +177,11 @@ pub fn sweep(data: &[u8]) {
     }
 }
 
+/// A fuzz target: it returns normally on every input, or the input has found a bug.
+pub type Target = fn(&[u8]);
+
 /// The targets by name, as `fuzz/` names its binaries and `fuzz/regressions/` its folders.
-pub const TARGETS: [(&str, fn(&[u8])); 6] = [
+pub const TARGETS: [(&str, Target); 6] = [
     ("parse", parse),
     ("check", check),
     ("compile", compile),
