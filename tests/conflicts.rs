@@ -5,22 +5,10 @@
 //! finite answer, or a negative friction coefficient (a warning).
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 mod common;
 
-const INTEG: &str = r#"
-model integ "integral of the input" {
-    input u: 1 = 0 "integrand"
-    state y: s = 0 "integral"
-    der(y) = u
-    output y_out: s = y "integral"
-}
-"#;
-
-fn afc(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir).args(args).output().expect("afc runs")
-}
+use common::{afc, INTEG};
 
 /// The standard error of a command that must fail with exit code 1, having written nothing.
 fn failure(dir: &Path, args: &[&str]) -> String {

@@ -5,12 +5,12 @@
 //! only at the recorded samples. Each case runs the `afc` binary on a small model in well under a
 //! second.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn afc(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir).args(args).output().expect("the afc binary runs")
-}
+use common::{afc, SPRING};
+
+use std::path::Path;
+use std::process::Output;
 
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
@@ -19,20 +19,6 @@ fn stderr(out: &Output) -> String {
 fn summary(dir: &Path, out: &str) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap()).unwrap()
 }
-
-/// A mass on a spring, `omega = sqrt(k/m) = 10 rad/s`: its Jacobian `[[0, 1], [-100, 0]]` has the
-/// eigenvalues `+-10i`, so the spectral radius is 10 1/s exactly, and RK4's bound is 0.2785 s.
-const SPRING: &str = r#"
-model spring "a mass on a spring" {
-    param m: kg = 1 "mass"
-    param k: N/m = 100 "stiffness"
-    state x: m = 0.1 "position"
-    state v: m/s = 0 "velocity"
-    der(x) = v
-    der(v) = -k*x/m
-    output x_out: m = x "position"
-}
-"#;
 
 /// Writes the model `text` (into the file its name asks for) and the scenario `file.toml` running it.
 fn scenario(dir: &Path, file: &str, text: &str, t_end: f64, integrator: &str, record: &str) {

@@ -2,6 +2,10 @@
 //! where and why: non-finite terms in `afc identify`, a zero Verlet step, an adaptive run without
 //! a step budget, and sweeps asking for 0 or very many workers. Each runs in well under a second.
 
+mod common;
+
+use common::SPRING;
+
 use std::path::Path;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -60,19 +64,6 @@ fn identify_with_a_huge_power_names_the_force() {
     assert!(e.contains("record[1]") && e.contains("the force on the chain eta P / v is inf"), "{e}");
     assert!(e.contains("power_mg_kw = 1e307"), "{e}");
 }
-
-/// A mass on a spring: Verlet's stability bound is `2/sqrt(k/m)`.
-const SPRING: &str = r#"
-model spring "a mass on a spring" {
-    param m: kg = 1 "mass"
-    param k: N/m = 100 "stiffness"
-    state x: m = 0.1 "position"
-    state v: m/s = 0 "velocity"
-    der(x) = v
-    der(v) = -k*x/m
-    output x_out: m = x "position"
-}
-"#;
 
 fn spring_scenario(dir: &Path, integrator: &str) {
     std::fs::write(dir.join("spring.model"), SPRING).unwrap();

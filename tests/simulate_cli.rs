@@ -4,22 +4,9 @@
 
 mod common;
 
-use common::DECAY;
+use common::{afc, DECAY, INTEG};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const INTEG: &str = r#"
-model integ "integral of the input" {
-    input u: 1 = 0 "integrand"
-    state y: s = 0 "integral"
-    der(y) = u
-    output y_out: s = y "integral"
-}
-"#;
-
-fn afc(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir).args(args).output().expect("the afc binary runs")
-}
+use std::process::Output;
 
 fn ok(out: &Output) -> String {
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();

@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::DECAY;
+use common::{DECAY, INTEG};
 use std::path::Path;
 
 use afc::solve::{integrate, Adaptive, Method, Outcome, Settings};
@@ -23,15 +23,6 @@ model osc "harmonic oscillator" {
     der(q) = v
     der(v) = -w0^2*q
     output E: m^2/s^2 = 1/2*v^2 + 1/2*w0^2*q^2 "energy per unit mass"
-}
-"#;
-
-const INTEG: &str = r#"
-model integ "integral of the input" {
-    input u: 1 = 0 "integrand"
-    state y: s = 0 "integral"
-    der(y) = u
-    output y_out: s = y "integral"
 }
 "#;
 

@@ -149,3 +149,38 @@ model decay "exponential decay" {
     output y: 1 = x "the value"
 }
 "#;
+
+/// A model file whose state is the integral of its input, `y(t) = integral of u`, for the command
+/// tests that give inputs and flags.
+pub const INTEG: &str = r#"
+model integ "integral of the input" {
+    input u: 1 = 0 "integrand"
+    state y: s = 0 "integral"
+    der(y) = u
+    output y_out: s = y "integral"
+}
+"#;
+
+/// A mass on a spring, `omega = sqrt(k/m) = 10 rad/s`: its Jacobian `[[0, 1], [-100, 0]]` has the
+/// eigenvalues `+-10i`, so the spectral radius is 10 1/s exactly; Verlet's stability bound is
+/// `2/omega` = 0.2 s and RK4's `2.785/omega` = 0.2785 s.
+pub const SPRING: &str = r#"
+model spring "a mass on a spring" {
+    param m: kg = 1 "mass"
+    param k: N/m = 100 "stiffness"
+    state x: m = 0.1 "position"
+    state v: m/s = 0 "velocity"
+    der(x) = v
+    der(v) = -k*x/m
+    output x_out: m = x "position"
+}
+"#;
+
+/// Runs the `afc` binary in `dir`.
+pub fn afc(dir: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("the afc binary runs")
+}

@@ -668,20 +668,24 @@ impl<'a> Checker<'a> {
         Val::of(sym.unit.map(|u| u.dim))
     }
 
+    /// The member of a component at a path of two or more parts (`motor.em.T_FL`), with the path as
+    /// written, reporting an unknown component or member.
+    fn component_member(&mut self, path: &Path) -> Option<(Sym, String)> {
+        let (first, rest) = path.parts.split_first()?;
+        let Some(c) = self.components.get(&first.name) else {
+            self.unknown_component(first);
+            return None;
+        };
+        let model = c.model.clone();
+        self.member_at(&model, rest, std::slice::from_ref(first))
+    }
+
     /// A component's parameter in a constant (a default, a `set` or modifier value), at any depth:
     /// `motor.em.T_FL`. Constants are computed when the model is compiled, so the path may reach
     /// further than an equation's one level; the value is the parameter's default after every
     /// `set` and modifier, and the parameter becomes structural (it cannot change at run time).
     fn eval_component_param(&mut self, path: &Path, index: Option<&'a Expr>, cx: Cx<'a>) -> Val {
-        let (first, rest) = path.parts.split_first().expect("a path of two or more parts");
-        let Some(c) = self.components.get(&first.name) else {
-            self.unknown_component(first);
-            return Val::unknown();
-        };
-        let model = c.model.clone();
-        let Some((sym, shown)) = self.member_at(&model, rest, std::slice::from_ref(first)) else {
-            return Val::unknown();
-        };
+        let Some((sym, shown)) = self.component_member(path) else { return Val::unknown() };
         if sym.kind != Kind::Param {
             self.not_constant(path.span, cx.rule, &format!("`{shown}`, {},", sym.kind.describe()));
             return Val::unknown();
@@ -710,15 +714,7 @@ impl<'a> Checker<'a> {
     /// component: they are fixed during a run, so using one does not reach into another model's
     /// equations. Anything else deeper than one level needs an output of the component.
     fn eval_deep_param(&mut self, path: &Path, index: Option<&'a Expr>) -> Val {
-        let (first, rest) = path.parts.split_first().expect("a path of three or more parts");
-        let Some(c) = self.components.get(&first.name) else {
-            self.unknown_component(first);
-            return Val::unknown();
-        };
-        let model = c.model.clone();
-        let Some((sym, shown)) = self.member_at(&model, rest, std::slice::from_ref(first)) else {
-            return Val::unknown();
-        };
+        let Some((sym, shown)) = self.component_member(path) else { return Val::unknown() };
         if sym.kind != Kind::Param || sym.size.is_some() || index.is_some() {
             let what = if sym.kind == Kind::Param { "an array parameter" } else { sym.kind.describe() };
             self.error(
@@ -728,7 +724,7 @@ impl<'a> Checker<'a> {
             );
             self.note(format!(
                 "only scalar parameters may be reached through more than one component; give `{}` an output for the value",
-                first.name
+                path.parts[0].name
             ));
             return Val::unknown();
         }
