@@ -268,7 +268,7 @@ pub fn write_locked<E: From<OutputError>>(
     match exchange(tmp.path(), dest) {
         // The old result is now under the temporary name, which `tmp` removes when dropped.
         Ok(()) => Ok(()),
-        Err(_) => replace_in_two_renames(tmp, dest, &lock.leaf).map_err(E::from),
+        Err(_) => replace_in_two_renames(tmp, lock).map_err(E::from),
     }
 }
 
@@ -286,14 +286,14 @@ fn exchange(_a: &Path, _b: &Path) -> std::io::Result<()> {
 
 /// Replaces `dest` with `tmp` where the two cannot be exchanged: `dest` is renamed aside to
 /// `.NAME.old-*`, then `tmp` into place; a kill between the two is repaired by the next writer.
-fn replace_in_two_renames(tmp: tempfile::TempDir, dest: &Path, leaf: &str) -> Result<(), OutputError> {
-    let tmp_path = tmp.path().to_path_buf();
-    let parent = tmp_path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    let random = tmp_path
+fn replace_in_two_renames(tmp: tempfile::TempDir, lock: &OutputLock) -> Result<(), OutputError> {
+    let dest = &lock.dest;
+    let random = tmp
+        .path()
         .file_name()
         .map(|s| s.to_string_lossy().rsplit('-').next().unwrap_or_default().to_string())
         .unwrap_or_default();
-    let old = parent.join(format!(".{leaf}.old-{random}"));
+    let old = lock.parent.join(format!(".{}.old-{random}", lock.leaf));
     std::fs::rename(dest, &old)
         .map_err(|source| OutputError::MoveAside { path: dest.to_path_buf(), source })?;
     let tmp_path = tmp.keep();
@@ -412,9 +412,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let dest = dir.path().join("run");
         write_atomically(&dest, |d| write_file(d, "summary.json", "{\"v\":1}")).unwrap();
+        // Locked first, as a writer does: acquiring cleans up temporary folders of the result.
+        let lock = OutputLock::acquire(&dest).unwrap();
         let tmp = tempfile::Builder::new().prefix(".run.tmp-").tempdir_in(dir.path()).unwrap();
         write_file(tmp.path(), "summary.json", "{\"v\":2}").unwrap();
-        replace_in_two_renames(tmp, &dest, "run").unwrap();
+        replace_in_two_renames(tmp, &lock).unwrap();
+        drop(lock);
         assert_eq!(summary(&dest), "{\"v\":2}");
         assert_eq!(names(dir.path()), ["run"]);
     }

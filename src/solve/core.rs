@@ -118,12 +118,7 @@ impl Core<'_, '_, '_, '_> {
     /// Notes, for an adaptive step from `t` rejected because its result `y` or its error estimate
     /// `err` is not finite, the first state that is not finite (in `y`, else in `err`).
     pub(crate) fn note_non_finite(&mut self, t: f64, y: &[f64], err: &[f64]) {
-        let hit = y
-            .iter()
-            .position(|v| !v.is_finite())
-            .map(|k| (k, y[k]))
-            .or_else(|| err.iter().position(|v| !v.is_finite()).map(|k| (k, err[k])));
-        if let Some((k, v)) = hit {
+        if let Some((k, v)) = first_non_finite(y).or_else(|| first_non_finite(err)) {
             self.non_finite = Some((k, v, t));
         }
     }

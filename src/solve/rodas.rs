@@ -253,15 +253,15 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
                     fx[i] = (4.0 * fx[i] - 3.0 * f0[i] - yn[i]) / (2.0 * delt);
                 }
             }
-            if let Some(k) = f0.iter().position(|v| !v.is_finite()) {
+            if let Some((k, value)) = first_non_finite(&f0) {
                 return Err(SolveError::DerivativeNotFinite {
                     what: "the stiff method",
                     state: state_name(&*core.sys, k),
-                    value: f0[k],
+                    value,
                     t,
                 });
             }
-            if let Some(k) = jac.iter().position(|v| !v.is_finite()) {
+            if let Some((k, _)) = first_non_finite(&jac) {
                 let row = row_ptr.partition_point(|&p| p <= k).saturating_sub(1);
                 return Err(SolveError::JacobianNotFinite {
                     system: core.sys.name().to_string(),

@@ -77,7 +77,7 @@ impl<'p> Flattener<'p> {
         let state = self.param_values.borrow()[id as usize];
         let (value, scope) = match state {
             ParamValue::Done(v) => return Ok(v),
-            ParamValue::InProgress(_) => {
+            ParamValue::InProgress => {
                 let cycle = self.cycle_through(id);
                 return Err(self.err(
                     inst,
@@ -87,13 +87,13 @@ impl<'p> Flattener<'p> {
             }
             ParamValue::Pending { value, scope, .. } => (value, scope),
         };
-        let depth =
-            self.param_values.borrow().iter().filter(|v| matches!(v, ParamValue::InProgress(_))).count();
-        self.param_values.borrow_mut()[id as usize] = ParamValue::InProgress(depth);
+        self.param_values.borrow_mut()[id as usize] = ParamValue::InProgress;
+        self.eval_stack.borrow_mut().push(id);
         // The reads of this default are its own, apart from those of the default that uses it.
         let outer = std::mem::take(&mut *self.const_reads.borrow_mut());
         let result = self.const_eval(scope, value);
         let mut reads = std::mem::replace(&mut *self.const_reads.borrow_mut(), outer);
+        self.eval_stack.borrow_mut().pop();
         let v = result?;
         reads.sort_unstable();
         reads.dedup();
@@ -104,22 +104,10 @@ impl<'p> Flattener<'p> {
 
     /// The parameters being computed, as the chain `` `a` -> `b` -> `a` `` that closes at `id`.
     fn cycle_through(&self, id: u32) -> String {
-        let values = self.param_values.borrow();
-        let mut chain: Vec<(usize, &str)> = values
-            .iter()
-            .enumerate()
-            .filter_map(|(k, v)| match v {
-                ParamValue::InProgress(depth) => Some((*depth, self.params[k].name.as_str())),
-                _ => None,
-            })
-            .collect();
-        chain.sort_unstable();
-        let start = match values[id as usize] {
-            ParamValue::InProgress(depth) => depth,
-            _ => 0,
-        };
+        let stack = self.eval_stack.borrow();
+        let start = stack.iter().position(|&p| p == id).unwrap_or(0);
         let mut names: Vec<String> =
-            chain.iter().filter(|(d, _)| *d >= start).map(|(_, n)| format!("`{n}`")).collect();
+            stack[start..].iter().map(|&p| format!("`{}`", self.params[p as usize].name)).collect();
         names.push(format!("`{}`", self.params[id as usize].name));
         names.join(" -> ")
     }

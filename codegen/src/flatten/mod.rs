@@ -141,6 +141,9 @@ struct Flattener<'p> {
     /// instances (`motor.em.T_FL`), which are numbered before any is computed, so each is computed
     /// when it is first used (see `constants::param_value`).
     param_values: RefCell<Vec<ParamValue<'p>>>,
+    /// The parameters whose defaults are being computed, outermost first: the chain a default that
+    /// depends on itself is reported with.
+    eval_stack: RefCell<Vec<u32>>,
     /// Pairs (read, by): the default of parameter `by` was computed from parameter `read`.
     derived_from: RefCell<Vec<(u32, u32)>>,
     /// Array sizes whose parameter was not yet computed when the array named it: checked after.
@@ -157,9 +160,8 @@ enum ParamValue<'p> {
         scope: usize,
         inst: usize,
     },
-    /// Being computed, at this depth of the chain of defaults being computed: a use now is a
-    /// default that depends on itself.
-    InProgress(usize),
+    /// Being computed (it is on `eval_stack`): a use now is a default that depends on itself.
+    InProgress,
     Done(f64),
 }
 
@@ -242,6 +244,7 @@ impl<'p> Flattener<'p> {
             held_count: HashMap::new(),
             const_reads: RefCell::new(Vec::new()),
             param_values: RefCell::new(Vec::new()),
+            eval_stack: RefCell::new(Vec::new()),
             derived_from: RefCell::new(Vec::new()),
             size_checks: Vec::new(),
         }
