@@ -60,6 +60,17 @@ pub struct Model {
 pub struct Extends {
     pub base: Ident,
     pub modifiers: Vec<Modifier>,
+    /// The base's components replaced by other models, at any depth.
+    pub redeclares: Vec<Redeclare>,
+    pub span: Span,
+}
+
+/// `redeclare PATH = MODEL` in the parentheses after a model name: the component at `PATH` (`motor`,
+/// `mg.motor`) is an instance of `MODEL`, which must offer everything the original model declares.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Redeclare {
+    pub target: Path,
+    pub model: Ident,
     pub span: Span,
 }
 
@@ -160,6 +171,9 @@ pub enum Item {
     Lagrangian(Lagrangian),
     /// `component NAME = MODEL_NAME`: an instance of the model in `MODEL_NAME.model` beside this file.
     Component { name: Ident, model: Ident, span: Span },
+    /// `redeclare COMPONENT.PATH = MODEL` written in a component's modifiers: the component (or one
+    /// of its components at any depth) is an instance of another model.
+    Redeclare(Redeclare),
     /// `set COMPONENT.PARAM = EXPR`: override a component parameter's default.
     Set { target: Path, value: Expr, span: Span },
     /// `connect EXPR -> COMPONENT.INPUT`: a signal connection.

@@ -21,7 +21,8 @@ use pest::pratt_parser::{Assoc, Op, PrattParser};
 
 use crate::ast::{
     Assign, BinOp, Coord, Decl, Expr, ExprKind, Extends, File, ForBlock, Ident, Interp, Item, Lagrangian,
-    Model, Modifier, Path, Range, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr, When,
+    Model, Modifier, Path, Range, Redeclare, Size, Span, SumExpr, Table, Target, Trigger, UnOp, UnitExpr,
+    When,
 };
 use crate::diagnostic::Diagnostic;
 use crate::files::FileId;
@@ -149,6 +150,7 @@ fn is_noise(rule: Rule) -> bool {
             | Rule::kw_force
             | Rule::kw_component
             | Rule::kw_extends
+            | Rule::kw_redeclare
             | Rule::kw_set
             | Rule::kw_connect
             | Rule::kw_rigid
@@ -325,23 +327,32 @@ impl<'t> TreeBuilder<'t> {
         let span = span_of(&pair);
         let mut kids = self.kids(pair);
         let base = self.ident(kids.expect(Rule::ident)?);
-        let modifiers = match kids.opt(Rule::modifiers) {
+        let (modifiers, redeclares) = match kids.opt(Rule::modifiers) {
             Some(m) => self.modifiers(m)?,
-            None => Vec::new(),
+            None => (Vec::new(), Vec::new()),
         };
-        Ok(Extends { base, modifiers, span })
+        Ok(Extends { base, modifiers, redeclares, span })
     }
 
-    fn modifiers(&self, pair: Pair<'_, Rule>) -> Res<Vec<Modifier>> {
-        self.kids(pair)
-            .map(|m| {
-                let span = span_of(&m);
-                let mut k = self.kids(m);
+    /// The new defaults and the replaced components of a modifier list, each in source order.
+    fn modifiers(&self, pair: Pair<'_, Rule>) -> Res<(Vec<Modifier>, Vec<Redeclare>)> {
+        let mut modifiers = Vec::new();
+        let mut redeclares = Vec::new();
+        for m in self.kids(pair) {
+            let span = span_of(&m);
+            let rule = m.as_rule();
+            let mut k = self.kids(m);
+            if rule == Rule::redeclare {
+                let target = self.path(k.expect(Rule::path)?);
+                let model = self.ident(k.expect(Rule::ident)?);
+                redeclares.push(Redeclare { target, model, span });
+            } else {
                 let target = self.path(k.expect(Rule::path)?);
                 let value = self.expr(k.expect(Rule::expr)?)?;
-                Ok(Modifier { target, value, span })
-            })
-            .collect()
+                modifiers.push(Modifier { target, value, span });
+            }
+        }
+        Ok((modifiers, redeclares))
     }
 
     /// `component NAME = MODEL(mods)`: the component, and each modifier as the `set NAME.PATH =
@@ -351,17 +362,24 @@ impl<'t> TreeBuilder<'t> {
         let mut k = self.kids(pair);
         let name = self.ident(k.expect(Rule::ident)?);
         let model = self.ident(k.expect(Rule::ident)?);
-        let modifiers = match k.opt(Rule::modifiers) {
+        let (modifiers, redeclares) = match k.opt(Rule::modifiers) {
             Some(m) => self.modifiers(m)?,
-            None => Vec::new(),
+            None => (Vec::new(), Vec::new()),
         };
-        let sets = modifiers
+        let prefixed = |target: Path| {
+            let parts = std::iter::once(name.clone()).chain(target.parts).collect();
+            Path { parts, span: target.span }
+        };
+        // The replacements first: the new defaults after them are looked up in the new models.
+        let replaced = redeclares
             .into_iter()
-            .map(|m| {
-                let parts = std::iter::once(name.clone()).chain(m.target.parts).collect();
-                Item::Set { target: Path { parts, span: m.target.span }, value: m.value, span: m.span }
-            })
-            .collect();
+            .map(|r| Item::Redeclare(Redeclare { target: prefixed(r.target), model: r.model, span: r.span }));
+        let sets = modifiers.into_iter().map(|m| Item::Set {
+            target: prefixed(m.target),
+            value: m.value,
+            span: m.span,
+        });
+        let sets = replaced.chain(sets).collect();
         Ok((Item::Component { name, model, span }, sets))
     }
 

@@ -233,10 +233,15 @@ impl Loader {
         self.stack.push(key.clone());
         if let Some(extends) = &model.extends {
             self.load_component(file, dir, &extends.base);
+            for r in &extends.redeclares {
+                self.load_component(file, dir, &r.model);
+            }
         }
         for item in &model.items {
-            if let Item::Component { model: target, .. } = item {
-                self.load_component(file, dir, target);
+            match item {
+                Item::Component { model: target, .. } => self.load_component(file, dir, target),
+                Item::Redeclare(r) => self.load_component(file, dir, &r.model),
+                _ => {}
             }
         }
         self.stack.pop();

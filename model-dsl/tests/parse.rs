@@ -501,6 +501,9 @@ fn check_item_spans(text: &str, item: &Item) {
         Item::Component { span, .. } | Item::Rigid { span, .. } => {
             item_text(*span);
         }
+        Item::Redeclare(r) => {
+            assert!(item_text(r.span).starts_with("redeclare"));
+        }
         Item::Set { value, span, .. } | Item::Connect { from: value, span, .. } => {
             item_text(*span);
             check_expr_spans(text, value);

@@ -55,9 +55,15 @@ struct ArrayState<'p> {
     size: &'p ast::Size,
 }
 
+/// The components replaced by `redeclare` below an instance, by their path of component names from
+/// it, each with the index of the model that replaces it.
+pub(super) type Replacements = BTreeMap<Vec<String>, usize>;
+
 impl<'p> Flattener<'p> {
-    /// Instantiates a model and, depth first, its components; returns the instance's id.
-    pub(super) fn make_instance(&mut self, model: usize, prefix: String) -> usize {
+    /// Instantiates a model and, depth first, its components; returns the instance's id. `outer`
+    /// holds the replacements the enclosing models wrote for components below this instance; they
+    /// win over the model's own, as the outermost new default does.
+    pub(super) fn make_instance(&mut self, model: usize, prefix: String, outer: &Replacements) -> usize {
         let id = self.instances.len();
         self.instances.push(Instance {
             prefix: prefix.clone(),
@@ -69,9 +75,15 @@ impl<'p> Flattener<'p> {
             ids: HashMap::new(),
         });
         let checked = self.model_of(id);
+        let mut replaced: Replacements =
+            checked.redeclares.iter().map(|r| (r.path.clone(), r.model_index)).collect();
+        if let Some(base) = &checked.base {
+            replaced.extend(base.redeclares.iter().map(|r| (r.path.clone(), r.model_index)));
+        }
+        replaced.extend(outer.iter().map(|(path, model)| (path.clone(), *model)));
         if let Some(base) = &checked.base {
             // The base is instantiated under the variant's own prefix: its names are the variant's.
-            let b = self.make_instance(base.model_index, prefix.clone());
+            let b = self.make_instance(base.model_index, prefix.clone(), &replaced);
             self.instances[id].base = Some(b);
             for m in &base.modifiers {
                 let target = self.walk(b, &m.components);
@@ -79,7 +91,13 @@ impl<'p> Flattener<'p> {
             }
         }
         for c in &checked.components {
-            let child = self.make_instance(c.model_index, format!("{prefix}{}.", c.name));
+            let model = replaced.get(std::slice::from_ref(&c.name)).copied().unwrap_or(c.model_index);
+            let below: Replacements = replaced
+                .iter()
+                .filter(|(path, _)| path.len() > 1 && path[0] == c.name)
+                .map(|(path, model)| (path[1..].to_vec(), *model))
+                .collect();
+            let child = self.make_instance(model, format!("{prefix}{}.", c.name), &below);
             self.instances[id].components.insert(c.name.clone(), child);
         }
         for c in &checked.connections {

@@ -279,7 +279,7 @@ impl<'p> Flattener<'p> {
 
     fn run(&mut self) -> Res<()> {
         // Instances, depth first from the root.
-        self.make_instance(self.checked.root, String::new());
+        self.make_instance(self.checked.root, String::new(), &BTreeMap::new());
         self.allocate()?;
         self.lower_statements()?;
         let lag = std::mem::take(&mut self.lagrangian);

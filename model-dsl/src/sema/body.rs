@@ -78,7 +78,7 @@ impl<'a> Checker<'a> {
             Item::For(f) => self.check_for(f),
             Item::Table(t) => self.check_table(t),
             Item::Lagrangian(l) => self.check_lagrangian(l),
-            Item::Component { .. } => {}
+            Item::Component { .. } | Item::Redeclare(_) => {}
             Item::Set { target, value, .. } => self.check_set(target, value),
             Item::Connect { from, to, .. } => self.check_connect(from, to),
             Item::Rigid { coords, .. } => self.check_rigid(coords),

@@ -4,6 +4,7 @@
 
 use super::declarations::collect_decls;
 use super::*;
+use crate::ast::Redeclare;
 
 /// The checked model of one loaded model, from the declarations its checks resolved.
 pub(super) fn assemble<'p>(program: &'p Program, loaded: &'p LoadedModel, scope: Scope) -> CheckedModel<'p> {
@@ -36,10 +37,12 @@ pub(super) fn assemble<'p>(program: &'p Program, loaded: &'p LoadedModel, scope:
         components: Vec::new(),
         connections: Vec::new(),
         sets: Vec::new(),
+        redeclares: Vec::new(),
         base: model.extends.as_ref().map(|e| Base {
             model: e.base.name.clone(),
             model_index: model_index(program, &e.base.name),
             modifiers: e.modifiers.iter().map(|m| param_set(&m.target, &m.value)).collect(),
+            redeclares: e.redeclares.iter().map(|r| replaced(program, r)).collect(),
         }),
         rigid: Vec::new(),
         statements: statements(&model.items, false),
@@ -58,6 +61,7 @@ pub(super) fn assemble<'p>(program: &'p Program, loaded: &'p LoadedModel, scope:
                 checked.connections.push(Connection { component, input, from });
             }
             Item::Set { target, value, .. } => checked.sets.push(param_set(target, value)),
+            Item::Redeclare(r) => checked.redeclares.push(replaced(program, r)),
             Item::Rigid { coords, .. } => checked.rigid.push(coords.iter().map(member_ref).collect()),
             _ => {}
         }
@@ -68,6 +72,15 @@ pub(super) fn assemble<'p>(program: &'p Program, loaded: &'p LoadedModel, scope:
 /// The index of a loaded model; the loader made sure that it is there.
 fn model_index(program: &Program, name: &str) -> usize {
     program.models.iter().position(|m| m.model.name.name == name).unwrap_or_default()
+}
+
+/// A checked `redeclare`.
+fn replaced(program: &Program, r: &Redeclare) -> Replaced {
+    Replaced {
+        path: r.target.parts.iter().map(|p| p.name.clone()).collect(),
+        model: r.model.name.clone(),
+        model_index: model_index(program, &r.model.name),
+    }
 }
 
 /// A checked parameter path, `comp.comp.param`: the components, then the parameter.

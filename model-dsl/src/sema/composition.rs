@@ -142,7 +142,12 @@ impl<'a> Checker<'a> {
         for comp in comps {
             let scope = self.scope(&model)?;
             match scope.components.get(&comp.name) {
-                Some(next) => model = next.clone(),
+                Some(declared) => {
+                    // Paths from this model, where the replaced components are recorded.
+                    let from_here: Vec<String> =
+                        walked.iter().chain(std::iter::once(comp)).map(|p| p.name.clone()).collect();
+                    model = self.model_at(&from_here).unwrap_or_else(|| declared.clone());
+                }
                 None => {
                     let known: Vec<String> = scope.components.keys().cloned().collect();
                     let message = format!("{} has no component `{}`", owner(&model, &walked), comp.name);
@@ -218,6 +223,18 @@ impl<'a> Checker<'a> {
                 extends.base.name
             ));
         }
+        self.syms = base.syms.clone();
+        self.components = base
+            .components
+            .iter()
+            .map(|(name, model)| (name.clone(), CompRef { model: model.clone(), span: extends.span }))
+            .collect();
+        // The base's own replacements hold in the variant, below any it writes itself.
+        self.base_redeclared = base.redeclared.clone();
+        // The replacements before the new defaults, which are looked up in the replacing models.
+        for r in &extends.redeclares {
+            self.check_redeclare(r);
+        }
         for m in &extends.modifiers {
             // The value is a constant of the variant, which declares no names: numbers and `pi`.
             let v = self.eval(&m.value, Cx::constant("a modifier's value"));
@@ -227,12 +244,6 @@ impl<'a> Checker<'a> {
             };
             self.check_param_value(&shown, &sym, m.target.span, v, m.value.span, "modifier");
         }
-        self.syms = base.syms.clone();
-        self.components = base
-            .components
-            .iter()
-            .map(|(name, model)| (name.clone(), CompRef { model: model.clone(), span: extends.span }))
-            .collect();
     }
 
     pub(super) fn check_connect(&mut self, from: &'a Expr, to: &'a Path) {

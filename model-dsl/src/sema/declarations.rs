@@ -89,6 +89,13 @@ impl<'a> Checker<'a> {
                 self.declare_component(name, target, *span);
             }
         }
+        // After every component, so that a replacement's path can be checked; before the body,
+        // whose `set`s and expressions look names up in the replacing models.
+        for item in &model.items {
+            if let Item::Redeclare(r) = item {
+                self.check_redeclare(r);
+            }
+        }
     }
 
     /// Declares one name; reports a duplicate or a built-in name. Returns whether the name now
@@ -329,6 +336,7 @@ pub(super) fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out
             | Item::Der { .. }
             | Item::Init { .. }
             | Item::Component { .. }
+            | Item::Redeclare(_)
             | Item::Set { .. }
             | Item::Connect { .. }
             | Item::Rigid { .. } => {}

@@ -41,6 +41,7 @@ mod equations;
 mod expressions;
 mod indices;
 mod lets;
+mod redeclare;
 
 /// What a declared name is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -181,6 +182,18 @@ pub struct Base<'p> {
     /// The index of the base's model in [`Checked::models`].
     pub model_index: usize,
     pub modifiers: Vec<ParamSet<'p>>,
+    /// The base's components replaced by other models, paths starting inside the base.
+    pub redeclares: Vec<Replaced>,
+}
+
+/// `redeclare PATH = MODEL`: the component at `path` (component names from the model that writes
+/// it) is an instance of the model at `model_index` instead of its declared one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Replaced {
+    pub path: Vec<String>,
+    pub model: String,
+    /// The index of the replacing model in [`Checked::models`].
+    pub model_index: usize,
 }
 
 /// What a model's equations say, in source order, with the state each equation is for resolved.
@@ -225,6 +238,8 @@ pub struct CheckedModel<'p> {
     pub components: Vec<Component>,
     pub connections: Vec<Connection<'p>>,
     pub sets: Vec<ParamSet<'p>>,
+    /// The components of components replaced in this model's component modifiers.
+    pub redeclares: Vec<Replaced>,
     /// The model this one extends, if it is a variant; a variant declares nothing of its own.
     pub base: Option<Base<'p>>,
     /// Each `rigid` item: the coordinates it joins.
@@ -348,8 +363,11 @@ struct CompRef {
 struct Scope {
     model_name: String,
     syms: BTreeMap<String, Sym>,
-    /// Each component's model, so that a modifier can reach through components (`gb.N`).
+    /// Each component's model, so that a modifier can reach through components (`gb.N`); a
+    /// replaced component's is the model that replaces it.
     components: BTreeMap<String, String>,
+    /// Every component replaced by `redeclare`, at any depth, by its path from this model.
+    redeclared: BTreeMap<Vec<String>, String>,
 }
 
 /// A value as the checks see it: its dimension (`None` when an error was already reported), its
@@ -437,6 +455,11 @@ struct Checker<'a> {
     set_seen: HashMap<String, Span>,
     connect_seen: HashMap<String, Span>,
     lagrangian_seen: Option<Span>,
+    /// The components replaced by `redeclare`, by their path from this model, with the model that
+    /// replaces each and the span of the path.
+    redeclared: BTreeMap<Vec<String>, (String, Span)>,
+    /// For a variant, the replacements its base made, which hold unless the variant makes its own.
+    base_redeclared: BTreeMap<Vec<String>, String>,
     diags: Vec<Diagnostic>,
 }
 
@@ -456,13 +479,17 @@ impl<'a> Checker<'a> {
             set_seen: HashMap::new(),
             connect_seen: HashMap::new(),
             lagrangian_seen: None,
+            redeclared: BTreeMap::new(),
+            base_redeclared: BTreeMap::new(),
             diags: Vec::new(),
         }
     }
 
     fn into_scope(self) -> Scope {
         let components = self.components.iter().map(|(name, c)| (name.clone(), c.model.clone())).collect();
-        Scope { model_name: self.model.name.name.clone(), syms: self.syms, components }
+        let mut redeclared = self.base_redeclared;
+        redeclared.extend(self.redeclared.into_iter().map(|(path, (model, _))| (path, model)));
+        Scope { model_name: self.model.name.name.clone(), syms: self.syms, components, redeclared }
     }
 
     /// The scope of a model checked before this one.
