@@ -179,3 +179,57 @@ fn bad_model_name_is_refused() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("--out m2.model: the model file must be `m1.model`"), "{e}");
 }
+
+/// A fitted motor swapped into a shipped drive with `redeclare`: the bench's drive takes it, and the
+/// gearbox loss, derived from the drive's motor (`gb.T_FL = motor.em.T_FL`), follows it with no
+/// second edit. The check is the fitted file's own full-load torque, read back from the flattened
+/// model.
+#[test]
+fn a_fitted_motor_replaces_the_drives_motor_and_the_gearbox_loss_follows() {
+    let dir = tempfile::tempdir().unwrap();
+    let afc = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir.path()).args(args).output().unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "afc {args:?}: {text}");
+        text
+    };
+    let data = workspace_path("data/motor_thesis.toml");
+    afc(&["motor-fit", data.to_str().unwrap(), "--out", "motor_thesis.model"]);
+    let fitted = std::fs::read_to_string(dir.path().join("motor_thesis.model")).unwrap();
+    let written = |key: &str| -> f64 {
+        let at = fitted.find(&format!("{key} = ")).unwrap_or_else(|| panic!("no {key} in {fitted}"));
+        let rest = &fitted[at + key.len() + 3..];
+        rest[..rest.find([',', ')']).unwrap()].trim().parse().unwrap()
+    };
+    std::fs::write(
+        dir.path().join("fc_bench_fitted.model"),
+        "model fc_bench_fitted \"The fluid coupling bench with the fitted motor\"\n    \
+         extends fc_bench(redeclare drive.motor = motor_thesis) {\n}\n",
+    )
+    .unwrap();
+    let shown = afc(&["model", "show", "fc_bench_fitted.model"]);
+    let default = |name: &str| -> f64 {
+        let line = shown
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name}:")))
+            .unwrap_or_else(|| panic!("no {name} in\n{shown}"));
+        let value = line.split(" = ").nth(1).unwrap().split_whitespace().next().unwrap();
+        value.parse().unwrap_or_else(|_| panic!("{line}"))
+    };
+    for key in ["em.R_s", "em.X_m", "em.T_FL"] {
+        let flat = format!("drive.motor.{key}");
+        assert!((default(&flat) - written(key)).abs() <= 1e-9 * written(key).abs(), "{flat}");
+    }
+    assert_eq!(default("drive.gb.T_FL"), written("em.T_FL"), "the gearbox takes the fitted motor's torque");
+    assert_eq!(default("drive.gb.w_FL"), written("em.w_FL"));
+    let sim = afc(&["simulate", "fc_bench_fitted.model", "--t-end", "0.5", "--out", "sim"]);
+    assert!(dir.path().join("sim/signals.csv").exists(), "{sim}");
+    // The conveyor of docs/language.md, with the fitted motor in both drives, two levels down.
+    std::fs::write(
+        dir.path().join("afc_fc_fitted.model"),
+        "model afc_fc_fitted \"The fluid coupling conveyor with the fitted motor in every drive\"\n    \
+         extends afc_fluid_coupling(redeclare mg.motor = motor_thesis, redeclare tg.motor = motor_thesis) {\n}\n",
+    )
+    .unwrap();
+    assert!(afc(&["model", "check", "afc_fc_fitted.model"]).contains("ok"));
+}

@@ -301,3 +301,49 @@ fn a_folder_that_is_not_a_result_is_not_replaced() {
     assert!(e.contains("not an afc result folder"), "{e}");
     assert!(dir.path().join("notes/keep.txt").is_file());
 }
+
+/// The integral with a per-unit base declared in the model, `base 2*T_b` of a parameter: with no
+/// `[per_unit]` table the per-unit column divides by it, it follows a run-time `--set` of the
+/// parameter, and a scenario's `[per_unit]` entry overrides it. The expected values are the exact
+/// integral of the step, 2 (t - 1), over each base.
+#[test]
+fn a_base_declared_in_the_model_gives_the_per_unit_column_and_the_scenario_overrides_it() {
+    let dir = setup();
+    let based = r#"
+model based "integral of the input, with a per-unit base" {
+    param T_b: s = 1.5 "half the base"
+    input u: 1 = 0 "integrand"
+    state y: s = 0 "integral"
+    der(y) = u
+    output y_out: s = y "integral" base 2*T_b
+}
+"#;
+    std::fs::write(dir.path().join("based.model"), based).unwrap();
+    let scenario = |extra: &str| {
+        format!(
+            "system = \"based.model\"\nt_end = 3.0\n[inputs]\nu = [[1.0, 0.0], [1.0, 2.0]]\n[integrator]\nmethod = \"rk4\"\nstep = 1e-3\n[record]\ninterval = 0.5\n{extra}"
+        )
+    };
+    let per_unit_column = |name: &str, args: &[&str]| {
+        let mut all = vec!["run", name];
+        all.extend_from_slice(args);
+        ok(&afc(dir.path(), &all));
+        let (header, rows) = read_csv(
+            &dir.path().join(format!("results/{}", name.trim_end_matches(".toml"))).join("signals.csv"),
+        );
+        assert_eq!(header, ["time_s", "y_out [s]", "y_out [pu]"]);
+        rows.iter().map(|r| (r[0], r[2])).collect::<Vec<_>>()
+    };
+    let check = |rows: Vec<(f64, f64)>, base: f64| {
+        for (t, pu) in rows {
+            let exact = 2.0 * (t - 1.0).max(0.0) / base;
+            assert!((pu - exact).abs() < 1e-12, "t {t}: {pu} against {exact} (base {base})");
+        }
+    };
+    std::fs::write(dir.path().join("model_base.toml"), scenario("")).unwrap();
+    check(per_unit_column("model_base.toml", &[]), 3.0);
+    std::fs::write(dir.path().join("set_base.toml"), scenario("")).unwrap();
+    check(per_unit_column("set_base.toml", &["--set", "T_b=4"]), 8.0);
+    std::fs::write(dir.path().join("override.toml"), scenario("[per_unit]\ny_out = 5.0\n")).unwrap();
+    check(per_unit_column("override.toml", &[]), 5.0);
+}

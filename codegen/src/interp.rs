@@ -37,6 +37,8 @@ pub struct Interpreted {
     scalar_jac: Tape,
     loop_jac: Vec<Tape>,
     outputs: Tape,
+    /// The per-unit bases of the outputs that have one, in output order.
+    bases: Tape,
     /// One tape per indexed output, relative to the running element.
     array_outputs: Vec<Tape>,
     inits: Tape,
@@ -174,6 +176,7 @@ impl Interpreted {
             })
             .collect();
         let outputs = Tape::new(arena, &model.outputs.iter().map(|o| o.expr).collect::<Vec<_>>());
+        let bases = Tape::new(arena, &model.outputs.iter().filter_map(|o| o.base).collect::<Vec<_>>());
         let array_outputs = model.array_outputs.iter().map(|o| Tape::new(arena, &[o.expr])).collect();
         let inits = Tape::new(arena, &model.inits.iter().map(|o| o.rhs).collect::<Vec<_>>());
         let loop_inits = model
@@ -203,6 +206,7 @@ impl Interpreted {
             scalar_jac,
             loop_jac,
             outputs,
+            bases,
             array_outputs,
             inits,
             loop_inits,
@@ -478,6 +482,20 @@ impl Interpreted {
         self.eval_sums(&self.sums_outputs, &offsets, t, x, u, p, regs, &mut sums);
         let env = self.env(&offsets, t, x, u, p, &sums);
         self.outputs.eval(&mut |v| env.get(v), &self.tables, regs, y);
+    }
+
+    /// The per-unit base of every output at these parameters, `None` for an output without one.
+    pub fn output_bases(&self, p: &ParamValues) -> Vec<Option<f64>> {
+        let (offsets, n) = self.layout(p);
+        let zeros = vec![0.0; n];
+        let mut scratch = self.scratch.borrow_mut();
+        let (regs, out) = &mut *scratch;
+        let sums = self.sum_values.borrow();
+        let env = self.env(&offsets, 0.0, &zeros, &[], p, &sums);
+        out.resize(self.model.outputs.iter().filter(|o| o.base.is_some()).count(), 0.0);
+        self.bases.eval(&mut |v| env.get(v), &self.tables, regs, out);
+        let mut values = out.iter();
+        self.model.outputs.iter().map(|o| o.base.and_then(|_| values.next().copied())).collect()
     }
 
     /// The number of elements of indexed output `k` at these parameters (its size parameter).

@@ -86,6 +86,8 @@ pub struct OutputInfo {
     pub unit: String,
     pub doc: String,
     pub expr: ExprId,
+    /// The per-unit base (`base EXPR`), an expression of parameters only.
+    pub base: Option<ExprId>,
     pub origin: Origin,
 }
 

@@ -123,7 +123,11 @@ pub fn show(model: &FlatModel) -> String {
     if !model.outputs.is_empty() {
         let _ = writeln!(s, "\noutputs:");
         for o in &model.outputs {
-            let _ = writeln!(s, "  {}: {} = {}", o.name, o.unit, display(&model.arena, o.expr, &name));
+            let _ = write!(s, "  {}: {} = {}", o.name, o.unit, display(&model.arena, o.expr, &name));
+            if let Some(base) = o.base {
+                let _ = write!(s, "  base {}", display(&model.arena, base, &name));
+            }
+            let _ = writeln!(s);
         }
     }
     if !model.array_outputs.is_empty() {

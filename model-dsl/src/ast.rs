@@ -156,7 +156,9 @@ pub enum Item {
     State { decl: Decl, init: Option<Expr> },
     /// `output NAME: UNIT = EXPR "doc"`, or, inside a `for i` block, the indexed output
     /// `output NAME[i]: UNIT = EXPR "doc"` with one value per element; `index` is the written index.
-    Output { decl: Decl, index: Option<Expr>, value: Expr },
+    /// `base EXPR` at the end gives a scalar output its per-unit base, a constant expression of
+    /// parameters computed when the parameters are set.
+    Output { decl: Decl, index: Option<Expr>, value: Expr, base: Option<Expr> },
     /// `let NAME: UNIT = EXPR` or, inside a `for` block, `let NAME[i] = EXPR`.
     Let { target: Target, unit: Option<UnitExpr>, value: Expr, span: Span },
     /// `der(TARGET) = EXPR`.

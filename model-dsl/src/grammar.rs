@@ -90,6 +90,8 @@ pub fn describe(rule: Rule) -> &'static str {
         Rule::kw_component => "`component`",
         Rule::kw_extends => "`extends`",
         Rule::kw_redeclare => "`redeclare`",
+        Rule::kw_base => "`base`",
+        Rule::output_base => "a per-unit base `base EXPR`",
         Rule::kw_set => "`set`",
         Rule::kw_connect => "`connect`",
         Rule::kw_rigid => "`rigid`",

@@ -151,6 +151,7 @@ fn is_noise(rule: Rule) -> bool {
             | Rule::kw_component
             | Rule::kw_extends
             | Rule::kw_redeclare
+            | Rule::kw_base
             | Rule::kw_set
             | Rule::kw_connect
             | Rule::kw_rigid
@@ -420,7 +421,11 @@ impl<'t> TreeBuilder<'t> {
                 let unit = Some(self.unit(k.expect(Rule::unit)?)?);
                 let value = self.expr(k.expect(Rule::expr)?)?;
                 let doc = self.opt_doc(&mut k)?;
-                Item::Output { decl: Decl { name, size: None, unit, doc, span }, index, value }
+                let base = match k.opt(Rule::output_base) {
+                    Some(b) => Some(self.expr(self.kids(b).expect(Rule::expr)?)?),
+                    None => None,
+                };
+                Item::Output { decl: Decl { name, size: None, unit, doc, span }, index, value, base }
             }
             Rule::let_item => {
                 let target = self.let_target(k.expect(Rule::let_target)?)?;

@@ -20,6 +20,8 @@ pub trait Model: Send + Sync + std::fmt::Debug {
     fn jacobian(&self, t: f64, x: &[f64], u: &[f64], values: &mut [f64]);
     fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>);
     fn eval_outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]);
+    /// The per-unit base of each output at the current parameters (NaN for an output without one).
+    fn output_bases(&self, y: &mut [f64]);
     fn initial_state(&self, x: &mut [f64]);
 
     // Indexed outputs.

@@ -463,8 +463,9 @@ fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, Sc
     Ok(settings)
 }
 
-/// The recorded signals of `[record]` (every output when it names none), with the bases of
-/// `[per_unit]`.
+/// The recorded signals of `[record]` (every output when it names none), each output with the
+/// per-unit base its model declares (computed from the parameters as set), and `[per_unit]`'s
+/// bases over those.
 fn recorded_signals(
     sys: &dyn System,
     file: &ScenarioFile,
@@ -476,6 +477,7 @@ fn recorded_signals(
     let state_units = sys.state_units();
     let input_names = sys.input_names();
     let input_units = sys.input_units();
+    let model_bases = sys.output_bases();
     let mut signals: Vec<Signal> = Vec::new();
     let add = |signals: &mut Vec<Signal>, key: &str, s: Signal| -> Result<(), ScenarioError> {
         if signals.iter().any(|o| o.name == s.name) {
@@ -491,7 +493,7 @@ fn recorded_signals(
         name: out_names[k].clone(),
         unit: out_units.get(k).cloned().unwrap_or_default(),
         source: SignalSource::Output(k),
-        base: None,
+        base: model_bases.get(k).copied().flatten(),
     };
     match &file.record.outputs {
         None => {
@@ -594,7 +596,7 @@ fn plot_panels(
             })?;
             if panel.per_unit && signals[k].base.is_none() {
                 return Err(ScenarioError::Invalid(format!(
-                    "{origin}: {what}: per_unit = true, but `{name}` has no base; give it one in [per_unit]"
+                    "{origin}: {what}: per_unit = true, but `{name}` has no base; give it one in [per_unit], or declare one in the model (`output {name}: UNIT = EXPR \"doc\" base EXPR`)"
                 )));
             }
             idx.push(k);

@@ -98,6 +98,11 @@ impl System for Compiled {
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.0.eval_outputs(t, x, u, y)
     }
+    fn output_bases(&self) -> Vec<Option<f64>> {
+        let mut y = vec![f64::NAN; self.0.outputs().len()];
+        self.0.output_bases(&mut y);
+        y.into_iter().map(|b| Some(b).filter(|b| !b.is_nan())).collect()
+    }
     fn array_output_names(&self) -> Vec<String> {
         self.0.array_outputs().iter().map(|o| o.name.to_string()).collect()
     }

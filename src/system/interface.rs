@@ -56,6 +56,12 @@ pub trait System {
         None
     }
 
+    /// The per-unit base of each output at the current parameters (`base EXPR` in the model
+    /// file), `None` for an output without one. The default describes a system without bases.
+    fn output_bases(&self) -> Vec<Option<f64>> {
+        vec![None; self.output_names().len()]
+    }
+
     /// The indexed outputs (`output NAME[i]` inside a model loop), one array of values each. The
     /// defaults describe a system without any.
     fn array_output_names(&self) -> Vec<String> {

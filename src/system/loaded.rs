@@ -116,6 +116,9 @@ impl System for Loaded {
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
         self.model.outputs(t, x, u, &self.params, y)
     }
+    fn output_bases(&self) -> Vec<Option<f64>> {
+        self.model.output_bases(&self.params)
+    }
     fn array_output_names(&self) -> Vec<String> {
         self.model.model.array_outputs.iter().map(|o| o.name.clone()).collect()
     }

@@ -27,6 +27,7 @@ pub(super) fn model_impl() -> TokenStream {
             fn jacobian(&self, t: f64, x: &[f64], u: &[f64], values: &mut [f64]) { jacobian(t, x, u, &self.p, values) }
             fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) { jacobian_pattern(&self.p) }
             fn eval_outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) { outputs(t, x, u, &self.p, y) }
+            fn output_bases(&self, y: &mut [f64]) { output_bases(&self.p, y) }
             fn array_outputs(&self) -> &'static [crate::meta::ArrayOutputMeta] { ARRAY_OUTPUTS }
             fn array_output_len(&self, k: usize) -> usize { array_output_len(k, &self.p) }
             fn eval_array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) { array_output(k, t, x, u, &self.p, y) }

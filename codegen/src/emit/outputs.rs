@@ -9,18 +9,31 @@ use super::emitter::Emitter;
 use super::layout::Reads;
 use super::loops::elem_loop;
 use super::rust_ident;
-use super::straight_line::{slot_assigns, sum_defs};
+use super::straight_line::{preamble, slot_assigns, sum_defs};
 use crate::expr::ExprId;
 
-/// The functions `outputs`, `array_output_len` and `array_output`.
+/// The functions `outputs`, `output_bases`, `array_output_len` and `array_output`.
 pub(super) fn outputs(ctx: &Ctx, reads: &Reads) -> TokenStream {
     let model = ctx.model;
-    let reads = &reads.reads;
     let outputs_body = {
         let roots: Vec<ExprId> = model.outputs.iter().map(|o| o.expr).collect();
         let (pre, assigns) = slot_assigns(ctx, model, &roots, "y", &|_| None);
         quote!(#pre #(#assigns)*)
     };
+    let bases_body = {
+        let param_reads = &reads.param_reads;
+        let with_base: Vec<(usize, ExprId)> =
+            model.outputs.iter().enumerate().filter_map(|(k, o)| o.base.map(|b| (k, b))).collect();
+        let roots: Vec<ExprId> = with_base.iter().map(|(_, b)| *b).collect();
+        let (em, pre) = preamble(ctx, model, &roots, &roots);
+        let assigns = with_base.iter().map(|(k, b)| {
+            let lit = proc_macro2::Literal::usize_unsuffixed(*k);
+            let v = em.expr(*b);
+            quote!(y[#lit] = #v;)
+        });
+        quote!(#param_reads for v in y.iter_mut() { *v = f64::NAN; } #pre #(#assigns)*)
+    };
+    let reads = &reads.reads;
     let array_output_arms = array_output_arms(ctx);
     let array_output_lens: Vec<TokenStream> = model
         .array_outputs
@@ -37,6 +50,12 @@ pub(super) fn outputs(ctx: &Ctx, reads: &Reads) -> TokenStream {
         pub fn outputs(t: f64, x: &[f64], u: &[f64], p: &Params, y: &mut [f64]) {
             #reads
             #outputs_body
+        }
+
+        /// The per-unit base of each output at these parameters (`base EXPR` in the model file),
+        /// NaN for an output without one.
+        pub fn output_bases(p: &Params, y: &mut [f64]) {
+            #bases_body
         }
 
         /// The number of elements of indexed output `k` at these parameters. Panics if

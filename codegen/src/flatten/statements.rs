@@ -17,13 +17,17 @@ impl<'p> Flattener<'p> {
         // Root outputs (a variant's are its base's).
         let root = self.declaring(0);
         for (name, d) in self.model_of(root).declarations() {
-            if let Definition::Output { decl, value, lp: None } = d.definition {
+            if let Definition::Output { decl, value, lp: None, base } = d.definition {
                 let expr = self.expr(root, value, None)?;
+                // Computed from the parameters during the run, as a let of them would be, so a
+                // parameter a base uses can still be changed at run time.
+                let base = base.map(|b| self.expr(root, b, None)).transpose()?;
                 self.outputs.push(OutputInfo {
                     name: name.to_string(),
                     unit: unit_text(&decl.unit),
                     doc: decl.doc.clone().unwrap_or_default(),
                     expr,
+                    base,
                     origin: self.origin(root, decl.span),
                 });
             }
@@ -44,7 +48,7 @@ impl<'p> Flattener<'p> {
                 let env =
                     LoopEnv { var: f.var.name.clone(), size, cyclic: f.cyclic, binding: Binding::Loop(0) };
                 for (name, d) in model.declarations() {
-                    let Definition::Output { decl, value, lp: Some(lp) } = d.definition else { continue };
+                    let Definition::Output { decl, value, lp: Some(lp), .. } = d.definition else { continue };
                     if !std::ptr::eq(lp, *f) {
                         continue;
                     }

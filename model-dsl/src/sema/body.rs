@@ -72,6 +72,7 @@ impl<'a> Checker<'a> {
                 }
             }
             // Lets and outputs are checked by `check_definitions`.
+            Item::Output { decl, base: Some(base), .. } => self.check_output_base(decl, base, lp),
             Item::Output { .. } | Item::Let { .. } => {}
             Item::Der { target, value, span } => self.check_der(target, value, *span, lp),
             Item::Init { target, value, span } => self.check_init(target, value, *span, lp),
@@ -136,5 +137,27 @@ impl<'a> Checker<'a> {
         if v.konst.is_some() {
             self.note("a number other than 0 has no unit; multiply it by a parameter that has one");
         }
+    }
+}
+
+impl<'a> Checker<'a> {
+    /// `output NAME: UNIT = EXPR base BASE`: the base is a constant of parameters (the model's own
+    /// and its components', at any depth) in the output's unit, and only a scalar output has one.
+    fn check_output_base(&mut self, decl: &'a Decl, base: &'a Expr, lp: Option<&'a ForBlock>) {
+        if lp.is_some() {
+            self.error(
+                base.span,
+                format!("the indexed output `{}` has a per-unit base", decl.name.name),
+                "a `base` is for scalar outputs",
+            );
+            self.note("record the profile in SI units; a scalar output of it may have a base");
+            return;
+        }
+        let v = self.eval(base, Cx::constant("an output's base"));
+        let Some(unit) = self.syms.get(&decl.name.name).and_then(|s| s.unit.clone()) else { return };
+        let name = decl.name.name.clone();
+        self.expect_unit(v, unit.dim, base.span, true, |found| {
+            format!("the base of output `{name}` is {found}, not in the output's unit")
+        });
     }
 }

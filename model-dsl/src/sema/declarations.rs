@@ -294,7 +294,7 @@ pub(super) fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out
                     Definition::State { decl, init: init.as_ref() },
                 )
             }),
-            Item::Output { decl, index, value } => out.push(Pending {
+            Item::Output { decl, index, value, base } => out.push(Pending {
                 lp,
                 indexed: index.is_some() && lp.is_some(),
                 ..plain(
@@ -302,7 +302,7 @@ pub(super) fn collect_decls<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out
                     Kind::Output,
                     decl.unit.as_ref(),
                     decl.size.as_ref(),
-                    Definition::Output { decl, value, lp },
+                    Definition::Output { decl, value, lp, base: base.as_ref() },
                 )
             }),
             Item::Let { target, unit, value, .. } => {

@@ -296,7 +296,7 @@ pub(super) fn collect_defs<'a>(items: &'a [Item], lp: Option<&'a ForBlock>, out:
                     });
                 }
             }
-            Item::Output { decl, index, value } => out.push(DefNode {
+            Item::Output { decl, index, value, .. } => out.push(DefNode {
                 name: decl.name.name.clone(),
                 kind: Kind::Output,
                 name_span: decl.name.span,

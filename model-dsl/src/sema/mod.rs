@@ -121,11 +121,12 @@ pub enum Definition<'p> {
         value: &'p Expr,
         lp: Option<&'p ForBlock>,
     },
-    /// An output, with the `for` block of an indexed one.
+    /// An output, with the `for` block of an indexed one, and its per-unit base if it has one.
     Output {
         decl: &'p Decl,
         value: &'p Expr,
         lp: Option<&'p ForBlock>,
+        base: Option<&'p Expr>,
     },
     /// A coordinate or its speed: both name the same `coord` line.
     Coord(&'p Coord),
