@@ -263,6 +263,91 @@ fn coupled_conveyor_splits_the_mg_torque_between_two_drives() {
     assert_eq!(d_eng[owm_mg], d_free[owm_mg]);
 }
 
+/// (b) The engagement ramps (docs/physics.md §8): with one element in the MG wrap and one in the TG
+/// wrap, placed at fractions sigma of L_eng = 50 mm from a wrap's entry or exit, the summed tooth
+/// forces F_t_MG and F_t_TG are w*(k_t*gap + c_t*(v_t - v)) with the smoothstep w computed by hand
+/// (tests/common/chain.rs), and the Jacobian entries of the element's acceleration in its own
+/// position and speed are the hand derivatives
+///   d der(v)/d x = (-2k - w*k_t + dw/dX*(k_t*gap + c_t*(v_t - v)))/m,  d der(v)/d v = (-2c - w*c_t)/m
+/// (both links taut, no gravity or friction on a wrap). The slope term dw/dX*F/m is up to
+/// 1.5/L_eng*F/m, the part of the entry a ramp with the wrong shape (linear: slope 1/L_eng) or none
+/// (a sharp indicator) would get wrong. Rounding: X is about 263 m, so s = (X - L_afc)/L_eng carries
+/// 263*eps/0.05 = 1e-12 relative; 1e-9 allows for it.
+#[test]
+fn tooth_forces_follow_the_engagement_ramp() {
+    let m = model("chain_sprocket", &[("n", N_RED as f64)]);
+    let n = N_RED;
+    let ns = m.n_states();
+    let (ox, ov) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"));
+    let (lw, lc, l) = (l_w(), l_chain(), l_chain() / n as f64);
+    let delta = F_PRE / K;
+    let (w_mg, w_tg) = (1.55, 1.6);
+    let (row_ptr, col_idx) = m.jacobian_pattern();
+    let mut values = vec![0.0; col_idx.len()];
+    let mut on_the_ramp = 0;
+    for entry in [true, false] {
+        for sigma in [0.05, 0.2, 0.35, 0.5, 0.65, 0.8, 0.95, 1.3] {
+            // Element n/2 sits at X = L_chain/2 + shift = L_afc + L_w + shift (+ its stretch) and
+            // element 1 at L_chain + shift: the MG and TG wraps' entry or exit ramps alike.
+            let shift = if entry { -lw + sigma * L_ENG } else { -sigma * L_ENG };
+            let gap = 1e-4;
+            let theta = (shift + gap) / (PCD / 2.0);
+            let mut x = vec![0.0; ns];
+            m.initial_state(&mut x);
+            for i in 0..n {
+                x[ox + i] = i as f64 * delta + shift;
+                x[ov + i] = 0.5 + 0.001 * i as f64;
+            }
+            let mut u = defaults(m.as_ref());
+            u[input(m.as_ref(), "theta_MG")] = theta;
+            u[input(m.as_ref(), "w_MG")] = w_mg;
+            u[input(m.as_ref(), "theta_TG")] = theta;
+            u[input(m.as_ref(), "w_TG")] = w_tg;
+            m.jacobian(0.0, &x, &u, &mut values);
+            let dense = jacobian::dense(ns, &row_ptr, &col_idx, &values);
+            for (i, wrap, w_s, out) in
+                [(n / 2, (L_AFC, L_AFC + lw), w_mg, "F_t_MG"), (0, (lc - lw, lc), w_tg, "F_t_TG")]
+            {
+                let xg = (i as f64 * l + x[ox + i]).rem_euclid(lc);
+                let (w, dw) = engagement(xg, wrap.0, wrap.1, L_ENG);
+                let g = i as f64 * delta + PCD / 2.0 * theta - x[ox + i];
+                let f_raw = K_T * g + C_T * (PCD / 2.0 * w_s - x[ov + i]);
+                let f = w * f_raw;
+                let y = output(m.as_ref(), 0.0, &x, &u, out);
+                assert!(
+                    close(y, f, 1e-9, 0.0),
+                    "{out} at sigma {sigma} (entry {entry}): {y} vs w*F = {f}, w = {w}"
+                );
+                if sigma < 1.0 {
+                    assert!(w > 0.0 && w < 1.0 && dw != 0.0, "sigma {sigma}: on the ramp, w = {w}");
+                    on_the_ramp += 1;
+                } else {
+                    assert_eq!((w, dw), (1.0, 0.0));
+                }
+                let r = ov + i;
+                let want_x = (-2.0 * K - w * K_T + dw * f_raw) / M;
+                let want_v = (-2.0 * C - w * C_T) / M;
+                let (jx, jv) = (dense[r * ns + ox + i], dense[r * ns + ov + i]);
+                assert!(close(jx, want_x, 1e-9, 0.0), "{out} sigma {sigma}: d der(v)/dx {jx} vs {want_x}");
+                assert!(close(jv, want_v, 1e-9, 0.0), "{out} sigma {sigma}: d der(v)/dv {jv} vs {want_v}");
+                // The slope term is what the ramp's shape decides: it is resolved by the check above
+                // (1e-9 of 2k/M is 0.09 1/s; the term is dw*F/M, at least 1e3 1/s here).
+                if sigma < 1.0 {
+                    assert!(
+                        (dw * f_raw / M).abs() > 1e4 * 1e-9 * want_x.abs(),
+                        "sigma {sigma}: slope term resolved"
+                    );
+                }
+            }
+            // The whole Jacobian at the real L_eng against central differences, entry by entry.
+            let diffs = jacobian::differences(&|x: &[f64], f: &mut [f64]| m.rhs(0.0, x, &u, f), &x, 1e-3);
+            let report = jacobian::check(&diffs, &dense, 1e-6);
+            assert!(report.mismatches.is_empty(), "sigma {sigma}: {:#?}", report.mismatches);
+        }
+    }
+    assert_eq!(on_the_ramp, 2 * 2 * 7);
+}
+
 /// (c) The generated Jacobian against central differences of the generated right-hand side at an
 /// engaged state (away from the switches of engagement and contact), for the chain alone and for
 /// the coupled conveyor.
@@ -324,31 +409,40 @@ fn jacobians_match_central_differences() {
         let (row_ptr, col_idx) = m.jacobian_pattern();
         let mut values = vec![0.0; col_idx.len()];
         m.jacobian(0.3, &x, &u, &mut values);
-        let mut dense = vec![0.0; ns * ns];
-        for r in 0..ns {
-            for k in row_ptr[r]..row_ptr[r + 1] {
-                dense[r * ns + col_idx[k]] = values[k];
+        let mut dense = jacobian::dense(ns, &row_ptr, &col_idx, &values);
+        let diffs = jacobian::differences(&|x: &[f64], f: &mut [f64]| m.rhs(0.3, x, &u, f), &x, 1e-3);
+        // Each entry to 1e-6 of itself plus the differences' error estimate (tests/common/jacobian.rs),
+        // and every nonzero entry resolved: the damping c/M, the tooth damping c_t/M and the
+        // loads' entries -a/M (in m_load) are checked as strictly as the stiffness 2k/M.
+        let report = jacobian::check(&diffs, &dense, 1e-6);
+        assert!(
+            report.mismatches.is_empty(),
+            "{name}: {:#?}",
+            &report.mismatches[..report.mismatches.len().min(5)]
+        );
+        assert!(report.unresolved.is_empty(), "{name}: entries too small to check: {:?}", report.unresolved);
+        println!("{name}: {} nonzero entries checked", report.checked);
+        // Two deliberately wrong Jacobians fail: the tooth damping dropped from the engaged MG
+        // element's own entry (c_t/M, 2-9 1/s, in a row whose largest entry is 2k/M + k_t/M), and
+        // the loads' entries, d der(v[i])/d m_load[i] = -der(v[i])/M[i], set to zero.
+        let i_mg = n / 2;
+        let m_i = M + x[om + i_mg] + if i_mg == 10 || i_mg == 11 { 3000.0 } else { 0.0 };
+        let r = ov + i_mg;
+        let kept = dense[r * ns + r];
+        dense[r * ns + r] += C_T / m_i;
+        let wrong = jacobian::check(&diffs, &dense, 1e-6).mismatches;
+        assert!(wrong.len() == 1 && wrong[0].row == r && wrong[0].col == r, "{name}: without c_t: {wrong:?}");
+        dense[r * ns + r] = kept;
+        let mut dropped = 0;
+        for i in 0..n {
+            let k = (ov + i) * ns + om + i;
+            if dense[k] != 0.0 {
+                dense[k] = 0.0;
+                dropped += 1;
             }
         }
-        let row_scale: Vec<f64> =
-            (0..ns).map(|r| (0..ns).map(|c| dense[r * ns + c].abs()).fold(0.0, f64::max)).collect();
-        let (mut fp, mut fm) = (vec![0.0; ns], vec![0.0; ns]);
-        for c in 0..ns {
-            let h = 1e-7 * x[c].abs().max(1e-3);
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[c] += h;
-            xm[c] -= h;
-            m.rhs(0.3, &xp, &u, &mut fp);
-            m.rhs(0.3, &xm, &u, &mut fm);
-            for r in 0..ns {
-                let fd = (fp[r] - fm[r]) / (2.0 * h);
-                assert!(
-                    close(fd, dense[r * ns + c], 1e-5, 1e-6 * row_scale[r] + 1e-9),
-                    "{name}: d der({r})/d x({c}): finite difference {fd:e}, generated {:e}",
-                    dense[r * ns + c]
-                );
-            }
-        }
+        assert_eq!(jacobian::check(&diffs, &dense, 1e-6).mismatches.len(), dropped, "{name}: without m_load");
+        assert!(dropped >= n - 2, "{name}: the loads enter every accelerating element");
     }
 }
 

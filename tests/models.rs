@@ -76,57 +76,100 @@ fn every_model_file_is_compiled_in() {
     }
 }
 
+/// The generated Jacobian at a point, dense, with the central differences of the generated rhs.
+fn jacobian_and_differences(
+    g: &dyn generated::Model,
+    t: f64,
+    x: &[f64],
+    u: &[f64],
+) -> (Vec<f64>, Vec<Vec<jacobian::Step>>) {
+    let n = g.n_states();
+    let (row_ptr, col_idx) = g.jacobian_pattern();
+    let mut values = vec![0.0; col_idx.len()];
+    g.jacobian(t, x, u, &mut values);
+    let dense = jacobian::dense(n, &row_ptr, &col_idx, &values);
+    // Positions of 1e-5 m and speeds of 1e-3 m/s are the smallest scales a step is taken relative to.
+    let diffs = jacobian::differences(&|x: &[f64], f: &mut [f64]| g.rhs(t, x, u, f), x, 1e-3);
+    (dense, diffs)
+}
+
+/// Every entry of every model's generated Jacobian against central differences of the generated
+/// rhs, each to 1e-6 of itself plus the differences' own error estimate (tests/common/jacobian.rs);
+/// every nonzero entry must be resolved, its tolerance below half its value, so that no term of the
+/// Jacobian could be missing and pass (except the negligible ones of tests/common/jacobian.rs). 1e-6 is far above the differences' attainable accuracy (about
+/// 1e-8 where truncation and rounding balance) and far below any coefficient's contribution.
 #[test]
 fn generated_jacobian_matches_central_differences() {
+    let (mut checked, mut negligible) = (0, 0);
     for f in model_files() {
         let m = interpret(&f);
         let mut rng = rng_for(7, &m.model.name);
         let sets = reduced(&m.model.name);
         let p = params_with(&m, &sets);
         let g = generated_with(&m.model.name, &sets);
-        let n = g.n_states();
-        let (row_ptr, col_idx) = g.jacobian_pattern();
         for trial in 0..3 {
             let (x, u) = random_point(&m, &p, &mut rng);
             let t = 0.1 * trial as f64;
-            let mut values = vec![0.0; col_idx.len()];
-            g.jacobian(t, &x, &u, &mut values);
-            let mut dense = vec![0.0; n * n];
-            for r in 0..n {
-                for k in row_ptr[r]..row_ptr[r + 1] {
-                    dense[r * n + col_idx[k]] = values[k];
-                }
-            }
-            let mut f0 = vec![0.0; n];
-            g.rhs(t, &x, &u, &mut f0);
-            let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-            for c in 0..n {
-                let h = 1e-6 * x[c].abs().max(1e-3);
-                let mut xp = x.clone();
-                let mut xm = x.clone();
-                xp[c] += h;
-                xm[c] -= h;
-                g.rhs(t, &xp, &u, &mut fp);
-                g.rhs(t, &xm, &u, &mut fm);
-                for r in 0..n {
-                    let fd = (fp[r] - fm[r]) / (2.0 * h);
-                    let scale = f0[r].abs().max(fd.abs()).max(dense[r * n + c].abs());
-                    let row_scale: f64 = (0..n).map(|k| dense[r * n + k].abs()).fold(0.0, f64::max);
-                    // Rounding in the differences: a few ulps of the function values over 2h.
-                    let rounding =
-                        16.0 * f64::EPSILON * (fp[r].abs() + fm[r].abs() + f0[r].abs()) / (2.0 * h);
-                    assert!(
-                        close(fd, dense[r * n + c], 1e-5, 1e-7 * row_scale + 1e-9 * scale + rounding + 1e-12),
-                        "{}: d der({})/d {}: finite difference {fd:e}, generated {:e}",
-                        m.model.name,
-                        r,
-                        c,
-                        dense[r * n + c]
-                    );
-                }
+            let (dense, diffs) = jacobian_and_differences(g.as_ref(), t, &x, &u);
+            let report = jacobian::check(&diffs, &dense, 1e-6);
+            assert!(
+                report.mismatches.is_empty(),
+                "{}: {:#?}",
+                m.model.name,
+                &report.mismatches[..report.mismatches.len().min(5)]
+            );
+            assert!(
+                report.unresolved.is_empty(),
+                "{}: entries too small to check: {:?}",
+                m.model.name,
+                report.unresolved
+            );
+            checked += report.checked;
+            negligible += report.negligible;
+        }
+    }
+    println!("{checked} nonzero Jacobian entries checked, {negligible} negligible");
+}
+
+/// The check above fails for a Jacobian whose dampers pull on the neighbours' speeds not at all: in
+/// `chain` (n = 12) the damper entries of der(v[i]) in v[i+1] and v[i-1] are c/m = 350/55.6 =
+/// 6.29 1/s, beside the spring entries 2k/m = 9.35e7 1/s of the same row. The tolerance used before,
+/// 1e-7 of the row's largest entry (9.35 1/s), passed them at zero; it is evaluated here on the same
+/// wrong Jacobian to show the difference.
+#[test]
+fn a_jacobian_without_damping_fails_the_check() {
+    let f = models_dir().join("chain.model");
+    let m = interpret(&f);
+    let sets = reduced("chain");
+    let p = params_with(&m, &sets);
+    let g = generated_with("chain", &sets);
+    let (x, u) = random_point(&m, &p, &mut rng_for(7, "chain"));
+    let (mut dense, diffs) = jacobian_and_differences(g.as_ref(), 0.0, &x, &u);
+    let n = g.n_states();
+    let (ov, n_el) = (g.layout().0[state(g.as_ref(), "v")], 12);
+    let mut dropped = 0;
+    for r in ov..ov + n_el {
+        for c in ov..ov + n_el {
+            if c != r && dense[r * n + c] != 0.0 {
+                dense[r * n + c] = 0.0;
+                dropped += 1;
             }
         }
     }
+    assert_eq!(dropped, 2 * n_el, "two neighbour damper entries per element");
+    let report = jacobian::check(&diffs, &dense, 1e-6);
+    assert_eq!(report.mismatches.len(), dropped, "every dropped damper entry is found");
+    for e in &report.mismatches {
+        assert!(close(e.difference, 350.0 / 55.6, 1e-6, 0.0), "{e:?}: the differences give c/m");
+    }
+    let old_passes = (0..n).all(|r| {
+        let row_scale = (0..n).map(|c| dense[r * n + c].abs()).fold(0.0, f64::max);
+        (0..n).all(|c| {
+            let (d, _) = jacobian::estimate(&diffs, r, c);
+            close(d, dense[r * n + c], 1e-5, 1e-7 * row_scale + 1e-12)
+        })
+    });
+    assert!(old_passes, "the row-relative tolerance could not see the damping");
 }
 
 #[test]

@@ -16,6 +16,8 @@ pub const C_T: f64 = 550.0;
 pub const G: f64 = 9.8;
 pub const GRAD: f64 = 0.04;
 pub const MU_C: f64 = 0.25;
+/// The length of the engagement ramps at each end of a wrap.
+pub const L_ENG: f64 = 0.05;
 
 /// The 180 degree wrap of a sprocket, `pi*PCD/2`.
 pub fn l_w() -> f64 {
@@ -27,7 +29,24 @@ pub fn l_chain() -> f64 {
     2.0 * L_AFC + 2.0 * l_w()
 }
 
-/// Tooth forces on each element, computed from the state: (MG, TG), docs/physics.md §8.
+/// The engagement weight of a wrap `[a, b)` at the global position `xg`, and its slope dw/dX:
+/// the smoothstep w = s^2*(3 - 2s) of s = (distance to the nearer end of the wrap)/L_eng, s clamped to
+/// [0, 1], so dw/dX = +-6s(1 - s)/L_eng inside the ramps (+ at the entry, - at the exit), docs/physics.md §8.
+pub fn engagement(xg: f64, a: f64, b: f64, l_eng: f64) -> (f64, f64) {
+    if xg < a || xg >= b {
+        return (0.0, 0.0);
+    }
+    let (dist, sign) = if xg - a <= b - xg { (xg - a, 1.0) } else { (b - xg, -1.0) };
+    let s = dist / l_eng;
+    if s >= 1.0 {
+        (1.0, 0.0)
+    } else {
+        (s * s * (3.0 - 2.0 * s), sign * 6.0 * s * (1.0 - s) / l_eng)
+    }
+}
+
+/// Tooth forces on each element, computed from the state: (MG, TG), docs/physics.md §8, with the
+/// engagement ramps of length L_ENG.
 pub fn tooth_forces(
     x: &[f64],
     v: &[f64],
@@ -44,11 +63,11 @@ pub fn tooth_forces(
         let xg = (i as f64 * l + x[i]).rem_euclid(lc);
         let gm = i as f64 * delta + PCD / 2.0 * th_mg - x[i];
         let gt = i as f64 * delta + PCD / 2.0 * th_tg - x[i];
-        if xg >= L_AFC && xg < L_AFC + lw && gm >= 0.0 {
-            fm[i] = K_T * gm + C_T * (PCD / 2.0 * w_mg - v[i]);
+        if gm >= 0.0 {
+            fm[i] = engagement(xg, L_AFC, L_AFC + lw, L_ENG).0 * (K_T * gm + C_T * (PCD / 2.0 * w_mg - v[i]));
         }
-        if xg >= lc - lw && gt >= 0.0 {
-            ft[i] = K_T * gt + C_T * (PCD / 2.0 * w_tg - v[i]);
+        if gt >= 0.0 {
+            ft[i] = engagement(xg, lc - lw, lc, L_ENG).0 * (K_T * gt + C_T * (PCD / 2.0 * w_tg - v[i]));
         }
     }
     (fm, ft)

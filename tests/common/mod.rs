@@ -5,6 +5,7 @@
 
 pub mod chain;
 pub mod events;
+pub mod jacobian;
 
 use std::path::{Path, PathBuf};
 
