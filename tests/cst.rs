@@ -486,6 +486,11 @@ fn large_step_trips_releases_the_ring_and_the_motor_returns_to_no_load() {
 /// released"; the saturation level was chosen "to yield a maximum motor current of twice the full load
 /// current". Band tested: from the moment the clutch slips at its capacity until the trip, the stator
 /// current stays within 2*I_FL +- 3 %, and it never exceeds 2*I_FL by more than 3 % before the trip.
+///
+/// This is a calibration check, not a validation: K_t = 8500 N m/V was derived from this very target
+/// (models/cst_clutch.model: the capacity that gives 2*I_FL, rounded), so the test confirms the
+/// derivation carried into the model and that the clutch saturates where it should; it is not
+/// independent evidence that the model is right.
 #[test]
 fn ramp_saturates_at_twice_full_load_current_then_trips() {
     let rate = 0.25 * T_PU;

@@ -119,7 +119,14 @@ fn unloaded_bench_settles_with_small_slip() {
     let (t_e, t_fc, w_m, w_t, w_s, slip) = (y("T_e"), y("T_fc"), y("w_m"), y("w_t"), y("w_s"), y("slip"));
     println!("no load: T_e {t_e:.2} N m, T_fc {t_fc:.2} N m, b_e*w_t {:.2} N m, w_m {w_m:.4} rad/s, slip {slip:.5}, w_s {w_s:.4} rad/s (w_m/N {:.4}), i_s {:.2} A", b_e * w_t, w_m / N, y("i_s"));
     assert!(slip > 0.0 && slip < 0.03, "coupling slip {slip}");
-    assert!((W_SYNC - w_m) / W_SYNC < 0.005, "motor slip {}", (W_SYNC - w_m) / W_SYNC);
+    // The motor's slip is the equivalent circuit's at its torque (tests/common/mod.rs), 9.0e-4 here
+    // (0.141 rad/s below synchronous speed). Tolerance 1e-3 rad/s: after 4 s the drive still
+    // settles (T_e = T_fc to 1e-3 above, so (J_m + J_i) dw_m/dt is within 0.26 N m, and the motor's
+    // torque-speed slope, 5122 N m over 1.08 rad/s, turns that into 5e-5 rad/s); RK4 at 1e-4 s is
+    // exact to far less. The 0.5 % bound used before admitted a slip 5.5 times too large; the
+    // motor at synchronous speed is 0.14 rad/s away.
+    let w_circuit = W_SYNC * (1.0 - motor_slip_at_torque(t_e));
+    assert!((w_m - w_circuit).abs() < 1e-3, "motor speed {w_m} vs the circuit's {w_circuit} at {t_e} N m");
     assert!(close(t_fc, b_e * w_t, 1e-3, 0.0), "coupling torque {t_fc} vs gearbox loss {}", b_e * w_t);
     assert!(close(t_e, t_fc, 1e-3, 0.0), "motor torque {t_e} vs coupling torque {t_fc}");
     assert!(close(w_s, w_t / N, 1e-12, 0.0));
@@ -130,6 +137,13 @@ fn unloaded_bench_settles_with_small_slip() {
 /// The motor's pull-out torque from the steady-state equivalent circuit of Table 6.2 (independent of
 /// the dynamic model): the maximum over slip of 3 |I_r|^2 R_r/s / w_sync.
 fn pull_out_torque() -> f64 {
+    pull_out().0
+}
+
+/// The pull-out torque and the slip it is reached at, in closed form: with the stator side replaced
+/// by its Thevenin equivalent (V_th, R_th + jX_th), the air-gap power 3 V_th^2 (R_r/s)/((R_th +
+/// R_r/s)^2 + (X_th + X_lr)^2) is largest where R_r/s = |R_th + j(X_th + X_lr)|.
+fn pull_out() -> (f64, f64) {
     let (r_s, x_ls, r_r, x_lr, x_m) = (0.069, 0.869, 0.232, 0.829, 41.28);
     let v = 3300.0 / 3f64.sqrt();
     // Thevenin equivalent seen by the rotor branch.
@@ -142,7 +156,20 @@ fn pull_out_torque() -> f64 {
     let r_th = (nr * zr + ni * zi) / d;
     let x_th = (ni * zr - nr * zi) / d;
     let s_max = r_r / (r_th * r_th + (x_th + x_lr).powi(2)).sqrt();
-    3.0 * v_th2 * (r_r / s_max) / ((r_th + r_r / s_max).powi(2) + (x_th + x_lr).powi(2)) / W_SYNC
+    (3.0 * v_th2 * (r_r / s_max) / ((r_th + r_r / s_max).powi(2) + (x_th + x_lr).powi(2)) / W_SYNC, s_max)
+}
+
+/// The README's pull-out row: the circuit's maximum is 19 025 N m at 1293 rpm (the closed form above;
+/// tests/motor.rs finds the same maximum by searching the full circuit). The tolerance is the
+/// README's printing: half a unit of the last digit, 0.5 N m and 0.5 rpm, which the maximum over 40
+/// sampled speeds (18 997 N m at 1304 rpm, the row's earlier figure) is far outside.
+#[test]
+fn pull_out_torque_is_the_circuit_maximum() {
+    let (t_po, s_max) = pull_out();
+    let rpm = 1500.0 * (1.0 - s_max);
+    println!("pull-out torque {t_po:.1} N m at slip {s_max:.5}, {rpm:.1} rpm");
+    assert!((t_po - 19025.0).abs() <= 0.5, "pull-out torque {t_po}");
+    assert!((rpm - 1293.0).abs() <= 0.5, "pull-out speed {rpm} rpm");
 }
 
 /// Independent result: the thesis' ramp on the decoupled fluid coupling drive (§7.2, Fig. 7.8): "at

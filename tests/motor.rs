@@ -27,9 +27,17 @@ impl C {
     }
 }
 
+/// The ohm values of Table 6.2: R_s, X_ls, R_r, X_lr, X_m.
+const OHMS: [f64; 5] = [0.069, 0.869, 0.232, 0.829, 41.28];
+
 /// Torque (N m), RMS stator current (A) and input power (W) of the equivalent circuit at slip `s`.
 fn equivalent_circuit(s: f64) -> (f64, f64, f64) {
-    let (r_s, x_ls, r_r, x_lr, x_m) = (0.069, 0.869, 0.232, 0.829, 41.28);
+    equivalent_circuit_with(OHMS, s)
+}
+
+/// The same with the given ohm values.
+fn equivalent_circuit_with(ohms: [f64; 5], s: f64) -> (f64, f64, f64) {
+    let [r_s, x_ls, r_r, x_lr, x_m] = ohms;
     let v_phase = 3300.0 / 3f64.sqrt();
     let w_sync_mech = 2.0 * std::f64::consts::PI * 50.0 * 2.0 / 4.0;
     let z_m = C(0.0, x_m);
@@ -83,13 +91,64 @@ fn settled_motor_reproduces_the_equivalent_circuit() {
     }
 }
 
+/// The locked rotor: the dynamic model settled at slip 1 against the datasheet (Tables C.2/C.3:
+/// 5203 N m and 1111 A). What the model gives is pinned to the README's row (5298 N m, 1115 A) at
+/// its printing, half a unit of the last digit. The datasheet is the independent side, and how far
+/// it may lie from the model follows from the model's own data: Table 6.2 prints the ohm values to
+/// three decimals (X_m to two), so each is uncertain by half a unit of its last digit, and the sum
+/// of the figures' changes over those five half-units (computed here: 0.33 % of the torque, 0.07 %
+/// of the current) bounds what the printing explains. The datasheet lies outside both bands (1.8 %
+/// and 0.4 % off): the documented discrepancy of docs/physics.md §2 (the ohm values do not
+/// reproduce the datasheet), asserted so that a change of either side shows. The wrong answers
+/// this separates: the line instead of the phase voltage (3x the torque), any ohm value off by a
+/// few per cent, or a circuit that happened to match the datasheet.
 #[test]
-fn locked_rotor_is_near_the_datasheet() {
-    // Tables C.2/C.3: locked rotor 5203 N m and 1111 A. docs/physics.md §2 records that the ohm values give figures
-    // close to these; "close" is taken as 10 %.
-    let (t, i, _) = equivalent_circuit(1.0);
-    assert!(close(t, 5203.0, 0.1, 0.0), "locked-rotor torque {t}");
-    assert!(close(i, 1111.0, 0.1, 0.0), "locked-rotor current {i}");
+fn locked_rotor_against_the_datasheet() {
+    let (t, i, _) = settle(1.0);
+    let (t_ec, i_ec, _) = equivalent_circuit(1.0);
+    let (mut band_t, mut band_i) = (0.0, 0.0);
+    for (k, half_unit) in [0.0005, 0.0005, 0.0005, 0.0005, 0.005].into_iter().enumerate() {
+        let mut ohms = OHMS;
+        ohms[k] += half_unit;
+        let (tp, ip, _) = equivalent_circuit_with(ohms, 1.0);
+        band_t += (tp - t_ec).abs() / t_ec;
+        band_i += (ip - i_ec).abs() / i_ec;
+    }
+    let (off_t, off_i) = ((t - 5203.0) / 5203.0, (i - 1111.0) / 1111.0);
+    println!(
+        "locked rotor: {t:.2} N m, {i:.2} A (circuit {t_ec:.2}, {i_ec:.2}); datasheet off by {:.2} % and {:.2} %; \
+         rounding band of the ohm values {:.2} % and {:.2} %",
+        100.0 * off_t,
+        100.0 * off_i,
+        100.0 * band_t,
+        100.0 * band_i
+    );
+    assert!((t - 5298.0).abs() <= 0.5, "locked-rotor torque {t}");
+    assert!((i - 1115.0).abs() <= 0.5, "locked-rotor current {i}");
+    assert!(off_i.abs() > band_i, "current {i} A vs datasheet 1111 A: {off_i} inside the band {band_i}");
+    assert!(off_t.abs() > band_t, "torque {t} N m vs datasheet 5203 N m: {off_t} inside the band {band_t}");
+}
+
+/// The pull-out torque found by searching the full equivalent circuit (golden section over slip,
+/// to 1e-12): 19 025 N m at 1293 rpm, the same as tests/drives.rs' closed form through the
+/// Thevenin equivalent (two routes to one number), at the README's printing (0.5 N m, 0.5 rpm).
+#[test]
+fn pull_out_torque_by_search_of_the_full_circuit() {
+    let torque = |s: f64| equivalent_circuit(s).0;
+    let golden = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut a, mut b) = (1e-3, 1.0);
+    while b - a > 1e-12 {
+        let (c, d) = (b - golden * (b - a), a + golden * (b - a));
+        if torque(c) > torque(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    let s = 0.5 * (a + b);
+    let (t, rpm) = (torque(s), 1500.0 * (1.0 - s));
+    println!("pull-out torque (search) {t:.2} N m at {rpm:.2} rpm");
+    assert!((t - 19025.0).abs() <= 0.5 && (rpm - 1293.0).abs() <= 0.5, "{t} N m at {rpm} rpm");
 }
 
 /// `afc motor-curve` settles the dynamic model at each speed and writes the curve with the

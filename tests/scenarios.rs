@@ -3,6 +3,8 @@
 //! runs use the adaptive integrator (the fixed-step RK4 the files name is benchmarked in
 //! `benches/drives.rs`, where the two agree to 1e-7 on the peak torque), so the suite stays fast.
 
+mod common;
+
 use std::path::PathBuf;
 
 use afc::run::{run_scenario, ProgressMode, Report};
@@ -44,30 +46,58 @@ fn stat(r: &Report, signal: &str, key: &str) -> f64 {
 }
 
 /// The unloaded drive's sprocket runs at the motor speed over the gearbox ratio, less the coupling
-/// slip; the motor runs near synchronous speed (157.08 rad/s) and the slip is small.
+/// slip; the motor runs at the speed the equivalent circuit gives for its torque. Independent check:
+/// the steady-state circuit of Table 6.2 (tests/common/mod.rs, `motor_slip_at_torque`) at the final
+/// motor torque (257 N m: the gearbox loss) gives the slip, 9.0e-4 (w_sync - w_m = 0.141 rad/s).
+/// Tolerance: 5e-4 rad/s, three times the run's error (rtol 1e-6 of 157 rad/s, 1.6e-4 rad/s); what
+/// is left of the start-up at 30 s is far less (the fill ramp ends at 15 s; the two agree to 1e-5
+/// rad/s). It fails the wrong answers: the motor at synchronous speed (0.14 away), or a slip off by
+/// a tenth (0.014 away).
 #[test]
 fn fc_startup_reaches_no_load_speed_with_small_slip() {
     let r = run("fc_bench_startup");
     let slip = stat(&r, "slip", "final");
     let w_m = stat(&r, "w_m", "final");
     let w_s = stat(&r, "w_s", "final");
+    let t_e = stat(&r, "T_e", "final");
+    let w_sync = 50.0 * std::f64::consts::PI;
+    let w_circuit = w_sync * (1.0 - common::motor_slip_at_torque(t_e));
+    println!("no load: T_e {t_e:.3} N m, w_m {w_m:.5} rad/s, circuit {w_circuit:.5} rad/s, coupling slip {slip:.5}");
     assert!(slip > 0.0 && slip < 0.01, "no-load coupling slip {slip}");
-    assert!((w_m - 157.08).abs() < 0.5, "no-load motor speed {w_m}");
+    assert!(
+        (w_m - w_circuit).abs() < 5e-4,
+        "no-load motor speed {w_m} vs the circuit's {w_circuit} at {t_e} N m"
+    );
     let expected = w_m * (1.0 - slip) / 30.14;
-    assert!((w_s - expected).abs() < 1e-3 * expected, "sprocket speed {w_s} vs w_m (1 - s)/N = {expected}");
+    // The coupling slip is defined from the two speeds, so this holds to rounding.
+    assert!((w_s - expected).abs() < 1e-9 * expected, "sprocket speed {w_s} vs w_m (1 - s)/N = {expected}");
     assert!(r.outcome.events.is_empty(), "no event in an unloaded start-up: {:?}", r.outcome.events);
 }
 
 /// Half the drive torque at the sprocket: the coupling settles below its full-load slip (7.8 % at
-/// 5122 N m, Table C.4) and the motor carries about half of its full-load torque plus losses.
+/// 5122 N m, Table C.4) and the motor carries the load referred to its shaft plus the gearbox loss.
+/// Independent check, the steady-state torque balance of the shafts (docs/physics.md §4, §6): T_e =
+/// T_fc = T_load/N + b_e*w_t, with T_load = 73329.1 N m, N = 30.14, b_e = (1 - eta_gb) T_FL/w_FL =
+/// 1.6417 N m s and w_t = N*w_s, 2679.57 N m. Tolerance: 0.1 N m (4e-5). The run's error is rtol
+/// 1e-6 of 2680 N m, 3e-3 N m; what is left of the step's transient 5 s after it, (J_m + J_i)
+/// dw_m/dt from the motor's acceleration over the last second (printed: 7e-8 rad/s^2 times 44.1 kg
+/// m2), 3e-6 N m; the drive takes b_e from its motor's full-load point, which the printed 5122 N m
+/// and 156 rad/s round, and the two agree to 0.015 N m. The wrong answers it fails: the gearbox
+/// loss dropped (246 N m away), the load referred through eta_gb (128 N m), any torque but the
+/// balance in the range the test accepted before (2433-3176 N m).
 #[test]
 fn fc_small_step_settles_within_the_curve() {
-    let r = run("fc_bench_small_step");
+    let (r, csv) = run_with_csv("fc_bench_small_step");
     let slip = stat(&r, "slip", "final");
     let t_e = stat(&r, "T_e", "final");
+    let w_s = stat(&r, "w_s", "final");
     assert!(slip > 0.01 && slip < 0.078, "slip after a 0.5 p.u. step {slip}");
-    // 0.5 p.u. at the sprocket is 0.5 * 5122 * 0.95 N m at the motor, plus the gearbox loss b_e w.
-    assert!(t_e > 0.5 * 5122.0 * 0.95 && t_e < 0.62 * 5122.0, "motor torque after the step {t_e}");
+    let b_e = 0.05 * 5122.0 / 156.0;
+    let want = 73329.113 / 30.14 + b_e * 30.14 * w_s;
+    let w_m = column(&csv, "w_m [rad/s]");
+    let (a, b) = (w_m[w_m.len() - 1001], w_m[w_m.len() - 1]);
+    println!("after the step: T_e {t_e:.3} N m, balance {want:.3} N m, motor dw/dt over the last second {:e} rad/s^2", (b.1 - a.1) / (b.0 - a.0));
+    assert!((t_e - want).abs() < 0.1, "motor torque after the step {t_e} vs the balance {want}");
     assert!(r.outcome.events.is_empty());
 }
 
@@ -144,7 +174,10 @@ fn cst_large_step_trips_and_unloads_the_motor() {
 }
 
 /// Under the ramp the saturated clutch holds the motor current near twice full-load current
-/// (2 * 162.3 A) until the trip.
+/// (2 * 162.3 A) until the trip. A calibration check, not a validation: the clutch's K_t was derived
+/// from this target (models/cst_clutch.model), so the test shows the scenario reaches it; +-3 % is
+/// the rounding of that derivation (K_t 8513 rounded to 8500 N m/V, 0.15 %) plus the motor's
+/// current rising along the plateau as its speed falls.
 #[test]
 fn cst_ramp_holds_twice_full_load_current_then_trips() {
     let (r, csv) = run_with_csv("cst_bench_ramp");

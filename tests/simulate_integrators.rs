@@ -136,18 +136,101 @@ fn adaptive_decay_meets_its_tolerance() {
     }
 }
 
-#[test]
-fn adaptive_respects_max_step_and_initial_step() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut sys = load(dir.path(), "decay", DECAY);
+/// `x' = -x` from 1, logging the time of every right-hand side evaluation, so that a test can see
+/// the steps an integrator takes.
+struct Logged {
+    times: std::sync::Mutex<Vec<f64>>,
+}
+
+impl System for Logged {
+    fn name(&self) -> &str {
+        "logged"
+    }
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn input_defaults(&self) -> Vec<f64> {
+        vec![]
+    }
+    fn output_names(&self) -> Vec<String> {
+        vec![]
+    }
+    fn output_units(&self) -> Vec<String> {
+        vec![]
+    }
+    fn set_param(
+        &mut self,
+        name: &str,
+        _index: Option<usize>,
+        _value: f64,
+    ) -> Result<(), afc::system::SystemError> {
+        Err(afc::system::SystemError::Model(format!("no parameter {name}")))
+    }
+    fn validate(&self) -> Result<(), afc::system::SystemError> {
+        Ok(())
+    }
+    fn initial_state(&self, x: &mut [f64]) {
+        x[0] = 1.0;
+    }
+    fn rhs(&self, t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+        self.times.lock().unwrap().push(t);
+        dx[0] = -x[0];
+    }
+    fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
+        (vec![0, 1], vec![0])
+    }
+    fn jacobian(&self, _t: f64, _x: &[f64], _u: &[f64], values: &mut [f64]) {
+        values[0] = -1.0;
+    }
+    fn outputs(&self, _t: f64, _x: &[f64], _u: &[f64], _y: &mut [f64]) {}
+}
+
+/// The steps of an adaptive run of `x' = -x` over 1 s: the first stage time after the start
+/// (Dormand-Prince's second stage is at h/5 of the first step), the largest gap between
+/// evaluations, and the number of steps.
+fn adaptive_steps(max_step: f64, initial_step: Option<f64>) -> (f64, f64, u64) {
+    let mut sys = Logged { times: std::sync::Mutex::new(Vec::new()) };
     let s = Settings::new(
-        Method::Adaptive(Adaptive { rtol: 1e-3, atol: 1e-6, max_step: 0.01, initial_step: Some(1e-4) }),
+        Method::Adaptive(Adaptive { rtol: 1e-3, atol: 1e-6, max_step, initial_step }),
         1.0,
         0.5,
     );
-    let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &s);
-    assert!(out.stats.steps >= 100, "{} steps", out.stats.steps);
+    let (out, _) = run(&mut sys, &Inputs::constants(&[]), &s);
     assert_eq!(out.t, 1.0);
+    let mut times = sys.times.into_inner().unwrap();
+    let first = times.iter().cloned().filter(|t| *t > 0.0).fold(f64::MAX, f64::min);
+    times.sort_by(f64::total_cmp);
+    let gap = times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    (first, gap, out.stats.steps)
+}
+
+/// The given initial step is the first step: its second stage is at exactly h/5 = 2e-5 s (a step
+/// of 1e-4 s at rtol 1e-3 on a decay of rate 1 is far inside the tolerance, so it is not rejected);
+/// without it the method's own estimate starts elsewhere, which the same assertion tells apart. The
+/// maximum step bounds every step: Dormand-Prince evaluates at 0, 1/5, 3/10, 4/5, 8/9 and 1 of a
+/// step, so the largest gap between evaluations is half the largest step (3/10 to 4/5), at most
+/// 0.005, and at least 1/0.01 = 100 steps are taken; without the bound the method takes fewer than
+/// 100 (rtol 1e-3 allows steps of about 0.1 s) and its gaps are wider.
+#[test]
+fn adaptive_respects_max_step_and_initial_step() {
+    let (first, gap, steps) = adaptive_steps(0.01, Some(1e-4));
+    assert!((first - 1e-4 / 5.0).abs() < 1e-18, "first stage after the start at {first}");
+    assert!(gap <= 0.005 + 1e-15, "largest gap between evaluations {gap}");
+    assert!(steps >= 100, "{steps} steps");
+    // The wrong answers these assertions separate: the initial step ignored, the bound ignored.
+    let (first_free, gap_free, steps_free) = adaptive_steps(f64::INFINITY, None);
+    println!("with both: first stage {first:e}, {steps} steps; with neither: first stage {first_free:e}, {steps_free} steps");
+    assert!((first_free - 1e-4 / 5.0).abs() > 1e-6, "the estimate's first step is not 1e-4");
+    assert!(steps_free < 100 && gap_free > 0.005, "without the bound: {steps_free} steps, gap {gap_free}");
 }
 
 #[test]
@@ -206,10 +289,13 @@ fn a_step_off_the_rk4_grid_is_sampled_at_stage_times() {
     let dir = tempfile::tempdir().unwrap();
     let mut sys = load(dir.path(), "integ", INTEG);
     let inputs = Inputs::new(vec![Schedule::from_points(vec![(0.5, 0.0), (0.5, 1.0)]).unwrap()]);
-    // RK4 does not stop at breakpoints: a step at t = 0.5 inside a step of 0.3 costs an error of at
-    // most one step times the jump; the adaptive method stops there and is exact.
+    // RK4 does not stop at breakpoints, it samples the input at its stage times. The step [0.3, 0.6]
+    // straddles the jump at 0.5: its stages are at 0.3, 0.45, 0.45 (u = 0) and 0.6 (u = 1), so it
+    // adds 0.3/6*(0 + 2*0 + 2*0 + 1) = 0.05, and the steps [0.6, 0.9] and [0.9, 1.2] add 0.3 each:
+    // 0.65 to rounding (a few ulps). Sampling at the step start would give 0.6, at the step end 0.9,
+    // stopping at the breakpoint the exact 0.7: each wrong answer is 0.05 or more away.
     let (out, _) = run(&mut *sys, &inputs, &rk4(0.3, 1.2, 0.3));
-    assert!((out.x[0] - 0.7).abs() <= 0.3, "{}", out.x[0]);
+    assert!((out.x[0] - 0.65).abs() < 1e-12, "{}", out.x[0]);
     let (out, _) = run(&mut *sys, &inputs, &adaptive(1e-8, 1e-10, 1.2, 0.3));
     assert!((out.x[0] - 0.7).abs() < 1e-12, "{}", out.x[0]);
 }

@@ -185,3 +185,24 @@ pub fn afc(dir: &Path, args: &[&str]) -> std::process::Output {
         .output()
         .expect("the afc binary runs")
 }
+
+/// The slip at which the steady-state equivalent circuit of Table 6.2 (docs/physics.md §2) gives the
+/// torque `t_e` on its stable side. With the stator replaced by its Thevenin equivalent (V_th, R_th +
+/// jX_th), T = 3 V_th^2 a/((R_th + a)^2 + X^2)/w_sync with a = R_r/s and X = X_th + X_lr, a quadratic
+/// in a whose larger root is the small slip; exact, not a small-slip approximation.
+pub fn motor_slip_at_torque(t_e: f64) -> f64 {
+    let (r_s, x_ls, r_r, x_lr, x_m): (f64, f64, f64, f64, f64) = (0.069, 0.869, 0.232, 0.829, 41.28);
+    let v = 3300.0 / 3f64.sqrt();
+    let w_sync = 50.0 * std::f64::consts::PI;
+    let d = r_s * r_s + (x_ls + x_m).powi(2);
+    let v_th2 = v * v * x_m * x_m / d;
+    let (nr, ni) = (-x_m * x_ls, x_m * r_s);
+    let r_th = (nr * r_s + ni * (x_ls + x_m)) / d;
+    let x_th = (ni * r_s - nr * (x_ls + x_m)) / d;
+    let x = x_th + x_lr;
+    // t w a^2 + (2 t w R_th - 3 V_th^2) a + t w (R_th^2 + X^2) = 0
+    let (qa, qb, qc) =
+        (t_e * w_sync, 2.0 * t_e * w_sync * r_th - 3.0 * v_th2, t_e * w_sync * (r_th * r_th + x * x));
+    let a = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
+    r_r / a
+}
