@@ -175,9 +175,9 @@ fn cst_large_step_trips_and_unloads_the_motor() {
 
 /// Under the ramp the saturated clutch holds the motor current near twice full-load current
 /// (2 * 162.3 A) until the trip. A calibration check, not a validation: the clutch's K_t was derived
-/// from this target (models/cst_clutch.model), so the test shows the scenario reaches it; +-3 % is
-/// the rounding of that derivation (K_t 8513 rounded to 8500 N m/V, 0.15 %) plus the motor's
-/// current rising along the plateau as its speed falls.
+/// from this target (models/cst_clutch.model), so the test shows the scenario reaches it. +-3 % is
+/// how the thesis' "about twice" is read; the rounding of K_t in that derivation (8513 to 8500 N m/V)
+/// accounts for 0.15 % of it.
 #[test]
 fn cst_ramp_holds_twice_full_load_current_then_trips() {
     let (r, csv) = run_with_csv("cst_bench_ramp");

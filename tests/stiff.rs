@@ -410,6 +410,7 @@ fn fc_bench_start_up_agrees_with_the_adaptive_method() {
     let (oa, ra, names) =
         run_with(Method::Adaptive(Adaptive { rtol: 1e-9, atol: 1e-9, ..Adaptive::default() }));
     let (os, rs, _) = run_with(rodas(1e-6, 1e-6));
+    let (_, rs_loose, _) = run_with(rodas(1e-4, 1e-4));
     eprintln!(
         "fc_bench 8 s: adaptive {} steps {} rhs; rodas {} steps ({} rejected) {} rhs {} Jacobians",
         oa.stats.steps,
@@ -420,13 +421,27 @@ fn fc_bench_start_up_agrees_with_the_adaptive_method() {
         os.stats.jac_evals
     );
     assert_eq!(ra.len(), rs.len());
-    for name in ["w_m", "w_s", "T_e", "i_s"] {
+    // Tolerance: 5e-5 of each signal's peak, 50 times rodas' rtol. The reference (rtol 1e-9) is
+    // exact by comparison, so the difference is rodas' global error, rtol times the problem's error
+    // amplification C (the local errors the controller holds to rtol, carried through the
+    // start-up's lightly damped electrical modes); measured, C is 0.2 (w_s) to 17 (T_e, whose 50 Hz
+    // switch-on oscillation of 1.9e4 N m carries the most error), so 50 leaves a factor 3. The same
+    // run at rtol 1e-4 fails it (global errors near 1e-3 of the peak), which the bound used
+    // before, 2e-3 of the peak, let pass.
+    let worst = |rows: &[(f64, Vec<f64>)], name: &str| {
         let c = names.iter().position(|n| n == name).unwrap();
         let peak = ra.iter().map(|(_, y)| y[c].abs()).fold(0.0, f64::max);
-        let diff = ra.iter().zip(&rs).map(|((_, a), (_, b))| (a[c] - b[c]).abs()).fold(0.0, f64::max);
-        eprintln!("{name}: max difference {diff:e} of peak {peak:e}");
-        assert!(diff < 2e-3 * peak, "{name}: difference {diff} of {peak}");
+        let diff = ra.iter().zip(rows).map(|((_, a), (_, b))| (a[c] - b[c]).abs()).fold(0.0, f64::max);
+        diff / peak
+    };
+    let mut loose_fails = false;
+    for name in ["w_m", "w_s", "T_e", "i_s"] {
+        let (rel, rel_loose) = (worst(&rs, name), worst(&rs_loose, name));
+        eprintln!("{name}: max difference {rel:e} of the peak (rtol 1e-4: {rel_loose:e})");
+        assert!(rel < 5e-5, "{name}: difference {rel} of the peak");
+        loose_fails |= rel_loose >= 5e-5;
     }
+    assert!(loose_fails, "rodas at rtol 1e-4 passes the bound: it does not tell the tolerances apart");
 }
 
 /// A border column acting on one state of a long, strongly diagonal band: `B^-1 C` decays by a

@@ -349,25 +349,41 @@ fn same_bits(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
 
+// Every case a property skips (an ill-conditioned point, a non-smooth one, one near a table knot) is
+// a proptest rejection (`prop_assume!`), so each property checks exactly CASES accepted cases, and a
+// property whose generator mostly produces cases it skips fails instead of passing on a few.
+// Measured: every property rejects fewer than 40 cases per 256 accepted, the two that reject most
+// (simplification and differentiation, ill-conditioned and non-smooth points) more than 8 (a run
+// with a limit of 8 fails for those two, one of 40 passes), about 3-14 %. MAX_REJECTS = 64 allows
+// 25 %: far above the measured rate's spread over seeds (binomial, about 22 +- 5), and it fails a
+// generator that drifts into producing mostly skipped cases.
+const CASES: u32 = 256;
+const MAX_REJECTS: u32 = 64;
+
 proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: CASES,
+        max_global_rejects: MAX_REJECTS,
+        max_local_rejects: MAX_REJECTS,
+        ..ProptestConfig::default()
+    })]
+
     #[test]
     fn simplification_preserves_values(t in any_tree(), x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0) {
         let tables = tables();
         let vals = [x, y, z];
-        let Some(want) = reference(&t, vals, &tables) else { return Ok(()) };
+        let want = reference(&t, vals, &tables);
+        prop_assume!(want.is_some(), "no finite reference");
+        let want = want.unwrap();
         let mut spread = 0.0f64;
         for seed in 1..=4u64 {
             let mut r = Ref::new(vals, &tables, seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
             let v = r.ev(&t);
-            if !v.is_finite() {
-                return Ok(());
-            }
+            prop_assume!(v.is_finite(), "a perturbed reference is not finite");
             spread = spread.max((v - want).abs());
         }
         let scale = 1.0 + want.abs();
-        if spread > 1e-6 * scale {
-            return Ok(());
-        }
+        prop_assume!(spread <= 1e-6 * scale, "ill-conditioned at this point");
         let mut arena = Arena::new();
         let e = build(&mut arena, &t);
         let got = eval(&arena, e, &mut var_values(vals), &tables);
@@ -405,15 +421,15 @@ proptest! {
     fn diff_matches_finite_differences(t in smooth_tree(), x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0) {
         let tables = tables();
         let f = |x: f64| reference(&t, [x, y, z], &tables);
-        let Some(_) = f(x) else { return Ok(()) };
+        prop_assume!(f(x).is_some(), "no finite reference");
         // Central differences with one Richardson step, at two step sizes: where they disagree the
         // function is not smooth enough around x, and the case is skipped.
         let central = |h: f64| -> Option<f64> { Some((f(x + h)? - f(x - h)?) / (2.0 * h)) };
         let richardson = |h: f64| -> Option<f64> { Some((4.0 * central(h / 2.0)? - central(h)?) / 3.0) };
-        let (Some(r1), Some(r2)) = (richardson(1e-3), richardson(2.5e-4)) else { return Ok(()) };
-        if (r1 - r2).abs() > 1e-6 * (1.0 + r2.abs()) || r2.abs() > 1e6 {
-            return Ok(());
-        }
+        let (r1, r2) = (richardson(1e-3), richardson(2.5e-4));
+        prop_assume!(r1.is_some() && r2.is_some(), "no finite differences");
+        let (r1, r2) = (r1.unwrap(), r2.unwrap());
+        prop_assume!((r1 - r2).abs() <= 1e-6 * (1.0 + r2.abs()) && r2.abs() <= 1e6, "not smooth around x");
         let mut arena = Arena::new();
         let e = build(&mut arena, &t);
         let d = diff(&mut arena, e, VARS[0]);
@@ -486,9 +502,7 @@ proptest! {
         ).unwrap();
         let h = 1e-6;
         // Stay away from the knots, where higher derivatives jump.
-        if t.xs.iter().any(|k| (x - k).abs() < 1e-4) {
-            return Ok(());
-        }
+        prop_assume!(t.xs.iter().all(|k| (x - k).abs() >= 1e-4), "near a knot");
         for order in 0..3u8 {
             let fd = (t.eval(order, x + h) - t.eval(order, x - h)) / (2.0 * h);
             let d = t.eval(order + 1, x);

@@ -584,35 +584,59 @@ fn deep_nesting_is_an_error_not_a_crash() {
     parse_ok(&format!("model m {{ let a = 1{} }}", "+1".repeat(300)));
 }
 
+/// Odd inputs (empty, truncated, stray quotes and braces, a byte-order mark, a NUL, CRLF line ends,
+/// non-ASCII names) either parse or fail with a diagnostic a user can act on: an `error: ` line, the
+/// file:line:col of the fault inside the text, and a caret under it. Which of the two each one does
+/// is written beside it, so that an input that starts to parse (or stops) shows.
 #[test]
-fn odd_bytes_do_not_panic() {
-    let cases = [
-        "",
-        " ",
-        "\n",
-        "model",
-        "model m",
-        "model m {",
-        "model m { param",
-        "\"",
-        "model m \"",
-        "model m { let a = \u{e9} }",
-        "model é { }",
-        "\u{feff}model m { }",
-        "model m { let a = 1 } \0",
-        "model m {\r\n let a = 1\r\n}\r\n",
-        "model m { let a = \"\\",
-        "}}}}",
-        "model m { table }",
+fn odd_inputs_parse_or_fail_with_a_located_message() {
+    let cases: [(&str, bool); 17] = [
+        ("", false),
+        (" ", false),
+        ("\n", false),
+        ("model", false),
+        ("model m", false),
+        ("model m {", false),
+        ("model m { param", false),
+        ("\"", false),
+        ("model m \"", false),
+        ("model m { let a = \u{e9} }", false),
+        ("model é { }", false),
+        ("\u{feff}model m { }", false),
+        ("model m { let a = 1 } \0", false),
+        ("model m {\r\n let a = 1\r\n}\r\n", true),
+        ("model m { let a = \"\\", false),
+        ("}}}}", false),
+        ("model m { table }", false),
     ];
-    for text in cases {
+    let mut verdicts = Vec::new();
+    for (text, _) in cases {
         let mut sources = SourceMap::new();
         let id = sources.add("odd.model", text.to_string());
-        if let Err(diag) = parse(id, text) {
-            let rendered = diag.render(&sources);
-            assert!(!rendered.contains("Rule::"), "{rendered}");
+        match parse(id, text) {
+            Ok(_) => verdicts.push((text, true)),
+            Err(diag) => {
+                verdicts.push((text, false));
+                let rendered = diag.render(&sources);
+                assert!(rendered.starts_with("error: "), "{text:?}: {rendered}");
+                assert!(!rendered.contains("Rule::") && !rendered.contains("internal error"), "{rendered}");
+                let at = rendered
+                    .lines()
+                    .find_map(|l| l.trim_start().strip_prefix("--> odd.model:"))
+                    .unwrap_or_else(|| panic!("{text:?}: no location in {rendered}"));
+                let (line, col) = at.split_once(':').expect("line:col");
+                let (line, col): (usize, usize) = (line.parse().unwrap(), col.trim().parse().unwrap());
+                assert!(line >= 1 && line <= text.lines().count().max(1) + 1, "{text:?}: line {line}");
+                assert!(col >= 1, "{text:?}: column {col}");
+                assert!(
+                    rendered.lines().any(|l| l.contains('|') && l.contains('^')),
+                    "{text:?}: no caret in {rendered}"
+                );
+            }
         }
     }
+    let want: Vec<(&str, bool)> = cases.to_vec();
+    assert_eq!(verdicts, want, "which odd inputs parse");
 }
 
 // ----- Rendering -----
