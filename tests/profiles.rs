@@ -460,3 +460,30 @@ fn profile_errors_name_the_key() {
     let e = profile_error("key", "value = \"T\"\nposition = \"X\"\nlength = 10.0\nbin = 10");
     assert!(e.contains("bin") && e.contains("bins"), "{e}");
 }
+
+#[test]
+fn profile_metrics_take_the_bins_in_their_window() {
+    // The bins' largest values are 100 N/m times b + 0.95 m (see above): by hand, the largest of
+    // all is 995 N (19.9 pu of the 50 N base) in the last bin, reached by element 5 (starting at
+    // 8.05 m) at t = 1.9 s; over positions [2, 5] the bins of middle 2.5, 3.5 and 4.5 m count, with
+    // the largest 495 N and the mean of their largest values 395 N.
+    let metrics = "\n[[metric]]\nname = \"peak\"\nprofile = \"T\"\nstat = \"max\"\nper_unit = true\n\
+        \n[[metric]]\nname = \"when\"\nprofile = \"T\"\nstat = \"time_of_max\"\n\
+        \n[[metric]]\nname = \"mid_max\"\nprofile = \"T\"\nstat = \"max\"\nwindow = [2.0, 5.0]\n\
+        \n[[metric]]\nname = \"mid_mean\"\nprofile = \"T\"\nstat = \"mean\"\nwindow = [2.0, 5.0]\n";
+    let (report, _, out) = run_profile(
+        "metrics",
+        &format!("value = \"T\"\nposition = \"X\"\nlength = 10.0\nbins = 10\nbase = 50.0\n{metrics}"),
+    );
+    let m = &report.summary["metrics"];
+    let v = |name: &str| m[name]["value"].as_f64().unwrap_or_else(|| panic!("no {name}: {m}"));
+    assert!(close(v("peak"), 19.9, 1e-12, 0.0), "{}", v("peak"));
+    assert_eq!(m["peak"]["unit"], "pu");
+    assert!(close(m["peak"]["position"].as_f64().unwrap(), 9.5, 1e-12, 0.0));
+    assert!(close(v("when"), 1.9, 1e-9, 0.0), "{}", v("when"));
+    assert!(close(v("mid_max"), 495.0, 1e-12, 0.0), "{}", v("mid_max"));
+    assert!(close(v("mid_mean"), 395.0, 1e-12, 0.0), "{}", v("mid_mean"));
+    assert_eq!(m["mid_mean"]["samples"], 3);
+    assert_eq!(m["mid_mean"]["description"], "mean of T at 2-5 m");
+    std::fs::remove_dir_all(out.parent().expect("dir")).ok();
+}

@@ -1,4 +1,4 @@
-//! Analyses of models and results: natural frequencies of the chain ([`modes`]), power spectral
+//! Analyses of models and results: headline metrics of a run ([`metrics`]), natural frequencies of the chain ([`modes`]), power spectral
 //! densities of recorded signals ([`psd`]), friction coefficients from test data ([`identify`])
 //! the torque-speed curve of a motor model ([`motor_curve`]) and a motor's equivalent circuit fitted
 //! to its datasheet ([`motor_fit`]), both on the steady-state circuit of [`circuit`].
@@ -8,6 +8,7 @@
 pub mod circuit;
 mod error;
 pub mod identify;
+pub mod metrics;
 pub mod modes;
 pub mod motor_curve;
 pub mod motor_fit;

@@ -2,15 +2,42 @@
 
 use std::process::ExitCode;
 
-use crate::output::format::{format_number, shorten};
+use crate::analysis::metrics;
+use crate::output::format::{format_sig, prefixed_unit, shorten, si_exponent, SIG_DIGITS};
 use crate::run::Report;
 use crate::solve::VERLET_SAFETY;
 use crate::sweep::SweepReport;
 
-/// A few lines for the terminal at the end of a run.
+/// The table of a run's metrics, in the scenario's order: name, value at four significant digits
+/// with its unit (SI prefixes: `586.9 kW`) and what it is; empty without metrics.
+pub fn metrics_table(report: &Report) -> String {
+    if report.metrics.is_empty() {
+        return String::new();
+    }
+    let rows: Vec<(String, String, String, String)> = report
+        .metrics
+        .iter()
+        .map(|(spec, v)| {
+            let (value, unit) = metrics::display(spec, v);
+            (spec.name.clone(), value, unit, spec.description.clone())
+        })
+        .collect();
+    let w0 = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
+    let w1 = rows.iter().map(|r| r.1.len()).max().unwrap_or(0);
+    let w2 = rows.iter().map(|r| r.2.len()).max().unwrap_or(0);
+    let mut out = String::from("metrics:\n");
+    for (name, value, unit, what) in rows {
+        out.push_str(&format!("  {name:<w0$}  {value:>w1$} {unit:<w2$}  {what}\n"));
+    }
+    out
+}
+
+/// A few lines for the terminal at the end of a run: the metrics first, then the result folder,
+/// the integrator's statistics, every signal's final value and extremes, and the events.
 pub fn describe_run(report: &Report) -> String {
     let s = &report.summary;
-    let mut out = format!(
+    let mut out = metrics_table(report);
+    out.push_str(&format!(
         "wrote {}\n  {} samples to t = {} s in {:.2} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
         report.out_dir.display(),
         report.samples,
@@ -20,7 +47,7 @@ pub fn describe_run(report: &Report) -> String {
         report.outcome.stats.rejected,
         report.outcome.stats.rhs_evals,
         report.outcome.stats.events
-    );
+    ));
     // Verlet's step, when its stability bound made it smaller than the one asked for.
     if let (Some(h), Some(step), Some("verlet")) =
         (report.outcome.fixed_step, s["integrator"]["step"].as_f64(), s["integrator"]["method"].as_str())
@@ -34,16 +61,27 @@ pub fn describe_run(report: &Report) -> String {
         }
     }
     if let Some(sig) = s["signals"].as_object() {
-        let shown = 8;
+        // Every signal, up to a screenful: a jam's `T_max_pu` must not hide behind the others.
+        let shown = 40;
         for (name, v) in sig.iter().take(shown) {
-            let unit = v["unit"].as_str().filter(|u| *u != "1").unwrap_or("");
-            let f = |k: &str| v[k].as_f64().map_or("-".to_string(), format_number);
+            let unit = v["unit"].as_str().unwrap_or("");
+            // One prefix per signal, that of its largest magnitude, so that its values compare.
+            let largest = ["final", "min", "max"]
+                .iter()
+                .filter_map(|k| v[*k].as_f64())
+                .filter(|x| x.is_finite())
+                .fold(0.0f64, |m, x| m.max(x.abs()));
+            let e3 = si_exponent(largest, unit, SIG_DIGITS);
+            let scaled = |k: &str| {
+                v[k].as_f64().map_or("-".to_string(), |x| format_sig(x / 10f64.powi(e3), SIG_DIGITS))
+            };
+            let time = v["t_max"].as_f64().map_or("-".to_string(), |t| format_sig(t, SIG_DIGITS));
+            let unit = prefixed_unit(unit, e3);
             out.push_str(&format!(
-                "  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n",
-                f("final"),
-                f("min"),
-                f("max"),
-                f("t_max")
+                "  {name:<16} final {} {unit}  (min {}, max {} at t = {time} s)\n",
+                scaled("final"),
+                scaled("min"),
+                scaled("max"),
             ));
             if let Some(bad) = v["non_finite"].as_u64().filter(|&b| b > 0) {
                 out.push_str(&format!(
@@ -59,8 +97,10 @@ pub fn describe_run(report: &Report) -> String {
     // Events are what an engineer looks for first (a trip, the slip leaving its range): list them.
     let events = &report.outcome.events;
     let shown = 10;
+    // Event times to the millisecond, finer than four digits: the CST's trip 8 ms after its step
+    // at 20 s would read 20.01 s.
     for e in events.iter().take(shown) {
-        out.push_str(&format!("  event at t = {} s: {}\n", format_number(e.time), e.description));
+        out.push_str(&format!("  event at t = {:.3} s: {}\n", e.time, e.description));
     }
     if events.len() > shown {
         out.push_str(&format!("  ... and {} more events in summary.json\n", events.len() - shown));

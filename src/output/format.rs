@@ -1,4 +1,5 @@
-//! Numbers and names as text: CSV numbers, file-name slugs, name lists in messages.
+//! Numbers and names as text: CSV numbers, numbers for people (significant digits, SI prefixes),
+//! file-name slugs, name lists in messages.
 
 /// A number for the CSV file: the shortest text that reads back to the same value, in scientific
 /// notation only for very small or very large magnitudes.
@@ -9,6 +10,100 @@ pub fn format_number(v: f64) -> String {
     } else {
         format!("{v:e}")
     }
+}
+
+/// The significant digits of numbers meant for people: the terminal's tables, the metrics and the
+/// plots' tick labels. Four digits resolve a change of 0.1 % at every magnitude, finer than any
+/// comparison with the thesis needs.
+pub const SIG_DIGITS: usize = 4;
+
+/// The decimal exponent of `v` after rounding to `digits` significant digits (999.96 at four
+/// digits rounds to 1000 and has exponent 3); 0 for zero and non-finite values.
+fn rounded_exponent(v: f64, digits: usize) -> i32 {
+    if v == 0.0 || !v.is_finite() {
+        return 0;
+    }
+    let s = format!("{:.*e}", digits.saturating_sub(1), v);
+    s.rsplit_once('e').and_then(|(_, e)| e.parse().ok()).unwrap_or(0)
+}
+
+/// `v` at `digits` significant digits: fixed-point from 1e-3 to below 1e5 (`57.45`, `0.01600`,
+/// `12350`), otherwise scientific (`-1.698e6`). Zero is `0`; non-finite values are `NaN`, `inf`.
+pub fn format_sig(v: f64, digits: usize) -> String {
+    let digits = digits.max(1);
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    if v == 0.0 {
+        return "0".to_string();
+    }
+    let e = rounded_exponent(v, digits);
+    if (-3..5).contains(&e) {
+        let decimals = (digits as i32 - 1 - e).max(0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{:.*e}", digits - 1, v)
+    }
+}
+
+/// A unit as people write it: `N*m` is `N m`, and `1` (dimensionless) is no unit at all.
+pub fn unit_text(unit: &str) -> String {
+    if unit == "1" {
+        String::new()
+    } else {
+        unit.replace('*', " ")
+    }
+}
+
+/// Whether values in `unit` take an SI prefix (`kN m`, `MW`, `kA`, `ms`). Units of several
+/// factors other than `N m` keep their form, since a prefix before `rad/s` or `kg m^2` reads
+/// wrongly; seconds take only the prefixes below one (`ms`, `us`), since `ks` is not a unit anyone
+/// reads a time in.
+fn takes_prefix(unit: &str) -> bool {
+    matches!(unit, "W" | "A" | "V" | "N" | "N*m" | "J" | "Hz" | "Pa" | "VA" | "var" | "N/m" | "s")
+}
+
+/// The SI prefix of a power of 1000, for exponents from -12 to 12.
+fn prefix_of(e3: i32) -> &'static str {
+    match e3 {
+        -12 => "p",
+        -9 => "n",
+        -6 => "u",
+        -3 => "m",
+        3 => "k",
+        6 => "M",
+        9 => "G",
+        12 => "T",
+        _ => "",
+    }
+}
+
+/// The power of 1000 (a multiple of 3 from -12 to 12) that puts `v`, rounded to `digits`
+/// significant digits, into [1, 1000) in `unit`; 0 for a unit without prefixes.
+pub fn si_exponent(v: f64, unit: &str, digits: usize) -> i32 {
+    if !takes_prefix(unit) || v == 0.0 || !v.is_finite() {
+        return 0;
+    }
+    let e3 = rounded_exponent(v, digits).div_euclid(3) * 3;
+    let e3 = e3.clamp(-12, 12);
+    if unit == "s" {
+        e3.min(0)
+    } else {
+        e3
+    }
+}
+
+/// The unit `unit` scaled by `10^e3` as people write it: `kN m`, `MW`, `ms`.
+pub fn prefixed_unit(unit: &str, e3: i32) -> String {
+    format!("{}{}", prefix_of(e3), unit_text(unit))
+}
+
+/// `v` in `unit` at `digits` significant digits with an SI prefix: `(text, unit)` like
+/// `("586.9", "kW")` for 586 900 W or `("-1.698", "MN m")` for -1 698 070 N*m. Units without
+/// prefixes are only reformatted: `("5.100", "rad/s")`.
+pub fn format_si(v: f64, unit: &str, digits: usize) -> (String, String) {
+    let e3 = si_exponent(v, unit, digits);
+    (format_sig(v / 10f64.powi(e3), digits), prefixed_unit(unit, e3))
 }
 
 /// A file name from a title: lower-case letters, digits and `_`, other characters dropped or turned
@@ -84,5 +179,33 @@ mod tests {
     fn slugs() {
         assert_eq!(slug("Motor torque (T_e)"), "motor_torque_t_e");
         assert_eq!(slug("***"), "panel");
+    }
+
+    #[test]
+    fn significant_digits() {
+        let f = |v: f64| format_sig(v, 4);
+        assert_eq!(f(-1698070.1740867645), "-1.698e6");
+        assert_eq!(f(57.4512), "57.45");
+        assert_eq!(f(0.016), "0.01600");
+        assert_eq!(f(12345.6), "12346");
+        assert_eq!(f(999.96), "1000");
+        assert_eq!(f(99999.6), "1.000e5");
+        assert_eq!(f(9.999999999999999e-5), "1.000e-4");
+        assert_eq!(f(0.0), "0");
+        assert_eq!(f(f64::NAN), "NaN");
+    }
+
+    #[test]
+    fn si_prefixes_in_the_unit() {
+        let f = |v: f64, u: &str| format_si(v, u, 4);
+        assert_eq!(f(586_900.0, "W"), ("586.9".to_string(), "kW".to_string()));
+        assert_eq!(f(1_698_070.17, "W"), ("1.698".to_string(), "MW".to_string()));
+        assert_eq!(f(-1_698_070.17, "N*m"), ("-1.698".to_string(), "MN m".to_string()));
+        assert_eq!(f(57.45, "A"), ("57.45".to_string(), "A".to_string()));
+        assert_eq!(f(999_960.0, "W"), ("1.000".to_string(), "MW".to_string()));
+        assert_eq!(f(0.008, "s"), ("8.000".to_string(), "ms".to_string()));
+        assert_eq!(f(20.9, "s"), ("20.90".to_string(), "s".to_string()));
+        assert_eq!(f(5.1, "rad/s"), ("5.100".to_string(), "rad/s".to_string()));
+        assert_eq!(f(0.5, "1"), ("0.5000".to_string(), String::new()));
     }
 }

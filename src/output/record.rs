@@ -271,6 +271,9 @@ pub struct Profile {
     /// Per bin; `-inf` / `+inf` while no element has been seen in the bin.
     pub max: Vec<f64>,
     pub min: Vec<f64>,
+    /// Per bin, the time of the first largest and smallest value (NaN while none).
+    pub t_max: Vec<f64>,
+    pub t_min: Vec<f64>,
     /// Per bin, how many element values went into it.
     pub hits: Vec<u64>,
     /// The overall largest value: (value, position, time, 1-based element).
@@ -292,6 +295,8 @@ impl Profile {
             spec: spec.clone(),
             max: vec![f64::NEG_INFINITY; spec.bins],
             min: vec![f64::INFINITY; spec.bins],
+            t_max: vec![f64::NAN; spec.bins],
+            t_min: vec![f64::NAN; spec.bins],
             hits: vec![0; spec.bins],
             top: None,
             bottom: None,
@@ -333,9 +338,11 @@ impl Profile {
             self.hits[b] += 1;
             if v > self.max[b] {
                 self.max[b] = v;
+                self.t_max[b] = t;
             }
             if v < self.min[b] {
                 self.min[b] = v;
+                self.t_min[b] = t;
             }
             if self.top.is_none_or(|(m, ..)| v > m) {
                 self.top = Some((v, pos, t, e + 1));

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use serde_json::json;
 
+use crate::analysis::metrics::{self, MetricSpec, MetricValue, StepExtremes};
 use crate::output::plot::{self, Line, Panel};
 use crate::output::{self, csv, format, Extremes, OutputError, Profile, Recording};
 use crate::scenario::{Prepared, ScenarioFile, Source};
@@ -29,6 +30,8 @@ pub struct Report {
     pub summary: serde_json::Value,
     /// The run's warnings, as in `summary.json`'s `warnings`: the integrator's and the recording's.
     pub warnings: Vec<String>,
+    /// The scenario's `[[metric]]` tables with their values, in the scenario's order.
+    pub metrics: Vec<(MetricSpec, MetricValue)>,
 }
 
 /// How to show progress.
@@ -127,10 +130,23 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let lock = output::OutputLock::acquire(&out_dir)?;
     let signals = p.signals.clone();
     let start = Instant::now();
-    let (outcome, rec, profiles, extremes) = integrate_recording(&mut p, &signals, mode, start)?;
+    let (outcome, rec, profiles, extremes, steps) = integrate_recording(&mut p, &signals, mode, start)?;
     let wall_time = start.elapsed().as_secs_f64();
 
-    let (mut summary, warnings) = summary_json(&p, &signals, &rec, &extremes, &outcome, wall_time);
+    let (mut summary, mut warnings) = summary_json(&p, &signals, &rec, &extremes, &outcome, wall_time);
+    let values = metrics::evaluate(&p.metrics, &rec, &steps, &profiles);
+    for (spec, v) in p.metrics.iter().zip(&values) {
+        if v.value.is_nan() {
+            warnings.push(format!(
+                "the metric `{}` ({}) has no value: its window holds no finite recorded value",
+                spec.name, spec.description
+            ));
+        }
+    }
+    if !p.metrics.is_empty() {
+        summary["metrics"] = metrics::summary(&p.metrics, &values);
+        summary["warnings"] = json!(warnings);
+    }
     if !profiles.is_empty() {
         let map: serde_json::Map<String, serde_json::Value> =
             profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
@@ -146,7 +162,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
     write_results(&p, &lock, &signals, &rec, &profile_files, &psd_files, &summary_text)?;
     drop(lock);
-    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings })
+    let metrics = p.metrics.iter().cloned().zip(values).collect();
+    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings, metrics })
 }
 
 /// Integrates the prepared run, recording its signals and profiles and tracking the signals'
@@ -157,7 +174,7 @@ fn integrate_recording(
     signals: &[output::Signal],
     mode: ProgressMode,
     start: Instant,
-) -> Result<(Outcome, Recording, Vec<Profile>, Extremes), RunError> {
+) -> Result<(Outcome, Recording, Vec<Profile>, Extremes, StepExtremes), RunError> {
     let mut rec = Recording::new(signals.len());
     // The extremes between recorded samples, of the recorded signals only (no indexed outputs):
     // states and inputs at every accepted step's end and event, the outputs as well at every one
@@ -169,6 +186,8 @@ fn integrate_recording(
     // right-hand sides a step.
     let output_stride: u64 = if matches!(p.settings.method, Method::Verlet { .. }) { 4 } else { 1 };
     let mut extremes = Extremes::new(signals.len());
+    let metric_specs = p.metrics.clone();
+    let mut steps = StepExtremes::new(&metric_specs);
     let mut step_row = vec![0.0; signals.len()];
     let mut step_y = Vec::new();
     let mut calls = 0u64;
@@ -177,6 +196,7 @@ fn integrate_recording(
         let with_outputs = calls.is_multiple_of(output_stride);
         output::record::sample_some(signals, sys, t, x, u, &mut step_y, &mut step_row, with_outputs);
         extremes.fold(t, &step_row);
+        steps.fold(&metric_specs, t, &step_row);
     };
     let mut profiles: Vec<Profile> = p.profiles.iter().map(Profile::new).collect();
     let mut row = vec![0.0; signals.len()];
@@ -230,7 +250,7 @@ fn integrate_recording(
         }
         r.map_err(|source| RunError::Failed { origin: p.source.origin.clone(), source })?
     };
-    Ok((outcome, rec, profiles, extremes))
+    Ok((outcome, rec, profiles, extremes, steps))
 }
 
 /// The run's `summary.json` without the profiles and spectra (the scenario, the integrator's

@@ -1,12 +1,13 @@
-//! The checks of the `[[psd]]` and `[[profile]]` tables against the recorded signals, the
+//! The checks of the `[[psd]]`, `[[profile]]` and `[[metric]]` tables against the recorded signals, the
 //! system's indexed outputs and the run's time span.
 
 use std::path::PathBuf;
 
 use super::file::ScenarioFile;
 use super::ScenarioError;
+use crate::analysis::metrics::{MetricSpec, Of, Stat};
 use crate::analysis::psd::PsdOptions;
-use crate::output::format::list_names;
+use crate::output::format::{format_number, list_names};
 use crate::output::plot::format_tick;
 use crate::output::record::{ProfileSpec, Signal};
 use crate::system::System;
@@ -214,6 +215,126 @@ pub(super) fn check_profiles(
             from,
             marks,
         });
+    }
+    Ok(out)
+}
+
+/// Checks the `[[metric]]` tables against the recorded signals and the checked profiles. With
+/// `--t-end` shortening the run, a metric whose window ends after the new end, or whose profile
+/// was left out, is left out too (with a note), as a spectrum is.
+pub(super) fn check_metrics(
+    file: &ScenarioFile,
+    origin: &str,
+    signals: &[Signal],
+    profiles: &[ProfileSpec],
+    t_end_overridden: bool,
+) -> Result<Vec<MetricSpec>, ScenarioError> {
+    let recorded: Vec<&str> = signals.iter().map(|s| s.name.as_str()).collect();
+    let mut out: Vec<MetricSpec> = Vec::new();
+    for (m, mf) in file.metrics.iter().enumerate() {
+        let of_name = mf.signal.clone().or_else(|| mf.profile.clone()).unwrap_or_default();
+        let name = mf.name.clone().unwrap_or_else(|| format!("{of_name}_{}", mf.stat.name()));
+        let what = format!("{origin}: [[metric]] #{} \"{name}\"", m + 1);
+        let invalid = |text: String| Err(ScenarioError::Invalid(format!("{what}: {text}")));
+        let (of, base, unit, span) = match (&mf.signal, &mf.profile) {
+            (Some(_), Some(_)) | (None, None) => {
+                return invalid(
+                    "give either `signal` (a recorded signal) or `profile` (the name of a [[profile]]), not both or neither"
+                        .to_string(),
+                )
+            }
+            (Some(sig), None) => {
+                let Some(k) = signals.iter().position(|s| &s.name == sig) else {
+                    return invalid(format!(
+                        "signal = \"{sig}\": not a recorded signal; the recorded signals are: {}",
+                        list_names(&recorded)
+                    ));
+                };
+                let s = &signals[k];
+                (Of::Signal(k), s.base, s.unit.clone(), (0.0, file.t_end, "a time in s from 0 to t_end", "s"))
+            }
+            (None, Some(prof)) => {
+                let Some(k) = profiles.iter().position(|p| &p.name == prof) else {
+                    if t_end_overridden && file.profiles.iter().any(|p| p.name.as_ref().unwrap_or(&p.value) == prof) {
+                        eprintln!("note: {what} is left out: its profile is left out under --t-end {}", file.t_end);
+                        continue;
+                    }
+                    let names: Vec<&str> = profiles.iter().map(|p| p.name.as_str()).collect();
+                    return invalid(format!(
+                        "profile = \"{prof}\": the scenario has no [[profile]] of this name; its profiles are: {}",
+                        list_names(&names)
+                    ));
+                };
+                let p = &profiles[k];
+                let u = if p.position_unit.is_empty() { "" } else { p.position_unit.as_str() };
+                (Of::Profile(k), p.base, p.value_unit.clone(), (0.0, p.length, "a position from 0 to the profile's length", u))
+            }
+        };
+        if name.is_empty()
+            || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+        {
+            return invalid(format!(
+                "name = \"{name}\": a metric name is letters, digits, `_`, `-` and `.`, since it names a column of a sweep"
+            ));
+        }
+        if out.iter().any(|o| o.name == name) {
+            return invalid(format!("name = \"{name}\": two metrics have this name; give one a `name`"));
+        }
+        if recorded.contains(&name.as_str()) {
+            return invalid(format!(
+                "name = \"{name}\": a recorded signal has this name, so a sweep's `metrics` could not tell them apart; give the metric another `name`"
+            ));
+        }
+        let window = match &mf.window {
+            None => None,
+            Some(w) => {
+                let (lo, hi, range, unit) = span;
+                let text = format!("window = [{}]", w.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", "));
+                let &[a, b] = w.as_slice() else {
+                    return invalid(format!("{text}: a window is two numbers, [from, to]"));
+                };
+                if matches!(of, Of::Signal(_)) && t_end_overridden && (a > hi || b > hi) {
+                    eprintln!("note: {what} is left out: its window ends after --t-end {}", file.t_end);
+                    continue;
+                }
+                for v in [a, b] {
+                    if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                        return invalid(format!("{text}: {v} is not {range} ({hi} {unit})"));
+                    }
+                }
+                if a >= b {
+                    return invalid(format!("{text}: the window must end after it starts"));
+                }
+                Some((a, b))
+            }
+        };
+        let (scale, unit) = if mf.per_unit {
+            match base {
+                Some(b) => (b, "pu".to_string()),
+                None => {
+                    let how = match of {
+                        Of::Signal(_) => format!("give it one in [per_unit] {of_name} = ..."),
+                        Of::Profile(_) => "give the [[profile]] a `base`".to_string(),
+                    };
+                    return invalid(format!("per_unit = true, but `{of_name}` has no base; {how}"));
+                }
+            }
+        } else {
+            (1.0, unit)
+        };
+        let unit = if mf.stat == Stat::TimeOfMax { "s".to_string() } else { unit };
+        let description = mf.description.clone().unwrap_or_else(|| {
+            let over = match (window, of) {
+                (Some((a, b)), Of::Signal(_)) => format!(" over {}-{} s", format_number(a), format_number(b)),
+                (Some((a, b)), Of::Profile(_)) => {
+                    format!(" at {}-{} {}", format_number(a), format_number(b), span.3).trim_end().to_string()
+                }
+                (None, _) => String::new(),
+            };
+            let pu = if mf.per_unit { " (pu)" } else { "" };
+            format!("{} of {of_name}{pu}{over}", mf.stat.words())
+        });
+        out.push(MetricSpec { name, description, of, of_name, stat: mf.stat, window, scale, unit });
     }
     Ok(out)
 }

@@ -44,6 +44,36 @@ pub struct ScenarioFile {
     /// Power spectral densities of recorded signals, written with the results (as `afc psd`).
     #[serde(default, rename = "psd", skip_serializing_if = "Vec::is_empty")]
     pub psds: Vec<PsdFile>,
+    /// Headline metrics: a statistic of a recorded signal over a time window, or of a profile.
+    #[serde(default, rename = "metric", skip_serializing_if = "Vec::is_empty")]
+    pub metrics: Vec<MetricFile>,
+}
+
+/// One `[[metric]]` table: the mean, RMS, largest or smallest value, or the time of the largest
+/// value, of a recorded signal over a time window or of a `[[profile]]` over a range of positions
+/// (`crate::analysis::metrics`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MetricFile {
+    /// The metric's name in the table, `summary.json` and sweeps; defaults to `SIGNAL_STAT`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// A recorded signal; give this or `profile`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signal: Option<String>,
+    /// The name of a `[[profile]]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<String>,
+    pub stat: crate::analysis::metrics::Stat,
+    /// `[from, to]`: seconds for a signal, positions for a profile; the whole run or length when
+    /// absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Vec<f64>>,
+    /// In per unit of the signal's `[per_unit]` base or the profile's `base`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub per_unit: bool,
 }
 
 /// One `[[psd]]` table: the power spectral density of a recorded signal by Welch's method, with the

@@ -3,7 +3,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::checks::{check_profiles, check_psds, PsdSpec};
+use super::checks::{check_metrics, check_profiles, check_psds, PsdSpec};
+use crate::analysis::metrics::MetricSpec;
 use super::file::{MethodName, Overrides, ScenarioFile, Source};
 use super::inputs::{schedule_of, value_text};
 use super::ScenarioError;
@@ -42,6 +43,7 @@ pub struct Prepared {
     pub plots: Vec<PlotSpec>,
     pub profiles: Vec<ProfileSpec>,
     pub psds: Vec<PsdSpec>,
+    pub metrics: Vec<MetricSpec>,
     /// The scenario with the overrides merged in.
     pub effective: ScenarioFile,
     pub source: Source,
@@ -90,6 +92,7 @@ impl Prepared {
             plots,
             profiles: Vec::new(),
             psds: Vec::new(),
+            metrics: Vec::new(),
             effective,
             source: Source {
                 origin: name.to_string(),
@@ -226,6 +229,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     let plots = plot_panels(&file, &origin, &signals, &recorded)?;
     let profiles = check_profiles(&file, &origin, &*sys, overrides.t_end.is_some())?;
     let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
+    let metrics = check_metrics(&file, &origin, &signals, &profiles, overrides.t_end.is_some())?;
 
     let system_path = if system::is_model_path(&file.system) {
         let p = Path::new(&file.system);
@@ -247,6 +251,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         plots,
         profiles,
         psds,
+        metrics,
         effective: file,
         source,
         overrides,

@@ -6,7 +6,8 @@
 //! one parameter at a time with the others at the scenario's values. The runs are independent, so
 //! they go to a rayon pool, one run per core (`jobs`). Each run is an ordinary result folder under
 //! `runs/`; `sweep.csv` has one row per run with its parameter values and, per metric signal, its
-//! largest value, when it occurred, and its final value; `summary.json` adds the wall times.
+//! largest value, when it occurred, and its final value, and per metric of the scenario's
+//! `[[metric]]` tables, its value; `summary.json` adds the wall times.
 //! The whole sweep folder is written atomically, like a single run's.
 //!
 //! Every combination is prepared (checked) before any run starts, so a bad name or value stops the
@@ -45,7 +46,8 @@ pub struct SweepFile {
     pub mode: Mode,
     /// Per parameter (or input held constant), the values to run.
     pub values: BTreeMap<String, Vec<f64>>,
-    /// Recorded signals summarised per run in sweep.csv (largest value, its time, final value).
+    /// Recorded signals summarised per run in sweep.csv (largest value, its time, final value), or
+    /// the names of the scenario's `[[metric]]` tables (their value).
     pub metrics: Vec<String>,
     /// Fixed overrides for every run, as `afc run --set`.
     #[serde(default)]
@@ -247,12 +249,15 @@ pub fn check_runs(
             })?;
         if k == 0 {
             for m in &file.metrics {
-                if !prepared.signals.iter().any(|s| &s.name == m) {
+                if !prepared.signals.iter().any(|s| &s.name == m) && !prepared.metrics.iter().any(|s| &s.name == m)
+                {
                     let recorded: Vec<&str> = prepared.signals.iter().map(|s| s.name.as_str()).collect();
+                    let metrics: Vec<&str> = prepared.metrics.iter().map(|s| s.name.as_str()).collect();
                     return Err(SweepError::Invalid(format!(
-                        "{origin}: metrics: `{m}` is not recorded by scenario `{}`; its recorded signals are: {}",
+                        "{origin}: metrics: `{m}` is neither a recorded signal nor a [[metric]] of scenario `{}`; its recorded signals are: {}; its metrics are: {}",
                         file.scenario,
-                        output::format::list_names(&recorded)
+                        output::format::list_names(&recorded),
+                        output::format::list_names(&metrics)
                     )));
                 }
             }
@@ -380,7 +385,7 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
                 "run": format!("{:03}", k + 1),
                 "values": r.values.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
                 "wall_time_s": s["wall_time_s"],
-                "metrics": file.metrics.iter().map(|m| (m.clone(), s["signals"][m].clone())).collect::<serde_json::Map<_, _>>(),
+                "metrics": file.metrics.iter().map(|m| (m.clone(), metric_entry(s, m).clone())).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
         });
         let text = serde_json::to_string_pretty(&summary)? + "\n";
@@ -426,11 +431,30 @@ fn describe_run(r: &RunSpec) -> String {
     r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))).collect::<Vec<_>>().join(", ")
 }
 
+/// A sweep metric's entry in a run's summary: the scenario's `[[metric]]` of that name, else the
+/// recorded signal's (the scenario refuses a metric named like a recorded signal).
+fn metric_entry<'a>(summary: &'a serde_json::Value, m: &str) -> &'a serde_json::Value {
+    match summary["metrics"].get(m) {
+        Some(v) => v,
+        None => &summary["signals"][m],
+    }
+}
+
+/// Whether the sweep metric `m` is one of the scenario's `[[metric]]` tables in these runs.
+fn is_scenario_metric(rows: &[(RunSpec, serde_json::Value)], m: &str) -> bool {
+    rows.first().is_some_and(|(_, s)| s["metrics"].get(m).is_some())
+}
+
 /// `sweep.csv`: one row per run.
 fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
     let mut header: Vec<String> = vec!["run".into()];
     header.extend(file.values.keys().cloned());
     for m in &file.metrics {
+        if is_scenario_metric(rows, m) {
+            let unit = rows.first().and_then(|(_, s)| s["metrics"][m]["unit"].as_str()).unwrap_or("");
+            header.push(format!("{m} [{unit}]"));
+            continue;
+        }
         let unit = rows
             .first()
             .and_then(|(_, s)| s["signals"][m]["unit"].as_str().map(str::to_string))
@@ -453,6 +477,10 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
             );
         }
         for m in &file.metrics {
+            if is_scenario_metric(rows, m) {
+                f.push(s["metrics"][m]["value"].as_f64().map(format_value).unwrap_or_default());
+                continue;
+            }
             for what in ["max", "t_max", "min", "final"] {
                 f.push(s["signals"][m][what].as_f64().map(format_value).unwrap_or_default());
             }

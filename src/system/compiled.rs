@@ -57,6 +57,9 @@ impl System for Compiled {
     fn output_units(&self) -> Vec<String> {
         self.0.outputs().iter().map(|o| o.unit.to_string()).collect()
     }
+    fn output_docs(&self) -> Vec<String> {
+        self.0.outputs().iter().map(|o| o.doc.to_string()).collect()
+    }
     fn params(&self) -> Vec<ParamDesc> {
         let all = self.0.params();
         all.iter()

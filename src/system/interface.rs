@@ -26,6 +26,11 @@ pub trait System {
     fn input_defaults(&self) -> Vec<f64>;
     fn output_names(&self) -> Vec<String>;
     fn output_units(&self) -> Vec<String>;
+    /// What each output is, as the model file's doc string says (`"electromagnetic torque"`),
+    /// for legends and reports; empty strings where a system has none.
+    fn output_docs(&self) -> Vec<String> {
+        vec![String::new(); self.output_names().len()]
+    }
     /// Sets a parameter; `index` is 1-based for array elements, `None` sets a whole array.
     fn set_param(&mut self, name: &str, index: Option<usize>, value: f64) -> Result<(), SystemError>;
     /// Checks that the parameters are consistent (sizes and array lengths).

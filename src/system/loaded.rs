@@ -76,6 +76,9 @@ impl System for Loaded {
     fn output_units(&self) -> Vec<String> {
         self.model.model.outputs.iter().map(|o| o.unit.clone()).collect()
     }
+    fn output_docs(&self) -> Vec<String> {
+        self.model.model.outputs.iter().map(|o| o.doc.clone()).collect()
+    }
     fn params(&self) -> Vec<ParamDesc> {
         let ps = &self.model.model.params;
         ps.iter()
