@@ -18,7 +18,8 @@ fn text(o: &Output) -> String {
 fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
     let mut lines = csv.lines();
     let names: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let k = names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
+    let k =
+        names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
     lines
         .map(|l| {
             let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
@@ -72,7 +73,7 @@ fn metrics_equal_pandas_style_statistics_of_the_written_signals() {
     let m = &s["metrics"];
     let value = |name: &str| m[name]["value"].as_f64().unwrap_or_else(|| panic!("no metric {name}: {m}"));
 
-    for (name, col) in [("w_s_mean", "w_s [rad/s]"), ("slip_mean", "slip"), ("P_in_mean", "P_in [W]")] {
+    for (name, col) in [("w_s_mean", "w_s [rad/s]"), ("slip_mean", "slip [1]"), ("P_in_mean", "P_in [W]")] {
         let (mean, _, n) = window_mean_rms(&column(&csv, col), 25.0, 30.0);
         assert_eq!(n, 5001, "25-30 s at 1 ms, both ends");
         assert_eq!(m[name]["samples"], 5001);
@@ -85,7 +86,13 @@ fn metrics_equal_pandas_style_statistics_of_the_written_signals() {
     // The largest value takes every integrator step, as the signal's own extreme in summary.json
     // does, so over the whole run the two are the same number; per unit it is divided by the base.
     let t_e = &s["signals"]["T_e"];
-    assert_eq!(value("T_e_max"), t_e["max"].as_f64().unwrap() / 5122.0);
+    // (serde_json reads numbers back to within an ulp, not always exactly.)
+    let t_e_max_pu = t_e["max"].as_f64().unwrap() / 5122.0;
+    assert!(
+        (value("T_e_max") - t_e_max_pu).abs() <= 1e-15 * t_e_max_pu,
+        "{} against {t_e_max_pu}",
+        value("T_e_max")
+    );
     assert_eq!(m["T_e_max"]["unit"], "pu");
     assert_eq!(m["T_e_max"]["time"], t_e["t_max"]);
     assert_eq!(value("T_e_time_of_max"), t_e["t_max"].as_f64().unwrap());
@@ -109,10 +116,14 @@ fn metrics_equal_pandas_style_statistics_of_the_written_signals() {
     let decimals = (3 - p_kw.log10().floor() as i32) as usize;
     assert!(p_in.contains(&format!("{p_kw:.decimals$} kW")), "{p_in}");
     assert!(p_in.contains("mean of P_in over 25-30 s"), "{p_in}");
-    assert_eq!(m["P_in_mean"]["text"].as_str().unwrap(), p_in.split_whitespace().skip(1).take(2).collect::<Vec<_>>().join(" "));
+    assert_eq!(
+        m["P_in_mean"]["text"].as_str().unwrap(),
+        p_in.split_whitespace().skip(1).take(2).collect::<Vec<_>>().join(" ")
+    );
     // No number on the terminal has more than four significant digits (event times are to the
     // millisecond, and whole numbers are counts).
-    let numbers: String = lines.iter().filter(|l| !l.trim_start().starts_with("event at")).map(|l| format!("{l}\n")).collect();
+    let numbers: String =
+        lines.iter().filter(|l| !l.trim_start().starts_with("event at")).map(|l| format!("{l}\n")).collect();
     for word in numbers.split(|c: char| c.is_whitespace() || c == ',' || c == '(' || c == ')') {
         if let Ok(v) = word.parse::<f64>() {
             let digits = word.trim_start_matches('-').split('e').next().unwrap().replace('.', "");
@@ -141,35 +152,61 @@ fn a_sweep_takes_scenario_metrics_as_columns() {
     for (k, line) in csv.lines().skip(1).enumerate() {
         let run = summary(&out.join("runs").join(format!("{:03}", k + 1)));
         let cell: f64 = line.split(',').nth(2).unwrap().parse().unwrap();
-        assert_eq!(cell, run["metrics"]["w_s_mean"]["value"].as_f64().unwrap());
+        let value = run["metrics"]["w_s_mean"]["value"].as_f64().unwrap();
+        assert!((cell - value).abs() <= 1e-15 * value.abs(), "{cell} against {value}");
     }
+    // One plot per swept parameter and metric, titled with both, its axis in the metric's unit.
+    let svg = std::fs::read_to_string(out.join("plots/w_s_mean_vs_drive_j_s.svg")).expect("the metric plot");
+    assert!(svg.contains("w_s_mean against drive.J_s") && svg.contains("w_s_mean [rad/s]"), "{svg}");
+    assert!(out.join("plots/t_e_vs_drive_j_s.svg").is_file());
+    // The terminal's table: every digit stays in sweep.csv, the terminal shows four.
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let cell: f64 = csv.lines().nth(1).unwrap().split(',').nth(2).unwrap().parse().unwrap();
+    assert!(stdout.contains(&afc::output::format::format_sig(cell, 4)), "{stdout}");
+    assert!(!stdout.contains(&format!("{cell}")) || format!("{cell}").len() <= 6, "{stdout}");
     // A name that is neither a signal nor a metric names both lists.
-    std::fs::write(&sweep, "scenario = \"fc_bench_startup\"\nmetrics = [\"nope\"]\n[values]\n\"drive.J_s\" = [100.0]\n")
-        .unwrap();
+    std::fs::write(
+        &sweep,
+        "scenario = \"fc_bench_startup\"\nmetrics = [\"nope\"]\n[values]\n\"drive.J_s\" = [100.0]\n",
+    )
+    .unwrap();
     let o = afc().arg("sweep").arg(&sweep).arg("--out").arg(dir.path().join("bad")).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
     let err = text(&o);
-    assert!(err.contains("`nope` is neither a recorded signal nor a [[metric]]") && err.contains("w_s_mean"), "{err}");
+    assert!(
+        err.contains("`nope` is neither a recorded signal nor a [[metric]]") && err.contains("w_s_mean"),
+        "{err}"
+    );
 }
 
 #[test]
 fn bad_metric_tables_are_refused_with_the_key() {
     let dir = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(afc::scenario::builtin_dir().join("fc_bench_small_step.toml")).unwrap();
+    let base =
+        std::fs::read_to_string(afc::scenario::builtin_dir().join("fc_bench_small_step.toml")).unwrap();
     let scenario = dir.path().join("bad.toml");
     for (table, expect) in [
-        ("signal = \"nope\"\nstat = \"mean\"", "[[metric]] #1 \"nope_mean\": signal = \"nope\": not a recorded signal"),
+        (
+            "signal = \"nope\"\nstat = \"mean\"",
+            "[[metric]] #1 \"nope_mean\": signal = \"nope\": not a recorded signal",
+        ),
         ("stat = \"mean\"", "give either `signal`"),
         ("signal = \"T_e\"\nprofile = \"x\"\nstat = \"max\"", "not both or neither"),
         ("signal = \"T_e\"\nstat = \"median\"", "unknown variant `median`"),
         ("signal = \"T_e\"\nstat = \"mean\"\nwindow = [1.0]", "window = [1]: a window is two numbers"),
-        ("signal = \"T_e\"\nstat = \"mean\"\nwindow = [5.0, 99.0]", "window = [5, 99]: 99 is not a time in s from 0 to t_end"),
+        (
+            "signal = \"T_e\"\nstat = \"mean\"\nwindow = [5.0, 99.0]",
+            "window = [5, 99]: 99 is not a time in s from 0 to t_end",
+        ),
         ("signal = \"T_e\"\nstat = \"mean\"\nwindow = [5.0, 2.0]", "the window must end after it starts"),
         ("signal = \"slip\"\nstat = \"mean\"\nper_unit = true", "per_unit = true, but `slip` has no base"),
         ("name = \"T_e\"\nsignal = \"T_e\"\nstat = \"max\"", "a recorded signal has this name"),
         ("name = \"a b\"\nsignal = \"T_e\"\nstat = \"max\"", "name = \"a b\": a metric name is letters"),
         ("profile = \"T_link\"\nstat = \"max\"", "the scenario has no [[profile]] of this name"),
-        ("signal = \"T_e\"\nstat = \"max\"\n[[metric]]\nsignal = \"T_e\"\nstat = \"max\"", "two metrics have this name"),
+        (
+            "signal = \"T_e\"\nstat = \"max\"\n[[metric]]\nsignal = \"T_e\"\nstat = \"max\"",
+            "two metrics have this name",
+        ),
     ] {
         std::fs::write(&scenario, format!("{base}\n[[metric]]\n{table}\n")).unwrap();
         let o = afc().arg("run").arg(&scenario).arg("--out").arg(dir.path().join("bad")).output().unwrap();
@@ -179,8 +216,11 @@ fn bad_metric_tables_are_refused_with_the_key() {
         assert!(!dir.path().join("bad").exists(), "{table}: a result folder was written");
     }
     // A shorter trial run leaves a metric whose window ends after it out, with a note.
-    std::fs::write(&scenario, format!("{base}\n[[metric]]\nsignal = \"T_e\"\nstat = \"mean\"\nwindow = [20.0, 30.0]\n"))
-        .unwrap();
+    std::fs::write(
+        &scenario,
+        format!("{base}\n[[metric]]\nsignal = \"T_e\"\nstat = \"mean\"\nwindow = [20.0, 30.0]\n"),
+    )
+    .unwrap();
     let out = dir.path().join("short");
     let o = afc().arg("run").arg(&scenario).args(["--t-end", "5", "--out"]).arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));

@@ -107,7 +107,10 @@ fn bad_sweeps_are_refused_before_any_run() {
     let dir = tempfile::tempdir().unwrap();
     for (body, expect) in [
         (GRID.replace("\"drive.J_s\"", "\"drive.nope\""), "run 1 (drive.fc.J_i=2.0, drive.nope=100.0)"),
-        (GRID.replace("[\"T_e\", \"w_s\"]", "[\"T_e\", \"torque\"]"), "metrics: `torque` is not recorded"),
+        (
+            GRID.replace("[\"T_e\", \"w_s\"]", "[\"T_e\", \"torque\"]"),
+            "metrics: `torque` is neither a recorded signal nor a [[metric]]",
+        ),
         (GRID.replace("[100.0, 300.0]", "[]"), "\"drive.J_s\" = []: give at least one value"),
         (GRID.replace("mode = \"grid\"", "mode = \"random\""), "unknown variant `random`"),
         (

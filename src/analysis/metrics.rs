@@ -113,7 +113,10 @@ pub struct StepExtremes {
 
 impl StepExtremes {
     pub fn new(specs: &[MetricSpec]) -> StepExtremes {
-        StepExtremes { max: vec![(f64::NAN, f64::NAN); specs.len()], min: vec![(f64::NAN, f64::NAN); specs.len()] }
+        StepExtremes {
+            max: vec![(f64::NAN, f64::NAN); specs.len()],
+            min: vec![(f64::NAN, f64::NAN); specs.len()],
+        }
     }
 
     /// Folds in the recorded signals' values `row` at time `t` (non-finite values are left out:
@@ -224,8 +227,12 @@ fn of_profile(spec: &MetricSpec, pr: &Profile) -> MetricValue {
             let ms = bins.iter().map(|&b| pr.max[b] * pr.max[b]).sum::<f64>() / n as f64;
             (ms.sqrt() / spec.scale, None, None)
         }
-        Stat::Max => top.map_or((nan, None, None), |b| (pr.max[b] / spec.scale, Some(pr.t_max[b]), Some(mid(b)))),
-        Stat::Min => bottom.map_or((nan, None, None), |b| (pr.min[b] / spec.scale, Some(pr.t_min[b]), Some(mid(b)))),
+        Stat::Max => {
+            top.map_or((nan, None, None), |b| (pr.max[b] / spec.scale, Some(pr.t_max[b]), Some(mid(b))))
+        }
+        Stat::Min => {
+            bottom.map_or((nan, None, None), |b| (pr.min[b] / spec.scale, Some(pr.t_min[b]), Some(mid(b))))
+        }
         Stat::TimeOfMax => top.map_or((nan, None, None), |b| (pr.t_max[b], Some(pr.t_max[b]), Some(mid(b)))),
     };
     MetricValue { value, time, position, samples: n }

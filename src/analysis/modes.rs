@@ -639,6 +639,7 @@ pub fn run(opts: &ModesOptions, count: usize, out: Option<&Path>) -> Result<Stri
                 points: THESIS_TABLE_7_2_HZ.iter().enumerate().map(|(j, f)| ((j + 1) as f64, *f)).collect(),
             },
         ],
+        ..Default::default()
     };
     let spectrum = crate::output::plot::Panel {
         title: "All natural frequencies: model and discrete ring formula".into(),
@@ -653,6 +654,7 @@ pub fn run(opts: &ModesOptions, count: usize, out: Option<&Path>) -> Result<Stri
                 points: modes.analytic_hz.iter().enumerate().map(|(i, f)| (i as f64, *f)).collect(),
             },
         ],
+        ..Default::default()
     };
     let harm_svg = crate::output::plot::xy_panel_svg(&harm, (900, 500), "harmonic j")?;
     let spec_svg = crate::output::plot::xy_panel_svg(&spectrum, (900, 500), "mode number")?;

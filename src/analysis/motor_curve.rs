@@ -150,13 +150,17 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
     };
     let torque = crate::output::plot::Panel {
         title: "Torque-speed curve: settled dynamic model and equivalent circuit".into(),
-        y_label: "T_e [N*m]".into(),
+        y_label: "T_e".into(),
+        unit: "N*m".into(),
         lines: vec![line("dynamic model", &|p| p.torque), line("equivalent circuit", &|p| p.torque_ec)],
+        ..Default::default()
     };
     let current = crate::output::plot::Panel {
         title: "Stator current".into(),
-        y_label: "i_s [A]".into(),
+        y_label: "i_s".into(),
+        unit: "A".into(),
         lines: vec![line("dynamic model", &|p| p.current), line("equivalent circuit", &|p| p.current_ec)],
+        ..Default::default()
     };
     let torque_svg = crate::output::plot::xy_panel_svg(&torque, (900, 500), "rotor speed [rpm]")?;
     let current_svg = crate::output::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;

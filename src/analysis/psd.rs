@@ -707,14 +707,8 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, AnalysisError> {
             .build_cartesian_2d(0.0..psd.max_freq, (lo..hi).log_scale())
             .map_err(err)?;
         let fmt = |v: &f64| crate::output::plot::format_tick(*v);
-        // Decades as 1e-4 rather than 1.000e-4.
-        let log_fmt = |v: &f64| {
-            if (1e-3..1e5).contains(&v.abs()) {
-                crate::output::plot::format_tick(*v)
-            } else {
-                format!("{v:e}")
-            }
-        };
+        // Decades as 1e-4, not 9.999999999999999e-5 (the log axis' tick arithmetic) nor 1.000e-4.
+        let log_fmt = |v: &f64| crate::output::plot::format_tick(*v);
         let y_desc = format!("PSD [{}]", psd.psd_unit());
         chart
             .configure_mesh()

@@ -38,11 +38,11 @@ pub fn describe_run(report: &Report) -> String {
     let s = &report.summary;
     let mut out = metrics_table(report);
     out.push_str(&format!(
-        "wrote {}\n  {} samples to t = {} s in {:.2} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
+        "wrote {}\n  {} samples to t = {} s in {} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
         report.out_dir.display(),
         report.samples,
         s["t_end"],
-        report.wall_time,
+        format_sig(report.wall_time, SIG_DIGITS),
         report.outcome.stats.steps,
         report.outcome.stats.rejected,
         report.outcome.stats.rhs_evals,
@@ -108,10 +108,70 @@ pub fn describe_run(report: &Report) -> String {
     out
 }
 
-/// What the command prints.
+/// The sweep table for the terminal: `sweep.csv` (which keeps every digit) aligned in columns,
+/// its numbers at four significant digits; the run numbers and whole counts as written.
+pub fn sweep_table(csv: &str) -> String {
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .enumerate()
+        .map(|(r, line)| {
+            split_csv(line)
+                .into_iter()
+                .enumerate()
+                .map(|(c, cell)| match cell.parse::<f64>() {
+                    Ok(v)
+                        if r > 0
+                            && c > 0
+                            && !(v.fract() == 0.0 && !cell.contains('.') && !cell.contains('e')) =>
+                    {
+                        format_sig(v, SIG_DIGITS)
+                    }
+                    _ => cell,
+                })
+                .collect()
+        })
+        .collect();
+    let n = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..n)
+        .map(|c| rows.iter().filter_map(|r| r.get(c)).map(|x| x.chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut out = String::new();
+    for r in &rows {
+        let cells: Vec<String> =
+            r.iter().enumerate().map(|(c, x)| format!("{x:>w$}", w = widths[c])).collect();
+        out.push_str("  ");
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+/// The fields of one CSV line, with the quotes of quoted fields removed.
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+/// What the command prints: the work done, then the table at four significant digits
+/// (`sweep.csv` has every digit).
 pub fn describe_sweep(r: &SweepReport) -> String {
     format!(
-        "wrote {}\n  {} runs on {} worker{}{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
+        "wrote {}\n  {} runs on {} worker{}{} in {} s wall time (the runs' own wall times add up to {} s: {}x)\n{}",
         r.out_dir.display(),
         r.runs,
         r.jobs,
@@ -123,11 +183,27 @@ pub fn describe_sweep(r: &SweepReport) -> String {
             ),
             None => String::new(),
         },
-        r.wall_time,
-        r.run_wall_sum,
-        if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 },
-        r.csv
+        format_sig(r.wall_time, SIG_DIGITS),
+        format_sig(r.run_wall_sum, SIG_DIGITS),
+        format_sig(if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 }, 3),
+        sweep_table(&r.csv)
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
+        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
+        let t = sweep_table(csv);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3, "{t}");
+        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
+        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
+        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
+    }
 }
 
 /// `afc run --list`: the built-in scenarios with their descriptions.

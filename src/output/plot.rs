@@ -5,11 +5,19 @@
 //! axis, the way the thesis lays out its figures. Text is written as SVG text elements, so no font
 //! library is needed; the layout uses plotters' estimate of text widths.
 //!
+//! Tick labels have four significant digits at most, trailing zeros dropped; a panel with a `unit`
+//! takes one SI prefix for its axis (`kN m`, `MW`, `kA`) from its largest value. Lines differ in
+//! colour and dash and are drawn widest first, so that one line never hides another of the same
+//! values. Markers (events on time panels, marks on profiles) are dashed vertical lines, labelled
+//! in the legend or at the top of the axes.
+//!
 //! Long recordings are thinned before drawing: the samples are cut into [`MAX_BUCKETS`] buckets and
 //! each bucket keeps its first, smallest and largest samples, so peaks survive and files stay small.
 
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
+use super::format::{format_sig, prefixed_unit, si_exponent, SIG_DIGITS};
 use super::OutputError;
 
 /// The number of buckets a long line is thinned to.
@@ -23,12 +31,91 @@ pub struct Line {
 }
 
 /// One set of axes.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Panel {
     pub title: String,
-    /// The y axis label, with its unit, like `T_e [N*m]`.
+    /// The y axis label: with `unit` empty the whole label (`T_e [N*m]`), else the quantity only
+    /// (`torque`), which the drawing completes with the prefixed unit (`torque [kN m]`).
     pub y_label: String,
+    /// The values' SI unit (`N*m`), or `pu`; empty when `y_label` carries the unit itself.
+    pub unit: String,
     pub lines: Vec<Line>,
+    /// Dashed vertical lines at these x values with their labels: the run's events on a time
+    /// panel.
+    pub markers: Vec<(f64, String)>,
+    /// The x range drawn (a zoom window); the data's range when absent.
+    pub window: Option<(f64, f64)>,
+}
+
+impl Panel {
+    /// The power of 1000 the y values are shown in, from the larger end of `y_range`.
+    fn y_exponent(&self, y_range: (f64, f64)) -> i32 {
+        if self.unit.is_empty() {
+            return 0;
+        }
+        si_exponent(y_range.0.abs().max(y_range.1.abs()), &self.unit, SIG_DIGITS)
+    }
+
+    /// The y axis label with the unit prefixed for `e3`.
+    fn y_desc(&self, e3: i32) -> String {
+        if self.unit.is_empty() {
+            self.y_label.clone()
+        } else {
+            format!("{} [{}]", self.y_label, prefixed_unit(&self.unit, e3))
+        }
+    }
+}
+
+/// A chart with two linear axes of `f64`.
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The dash pattern of line `k` of a panel, in pixels (dash, gap); the first line is solid.
+fn dash_of(k: usize) -> Option<(u32, u32)> {
+    match k % 4 {
+        0 => None,
+        1 => Some((10, 5)),
+        2 => Some((3, 4)),
+        _ => Some((14, 4)),
+    }
+}
+
+/// The stroke width of line `k` of `n`: the first widest, so that a later line of the same
+/// values, drawn over it, leaves it visible at both sides.
+fn width_of(k: usize, n: usize) -> u32 {
+    if n <= 1 {
+        2
+    } else {
+        (4 - k.min(2)) as u32
+    }
+}
+
+/// Draws line `k` of `n` with its colour, dash and width, and its legend entry.
+fn draw_line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    k: usize,
+    n: usize,
+    label: Option<&str>,
+    pts: Vec<(f64, f64)>,
+) -> Result<(), OutputError> {
+    let color = COLORS[k % COLORS.len()];
+    let style = color.stroke_width(width_of(k, n));
+    let series = match dash_of(k) {
+        None => chart.draw_series(LineSeries::new(pts, style)).map_err(err)?,
+        Some((dash, gap)) => chart.draw_series(DashedLineSeries::new(pts, dash, gap, style)).map_err(err)?,
+    };
+    if let Some(label) = label {
+        series.label(label).legend(move |(x, y)| match dash_of(k) {
+            None => DashedPathElement::new(vec![(x, y), (x + 24, y)], 24, 0, style),
+            Some((dash, gap)) => {
+                DashedPathElement::new(vec![(x, y), (x + 24, y)], dash.min(8), gap.min(4), style)
+            }
+        });
+    }
+    Ok(())
 }
 
 const COLORS: [RGBColor; 8] = [
@@ -79,13 +166,19 @@ pub fn thin(points: &[(f64, f64)], buckets: usize) -> Vec<(f64, f64)> {
 }
 
 /// The time and value ranges of a panel's finite points, widened a little so lines clear the frame.
-fn ranges(panels: &[&Panel]) -> ((f64, f64), Vec<(f64, f64)>) {
+/// With `zoom`, a panel's `window` (a single panel's) sets the time range and only the points
+/// inside it count for the values.
+fn ranges(panels: &[&Panel], zoom: bool) -> ((f64, f64), Vec<(f64, f64)>) {
     let mut t = (f64::INFINITY, f64::NEG_INFINITY);
     let mut ys = Vec::new();
     for p in panels {
+        let window = if zoom { p.window } else { None };
         let mut y = (f64::INFINITY, f64::NEG_INFINITY);
         for l in &p.lines {
             for &(tt, v) in &l.points {
+                if window.is_some_and(|(a, b)| !(tt >= a && tt <= b)) {
+                    continue;
+                }
                 if tt.is_finite() {
                     t = (t.0.min(tt), t.1.max(tt));
                 }
@@ -93,6 +186,9 @@ fn ranges(panels: &[&Panel]) -> ((f64, f64), Vec<(f64, f64)>) {
                     y = (y.0.min(v), y.1.max(v));
                 }
             }
+        }
+        if let Some(w) = window {
+            t = w;
         }
         if y.0 > y.1 {
             y = (-1.0, 1.0);
@@ -131,12 +227,15 @@ pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
 }
 
 /// Draws one panel into `area`; `x_desc` labels the x axis (only the bottom panel of a stack).
+/// Markers are drawn as grey dashed vertical lines; `label_markers` writes their labels at the
+/// top of the axes (the top panel of a stack only, so that labels do not repeat).
 fn draw_panel(
     area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
     panel: &Panel,
     t_range: (f64, f64),
     y_range: (f64, f64),
     x_desc: Option<&str>,
+    label_markers: bool,
 ) -> Result<(), OutputError> {
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
@@ -145,58 +244,105 @@ fn draw_panel(
         .y_label_area_size(80)
         .build_cartesian_2d(t_range.0..t_range.1, y_range.0..y_range.1)
         .map_err(err)?;
-    let fmt = |v: &f64| format_tick(*v);
+    let e3 = panel.y_exponent(y_range);
+    let scale = 10f64.powi(e3);
+    let x_fmt = |v: &f64| format_tick(*v);
+    let y_fmt = |v: &f64| format_tick(*v / scale);
+    let y_desc = panel.y_desc(e3);
     let mut mesh = chart.configure_mesh();
-    mesh.y_desc(panel.y_label.as_str())
-        .x_label_formatter(&fmt)
-        .y_label_formatter(&fmt)
+    mesh.y_desc(y_desc.as_str())
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
         .light_line_style(RGBColor(235, 235, 235));
     if let Some(x) = x_desc {
         mesh.x_desc(x);
     }
     mesh.draw().map_err(err)?;
+    draw_markers(&mut chart, &panel.markers, t_range, y_range, label_markers)?;
+    let n = panel.lines.len();
     for (k, line) in panel.lines.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
         let pts: Vec<(f64, f64)> = thin(&line.points, MAX_BUCKETS)
             .into_iter()
             .filter(|p| p.0.is_finite() && p.1.is_finite())
             .collect();
-        chart
-            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-            .map_err(err)?
-            .label(line.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        draw_line(&mut chart, k, n, Some(line.label.as_str()), pts)?;
     }
-    if panel.lines.len() > 1 {
+    if n > 1 || (n == 1 && panel.lines[0].label != panel.title) {
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
 
-/// A tick label: plain decimals for ordinary magnitudes, scientific notation otherwise.
+/// Draws `markers` inside `x_range` as grey dashed vertical lines over `y_range`, with their
+/// labels at the top of the axes when `labelled`, each label one line lower than the previous
+/// one where two markers are closer than a tenth of the axis (a trip 8 ms after a step).
+fn draw_markers<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    markers: &[(f64, String)],
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    labelled: bool,
+) -> Result<(), OutputError> {
+    let grey = RGBColor(110, 110, 110);
+    let span = x_range.1 - x_range.0;
+    let mut row = 0usize;
+    let mut last: Option<f64> = None;
+    for (x, label) in markers.iter().filter(|(x, _)| *x >= x_range.0 && *x <= x_range.1) {
+        chart
+            .draw_series(std::iter::once(DashedPathElement::new(
+                vec![(*x, y_range.0), (*x, y_range.1)],
+                4,
+                4,
+                grey.stroke_width(1),
+            )))
+            .map_err(err)?;
+        if !labelled {
+            continue;
+        }
+        row = if last.is_some_and(|l| (x - l).abs() < 0.1 * span) { (row + 1) % 4 } else { 0 };
+        last = Some(*x);
+        let y = y_range.1 - (0.05 + 0.08 * row as f64) * (y_range.1 - y_range.0);
+        chart
+            .draw_series(std::iter::once(Text::new(
+                format!(" {label}"),
+                (*x, y),
+                ("sans-serif", 12).into_font().color(&grey),
+            )))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// A tick label: at most four significant digits without trailing zeros (`2.5`, `1500`, `0.3`
+/// for 0.30000000000000004), scientific notation outside 1e-3 to 1e5 (`2.6e9`, `1e-4` for
+/// 9.999999999999999e-5).
 pub fn format_tick(v: f64) -> String {
     // A tick at zero can arrive as -5.6e-17 from the tick arithmetic: show it as zero.
     if v.abs() < 1e-15 {
         return "0".to_string();
     }
-    let a = v.abs();
-    if (1e-3..1e5).contains(&a) {
-        let s = format!("{v:.6}");
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        s.to_string()
-    } else {
-        format!("{v:.3e}")
+    let s = format_sig(v, SIG_DIGITS);
+    let trim = |m: &str| -> String {
+        if m.contains('.') {
+            m.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            m.to_string()
+        }
+    };
+    match s.split_once('e') {
+        Some((m, e)) => format!("{}e{e}", trim(m)),
+        None => trim(&s),
     }
 }
 
 /// The SVG of one panel whose x axis is not time: `x_label` names it, with its unit.
 pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<String, OutputError> {
-    let (x, ys) = ranges(&[panel]);
+    let (x, ys) = ranges(&[panel], true);
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        draw_panel(&root, panel, x, ys[0], Some(x_label))?;
+        draw_panel(&root, panel, x, ys[0], Some(x_label), true)?;
         root.present().map_err(err)?;
     }
     Ok(buf)
@@ -204,7 +350,7 @@ pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<St
 
 /// The SVG of a profile along a position axis: the panel's lines against position over
 /// `[0, length]`, with a dashed vertical line and a label at each mark (race boundaries,
-/// sprockets). `x_label` names the axis, with its unit.
+/// sprockets; labels of close marks stagger downwards). `x_label` names the axis, with its unit.
 pub fn profile_svg(
     panel: &Panel,
     size: (u32, u32),
@@ -212,7 +358,7 @@ pub fn profile_svg(
     length: f64,
     marks: &[(f64, String)],
 ) -> Result<String, OutputError> {
-    let (_, ys) = ranges(&[panel]);
+    let (_, ys) = ranges(&[panel], false);
     let y_range = ys[0];
     let x_range = (0.0, if length > 0.0 && length.is_finite() { length } else { 1.0 });
     let mut buf = String::new();
@@ -226,41 +372,23 @@ pub fn profile_svg(
             .y_label_area_size(80)
             .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
             .map_err(err)?;
-        let fmt = |v: &f64| format_tick(*v);
+        let e3 = panel.y_exponent(y_range);
+        let scale = 10f64.powi(e3);
+        let x_fmt = |v: &f64| format_tick(*v);
+        let y_fmt = |v: &f64| format_tick(*v / scale);
+        let y_desc = panel.y_desc(e3);
         chart
             .configure_mesh()
-            .y_desc(panel.y_label.as_str())
+            .y_desc(y_desc.as_str())
             .x_desc(x_label)
-            .x_label_formatter(&fmt)
-            .y_label_formatter(&fmt)
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(err)?;
-        let grey = RGBColor(110, 110, 110);
-        for (m, label) in marks {
-            // A dashed line: short segments from the bottom to the top of the axes.
-            let n = 40;
-            let dy = (y_range.1 - y_range.0) / n as f64;
-            for k in (0..n).step_by(2) {
-                let a = y_range.0 + k as f64 * dy;
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(*m, a), (*m, a + dy)],
-                        grey.stroke_width(1),
-                    )))
-                    .map_err(err)?;
-            }
-            let y = y_range.1 - 0.04 * (y_range.1 - y_range.0);
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    label.clone(),
-                    (*m, y),
-                    ("sans-serif", 13).into_font().color(&grey),
-                )))
-                .map_err(err)?;
-        }
+        draw_markers(&mut chart, marks, x_range, y_range, true)?;
+        let n = panel.lines.len();
         for (k, line) in panel.lines.iter().enumerate() {
-            let color = COLORS[k % COLORS.len()];
             // Empty bins break the line rather than being bridged.
             let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
             for &p in &line.points {
@@ -273,12 +401,7 @@ pub fn profile_svg(
                 }
             }
             for (j, run) in runs.into_iter().filter(|r| !r.is_empty()).enumerate() {
-                let series = chart.draw_series(LineSeries::new(run, color.stroke_width(2))).map_err(err)?;
-                if j == 0 {
-                    series.label(line.label.as_str()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-                }
+                draw_line(&mut chart, k, n, (j == 0).then_some(line.label.as_str()), run)?;
             }
         }
         if panel.lines.len() > 1 {
@@ -291,12 +414,12 @@ pub fn profile_svg(
 
 /// The SVG of one panel.
 pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, OutputError> {
-    let (t, ys) = ranges(&[panel]);
+    let (t, ys) = ranges(&[panel], true);
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        draw_panel(&root, panel, t, ys[0], Some("time [s]"))?;
+        draw_panel(&root, panel, t, ys[0], Some("time [s]"), true)?;
         root.present().map_err(err)?;
     }
     Ok(buf)
@@ -310,7 +433,8 @@ pub fn overview_svg(
     panel_height: u32,
 ) -> Result<String, OutputError> {
     let refs: Vec<&Panel> = panels.iter().collect();
-    let (t, ys) = ranges(&refs);
+    // The overview shares one time axis: it shows the whole run, each panel's own plot its window.
+    let (t, ys) = ranges(&refs, false);
     let n = panels.len().max(1);
     let title_height = 40;
     let mut buf = String::new();
@@ -321,7 +445,7 @@ pub fn overview_svg(
         let body = root.titled(title, ("sans-serif", 22)).map_err(err)?;
         let areas = body.split_evenly((n, 1));
         for (k, (area, panel)) in areas.iter().zip(panels).enumerate() {
-            draw_panel(area, panel, t, ys[k], (k + 1 == panels.len()).then_some("time [s]"))?;
+            draw_panel(area, panel, t, ys[k], (k + 1 == panels.len()).then_some("time [s]"), k == 0)?;
         }
         root.present().map_err(err)?;
     }
@@ -357,6 +481,7 @@ mod tests {
                 },
                 Line { label: "T_l".into(), points: vec![(0.0, 0.0), (4.9, 0.5)] },
             ],
+            ..Default::default()
         };
         let svg = panel_svg(&p, (640, 360)).unwrap();
         assert!(svg.starts_with("<svg"));
@@ -371,12 +496,14 @@ mod tests {
             title: "flat".into(),
             y_label: "x".into(),
             lines: vec![Line { label: "x".into(), points: vec![(0.0, 3.0), (1.0, 3.0)] }],
+            ..Default::default()
         };
         assert!(panel_svg(&p, (400, 300)).is_ok());
         let p = Panel {
             title: "empty".into(),
             y_label: "x".into(),
             lines: vec![Line { label: "x".into(), points: vec![] }],
+            ..Default::default()
         };
         assert!(panel_svg(&p, (400, 300)).is_ok());
     }
@@ -387,6 +514,78 @@ mod tests {
         assert_eq!(format_tick(2.5), "2.5");
         assert_eq!(format_tick(1500.0), "1500");
         assert_eq!(format_tick(77000.0), "77000");
-        assert_eq!(format_tick(2.6e9), "2.600e9");
+        assert_eq!(format_tick(2.6e9), "2.6e9");
+        assert_eq!(format_tick(8.0e5), "8e5");
+        assert_eq!(format_tick(0.30000000000000004), "0.3");
+        assert_eq!(format_tick(9.999999999999999e-5), "1e-4");
+        assert_eq!(format_tick(-1234.5678), "-1235");
+    }
+
+    /// The tick labels of an SVG: the text elements right of the y axis or under the x axis are
+    /// numbers; this takes every text element that parses as one.
+    fn numbers(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                t.split_once('>')
+                    .and_then(|(_, r)| r.split_once("</text>"))
+                    .map(|(x, _)| x.trim().to_string())
+            })
+            .filter(|x| x.parse::<f64>().is_ok())
+            .collect()
+    }
+
+    fn texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                t.split_once('>')
+                    .and_then(|(_, r)| r.split_once("</text>"))
+                    .map(|(x, _)| x.trim().to_string())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn si_prefixed_axes_label_ticks_at_four_digits() {
+        // Power up to 1.7 MW: the axis reads in MW, its ticks are plain short numbers.
+        let p = Panel {
+            title: "Electrical input power".into(),
+            y_label: "P_in".into(),
+            unit: "W".into(),
+            lines: vec![
+                Line {
+                    label: "P_in_MG".into(),
+                    points: (0..200).map(|k| (k as f64 * 0.1, 8500.0 * k as f64)).collect(),
+                },
+                Line {
+                    label: "P_in_TG".into(),
+                    points: (0..200).map(|k| (k as f64 * 0.1, 8500.0 * k as f64)).collect(),
+                },
+            ],
+            markers: vec![(5.0, "trip MG".into()), (5.008, "trip TG".into())],
+            window: None,
+        };
+        let svg = panel_svg(&p, (900, 420)).unwrap();
+        let all = texts(&svg);
+        assert!(all.iter().any(|t| t == "P_in [MW]"), "{all:?}");
+        let ticks = numbers(&svg);
+        assert!(ticks.len() > 6, "{ticks:?}");
+        for t in &ticks {
+            let digits = t.trim_start_matches('-').replace('.', "");
+            assert!(digits.trim_start_matches('0').len() <= 4 && !t.contains('e'), "tick `{t}` in {ticks:?}");
+        }
+        // The largest value, 1.69 MW, lies under the top tick: a tick between 1 and 1.8 (MW).
+        assert!(ticks.iter().filter_map(|t| t.parse::<f64>().ok()).any(|v| v > 0.9 && v < 1.8), "{ticks:?}");
+        // Both markers are labelled; the second line is dashed, so the first shows under it.
+        assert!(all.iter().any(|t| t == "trip MG") && all.iter().any(|t| t == "trip TG"), "{all:?}");
+        assert!(svg.matches("<polyline").count() + svg.matches("<line").count() > 2);
+        // A zoom window: the time ticks lie inside it.
+        let zoomed = Panel { window: Some((4.9, 5.1)), ..p };
+        let svg = panel_svg(&zoomed, (900, 420)).unwrap();
+        let times: Vec<f64> =
+            numbers(&svg).iter().map(|t| t.parse().unwrap()).filter(|v| (4.0..6.0).contains(v)).collect();
+        assert!(times.len() >= 3, "{:?}", numbers(&svg));
+        assert!(times.iter().all(|t| (4.9..=5.1).contains(t)), "{times:?}");
     }
 }

@@ -86,39 +86,79 @@ pub fn scenario_text(file: &ScenarioFile, note: &str) -> Result<String, RunError
     Ok(format!("# {note}\n{body}"))
 }
 
-/// The plot panels of a run.
-pub fn panels(p: &Prepared, rec: &Recording) -> Vec<Panel> {
+/// The most event markers a time panel draws: a run whose slip leaves its range thousands of
+/// times would otherwise paint the panel grey.
+pub const MAX_MARKERS: usize = 40;
+
+/// The plot panels of a run, with the run's `events` as markers on every panel. Each line's
+/// legend gives the signal's description from the model file, its name and its unit; the axis
+/// takes the unit the signals share (with an SI prefix when drawn).
+pub fn panels(p: &Prepared, rec: &Recording, events: &[solve::EventRecord]) -> Vec<Panel> {
+    let docs = p.system.output_docs();
+    let markers: Vec<(f64, String)> = events
+        .iter()
+        .take(MAX_MARKERS)
+        // The component that fired and the time to the millisecond: the description's condition
+        // and source line are in summary.json and the terminal's event list.
+        .map(|e| {
+            let who = e.description.split(':').next().unwrap_or("event");
+            (e.time, format!("{} {:.3} s", format::shorten(who, 30), e.time))
+        })
+        .collect();
     p.plots
         .iter()
         .map(|spec| {
+            let unit_of = |k: usize| if spec.per_unit { "pu".to_string() } else { p.signals[k].unit.clone() };
             let lines = spec
                 .signals
                 .iter()
                 .map(|&k| {
                     let s = &p.signals[k];
                     let scale = if spec.per_unit { s.base.unwrap_or(1.0) } else { 1.0 };
+                    let doc = match s.source {
+                        crate::output::SignalSource::Output(o) => docs.get(o).cloned().unwrap_or_default(),
+                        _ => String::new(),
+                    };
+                    let unit = format::unit_text(&unit_of(k));
+                    let what = match (doc.is_empty(), unit.is_empty()) {
+                        (true, true) => s.name.clone(),
+                        (true, false) => format!("{} [{unit}]", s.name),
+                        (false, true) => format!("{doc} ({})", s.name),
+                        (false, false) => format!("{doc} ({}, {unit})", s.name),
+                    };
                     Line {
-                        label: s.name.clone(),
+                        label: format::shorten(&what, 70),
                         points: rec.column(k).into_iter().map(|(t, v)| (t, v / scale)).collect(),
                     }
                 })
                 .collect();
-            let unit_of = |k: usize| if spec.per_unit { "pu".to_string() } else { p.signals[k].unit.clone() };
-            let y_label = if spec.signals.len() == 1 {
-                let k = spec.signals[0];
-                let u = unit_of(k);
+            let mut units: Vec<String> = spec.signals.iter().map(|&k| unit_of(k)).collect();
+            units.dedup();
+            let names: Vec<&str> = spec.signals.iter().map(|&k| p.signals[k].name.as_str()).collect();
+            let (y_label, unit) = if units.len() == 1 {
+                let u = if units[0] == "1" { String::new() } else { units[0].clone() };
+                let label = format::shorten(&names.join(", "), 40);
                 if u.is_empty() {
-                    p.signals[k].name.clone()
+                    (label, String::new())
                 } else {
-                    format!("{} [{u}]", p.signals[k].name)
+                    (label, u)
                 }
             } else {
-                let mut units: Vec<String> =
-                    spec.signals.iter().map(|&k| unit_of(k)).filter(|u| !u.is_empty()).collect();
-                units.dedup();
-                units.iter().map(|u| format!("[{u}]")).collect::<Vec<_>>().join(", ")
+                let shown: Vec<String> = units
+                    .iter()
+                    .filter(|u| !u.is_empty() && *u != "1")
+                    .map(|u| format!("[{}]", format::unit_text(u)))
+                    .collect();
+                (shown.join(", "), String::new())
             };
-            Panel { title: spec.title.clone(), y_label, lines }
+            Panel {
+                title: spec.title.clone(),
+                y_label,
+                unit,
+                lines,
+                markers: markers.clone(),
+                window: spec.window,
+            }
         })
         .collect()
 }
@@ -160,7 +200,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         .collect::<Result<_, _>>()?;
     let psd_files = psd_results(&p, &signals, &rec, &out_dir, &mut summary)?;
     let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
-    write_results(&p, &lock, &signals, &rec, &profile_files, &psd_files, &summary_text)?;
+    write_results(&p, &lock, &signals, &rec, &outcome.events, &profile_files, &psd_files, &summary_text)?;
     drop(lock);
     let metrics = p.metrics.iter().cloned().zip(values).collect();
     Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings, metrics })
@@ -377,17 +417,19 @@ fn psd_results(
 
 /// Writes the result folder atomically: signals, the scenario, the plots, the profiles, the
 /// spectra and, last, the summary.
+#[allow(clippy::too_many_arguments)]
 fn write_results(
     p: &Prepared,
     lock: &output::OutputLock,
     signals: &[output::Signal],
     rec: &Recording,
+    events: &[solve::EventRecord],
     profile_files: &[(String, String, String)],
     psd_files: &[(String, crate::analysis::psd::PsdFiles)],
     summary_text: &str,
 ) -> Result<(), OutputError> {
     let csv = csv::csv(signals, rec);
-    let panels = panels(p, rec);
+    let panels = panels(p, rec, events);
     let copy = scenario_copy(p);
     let title = if p.description.is_empty() {
         p.name.clone()
@@ -429,15 +471,12 @@ pub fn profile_plot(pr: &Profile) -> Result<String, OutputError> {
         })
         .collect();
     let unit = if s.base.is_some() { "pu".to_string() } else { s.value_unit.clone() };
-    let y_label = if unit.is_empty() {
-        format!("largest {}", s.value_name)
-    } else {
-        format!("largest {} [{unit}]", s.value_name)
-    };
     let panel = Panel {
         title: s.title.clone(),
-        y_label,
+        y_label: format!("largest {}", s.value_name),
+        unit,
         lines: vec![Line { label: format!("{} max", s.value_name), points }],
+        ..Default::default()
     };
     let x_label = if s.position_unit.is_empty() {
         s.position_name.clone()

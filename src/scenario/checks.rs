@@ -270,8 +270,7 @@ pub(super) fn check_metrics(
                 (Of::Profile(k), p.base, p.value_unit.clone(), (0.0, p.length, "a position from 0 to the profile's length", u))
             }
         };
-        if name.is_empty()
-            || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
         {
             return invalid(format!(
                 "name = \"{name}\": a metric name is letters, digits, `_`, `-` and `.`, since it names a column of a sweep"
@@ -289,7 +288,8 @@ pub(super) fn check_metrics(
             None => None,
             Some(w) => {
                 let (lo, hi, range, unit) = span;
-                let text = format!("window = [{}]", w.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", "));
+                let text =
+                    format!("window = [{}]", w.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", "));
                 let &[a, b] = w.as_slice() else {
                     return invalid(format!("{text}: a window is two numbers, [from, to]"));
                 };

@@ -227,6 +227,9 @@ pub struct PlotFile {
     pub signals: Vec<String>,
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub per_unit: bool,
+    /// `[from, to]` in s: the panel's own plot shows only this time window (a zoom).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Vec<f64>>,
 }
 
 /// Where a scenario's text came from.

@@ -22,8 +22,8 @@ pub use builtin::{builtin, builtin_dir, find, Builtin};
 pub use checks::{PsdSpec, MAX_BINS};
 pub use error::ScenarioError;
 pub use file::{
-    load, parse, IntegratorFile, MethodName, MetricFile, Overrides, PlotFile, ProfileFile, PsdFile, RecordFile,
-    ScenarioFile, Source,
+    load, parse, IntegratorFile, MethodName, MetricFile, Overrides, PlotFile, ProfileFile, PsdFile,
+    RecordFile, ScenarioFile, Source,
 };
 pub use inputs::{schedule_of, schedule_value};
 pub use prepare::{prepare, PlotSpec, Prepared, MAX_SAMPLES};

@@ -4,10 +4,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::checks::{check_metrics, check_profiles, check_psds, PsdSpec};
-use crate::analysis::metrics::MetricSpec;
 use super::file::{MethodName, Overrides, ScenarioFile, Source};
 use super::inputs::{schedule_of, value_text};
 use super::ScenarioError;
+use crate::analysis::metrics::MetricSpec;
 use crate::output::format::list_names;
 use crate::output::record::{ProfileSpec, Signal, SignalSource};
 use crate::solve::{
@@ -25,6 +25,8 @@ pub struct PlotSpec {
     pub title: String,
     pub signals: Vec<usize>,
     pub per_unit: bool,
+    /// The time window of the panel's own plot.
+    pub window: Option<(f64, f64)>,
 }
 
 /// A checked scenario with its system, ready to run.
@@ -71,7 +73,7 @@ impl Prepared {
         let plots = signals
             .iter()
             .enumerate()
-            .map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false })
+            .map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false, window: None })
             .collect();
         let effective = ScenarioFile {
             name: Some(name.to_string()),
@@ -575,7 +577,7 @@ fn plot_panels(
     let mut plots = Vec::new();
     if file.plots.is_empty() {
         for (k, s) in signals.iter().enumerate() {
-            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false });
+            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false, window: None });
         }
     }
     for (p, panel) in file.plots.iter().enumerate() {
@@ -604,8 +606,26 @@ fn plot_panels(
             }
             idx.push(k);
         }
+        let window = match &panel.window {
+            None => None,
+            Some(w) => {
+                let text =
+                    format!("window = [{}]", w.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", "));
+                let &[a, b] = w.as_slice() else {
+                    return Err(ScenarioError::Invalid(format!(
+                        "{origin}: {what}: {text}: a window is two times in s, [from, to]"
+                    )));
+                };
+                if !(a.is_finite() && b.is_finite() && a >= 0.0 && a < b) {
+                    return Err(ScenarioError::Invalid(format!(
+                        "{origin}: {what}: {text}: the window must be two finite times from 0 s, the second after the first"
+                    )));
+                }
+                Some((a, b))
+            }
+        };
         let title = panel.title.clone().unwrap_or_else(|| panel.signals.join(", "));
-        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
+        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit, window });
     }
     Ok(plots)
 }

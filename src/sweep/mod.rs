@@ -249,7 +249,8 @@ pub fn check_runs(
             })?;
         if k == 0 {
             for m in &file.metrics {
-                if !prepared.signals.iter().any(|s| &s.name == m) && !prepared.metrics.iter().any(|s| &s.name == m)
+                if !prepared.signals.iter().any(|s| &s.name == m)
+                    && !prepared.metrics.iter().any(|s| &s.name == m)
                 {
                     let recorded: Vec<&str> = prepared.signals.iter().map(|s| s.name.as_str()).collect();
                     let metrics: Vec<&str> = prepared.metrics.iter().map(|s| s.name.as_str()).collect();
@@ -365,6 +366,9 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         }
         let csv = table(&file, &rows);
         output::write_file(dir, "sweep.csv", &csv)?;
+        for (name, svg) in metric_plots(&file, &rows)? {
+            output::write_file(dir, &format!("plots/{name}.svg"), &svg)?;
+        }
         let wall = start.elapsed().as_secs_f64();
         let run_sum: f64 = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
         let summary = json!({
@@ -443,6 +447,79 @@ fn metric_entry<'a>(summary: &'a serde_json::Value, m: &str) -> &'a serde_json::
 /// Whether the sweep metric `m` is one of the scenario's `[[metric]]` tables in these runs.
 fn is_scenario_metric(rows: &[(RunSpec, serde_json::Value)], m: &str) -> bool {
     rows.first().is_some_and(|(_, s)| s["metrics"].get(m).is_some())
+}
+
+/// A run's number for a sweep metric: a `[[metric]]`'s value, a recorded signal's largest value.
+fn metric_number(summary: &serde_json::Value, m: &str) -> Option<f64> {
+    match summary["metrics"].get(m) {
+        Some(v) => v["value"].as_f64(),
+        None => summary["signals"][m]["max"].as_f64(),
+    }
+}
+
+/// One plot per swept parameter and metric, `METRIC_vs_PARAMETER`: at each value of the
+/// parameter the mean, smallest and largest metric over the runs with that value (in `grid` mode
+/// the other parameters vary among them, as thesis Table 7.3 and Fig. 7.22 average them).
+fn metric_plots(
+    file: &SweepFile,
+    rows: &[(RunSpec, serde_json::Value)],
+) -> Result<Vec<(String, String)>, SweepError> {
+    use output::plot::{Line, Panel};
+    let mut out = Vec::new();
+    for key in file.values.keys() {
+        for m in &file.metrics {
+            let mut at: BTreeMap<u64, (f64, Vec<f64>)> = BTreeMap::new();
+            for (r, s) in rows {
+                let (Some((_, x)), Some(v)) = (r.values.iter().find(|(n, _)| n == key), metric_number(s, m))
+                else {
+                    continue;
+                };
+                if v.is_finite() {
+                    at.entry(x.to_bits()).or_insert((*x, Vec::new())).1.push(v);
+                }
+            }
+            let mut points: Vec<(f64, f64, f64, f64)> = at
+                .values()
+                .map(|(x, vs)| {
+                    let mean = vs.iter().sum::<f64>() / vs.len() as f64;
+                    let lo = vs.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = vs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    (*x, mean, lo, hi)
+                })
+                .collect();
+            if points.is_empty() {
+                continue;
+            }
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let first = rows.first().map(|(_, s)| s);
+            let (unit, what) = match first.and_then(|s| s["metrics"].get(m)) {
+                Some(v) => (v["unit"].as_str().unwrap_or("").to_string(), m.clone()),
+                None => (
+                    first.and_then(|s| s["signals"][m]["unit"].as_str()).unwrap_or("").to_string(),
+                    format!("largest {m}"),
+                ),
+            };
+            let line = |label: &str, f: &dyn Fn(&(f64, f64, f64, f64)) -> f64| Line {
+                label: label.to_string(),
+                points: points.iter().map(|p| (p.0, f(p))).collect(),
+            };
+            let mut lines = vec![line("mean over the runs", &|p| p.1)];
+            if points.iter().any(|p| p.2 != p.3) {
+                lines.push(line("smallest", &|p| p.2));
+                lines.push(line("largest", &|p| p.3));
+            }
+            let panel = Panel {
+                title: format!("{what} against {key}"),
+                y_label: what.clone(),
+                unit: if unit == "1" { String::new() } else { unit },
+                lines,
+                ..Default::default()
+            };
+            let svg = output::plot::xy_panel_svg(&panel, (900, 420), key)?;
+            out.push((format!("{}_vs_{}", output::format::slug(m), output::format::slug(key)), svg));
+        }
+    }
+    Ok(out)
 }
 
 /// `sweep.csv`: one row per run.
