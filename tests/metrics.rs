@@ -30,7 +30,7 @@ fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
 
 /// What pandas gives for the rows with `a <= t <= b`: their mean and root mean square.
 fn window_mean_rms(rows: &[(f64, f64)], a: f64, b: f64) -> (f64, f64, usize) {
-    let w: Vec<f64> = rows.iter().filter(|(t, _)| *t >= a && *t <= b).map(|(_, v)| *v).collect();
+    let w: Vec<f64> = rows.iter().filter(|(t, _)| (a..=b).contains(t)).map(|(_, v)| *v).collect();
     let n = w.len() as f64;
     (w.iter().sum::<f64>() / n, (w.iter().map(|v| v * v).sum::<f64>() / n).sqrt(), w.len())
 }

@@ -85,7 +85,7 @@ pub struct MetricSpec {
 
 impl MetricSpec {
     fn in_window(&self, x: f64) -> bool {
-        self.window.is_none_or(|(a, b)| x >= a && x <= b)
+        self.window.is_none_or(|(a, b)| (a..=b).contains(&x))
     }
 }
 

@@ -176,7 +176,7 @@ fn ranges(panels: &[&Panel], zoom: bool) -> ((f64, f64), Vec<(f64, f64)>) {
         let mut y = (f64::INFINITY, f64::NEG_INFINITY);
         for l in &p.lines {
             for &(tt, v) in &l.points {
-                if window.is_some_and(|(a, b)| !(tt >= a && tt <= b)) {
+                if window.is_some_and(|(a, b)| !(a..=b).contains(&tt)) {
                     continue;
                 }
                 if tt.is_finite() {
@@ -287,7 +287,7 @@ fn draw_markers<'a, DB: DrawingBackend + 'a>(
     let span = x_range.1 - x_range.0;
     let mut row = 0usize;
     let mut last: Option<f64> = None;
-    for (x, label) in markers.iter().filter(|(x, _)| *x >= x_range.0 && *x <= x_range.1) {
+    for (x, label) in markers.iter().filter(|(x, _)| (x_range.0..=x_range.1).contains(x)) {
         chart
             .draw_series(std::iter::once(DashedPathElement::new(
                 vec![(*x, y_range.0), (*x, y_range.1)],

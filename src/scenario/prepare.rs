@@ -616,7 +616,7 @@ fn plot_panels(
                         "{origin}: {what}: {text}: a window is two times in s, [from, to]"
                     )));
                 };
-                if !(a.is_finite() && b.is_finite() && a >= 0.0 && a < b) {
+                if !(a.is_finite() && b.is_finite() && (0.0..b).contains(&a)) {
                     return Err(ScenarioError::Invalid(format!(
                         "{origin}: {what}: {text}: the window must be two finite times from 0 s, the second after the first"
                     )));
