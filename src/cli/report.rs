@@ -2,25 +2,52 @@
 
 use std::process::ExitCode;
 
-use crate::output::format::{format_number, shorten};
+use crate::analysis::metrics;
+use crate::output::format::{format_sig, prefixed_unit, shorten, si_exponent, SIG_DIGITS};
 use crate::run::Report;
 use crate::solve::VERLET_SAFETY;
 use crate::sweep::SweepReport;
 
-/// A few lines for the terminal at the end of a run.
+/// The table of a run's metrics, in the scenario's order: name, value at four significant digits
+/// with its unit (SI prefixes: `586.9 kW`) and what it is; empty without metrics.
+pub fn metrics_table(report: &Report) -> String {
+    if report.metrics.is_empty() {
+        return String::new();
+    }
+    let rows: Vec<(String, String, String, String)> = report
+        .metrics
+        .iter()
+        .map(|(spec, v)| {
+            let (value, unit) = metrics::display(spec, v);
+            (spec.name.clone(), value, unit, spec.description.clone())
+        })
+        .collect();
+    let w0 = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
+    let w1 = rows.iter().map(|r| r.1.len()).max().unwrap_or(0);
+    let w2 = rows.iter().map(|r| r.2.len()).max().unwrap_or(0);
+    let mut out = String::from("metrics:\n");
+    for (name, value, unit, what) in rows {
+        out.push_str(&format!("  {name:<w0$}  {value:>w1$} {unit:<w2$}  {what}\n"));
+    }
+    out
+}
+
+/// A few lines for the terminal at the end of a run: the metrics first, then the result folder,
+/// the integrator's statistics, every signal's final value and extremes, and the events.
 pub fn describe_run(report: &Report) -> String {
     let s = &report.summary;
-    let mut out = format!(
-        "wrote {}\n  {} samples to t = {} s in {:.2} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
+    let mut out = metrics_table(report);
+    out.push_str(&format!(
+        "wrote {}\n  {} samples to t = {} s in {} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
         report.out_dir.display(),
         report.samples,
         s["t_end"],
-        report.wall_time,
+        format_sig(report.wall_time, SIG_DIGITS),
         report.outcome.stats.steps,
         report.outcome.stats.rejected,
         report.outcome.stats.rhs_evals,
         report.outcome.stats.events
-    );
+    ));
     // Verlet's step, when its stability bound made it smaller than the one asked for.
     if let (Some(h), Some(step), Some("verlet")) =
         (report.outcome.fixed_step, s["integrator"]["step"].as_f64(), s["integrator"]["method"].as_str())
@@ -34,16 +61,27 @@ pub fn describe_run(report: &Report) -> String {
         }
     }
     if let Some(sig) = s["signals"].as_object() {
-        let shown = 8;
+        // Every signal, up to a screenful: a jam's `T_max_pu` must not hide behind the others.
+        let shown = 40;
         for (name, v) in sig.iter().take(shown) {
-            let unit = v["unit"].as_str().filter(|u| *u != "1").unwrap_or("");
-            let f = |k: &str| v[k].as_f64().map_or("-".to_string(), format_number);
+            let unit = v["unit"].as_str().unwrap_or("");
+            // One prefix per signal, that of its largest magnitude, so that its values compare.
+            let largest = ["final", "min", "max"]
+                .iter()
+                .filter_map(|k| v[*k].as_f64())
+                .filter(|x| x.is_finite())
+                .fold(0.0f64, |m, x| m.max(x.abs()));
+            let e3 = si_exponent(largest, unit, SIG_DIGITS);
+            let scaled = |k: &str| {
+                v[k].as_f64().map_or("-".to_string(), |x| format_sig(x / 10f64.powi(e3), SIG_DIGITS))
+            };
+            let time = v["t_max"].as_f64().map_or("-".to_string(), |t| format_sig(t, SIG_DIGITS));
+            let unit = prefixed_unit(unit, e3);
             out.push_str(&format!(
-                "  {name:<16} final {} {unit}  (min {}, max {} at t = {} s)\n",
-                f("final"),
-                f("min"),
-                f("max"),
-                f("t_max")
+                "  {name:<16} final {} {unit}  (min {}, max {} at t = {time} s)\n",
+                scaled("final"),
+                scaled("min"),
+                scaled("max"),
             ));
             if let Some(bad) = v["non_finite"].as_u64().filter(|&b| b > 0) {
                 out.push_str(&format!(
@@ -59,8 +97,10 @@ pub fn describe_run(report: &Report) -> String {
     // Events are what an engineer looks for first (a trip, the slip leaving its range): list them.
     let events = &report.outcome.events;
     let shown = 10;
+    // Event times to the millisecond, finer than four digits: the CST's trip 8 ms after its step
+    // at 20 s would read 20.01 s.
     for e in events.iter().take(shown) {
-        out.push_str(&format!("  event at t = {} s: {}\n", format_number(e.time), e.description));
+        out.push_str(&format!("  event at t = {:.3} s: {}\n", e.time, e.description));
     }
     if events.len() > shown {
         out.push_str(&format!("  ... and {} more events in summary.json\n", events.len() - shown));
@@ -68,10 +108,70 @@ pub fn describe_run(report: &Report) -> String {
     out
 }
 
-/// What the command prints.
+/// The sweep table for the terminal: `sweep.csv` (which keeps every digit) aligned in columns,
+/// its numbers at four significant digits; the run numbers and whole counts as written.
+pub fn sweep_table(csv: &str) -> String {
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .enumerate()
+        .map(|(r, line)| {
+            split_csv(line)
+                .into_iter()
+                .enumerate()
+                .map(|(c, cell)| match cell.parse::<f64>() {
+                    Ok(v)
+                        if r > 0
+                            && c > 0
+                            && !(v.fract() == 0.0 && !cell.contains('.') && !cell.contains('e')) =>
+                    {
+                        format_sig(v, SIG_DIGITS)
+                    }
+                    _ => cell,
+                })
+                .collect()
+        })
+        .collect();
+    let n = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..n)
+        .map(|c| rows.iter().filter_map(|r| r.get(c)).map(|x| x.chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut out = String::new();
+    for r in &rows {
+        let cells: Vec<String> =
+            r.iter().enumerate().map(|(c, x)| format!("{x:>w$}", w = widths[c])).collect();
+        out.push_str("  ");
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+/// The fields of one CSV line, with the quotes of quoted fields removed.
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+/// What the command prints: the work done, then the table at four significant digits
+/// (`sweep.csv` has every digit).
 pub fn describe_sweep(r: &SweepReport) -> String {
     format!(
-        "wrote {}\n  {} runs on {} worker{}{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
+        "wrote {}\n  {} runs on {} worker{}{} in {} s wall time (the runs' own wall times add up to {} s: {}x)\n{}",
         r.out_dir.display(),
         r.runs,
         r.jobs,
@@ -83,11 +183,27 @@ pub fn describe_sweep(r: &SweepReport) -> String {
             ),
             None => String::new(),
         },
-        r.wall_time,
-        r.run_wall_sum,
-        if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 },
-        r.csv
+        format_sig(r.wall_time, SIG_DIGITS),
+        format_sig(r.run_wall_sum, SIG_DIGITS),
+        format_sig(if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 }, 3),
+        sweep_table(&r.csv)
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
+        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
+        let t = sweep_table(csv);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3, "{t}");
+        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
+        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
+        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
+    }
 }
 
 /// `afc run --list`: the built-in scenarios with their descriptions.

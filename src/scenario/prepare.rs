@@ -3,10 +3,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::checks::{check_profiles, check_psds, PsdSpec};
+use super::checks::{check_metrics, check_profiles, check_psds, PsdSpec};
 use super::file::{MethodName, Overrides, ScenarioFile, Source};
 use super::inputs::{schedule_of, value_text};
 use super::ScenarioError;
+use crate::analysis::metrics::MetricSpec;
 use crate::output::format::list_names;
 use crate::output::record::{ProfileSpec, Signal, SignalSource};
 use crate::solve::{
@@ -24,6 +25,8 @@ pub struct PlotSpec {
     pub title: String,
     pub signals: Vec<usize>,
     pub per_unit: bool,
+    /// The time window of the panel's own plot.
+    pub window: Option<(f64, f64)>,
 }
 
 /// A checked scenario with its system, ready to run.
@@ -42,6 +45,7 @@ pub struct Prepared {
     pub plots: Vec<PlotSpec>,
     pub profiles: Vec<ProfileSpec>,
     pub psds: Vec<PsdSpec>,
+    pub metrics: Vec<MetricSpec>,
     /// The scenario with the overrides merged in.
     pub effective: ScenarioFile,
     pub source: Source,
@@ -69,7 +73,7 @@ impl Prepared {
         let plots = signals
             .iter()
             .enumerate()
-            .map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false })
+            .map(|(k, s)| PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false, window: None })
             .collect();
         let effective = ScenarioFile {
             name: Some(name.to_string()),
@@ -90,6 +94,7 @@ impl Prepared {
             plots,
             profiles: Vec::new(),
             psds: Vec::new(),
+            metrics: Vec::new(),
             effective,
             source: Source {
                 origin: name.to_string(),
@@ -226,6 +231,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     let plots = plot_panels(&file, &origin, &signals, &recorded)?;
     let profiles = check_profiles(&file, &origin, &*sys, overrides.t_end.is_some())?;
     let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
+    let metrics = check_metrics(&file, &origin, &signals, &profiles, overrides.t_end.is_some())?;
 
     let system_path = if system::is_model_path(&file.system) {
         let p = Path::new(&file.system);
@@ -247,6 +253,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         plots,
         profiles,
         psds,
+        metrics,
         effective: file,
         source,
         overrides,
@@ -572,7 +579,7 @@ fn plot_panels(
     let mut plots = Vec::new();
     if file.plots.is_empty() {
         for (k, s) in signals.iter().enumerate() {
-            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false });
+            plots.push(PlotSpec { title: s.name.clone(), signals: vec![k], per_unit: false, window: None });
         }
     }
     for (p, panel) in file.plots.iter().enumerate() {
@@ -601,8 +608,26 @@ fn plot_panels(
             }
             idx.push(k);
         }
+        let window = match &panel.window {
+            None => None,
+            Some(w) => {
+                let text =
+                    format!("window = [{}]", w.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(", "));
+                let &[a, b] = w.as_slice() else {
+                    return Err(ScenarioError::Invalid(format!(
+                        "{origin}: {what}: {text}: a window is two times in s, [from, to]"
+                    )));
+                };
+                if !(a.is_finite() && b.is_finite() && (0.0..b).contains(&a)) {
+                    return Err(ScenarioError::Invalid(format!(
+                        "{origin}: {what}: {text}: the window must be two finite times from 0 s, the second after the first"
+                    )));
+                }
+                Some((a, b))
+            }
+        };
         let title = panel.title.clone().unwrap_or_else(|| panel.signals.join(", "));
-        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit });
+        plots.push(PlotSpec { title, signals: idx, per_unit: panel.per_unit, window });
     }
     Ok(plots)
 }
