@@ -143,3 +143,136 @@ fn a_sweep_of_too_many_runs_is_refused_before_its_runs_are_listed() {
         "{err}"
     );
 }
+
+/// The table without its last column, the run's wall time: the one column that differs between
+/// two runs of the same sweep.
+fn without_wall_time(p: &Path) -> String {
+    let text = std::fs::read_to_string(p).unwrap();
+    assert!(text.lines().next().unwrap().ends_with(",wall_time [s]"), "{text}");
+    text.lines().map(|l| format!("{}\n", &l[..l.rfind(',').unwrap()])).collect()
+}
+
+fn run_ok(args: &[&std::ffi::OsStr]) -> String {
+    let o = afc().args(args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn run_err(args: &[&std::ffi::OsStr]) -> String {
+    let o = afc().args(args).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A job array of three shards over the four runs of GRID (shard 1 takes runs 1 and 4), merged:
+/// the same table as the sweep run whole, byte for byte but for the wall times, and the same runs/.
+#[test]
+fn three_shards_merged_equal_the_sweep_run_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = write_sweep(dir.path(), &GRID.replace("t_end = 8.0", "t_end = 2.0"));
+    let whole = dir.path().join("whole");
+    run_ok(&["sweep".as_ref(), sweep.as_os_str(), "--out".as_ref(), whole.as_os_str()]);
+    let mut shards = Vec::new();
+    for k in 1..=3 {
+        let out = dir.path().join(format!("shard{k}"));
+        let spec = format!("{k}/3");
+        let said = run_ok(&[
+            "sweep".as_ref(),
+            sweep.as_os_str(),
+            "--shard".as_ref(),
+            spec.as_ref(),
+            "--jobs".as_ref(),
+            "1".as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert!(said.contains(&format!("(shard {k}/3 of 4 runs)")), "{said}");
+        shards.push(out);
+    }
+    let shard1 = read_csv(&shards[0].join("sweep.csv"));
+    assert_eq!(shard1.iter().skip(1).map(|r| r[0].as_str()).collect::<Vec<_>>(), ["001", "004"]);
+    assert!(shards[0].join("runs/004/summary.json").is_file());
+    let merged = dir.path().join("merged");
+    // The shards in any order.
+    let said = run_ok(&[
+        "sweep".as_ref(),
+        "--merge".as_ref(),
+        shards[2].as_os_str(),
+        shards[0].as_os_str(),
+        shards[1].as_os_str(),
+        "--out".as_ref(),
+        merged.as_os_str(),
+    ]);
+    assert!(said.contains("4 runs from 3 shards"), "{said}");
+    assert_eq!(without_wall_time(&merged.join("sweep.csv")), without_wall_time(&whole.join("sweep.csv")));
+    for k in 1..=4 {
+        let run = |d: &Path| std::fs::read_to_string(d.join(format!("runs/{k:03}/signals.csv"))).unwrap();
+        assert_eq!(run(&merged), run(&whole), "run {k:03}: signals.csv");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs"], 4);
+    assert_eq!(summary["table"].as_array().unwrap().len(), 4);
+    assert_eq!(summary["table"][3]["run"], "004");
+    assert!(summary.get("shard").is_none());
+
+    // A shard missing, a shard twice, a shard of another split or another sweep, a folder that is
+    // no shard: each refused with what is wrong, and nothing written.
+    let bad_out = dir.path().join("bad");
+    let merge = |dirs: &[&Path]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["sweep".as_ref(), "--merge".as_ref()];
+        args.extend(dirs.iter().map(|d| d.as_os_str()));
+        args.extend(["--out".as_ref(), bad_out.as_os_str()]);
+        run_err(&args)
+    };
+    let err = merge(&[&shards[0], &shards[2]]);
+    assert!(err.contains("shard 2/3 of `s` is missing"), "{err}");
+    let err = merge(&[&shards[0], &shards[1], &shards[1], &shards[2]]);
+    assert!(err.contains("it is shard 2/3, as is"), "{err}");
+    let err = merge(&[&shards[0], &whole]);
+    assert!(err.contains("it is not a shard of a sweep"), "{err}");
+    let other = write_sweep(dir.path(), &GRID.replace("t_end = 8.0", "t_end = 1.0"));
+    let other_shard = dir.path().join("other2");
+    run_ok(&[
+        "sweep".as_ref(),
+        other.as_os_str(),
+        "--shard".as_ref(),
+        "2/3".as_ref(),
+        "--out".as_ref(),
+        other_shard.as_os_str(),
+    ]);
+    let err = merge(&[&shards[0], &other_shard, &shards[2]]);
+    assert!(err.contains("its sweep differs from that of") && err.contains("in: t_end"), "{err}");
+    assert!(!bad_out.exists());
+}
+
+#[test]
+fn bad_shards_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = write_sweep(dir.path(), GRID);
+    let out = dir.path().join("out");
+    for (spec, expect) in [
+        ("0/3", "--shard 0/3: K must be between 1 and N = 3"),
+        ("4/3", "--shard 4/3: K must be between 1 and N = 3"),
+        ("1/0", "--shard 1/0: N, the number of shards, must be at least 1"),
+        ("2", "--shard 2: expected the form K/N"),
+        ("a/3", "--shard a/3: K is not a whole number"),
+        ("1/5", "has 4 runs, fewer than the 5 shards"),
+    ] {
+        let err = run_err(&[
+            "sweep".as_ref(),
+            sweep.as_os_str(),
+            "--shard".as_ref(),
+            spec.as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert!(err.contains(expect), "expected `{expect}` in:\n{err}");
+        assert!(!out.exists());
+    }
+}

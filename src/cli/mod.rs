@@ -145,7 +145,16 @@ enum Command {
     /// Run a sensitivity sweep: one scenario with parameters changed, the runs in parallel.
     Sweep {
         /// The sweep file, e.g. sweeps/table_7_3.toml.
-        file: PathBuf,
+        #[arg(required_unless_present = "merge")]
+        file: Option<PathBuf>,
+        /// Run only shard K of N (1 <= K <= N): the runs K, K+N, K+2N, ... numbered as in the whole
+        /// sweep, for one task of a job array (default folder `results/<sweep name>.shard-K-of-N`).
+        #[arg(long, value_name = "K/N", conflicts_with = "merge")]
+        shard: Option<String>,
+        /// Join the folders of every shard of one sweep into one result folder, as the whole sweep
+        /// writes it (instead of running a sweep file).
+        #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["file", "jobs"])]
+        merge: Vec<PathBuf>,
         /// Runs at once, at least 1 (default: the file's `jobs`, else every core); capped to the
         /// number of runs and 4 per core.
         #[arg(long)]
@@ -246,12 +255,24 @@ pub fn main() -> ExitCode {
                     .map_err(CliError::from)
             }
         }
-        Command::Sweep { file, jobs, out } => crate::sweep::run(&file, out.as_deref(), jobs)
-            .map(|r| {
-                print!("{}", report::describe_sweep(&r));
-                ExitCode::SUCCESS
-            })
-            .map_err(CliError::from),
+        Command::Sweep { file, shard, merge, jobs, out } => match file {
+            None => crate::sweep::merge(&merge, out.as_deref())
+                .map(|r| {
+                    print!("{}", report::describe_merge(&r));
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from),
+            Some(file) => shard
+                .as_deref()
+                .map(crate::sweep::Shard::parse)
+                .transpose()
+                .and_then(|shard| crate::sweep::run(&file, out.as_deref(), jobs, shard))
+                .map(|r| {
+                    print!("{}", report::describe_sweep(&r));
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from),
+        },
         Command::MotorCurve { model, points, settle, out } => {
             crate::analysis::motor_curve::run(&model, points, settle, out.as_deref())
                 .map(|r| {

@@ -70,8 +70,12 @@ pub fn describe_run(report: &Report) -> String {
 
 /// What the command prints.
 pub fn describe_sweep(r: &SweepReport) -> String {
+    let shard = match r.shard {
+        Some((s, total)) => format!(" (shard {}/{} of {total} runs)", s.index, s.count),
+        None => String::new(),
+    };
     format!(
-        "wrote {}\n  {} runs on {} worker{}{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
+        "wrote {}{shard}\n  {} runs on {} worker{}{} in {:.2} s wall time (the runs' own wall times add up to {:.2} s: {:.2}x)\n{}",
         r.out_dir.display(),
         r.runs,
         r.jobs,
@@ -88,6 +92,11 @@ pub fn describe_sweep(r: &SweepReport) -> String {
         if r.wall_time > 0.0 { r.run_wall_sum / r.wall_time } else { 0.0 },
         r.csv
     )
+}
+
+/// What `afc sweep --merge` prints: the folder, the shards joined and the table.
+pub fn describe_merge(r: &crate::sweep::MergeReport) -> String {
+    format!("wrote {}\n  {} runs from {} shards\n{}", r.out_dir.display(), r.runs, r.shards, r.csv)
 }
 
 /// `afc run --list`: the built-in scenarios with their descriptions.

@@ -17,7 +17,7 @@ pub enum SweepError {
     Output(#[from] OutputError),
     #[error("{}: cannot read the sweep file: {source}", .path.display())]
     Read { path: PathBuf, source: std::io::Error },
-    /// A sweep file that is not valid TOML or has unknown keys or wrong types.
+    /// A sweep file that is not valid TOML (or a sweep given as JSON that is not valid) or has unknown keys or wrong types.
     #[error("{origin}: {message}")]
     Toml { origin: String, message: String },
     /// The sweep's scenario (`scenario = "..."`) could not be found.
@@ -36,6 +36,12 @@ pub enum SweepError {
     NoWorkers { origin: String, key: String },
     #[error("cannot start {jobs} worker threads: {source}")]
     Threads { jobs: usize, source: rayon::ThreadPoolBuildError },
+    /// A `--shard K/N` that is not a shard of the sweep; `why` says which part is wrong.
+    #[error("--shard {text}: {why}")]
+    Shard { text: String, why: String },
+    /// A folder given to `afc sweep --merge` that cannot be merged; `why` says why.
+    #[error("afc sweep --merge: {}: {why}", .dir.display())]
+    Merge { dir: PathBuf, why: String },
     /// A key of the sweep file with a value that cannot be swept; the text says which and why.
     #[error("{0}")]
     Invalid(String),

@@ -25,7 +25,7 @@ use serde_json::json;
 
 use crate::output;
 use crate::run::{self, ProgressMode};
-use crate::scenario::{self, Overrides};
+use crate::scenario::{self, Overrides, ScenarioError};
 
 pub use error::SweepError;
 
@@ -119,6 +119,20 @@ pub fn parse(text: &str, origin: &str) -> Result<SweepFile, SweepError> {
         origin: origin.to_string(),
         message: e.to_string().trim_end().to_string(),
     })?;
+    check_file(file, origin)
+}
+
+/// Parses and checks a sweep given as JSON (an object with the keys of a sweep file), as the
+/// Python package passes a sweep written as a dict; `origin` names it in messages.
+pub fn parse_json(text: &str, origin: &str) -> Result<SweepFile, SweepError> {
+    let file: SweepFile = serde_json::from_str(text)
+        .map_err(|e| SweepError::Toml { origin: origin.to_string(), message: e.to_string() })?;
+    check_file(file, origin)
+}
+
+/// Checks a parsed sweep's keys and values; the scenario and the names are checked later, by
+/// [`check_runs`].
+pub fn check_file(file: SweepFile, origin: &str) -> Result<SweepFile, SweepError> {
     if file.values.is_empty() {
         return Err(SweepError::Invalid(format!(
             "{origin}: [values] is empty: name at least one parameter and its values"
@@ -272,35 +286,218 @@ pub struct SweepReport {
     pub wall_time: f64,
     pub run_wall_sum: f64,
     pub csv: String,
+    /// The shard this was (`--shard K/N`), with the number of runs of the whole sweep.
+    pub shard: Option<(Shard, usize)>,
 }
 
-/// Runs a sweep file and writes `out` (default `results/<sweep name>`).
-pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<SweepReport, SweepError> {
-    let file = load(path)?;
-    let origin = path.display().to_string();
-    let base_dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."));
-    let scenario_path = scenario_path(&file, &origin, &base_dir)?;
-    let name = file.name.clone().unwrap_or_else(|| {
-        path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into())
-    });
+/// A sweep read and checked, ready to run: its file, where its scenario is, its name and its runs.
+pub struct Plan {
+    pub file: SweepFile,
+    /// The sweep file as messages name it.
+    pub origin: String,
+    pub scenario_path: PathBuf,
+    /// The sweep's name (`name`, else the file stem).
+    pub name: String,
+    pub specs: Vec<RunSpec>,
+}
+
+impl Plan {
+    /// Reads a sweep file, finds its scenario and checks every run (see [`check_runs`]).
+    pub fn load(path: &Path) -> Result<Plan, SweepError> {
+        let file = load(path)?;
+        let base_dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        let stem =
+            path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
+        Plan::new(file, &path.display().to_string(), &base_dir, &stem)
+    }
+
+    /// A plan of a sweep given as parsed data (`file`, checked by [`check_file`]): `origin` names
+    /// it in messages, a scenario path in it is relative to `base_dir`, and `default_name` names it
+    /// when it has no `name`.
+    pub fn new(
+        file: SweepFile,
+        origin: &str,
+        base_dir: &Path,
+        default_name: &str,
+    ) -> Result<Plan, SweepError> {
+        let scenario_path = scenario_path(&file, origin, base_dir)?;
+        let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
+        let specs = runs_of(&file);
+        check_runs(&file, origin, &scenario_path, &specs)?;
+        Ok(Plan { file, origin: origin.to_string(), scenario_path, name, specs })
+    }
+
+    /// Runs run `k` (0-based) of the sweep into the result folder `run_dir`; returns its summary
+    /// with its wall time added as `wall_time_s`.
+    pub fn run_one(&self, k: usize, run_dir: &Path) -> Result<serde_json::Value, SweepError> {
+        let r = self.specs.get(k).ok_or_else(|| {
+            SweepError::Invalid(format!(
+                "{}: there is no run {} (the sweep has {} runs)",
+                self.origin,
+                k + 1,
+                self.specs.len()
+            ))
+        })?;
+        let report = run::run_scenario(
+            &self.scenario_path.display().to_string(),
+            overrides_of(&self.file, r),
+            Some(run_dir),
+            ProgressMode::Hidden,
+        )
+        .map_err(|source| SweepError::Run {
+            run: k + 1,
+            values: describe_run(r),
+            source: Box::new(source),
+        })?;
+        for w in &report.warnings {
+            eprintln!("  run {:03} warning: {w}", k + 1);
+        }
+        let mut s = report.summary;
+        s["wall_time_s"] = json!(report.wall_time);
+        Ok(s)
+    }
+
+    /// Runs run `k` (0-based) in a temporary folder, removed afterwards, and returns its lines of
+    /// the sweep table: the header and its row. A sweep spread over processes or machines (the
+    /// Python package's Dask sweep) joins the rows of its runs with [`join_table`].
+    pub fn run_row(&self, k: usize) -> Result<(String, String), SweepError> {
+        let tmp = tempfile::tempdir().map_err(|source| {
+            SweepError::Output(crate::output::OutputError::CreateDir { path: std::env::temp_dir(), source })
+        })?;
+        let summary = self.run_one(k, &tmp.path().join("run"))?;
+        let text = table(&self.file, &[(k, self.specs[k].clone(), summary)]);
+        let mut lines = text.lines();
+        let header = lines.next().unwrap_or_default().to_string();
+        let row = lines.next().unwrap_or_default().to_string();
+        Ok((header, row))
+    }
+
+    /// What makes two shards parts of one sweep: the sweep's settings, values and metrics, and a
+    /// fingerprint of its scenario file's text.
+    fn identity(&self) -> Result<serde_json::Value, SweepError> {
+        let text = std::fs::read(&self.scenario_path).map_err(|source| {
+            SweepError::Scenario(ScenarioError::Read { path: self.scenario_path.clone(), source })
+        })?;
+        Ok(json!({
+            "sweep": self.name,
+            "scenario": self.file.scenario,
+            "scenario_fnv1a64": format!("{:016x}", fnv1a64(&text)),
+            "mode": mode_name(self.file.mode),
+            "set": self.file.set,
+            "t_end": self.file.t_end,
+            "method": self.file.method,
+            "values": self.file.values,
+            "metrics": self.file.metrics,
+        }))
+    }
+}
+
+/// The 64-bit FNV-1a hash: a fingerprint of a scenario file that stays the same across builds and
+/// platforms (std's hasher does not promise that).
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Grid => "grid",
+        Mode::Each => "each",
+    }
+}
+
+/// One part of a sweep split for a job array: shard `index` of `count` (1-based) takes the runs
+/// `index`, `index + count`, `index + 2 count`, ... (1-based), so neighbouring runs of a grid, which
+/// often take similar times, go to different shards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `K/N` as `--shard` takes it: whole numbers with 1 <= K <= N.
+    pub fn parse(text: &str) -> Result<Shard, SweepError> {
+        let bad = |why: &str| SweepError::Shard { text: text.to_string(), why: why.to_string() };
+        let (k, n) = text.split_once('/').ok_or_else(|| bad("expected the form K/N, like 3/8"))?;
+        let k: usize = k.trim().parse().map_err(|_| bad("K is not a whole number"))?;
+        let n: usize = n.trim().parse().map_err(|_| bad("N is not a whole number"))?;
+        if n == 0 {
+            return Err(bad("N, the number of shards, must be at least 1"));
+        }
+        if k == 0 || k > n {
+            return Err(bad(&format!("K must be between 1 and N = {n} (shards are numbered from 1)")));
+        }
+        Ok(Shard { index: k, count: n })
+    }
+
+    /// The 0-based runs of this shard among `total`.
+    pub fn runs(&self, total: usize) -> Vec<usize> {
+        (self.index - 1..total).step_by(self.count).collect()
+    }
+}
+
+/// Runs a sweep file and writes `out` (default `results/<sweep name>`): every run, or with `shard`
+/// only that shard's runs, numbered as in the whole sweep (join the shards with [`merge`]).
+pub fn run(
+    path: &Path,
+    out: Option<&Path>,
+    jobs: Option<usize>,
+    shard: Option<Shard>,
+) -> Result<SweepReport, SweepError> {
+    run_plan(&Plan::load(path)?, out, jobs, shard)
+}
+
+/// Runs a checked sweep (see [`run`]); the Python package runs a sweep given as a dict this way.
+// One function from the choice of runs to the written folder: the folder is written atomically,
+// so everything that goes into it happens inside one closure.
+pub fn run_plan(
+    plan: &Plan,
+    out: Option<&Path>,
+    jobs: Option<usize>,
+    shard: Option<Shard>,
+) -> Result<SweepReport, SweepError> {
+    let (file, origin, name, specs) = (&plan.file, &plan.origin, &plan.name, &plan.specs);
     let out_dir = match out {
         Some(o) => o.to_path_buf(),
         None => {
-            if let Some(why) = output::folder::result_name_problem(&name) {
+            if let Some(why) = output::folder::result_name_problem(name) {
                 return Err(SweepError::Invalid(format!(
                     "{origin}: name = \"{name}\": the name `{name}` cannot name a result folder under \
                      results/: {why}; rename it or give --out"
                 )));
             }
-            run::default_out_dir(&name)
+            match shard {
+                Some(s) => run::default_out_dir(&format!("{name}.shard-{}-of-{}", s.index, s.count)),
+                None => run::default_out_dir(name),
+            }
         }
     };
-    let specs = runs_of(&file);
-    check_runs(&file, &origin, &scenario_path, &specs)?;
+    let selected: Vec<usize> = match shard {
+        Some(s) => {
+            if s.count > specs.len() {
+                return Err(SweepError::Shard {
+                    text: format!("{}/{}", s.index, s.count),
+                    why: format!(
+                        "{origin} has {} runs, fewer than the {} shards: some shards would have no run; \
+                         give at most {} shards",
+                        specs.len(),
+                        s.count,
+                        specs.len()
+                    ),
+                });
+            }
+            s.runs(specs.len())
+        }
+        None => (0..specs.len()).collect(),
+    };
+    let identity = match shard {
+        Some(_) => Some(plan.identity()?),
+        None => None,
+    };
 
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let (jobs, jobs_capped_from) = worker_count(
@@ -309,9 +506,9 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
             (None, Some(j)) => Some((j, "jobs")),
             (None, None) => None,
         },
-        specs.len(),
+        selected.len(),
         cores,
-        &origin,
+        origin,
     )?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
@@ -319,54 +516,38 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         .map_err(|source| SweepError::Threads { jobs, source })?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
-    let total = specs.len();
-    let mut rows: Vec<(RunSpec, serde_json::Value)> = Vec::new();
+    let total = selected.len();
+    let mut rows: Vec<(usize, RunSpec, serde_json::Value)> = Vec::new();
     output::write_atomically(&out_dir, |dir| {
         let outcomes: Vec<Result<serde_json::Value, SweepError>> = pool.install(|| {
-            specs
+            selected
                 .par_iter()
-                .enumerate()
-                .map(|(k, r)| {
+                .map(|&k| {
                     let run_dir = dir.join("runs").join(format!("{:03}", k + 1));
-                    let report = run::run_scenario(
-                        &scenario_path.display().to_string(),
-                        overrides_of(&file, r),
-                        Some(&run_dir),
-                        ProgressMode::Hidden,
-                    )
-                    .map_err(|source| SweepError::Run {
-                        run: k + 1,
-                        values: describe_run(r),
-                        source: Box::new(source),
-                    })?;
+                    let s = plan.run_one(k, &run_dir)?;
                     let n = done.fetch_add(1, Ordering::SeqCst) + 1;
                     eprintln!(
                         "  [{n}/{total}] run {:03} ({}) in {:.2} s",
                         k + 1,
-                        describe_run(r),
-                        report.wall_time
+                        describe_run(&specs[k]),
+                        s["wall_time_s"].as_f64().unwrap_or(0.0)
                     );
-                    for w in &report.warnings {
-                        eprintln!("  run {:03} warning: {w}", k + 1);
-                    }
-                    let mut s = report.summary;
-                    s["wall_time_s"] = json!(report.wall_time);
                     Ok(s)
                 })
                 .collect()
         });
-        for (r, o) in specs.iter().zip(outcomes) {
-            rows.push((r.clone(), o?));
+        for (&k, o) in selected.iter().zip(outcomes) {
+            rows.push((k, specs[k].clone(), o?));
         }
-        let csv = table(&file, &rows);
+        let csv = table(file, &rows);
         output::write_file(dir, "sweep.csv", &csv)?;
         let wall = start.elapsed().as_secs_f64();
-        let run_sum: f64 = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
-        let summary = json!({
+        let run_sum: f64 = rows.iter().map(|(_, _, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
+        let mut summary = json!({
             "sweep": name,
             "description": file.description,
             "scenario": file.scenario,
-            "mode": match file.mode { Mode::Grid => "grid", Mode::Each => "each" },
+            "mode": mode_name(file.mode),
             "set": file.set,
             "t_end": file.t_end,
             "method": file.method,
@@ -376,19 +557,27 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
             "wall_time_s": wall,
             "run_wall_time_sum_s": run_sum,
             "parallel_speedup": if wall > 0.0 { run_sum / wall } else { 0.0 },
-            "table": rows.iter().enumerate().map(|(k, (r, s))| json!({
+            "table": rows.iter().map(|(k, r, s)| json!({
                 "run": format!("{:03}", k + 1),
                 "values": r.values.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
                 "wall_time_s": s["wall_time_s"],
                 "metrics": file.metrics.iter().map(|m| (m.clone(), s["signals"][m].clone())).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
         });
+        if let (Some(s), Some(identity)) = (shard, &identity) {
+            summary["shard"] = json!({
+                "index": s.index,
+                "count": s.count,
+                "runs_total": specs.len(),
+                "of": identity,
+            });
+        }
         let text = serde_json::to_string_pretty(&summary)? + "\n";
         output::write_file(dir, "summary.json", &text)?;
         Ok::<(), SweepError>(())
     })?;
     let wall_time = start.elapsed().as_secs_f64();
-    let run_wall_sum = rows.iter().map(|(_, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
+    let run_wall_sum = rows.iter().map(|(_, _, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
     Ok(SweepReport {
         out_dir,
         runs: rows.len(),
@@ -396,8 +585,229 @@ pub fn run(path: &Path, out: Option<&Path>, jobs: Option<usize>) -> Result<Sweep
         jobs_capped_from,
         wall_time,
         run_wall_sum,
-        csv: table(&file, &rows),
+        csv: table(file, &rows),
+        shard: shard.map(|s| (s, specs.len())),
     })
+}
+
+/// The sweep table from the lines of its runs: `header` and, per run, its row (as
+/// [`Plan::run_row`] gives them), in any order; the rows are put in run order. Every run of the
+/// sweep's `total` must be there once.
+pub fn join_table(header: &str, rows: &[String], total: usize) -> Result<String, SweepError> {
+    let mut by_run: BTreeMap<usize, &String> = BTreeMap::new();
+    for row in rows {
+        let k = row_number(row)
+            .ok_or_else(|| SweepError::Invalid(format!("a sweep table row without a run number: `{row}`")))?;
+        if by_run.insert(k, row).is_some() {
+            return Err(SweepError::Invalid(format!("run {k:03} is in the table twice")));
+        }
+    }
+    let missing: Vec<String> =
+        (1..=total).filter(|k| !by_run.contains_key(k)).map(|k| format!("{k:03}")).collect();
+    if !missing.is_empty() {
+        return Err(SweepError::Invalid(format!(
+            "the sweep has {total} runs, but the rows of runs {} are missing",
+            missing.join(", ")
+        )));
+    }
+    if let Some(k) = by_run.keys().find(|&&k| k > total) {
+        return Err(SweepError::Invalid(format!("run {k:03} is not one of the sweep's {total} runs")));
+    }
+    let mut out = format!("{header}\n");
+    for row in by_run.values() {
+        out.push_str(row);
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+/// The run number (1-based) at the start of a sweep table row.
+fn row_number(row: &str) -> Option<usize> {
+    row.split(',').next()?.parse().ok()
+}
+
+/// A merged sweep: the shards joined into one result folder.
+pub struct MergeReport {
+    pub out_dir: PathBuf,
+    pub runs: usize,
+    pub shards: usize,
+    pub csv: String,
+}
+
+/// One shard's folder as read for [`merge`].
+struct ShardDir {
+    dir: PathBuf,
+    summary: serde_json::Value,
+    index: usize,
+    count: usize,
+    total: usize,
+    header: String,
+    rows: Vec<String>,
+}
+
+fn read_shard(dir: &Path) -> Result<ShardDir, SweepError> {
+    let not_shard = |why: String| SweepError::Merge { dir: dir.to_path_buf(), why };
+    let summary_path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&summary_path).map_err(|e| {
+        not_shard(format!(
+            "cannot read its summary.json ({e}); give the folders that `afc sweep --shard K/N` wrote"
+        ))
+    })?;
+    let summary: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| not_shard(format!("its summary.json is not valid JSON: {e}")))?;
+    let shard = &summary["shard"];
+    let number = |key: &str| shard[key].as_u64().map(|v| v as usize);
+    let (Some(index), Some(count), Some(total)) = (number("index"), number("count"), number("runs_total"))
+    else {
+        return Err(not_shard(
+            "it is not a shard of a sweep: its summary.json has no `shard` (write shards with `afc sweep FILE --shard K/N`)".into(),
+        ));
+    };
+    let csv_path = dir.join("sweep.csv");
+    let csv = std::fs::read_to_string(&csv_path)
+        .map_err(|e| not_shard(format!("cannot read its sweep.csv ({e})")))?;
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap_or_default().to_string();
+    let rows: Vec<String> = lines.map(str::to_string).collect();
+    let expected: Vec<usize> = Shard { index, count }.runs(total).iter().map(|k| k + 1).collect();
+    let found: Vec<Option<usize>> = rows.iter().map(|r| row_number(r)).collect();
+    if found != expected.iter().map(|&k| Some(k)).collect::<Vec<_>>() {
+        return Err(not_shard(format!(
+            "its sweep.csv does not hold the {} runs of shard {index}/{count} (was it changed or cut short?)",
+            expected.len()
+        )));
+    }
+    Ok(ShardDir { dir: dir.to_path_buf(), summary, index, count, total, header, rows })
+}
+
+/// Joins the folders of every shard of one sweep (`afc sweep FILE --shard K/N` for K = 1..N) into
+/// one result folder `out` (default `results/<sweep name>`), as the sweep run whole would have
+/// written it: `sweep.csv`, `summary.json` and `runs/`. Refuses shards of different sweeps, a shard
+/// given twice and missing shards.
+pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<MergeReport, SweepError> {
+    let shards: Vec<ShardDir> = dirs.iter().map(|d| read_shard(d)).collect::<Result<_, _>>()?;
+    let Some(first) = shards.first() else {
+        return Err(SweepError::Invalid("afc sweep --merge: give the folders of the shards".into()));
+    };
+    let mut seen: BTreeMap<usize, &Path> = BTreeMap::new();
+    for s in &shards {
+        let differs = if s.summary["shard"]["of"] != first.summary["shard"]["of"] {
+            let of = |s: &ShardDir, key: &str| s.summary["shard"]["of"][key].clone();
+            let keys = [
+                "sweep",
+                "scenario",
+                "scenario_fnv1a64",
+                "mode",
+                "set",
+                "t_end",
+                "method",
+                "values",
+                "metrics",
+            ];
+            let what: Vec<&str> = keys.iter().copied().filter(|k| of(s, k) != of(first, k)).collect();
+            Some(format!("its sweep differs from that of {} in: {}", first.dir.display(), what.join(", ")))
+        } else if s.count != first.count {
+            Some(format!(
+                "it is shard {}/{} but {} is shard {}/{}: give the shards of one split",
+                s.index,
+                s.count,
+                first.dir.display(),
+                first.index,
+                first.count
+            ))
+        } else if s.header != first.header {
+            Some(format!("its sweep.csv has another header than that of {}", first.dir.display()))
+        } else {
+            None
+        };
+        if let Some(why) = differs {
+            return Err(SweepError::Merge { dir: s.dir.clone(), why });
+        }
+        if let Some(other) = seen.insert(s.index, &s.dir) {
+            return Err(SweepError::Merge {
+                dir: s.dir.clone(),
+                why: format!(
+                    "it is shard {}/{}, as is {}: give each shard once",
+                    s.index,
+                    s.count,
+                    other.display()
+                ),
+            });
+        }
+    }
+    let missing: Vec<String> =
+        (1..=first.count).filter(|k| !seen.contains_key(k)).map(|k| format!("{k}/{}", first.count)).collect();
+    if !missing.is_empty() {
+        return Err(SweepError::Invalid(format!(
+            "afc sweep --merge: shard{} {} of `{}` {} missing: give the folders of all {} shards",
+            if missing.len() == 1 { "" } else { "s" },
+            missing.join(", "),
+            first.summary["sweep"].as_str().unwrap_or("?"),
+            if missing.len() == 1 { "is" } else { "are" },
+            first.count
+        )));
+    }
+    let rows: Vec<String> = shards.iter().flat_map(|s| s.rows.iter().cloned()).collect();
+    let csv = join_table(&first.header, &rows, first.total)?;
+    let name = first.summary["sweep"].as_str().unwrap_or("sweep").to_string();
+    let out_dir = match out {
+        Some(o) => o.to_path_buf(),
+        None => {
+            if let Some(why) = output::folder::result_name_problem(&name) {
+                return Err(SweepError::Invalid(format!(
+                    "afc sweep --merge: the sweep's name `{name}` cannot name a result folder under results/: {why}; give --out"
+                )));
+            }
+            run::default_out_dir(&name)
+        }
+    };
+    let mut table: Vec<serde_json::Value> =
+        shards.iter().flat_map(|s| s.summary["table"].as_array().cloned().unwrap_or_default()).collect();
+    table.sort_by(|a, b| a["run"].as_str().cmp(&b["run"].as_str()));
+    let sum = |key: &str| shards.iter().map(|s| s.summary[key].as_f64().unwrap_or(0.0)).sum::<f64>();
+    let wall = shards.iter().map(|s| s.summary["wall_time_s"].as_f64().unwrap_or(0.0)).fold(0.0, f64::max);
+    let mut summary = first.summary.clone();
+    if let Some(m) = summary.as_object_mut() {
+        m.remove("shard");
+        m.remove("jobs_capped_from");
+    }
+    summary["jobs"] = json!(shards.iter().map(|s| s.summary["jobs"].as_u64().unwrap_or(0)).sum::<u64>());
+    summary["runs"] = json!(first.total);
+    summary["wall_time_s"] = json!(wall);
+    summary["run_wall_time_sum_s"] = json!(sum("run_wall_time_sum_s"));
+    summary["parallel_speedup"] = json!(if wall > 0.0 { sum("run_wall_time_sum_s") / wall } else { 0.0 });
+    summary["merged_from"] = json!(shards.iter().map(|s| s.dir.display().to_string()).collect::<Vec<_>>());
+    summary["table"] = json!(table);
+    output::write_atomically(&out_dir, |dir| {
+        for s in &shards {
+            let runs = s.dir.join("runs");
+            if runs.is_dir() {
+                copy_tree(&runs, &dir.join("runs"))?;
+            }
+        }
+        output::write_file(dir, "sweep.csv", &csv)?;
+        output::write_file(dir, "summary.json", &(serde_json::to_string_pretty(&summary)? + "\n"))?;
+        Ok::<(), SweepError>(())
+    })?;
+    Ok(MergeReport { out_dir, runs: first.total, shards: shards.len(), csv })
+}
+
+/// Copies the folder `from` into `to` (created), files and folders.
+fn copy_tree(from: &Path, to: &Path) -> Result<(), SweepError> {
+    let io = |path: &Path, source| {
+        SweepError::Output(crate::output::OutputError::CreateDir { path: path.to_path_buf(), source })
+    };
+    std::fs::create_dir_all(to).map_err(|e| io(to, e))?;
+    for entry in std::fs::read_dir(from).map_err(|e| io(from, e))? {
+        let entry = entry.map_err(|e| io(from, e))?;
+        let (src, dst) = (entry.path(), to.join(entry.file_name()));
+        if entry.file_type().map_err(|e| io(&src, e))?.is_dir() {
+            copy_tree(&src, &dst)?;
+        } else {
+            std::fs::copy(&src, &dst).map_err(|e| io(&dst, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// The most workers per core: more only add threads that wait.
@@ -426,14 +836,14 @@ fn describe_run(r: &RunSpec) -> String {
     r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))).collect::<Vec<_>>().join(", ")
 }
 
-/// `sweep.csv`: one row per run.
-fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
+/// `sweep.csv`: one row per run, each numbered by its place `k` (0-based) in the whole sweep.
+fn table(file: &SweepFile, rows: &[(usize, RunSpec, serde_json::Value)]) -> String {
     let mut header: Vec<String> = vec!["run".into()];
     header.extend(file.values.keys().cloned());
     for m in &file.metrics {
         let unit = rows
             .first()
-            .and_then(|(_, s)| s["signals"][m]["unit"].as_str().map(str::to_string))
+            .and_then(|(_, _, s)| s["signals"][m]["unit"].as_str().map(str::to_string))
             .unwrap_or_default();
         for what in ["max", "t_max", "min", "final"] {
             let u = if what == "t_max" { "s".to_string() } else { unit.clone() };
@@ -444,7 +854,7 @@ fn table(file: &SweepFile, rows: &[(RunSpec, serde_json::Value)]) -> String {
     }
     header.push("wall_time [s]".into());
     let mut out = header.iter().map(|h| output::format::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
-    for (k, (r, s)) in rows.iter().enumerate() {
+    for (k, r, s) in rows {
         let mut f: Vec<String> = vec![format!("{:03}", k + 1)];
         for key in file.values.keys() {
             // A key the mode does not vary in this run (mode = "each") is at the scenario's value: empty.
