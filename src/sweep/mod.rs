@@ -451,7 +451,7 @@ pub fn run(
     run_plan(&Plan::load(path)?, out, jobs, shard)
 }
 
-/// Runs a checked sweep (see [`run`]); the Python package runs a sweep given as a dict this way.
+/// Runs a checked sweep (see [`run()`]); the Python package runs a sweep given as a dict this way.
 // One function from the choice of runs to the written folder: the folder is written atomically,
 // so everything that goes into it happens inside one closure.
 pub fn run_plan(
