@@ -170,8 +170,12 @@ fn split_csv(line: &str) -> Vec<String> {
 /// What the command prints: the work done, then the table at four significant digits
 /// (`sweep.csv` has every digit).
 pub fn describe_sweep(r: &SweepReport) -> String {
+    let shard = match r.shard {
+        Some((s, total)) => format!(" (shard {}/{} of {total} runs)", s.index, s.count),
+        None => String::new(),
+    };
     format!(
-        "wrote {}\n  {} runs on {} worker{}{} in {} s wall time (the runs' own wall times add up to {} s: {}x)\n{}",
+        "wrote {}{shard}\n  {} runs on {} worker{}{} in {} s wall time (the runs' own wall times add up to {} s: {}x)\n{}",
         r.out_dir.display(),
         r.runs,
         r.jobs,
@@ -190,20 +194,9 @@ pub fn describe_sweep(r: &SweepReport) -> String {
     )
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
-        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
-        let t = sweep_table(csv);
-        let lines: Vec<&str> = t.lines().collect();
-        assert_eq!(lines.len(), 3, "{t}");
-        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
-        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
-        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
-    }
+/// What `afc sweep --merge` prints: the folder, the shards joined and the table.
+pub fn describe_merge(r: &crate::sweep::MergeReport) -> String {
+    format!("wrote {}\n  {} runs from {} shards\n{}", r.out_dir.display(), r.runs, r.shards, sweep_table(&r.csv))
 }
 
 /// `afc run --list`: the built-in scenarios with their descriptions.
@@ -223,4 +216,20 @@ pub fn list_scenarios() -> ExitCode {
         }
     }
     ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
+        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
+        let t = sweep_table(csv);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3, "{t}");
+        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
+        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
+        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
+    }
 }
