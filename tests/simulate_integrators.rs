@@ -644,6 +644,112 @@ fn verlet_is_second_order_with_damping_and_without_pairs() {
     }
 }
 
+/// An oscillator driving a first-order lag, `q'' = -w0^2 q`, `tau y' = q - y`, from `q = 1, v = 0,
+/// y = y0`: `q = cos(w0 t)` and `y = g (cos(w0 t) + w0 tau sin(w0 t)) + (y0 - g) exp(-t/tau)` with
+/// `g = 1/(1 + (w0 tau)^2)` (a hand derivation: the particular solution plus the homogeneous one
+/// that gives `y(0) = y0`).
+const OSC_LAG: &str = r#"
+model osc_lag "harmonic oscillator driving a first-order lag" {
+    param w0: rad/s = 2*pi "natural frequency"
+    param tau: s = 1e-3 "time constant of the lag"
+    state q: m = 1 "position"
+    state v: m/s = 0 "speed"
+    state y: m = 0 "lagged position"
+    der(q) = v
+    der(v) = -w0^2*q
+    der(y) = (q - y)/tau
+}
+"#;
+
+/// The lag of [`OSC_LAG`] with its rate saturated at `r_max` (the stick and slip of a regularised
+/// friction contact: a stiff linear band, a constant rate outside it), started in the band: it
+/// slips while `|q'| > r_max` (twice a period) and sticks again.
+const OSC_SAT: &str = r#"
+model osc_sat "harmonic oscillator driving a rate-limited first-order lag" {
+    param w0: rad/s = 2*pi "natural frequency"
+    param tau: s = 1e-4 "time constant of the lag"
+    param r_max: m/s = 4 "largest rate of the lag"
+    state q: m = 1 "position"
+    state v: m/s = 0 "speed"
+    state y: m = 1 "lagged position"
+    der(q) = v
+    der(v) = -w0^2*q
+    der(y) = sat((q - y)/tau, -r_max, r_max)
+}
+"#;
+
+/// Verlet's stiff states (`VERLET_STIFF`): the lag at `h/tau` from 1 to 100, far beyond the explicit
+/// step's bound `h/tau < 1`, is integrated by the linearised trapezoidal rule. Against the closed
+/// form of [`OSC_LAG`]: second order at `h/tau` = 4, 2, 1 (the lag's error follows the forcing's);
+/// at `h/tau` = 100 it stays within the oscillator's own error; the lag is reported as stiff with
+/// `D = -1/tau`; and a lag with `h/tau` = 0.1 is not stiff (the plain step). With a saturated rate
+/// (`OSC_SAT`, slope `-1/tau` in the band and 0 outside it, the case the stiffest-seen `D` is for)
+/// it agrees with the adaptive method at rtol 1e-10 to second order in `h` as well.
+#[test]
+fn verlet_integrates_a_stiff_lag_implicitly_to_second_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sys = load(dir.path(), "osc_lag", OSC_LAG);
+    let w0 = 2.0 * std::f64::consts::PI;
+    let from = |t: f64, tau: f64, y0: f64| {
+        let g = 1.0 / (1.0 + (w0 * tau).powi(2));
+        g * ((w0 * t).cos() + w0 * tau * (w0 * t).sin()) + (y0 - g) * (-t / tau).exp()
+    };
+    let exact = |t: f64, tau: f64| from(t, tau, 0.0);
+    let t_end = 2.1;
+    let mut errors = Vec::new();
+    for h in [4e-3, 2e-3, 1e-3] {
+        let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(h, t_end, 0.3));
+        assert_eq!(out.stiff_states.len(), 1, "{:?}", out.stiff_states);
+        let (state, d) = out.stiff_states[0];
+        assert_eq!(state, 2);
+        assert!((d + 1e3).abs() < 1e-9, "D = {d}");
+        assert!(out.x[2].is_finite());
+        errors.push((out.x[2] - exact(t_end, 1e-3)).abs());
+    }
+    for w in errors.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!((1.85..2.15).contains(&order), "observed order {order} from errors {errors:?}");
+    }
+    // h/tau = 100, where the plain step would multiply the lag's error by -99 a step. The
+    // trapezoidal rule is A-stable but not L-stable: the start's transient (y from 0 towards q = 1)
+    // decays by R = (1 + hD/2)/(1 - hD/2) = -49/51 a step, which the error after n steps shows to
+    // round-off; started on its equilibrium (y = 1, transient 4e-9) the lag follows the closed form.
+    sys.set_param("tau", None, 1e-5).unwrap();
+    let r = -49.0f64 / 51.0;
+    let (out, samples) = run(&mut *sys, &Inputs::constants(&[]), &verlet(1e-3, 0.02, 1e-3));
+    assert_eq!(out.stiff_states.len(), 1);
+    for (t, x) in samples.iter().skip(1) {
+        let n = (t / 1e-3).round() as i32;
+        let ratio = (x[2] - exact(*t, 1e-5)) / -r.powi(n);
+        assert!((ratio - 1.0).abs() < 2e-3, "t = {t}: error {} vs R^n {}", x[2] - exact(*t, 1e-5), r.powi(n));
+    }
+    let mut settled =
+        load(dir.path(), "osc_lag1", &OSC_LAG.replace("osc_lag", "osc_lag1").replace("y: m = 0", "y: m = 1"));
+    settled.set_param("tau", None, 1e-5).unwrap();
+    let (_, samples) = run(&mut *settled, &Inputs::constants(&[]), &verlet(1e-3, t_end, 0.01));
+    for (t, x) in &samples {
+        let e = (x[2] - from(*t, 1e-5, 1.0)).abs();
+        assert!(e < 1e-3, "t = {t}: y = {} vs {}", x[2], from(*t, 1e-5, 1.0));
+    }
+    // h/tau = 0.1: not stiff, the explicit trapezoidal step.
+    sys.set_param("tau", None, 1e-2).unwrap();
+    let (out, _) = run(&mut *sys, &Inputs::constants(&[]), &verlet(1e-3, 0.5, 0.1));
+    assert!(out.stiff_states.is_empty(), "{:?}", out.stiff_states);
+    let e = (out.x[2] - exact(0.5, 1e-2)).abs();
+    assert!(e < 1e-4, "error {e}");
+
+    let mut sat = load(dir.path(), "osc_sat", OSC_SAT);
+    let (reference, _) = run(&mut *sat, &Inputs::constants(&[]), &adaptive(1e-10, 1e-12, 1.0, 0.5));
+    let mut errors = Vec::new();
+    for h in [2e-3, 1e-3, 5e-4] {
+        let (out, _) = run(&mut *sat, &Inputs::constants(&[]), &verlet(h, 1.0, 0.5));
+        assert_eq!(out.stiff_states.len(), 1);
+        errors.push((out.x[2] - reference.x[2]).abs());
+    }
+    assert!(errors[2] < 1e-4, "{errors:?}");
+    assert!(errors[0] / errors[2] > 8.0, "second order expected: {errors:?}");
+}
+
 /// A derivative that is its state only at the start (`der(q) = v*u` with the input `u` ramping from
 /// 1 to 2) must not be integrated as a position: the run stops with an error that names the state.
 /// A jump of the input or an event is a restart, where the pairs are decided again: with `u`

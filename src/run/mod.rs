@@ -289,6 +289,19 @@ fn summary_json(
             json!({ "state": name, "error_tests": l.tests, "share": l.tests as f64 / tests as f64 })
         })
         .collect();
+    // Verlet's stiff states (solve::VERLET_STIFF), by name, with their diagonal entry and h*D.
+    let state_names = if outcome.stiff_states.is_empty() { Vec::new() } else { p.system.state_names() };
+    let stiff_states: Vec<serde_json::Value> = outcome
+        .stiff_states
+        .iter()
+        .map(|&(i, d)| {
+            json!({
+                "state": state_names.get(i).cloned().unwrap_or_else(|| format!("x[{i}]")),
+                "D": d,
+                "h_D": outcome.fixed_step.map(|h| h * d),
+            })
+        })
+        .collect();
     let summary = json!({
         "scenario": p.name,
         "description": p.description,
@@ -304,6 +317,7 @@ fn summary_json(
         "rejected_steps": outcome.stats.rejected,
         "fixed_step": outcome.fixed_step,
         "stability_bound": outcome.stability_bound,
+        "stiff_states": stiff_states,
         "events_applied": outcome.stats.events,
         "jacobian_evals": outcome.stats.jac_evals,
         "lu_factorisations": outcome.stats.lu_factorisations,

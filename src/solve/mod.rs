@@ -67,7 +67,8 @@ pub use schedule::{Inputs, Schedule, Side};
 pub use settings::{
     Adaptive, EventRecord, Method, Observer, Outcome, Progress, Recorder, Settings, SolveWarning, Stats,
     StepLimiter, DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP, DEFAULT_VERLET_STEP, MAX_EVENTS,
-    RK4_REAL_LIMIT, RK4_REFUSE, RK4_WARN, STALL_FRACTION, STALL_STEPS, VERLET_SAFETY,
+    RK4_REAL_LIMIT, RK4_REFUSE, RK4_WARN, STALL_FRACTION, STALL_STEPS, VERLET_REFRESH, VERLET_SAFETY,
+    VERLET_STIFF,
 };
 pub use spectral::round_down_125;
 
@@ -159,6 +160,7 @@ pub fn integrate_observed(
     };
     let mut warnings = Vec::new();
     let (mut fixed_step, mut stability_bound) = (None, None);
+    let mut stiff_states = Vec::new();
     let x = match &settings.method {
         Method::Rk4 { step } => {
             let mut w = Rk4Work::new(&core, *step);
@@ -186,8 +188,11 @@ pub fn integrate_observed(
                 });
             }
             let h = step.min(VERLET_SAFETY * bound);
+            w.set_step(h);
             (fixed_step, stability_bound) = (Some(h), Some(bound).filter(|b| b.is_finite()));
-            fixed(&mut core, x0, h, "the Verlet step", &mut Fixed::Verlet(&mut w), Some(f0))?
+            let x = fixed(&mut core, x0, h, "the Verlet step", &mut Fixed::Verlet(&mut w), Some(f0))?;
+            stiff_states = w.stiff_states().to_vec();
+            x
         }
         Method::Adaptive(a) => dopri5::dopri(&mut core, x0, a)?,
         Method::Rodas(a) => rodas::rodas(&mut core, x0, a)?,
@@ -209,6 +214,7 @@ pub fn integrate_observed(
         x,
         fixed_step,
         stability_bound,
+        stiff_states,
         warnings,
     })
 }

@@ -17,6 +17,16 @@ pub const DEFAULT_VERLET_STEP: f64 = 1e-4;
 /// of each other, the peak tension 1.8, 1.3 and 0.6 % below the adaptive method's). 0.5 keeps a
 /// factor of 1.5 to the step that diverged.
 pub const VERLET_SAFETY: f64 = 0.5;
+/// Verlet integrates a non-position state by its linearly implicit trapezoidal rule (see
+/// `verlet_step`) once the step times the most negative diagonal entry of the Jacobian seen for it
+/// falls below minus this. The explicit step is stable up to `h |D| = 1`; at 0.5 it would already
+/// damp a decaying state's error by only half a step's worth, so the stiff treatment starts there.
+/// No state of the fluid coupling conveyor comes near it (their `h |D|` stays below 0.05), so
+/// their runs are the plain Verlet steps; the CST clutch's stick phase is at about 3.
+pub const VERLET_STIFF: f64 = 0.5;
+/// Verlet evaluates the Jacobian every this many steps (and at every restart) to see states that
+/// have become stiff, about 1 % of a conveyor run's right-hand side cost.
+pub const VERLET_REFRESH: usize = 256;
 /// The default precision of located event times, in seconds.
 pub const DEFAULT_EVENT_TOL: f64 = 1e-9;
 /// The most events one run may apply; more means that the model's events chatter.
@@ -203,6 +213,10 @@ pub struct Outcome {
     /// (see [`Method::Verlet`]), RK4's `2.785/rho` (see [`Method::Rk4`]); `None` for the adaptive
     /// and stiff methods, and when the Jacobian gave no finite bound.
     pub stability_bound: Option<f64>,
+    /// Verlet's stiff states at the end of the run, `(state, D)` with `D` the most negative
+    /// diagonal entry of the Jacobian seen for the state: the states it integrated by its linearly
+    /// implicit trapezoidal rule (`verlet_step`; [`VERLET_STIFF`]). Empty for the other methods.
+    pub stiff_states: Vec<(usize, f64)>,
     /// What the run did not refuse but should be looked at (an RK4 step near its stability bound),
     /// once each.
     pub warnings: Vec<SolveWarning>,
