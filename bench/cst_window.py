@@ -5,14 +5,16 @@ Speed; docs/physics.md §13). Standard library only.
 
     bench/cst_window.py state T0 [METHOD]          # every state at T0 by METHOD (default verlet)
     bench/cst_window.py run T0 T1 METHOD...        # the window [T0, T1] by each METHOD, first = reference
+    bench/cst_window.py table T0 T1 METHOD...      # the same table from the runs already made
 
 A METHOD is `rk4:STEP`, `verlet[:STEP]` or `adaptive:RTOL`. The window scenario is the jam with the
 stored state as [initial], its time shifted by -T0 (so the input schedules are shifted too) and
 t_end = T1 - T0; the discrete states (the trips, the load-sharing modifiers and timers) start from
 the model's values (not tripped, modifiers 1, timers off), the same for every method. The metrics
 per run: wall time (summary.json), wall per simulated second, the largest link tension T_max
-(its true extreme, summary.json) and when, the trip times (the events), and the means of the
-motor currents and sprocket speeds over the window's last 20 %. AFC_BIN names the binary (default
+(its true extreme, summary.json) and when, the safety switches' trip times (the events), and the
+means of the motor currents, sprocket speeds, clutch torques and total power before the jam
+(from T0 + 0.1 s to 30 s, the steady state after the start transient). AFC_BIN names the binary (default
 $CARGO_TARGET_DIR/release/afc). Results go to bench/out/cst_window_*.
 """
 import csv
@@ -120,7 +122,7 @@ def shifted(points, t0):
     return out
 
 
-def window(t0, t1, methods):
+def window(t0, t1, methods, rerun=True):
     stored = json.loads((OUT / f"cst_state_{t0:g}.json").read_text())
     rows = []
     for method in methods:
@@ -131,15 +133,20 @@ def window(t0, t1, methods):
         sc["inputs"] = {k: shifted(v, t0) for k, v in sc["inputs"].items()}
         sc["record"] = {"interval": 1e-3, "outputs": MEANS + ["T_max", "tripped"]}
         sc["integrator"] = integrator(method)
-        out = run(sc, f"{t0:g}_{t1:g}_{method.replace(':', '_')}")
+        tag = f"{t0:g}_{t1:g}_{method.replace(':', '_')}"
+        out = run(sc, tag) if rerun else OUT / f"cst_window_{tag}"
         s = json.loads((out / "summary.json").read_text())
         with open(out / "signals.csv") as fh:
             data = list(csv.reader(fh))
         head = [h.split(" [")[0] for h in data[0]]
         vals = [[float(v) for v in r] for r in data[1:]]
-        tail = [r for r in vals if r[0] >= 0.8 * (t1 - t0)]
+        # The steady means before the jam (M_jam steps at 30 s), over [t0 + 0.1, 30) s: the first
+        # 0.1 s after the start from the stored state carry a start transient (the discrete states
+        # start afresh), which the methods resolve differently.
+        tail = [r for r in vals if r[0] >= 0.1 - 1e-9 and r[0] + t0 < 30.0 - 1e-9]
         means = {m: sum(r[head.index(m)] for r in tail) / len(tail) for m in MEANS}
-        trips = [round(e["time"] + t0, 6) for e in s["events"] if "tripped" in e["description"]]
+        trips = [(e["description"].split(":")[0], round(e["time"] + t0, 6)) for e in s["events"]
+                 if "w_ref - w_o > dw_crit" in e["description"]]
         tm = s["signals"]["T_max"]
         rows.append(dict(method=method, wall=s["wall_time_s"], per_s=s["wall_time_s"] / (t1 - t0),
                          rhs=s["rhs_evals"], step=s["fixed_step"], peak=tm["max"], t_peak=tm["t_max"] + t0,
@@ -148,8 +155,9 @@ def window(t0, t1, methods):
     print(f"window [{t0:g}, {t1:g}] s from the state by {stored['method']}; reference {ref['method']}")
     for r in rows:
         dpeak = r["peak"] / ref["peak"] - 1
-        dtrip = [a - b for a, b in zip(r["trips"], ref["trips"])]
+        dtrip = [a[1] - b[1] for a, b in zip(r["trips"], ref["trips"])]
         dmean = max(abs(r["means"][m] - ref["means"][m]) / max(abs(ref["means"][m]), 1e-9) for m in MEANS)
+        r["d_peak"], r["d_trips_ms"], r["d_means"] = dpeak, [d * 1e3 for d in dtrip], dmean
         print(f"{r['method']:>14}: wall {r['wall']:8.2f} s ({r['per_s']:6.2f} s per simulated s, ratio to the reference "
               f"{r['wall'] / ref['wall']:.3f}), {r['rhs']} rhs, step {r['step']}; peak T_max {r['peak'] / 1e6:.5f} MN at "
               f"{r['t_peak']:.4f} s ({dpeak:+.3%}); trips {r['trips']} (diff {[round(d * 1e3, 2) for d in dtrip]} ms); "
@@ -161,8 +169,8 @@ def window(t0, t1, methods):
 def main(argv):
     if len(argv) >= 2 and argv[0] == "state":
         store_state(float(argv[1]), argv[2] if len(argv) > 2 else "verlet")
-    elif len(argv) >= 4 and argv[0] == "run":
-        window(float(argv[1]), float(argv[2]), argv[3:])
+    elif len(argv) >= 4 and argv[0] in ("run", "table"):
+        window(float(argv[1]), float(argv[2]), argv[3:], rerun=argv[0] == "run")
     else:
         raise SystemExit(__doc__)
 

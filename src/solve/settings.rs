@@ -19,10 +19,9 @@ pub const DEFAULT_VERLET_STEP: f64 = 1e-4;
 pub const VERLET_SAFETY: f64 = 0.5;
 /// Verlet integrates a non-position state by its linearly implicit trapezoidal rule (see
 /// `verlet_step`) once the step times the most negative diagonal entry of the Jacobian seen for it
-/// falls below minus this. The explicit step is stable up to `h |D| = 1`; at 0.5 it would already
-/// damp a decaying state's error by only half a step's worth, so the stiff treatment starts there.
-/// No state of the fluid coupling conveyor comes near it (their `h |D|` stays below 0.05), so
-/// their runs are the plain Verlet steps; the CST clutch's stick phase is at about 3.
+/// falls below minus this. The explicit step is stable up to `h |D| = 1`; the threshold keeps a
+/// factor of two to that. The fluid coupling conveyor has no such state (`afc_fc_jam` over its first
+/// 1.5 s), so its runs are the plain Verlet steps; the CST clutch's stick phase is at -3.1 and -1.9.
 pub const VERLET_STIFF: f64 = 0.5;
 /// Verlet evaluates the Jacobian every this many steps (and at every restart) to see states that
 /// have become stiff, about 1 % of a conveyor run's right-hand side cost.
