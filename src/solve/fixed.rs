@@ -69,7 +69,7 @@ impl Fixed<'_> {
                 Ok(false)
             }
             Fixed::Verlet(w) => {
-                verlet_step(core, t0, x0, k1, h, &mut **w, x1, f1)?;
+                verlet_step(core, t0, x0, k1, h, w, x1, f1)?;
                 Ok(true)
             }
         }
