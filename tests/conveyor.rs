@@ -888,3 +888,142 @@ fn smooth_peak_tension_is_finite_and_bounded_at_any_tension() {
         );
     }
 }
+
+/// The jam as a step force (thesis §5.4.6, eq. 5.33): F_jam acts on each element with jam[i] = 1
+/// against its motion, -F_jam*tanh(v/v_eps), and on nothing else. On both coupled conveyors through
+/// `afc`'s System interface, at a state with the chain moving, each jammed element's acceleration
+/// changes by exactly that force over its mass M_i = m + m_load (by hand; the step force adds no
+/// mass), and no other derivative changes.
+#[test]
+fn jam_step_force_acts_on_the_jam_group_only() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
+    use afc::system::{Compiled, System};
+    let n = N_RED;
+    for name in ["afc_fluid_coupling", "afc_cst"] {
+        let mut sys = Compiled::by_name(name).unwrap_or_else(|| panic!("{name} is compiled in"));
+        sys.set_param("chain.n", None, n as f64).unwrap();
+        let jammed = [17usize, 18, 19];
+        for j in jammed {
+            sys.set_param("chain.jam", Some(j + 1), 1.0).unwrap();
+        }
+        sys.validate().unwrap();
+        let names = sys.state_names();
+        let at = |s: &str| names.iter().position(|k| k == s).unwrap_or_else(|| panic!("no state {s}"));
+        let (ox, ov, om) = (at("chain.x[1]"), at("chain.v[1]"), at("chain.m_load[1]"));
+        let mut x = vec![0.0; sys.n_states()];
+        sys.initial_state(&mut x);
+        let mut rng = Rng::new(43);
+        let delta = F_PRE / K;
+        for i in 0..n {
+            x[ox + i] = i as f64 * delta + 2.0 + rng.range(0.0, 1e-8);
+            // Speeds of either sign and some within a few v_eps of 0, where the tanh is not +-1.
+            x[ov + i] = if i == 18 { 1.5e-3 } else { rng.range(-0.5, 1.6) };
+            x[om + i] = rng.range(0.0, 100.0);
+        }
+        let names_in = sys.input_names();
+        let mut u = sys.input_defaults();
+        let k_f =
+            names_in.iter().position(|s| s == "F_jam").unwrap_or_else(|| panic!("{name}: no input F_jam"));
+        let mut d0 = vec![0.0; sys.n_states()];
+        sys.rhs(0.0, &x, &u, &mut d0);
+        let f_jam = 4.4e5;
+        u[k_f] = f_jam;
+        let mut d1 = vec![0.0; sys.n_states()];
+        sys.rhs(0.0, &x, &u, &mut d1);
+        for k in 0..sys.n_states() {
+            let i = k.wrapping_sub(ov);
+            if i < n && jammed.contains(&i) {
+                let (ml, vi) = (x[om + i], x[ov + i]);
+                let want = -f_jam * (vi / V_EPS).tanh() / (M + ml);
+                assert!(
+                    close(d1[k] - d0[k], want, 1e-9, 1e-9),
+                    "{name}: element {}: dv/dt changes by {} (hand {want})",
+                    i + 1,
+                    d1[k] - d0[k]
+                );
+            } else {
+                assert_eq!(d1[k], d0[k], "{name}: state {} does not feel the jam force", names[k]);
+            }
+        }
+    }
+}
+
+/// The step force's momentum balance: a free chain (no gradient, no friction, no teeth in contact,
+/// no load) running at v0 has the momentum P = n*m*v0 until the step at t_j, and the step force of
+/// n_j elements then takes n_j*F_jam from it per second while they move faster than a few v_eps
+/// (internal tensions cancel in the sum): P(t) = n*m*v0 - n_j*F_jam*(t - t_j), so the chain's mean
+/// speed reaches v_stop at t_j + n*m*(v0 - v_stop)/(n_j*F_jam) (by hand: 1.1009 s after the step here).
+/// Once stopped, the jam holds the chain (it does not push it backwards).
+#[test]
+fn jam_step_force_stops_a_free_chain_at_the_momentum_time() {
+    let n = N_RED;
+    let m = model("chain_sprocket", &[("n", n as f64), ("grad", 0.0), ("mu_c", 0.0)]);
+    let jammed = [10usize, 11];
+    let mut m = m;
+    for j in jammed {
+        m.set("jam", Some(j + 1), 1.0).unwrap();
+    }
+    m.validate().unwrap();
+    let (ox, ov) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"));
+    let mut x = vec![0.0; m.n_states()];
+    m.initial_state(&mut x);
+    let (v0, f_jam, delta) = (1.0, 1000.0, F_PRE / K);
+    for i in 0..n {
+        // 1 um ahead of the teeth, so that no tooth touches the chain running forward.
+        x[ox + i] = i as f64 * delta + 1e-6;
+        x[ov + i] = v0;
+    }
+    // A power-of-two step, so that the step time t_j is a step boundary exactly; it is below the
+    // RK4 bound of the held chain (M/(F_jam/v_eps) = 5.6e-5 s for a jammed element at rest).
+    let (h, t_j) = (1.0 / 65536.0, 0.125);
+    let k_f = input(m.as_ref(), "F_jam");
+    let u0 = defaults(m.as_ref());
+    let u = |t: f64| {
+        let mut u = u0.clone();
+        u[k_f] = if t >= t_j { f_jam } else { 0.0 };
+        u
+    };
+    let momentum = |x: &[f64]| (0..n).map(|i| M * x[ov + i]).sum::<f64>();
+    let p0 = n as f64 * M * v0;
+    let (v_stop, nj) = (0.01, jammed.len() as f64);
+    let t_stop_hand = t_j + n as f64 * M * (v0 - v_stop) / (nj * f_jam);
+    let mut t_stop = None;
+    let mut k = 0u64;
+    while (k as f64) * h < 1.6 {
+        let t = k as f64 * h;
+        if t == t_j || t == 0.5 {
+            let want = p0 - nj * f_jam * (t - t_j).max(0.0);
+            // RK4's last stage before t_j already sees the step: an impulse of h/6*n_j*F_jam
+            // (0.005 N s, 2.3e-6 of P0) is taken early.
+            assert!(close(momentum(&x), want, 1e-5, 0.0), "P({t}) = {} (hand {want})", momentum(&x));
+        }
+        let v_mean = momentum(&x) / (n as f64 * M);
+        if t_stop.is_none() && v_mean < v_stop {
+            t_stop = Some(t);
+        }
+        x = rk4_step(m.as_ref(), t, &x, &u, h);
+        k += 1;
+    }
+    let t_stop = t_stop.expect("the chain stops");
+    println!("mean speed below {v_stop} m/s at {t_stop:.5} s (hand {t_stop_hand:.5} s)");
+    assert!((t_stop - t_stop_hand).abs() <= 2.0 * h, "stop at {t_stop} s, hand {t_stop_hand} s");
+    let v_end = momentum(&x) / (n as f64 * M);
+    assert!(v_end.abs() < 1e-3, "held at rest, not driven backwards: mean speed {v_end} m/s");
+}
+
+/// The conveyor studies' scenario files load, pass the scenario checks and start with their own
+/// method: each is run for 2 ms of its 1730-element chain (their full runs take minutes; their
+/// physics is checked on reduced chains above).
+#[test]
+fn study_scenarios_load_and_start() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
+    for name in ["afc_fc_jam_force", "afc_cst_jam_force"] {
+        let out = std::env::temp_dir().join(format!("afc-study-{name}-{}", std::process::id()));
+        let overrides = afc::scenario::Overrides { t_end: Some(2e-3), ..Default::default() };
+        afc::run::run_scenario(name, overrides, Some(&out), afc::run::ProgressMode::Hidden)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let csv = std::fs::read_to_string(out.join("signals.csv")).expect("signals.csv");
+        assert!(csv.lines().count() > 2, "{name}: samples recorded");
+        std::fs::remove_dir_all(&out).ok();
+    }
+}
