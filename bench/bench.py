@@ -367,7 +367,7 @@ def jam_window_scenario(jam, state, integrator, tag, outputs=None, t_end=None):
     sc["name"], sc["t_end"] = f"afc_fc_jam_window_{tag}", round((t_end or jam.t_end) - t0, 12)
     sc["initial"] = dict(zip(names, map(float, state)))
     fill = [[0.0, jam.fill(t0)]] + [[round(t - t0, 12), v] for t, v in jam.fill_points if t > t0]
-    sc["inputs"] = {"V": 3300.0, "f": 50.0, "fill": fill,
+    sc["inputs"] = {"V_MG": 3300.0, "V_TG": 3300.0, "f_MG": 50.0, "f_TG": 50.0, "fill": fill,
                     "M_jam": [[0.0, 0.0], [round(jam.t_jam - t0, 12), 0.0], [round(jam.t_jam - t0, 12), jam.M_jam]]}
     sc["record"] = {"interval": jam.record_interval, "outputs": outputs or J.OUTPUTS}
     sc["integrator"] = integrator

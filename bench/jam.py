@@ -38,8 +38,9 @@ class Jam:
         if others:
             raise SystemExit(f"{self.path}: the peers do not model the parameter overrides {sorted(others)}")
         inputs = sc["inputs"]
-        if inputs.get("V", 3300.0) != 3300.0 or inputs.get("f", 50.0) != 50.0 or set(inputs) - {"V", "f", "fill", "M_jam"}:
-            raise SystemExit(f"{self.path}: the peers model V = 3300, f = 50 and the inputs fill, M_jam only")
+        supply = {"V_MG": 3300.0, "V_TG": 3300.0, "f_MG": 50.0, "f_TG": 50.0}
+        if any(inputs.get(k, v) != v for k, v in supply.items()) or set(inputs) - set(supply) - {"fill", "M_jam"}:
+            raise SystemExit(f"{self.path}: the peers model V_MG = V_TG = 3300, f_MG = f_TG = 50 and the inputs fill, M_jam only")
         self.fill_points = [(float(t), float(v)) for t, v in inputs["fill"]]
         self.t_jam, m0, self.M_jam = step_schedule(inputs["M_jam"])
         if m0 != 0.0:

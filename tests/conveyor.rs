@@ -1017,7 +1017,12 @@ fn jam_step_force_stops_a_free_chain_at_the_momentum_time() {
 #[test]
 fn study_scenarios_load_and_start() {
     afc::system::install_compiled(generated::NAMES, generated::by_name);
-    for name in ["afc_fc_jam_force", "afc_cst_jam_force"] {
+    for name in [
+        "afc_fc_jam_force",
+        "afc_cst_jam_force",
+        "afc_fc_table_7_1_unloaded",
+        "afc_fc_table_7_1_loaded",
+    ] {
         let out = std::env::temp_dir().join(format!("afc-study-{name}-{}", std::process::id()));
         let overrides = afc::scenario::Overrides { t_end: Some(2e-3), ..Default::default() };
         afc::run::run_scenario(name, overrides, Some(&out), afc::run::ProgressMode::Hidden)
@@ -1025,5 +1030,73 @@ fn study_scenarios_load_and_start() {
         let csv = std::fs::read_to_string(out.join("signals.csv")).expect("signals.csv");
         assert!(csv.lines().count() > 2, "{name}: samples recorded");
         std::fs::remove_dir_all(&out).ok();
+    }
+}
+
+/// Per-motor supply: V_MG and f_MG feed only the MG motors, V_TG and f_TG only the TG motor, on
+/// every conveyor. Checked on the right-hand side at a random state against the motor's
+/// equations written out by hand (docs/physics.md §2, thesis §3.5): the stator flux equations are
+/// affine in the voltage, so raising an end's line voltage by dV changes that motor's
+/// d(psi_qs)/dt by w_b*(dV/V_rated)*cos(theta_v) and d(psi_ds)/dt by -w_b*(dV/V_rated)*sin(theta_v)
+/// (w_b = 2*pi*50 rad/s, V_rated 3300 V), and raising its frequency by df changes d(theta_v)/dt by
+/// 2*pi*df; every other derivative stays bit for bit.
+#[test]
+fn per_motor_supply_feeds_its_own_end_only() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
+    use afc::system::{Compiled, System};
+    let (w_b, v_rated) = (2.0 * std::f64::consts::PI * 50.0, 3300.0);
+    for name in ["afc_fluid_coupling", "afc_cst", "afc_fc_2p2"] {
+        let mut sys = Compiled::by_name(name).unwrap_or_else(|| panic!("{name} is compiled in"));
+        sys.set_param("chain.n", None, N_RED as f64).unwrap();
+        sys.validate().unwrap();
+        let names = sys.state_names();
+        let mut x = vec![0.0; sys.n_states()];
+        sys.initial_state(&mut x);
+        let mut rng = Rng::new(47);
+        for (k, s) in names.iter().enumerate() {
+            if s.contains(".em.") {
+                x[k] = rng.range(-1.0, 1.0);
+            }
+        }
+        let names_in = sys.input_names();
+        let base = sys.input_defaults();
+        let mut d0 = vec![0.0; sys.n_states()];
+        sys.rhs(0.0, &x, &base, &mut d0);
+        for end in ["MG", "TG"] {
+            let prefix = if end == "MG" { "mg." } else { "tg." };
+            let motor =
+                |s: &str| format!("{prefix}{}motor.em.{s}", if name == "afc_fc_tl" { "d." } else { "" });
+            let at = |s: &str| {
+                names.iter().position(|k| *k == motor(s)).unwrap_or_else(|| panic!("{name}: no {}", motor(s)))
+            };
+            let theta = x[at("theta_v")];
+            for (input, dv, df) in [(format!("V_{end}"), 40.0, 0.0), (format!("f_{end}"), 0.0, 0.5)] {
+                let mut u = base.clone();
+                let k_in = names_in
+                    .iter()
+                    .position(|s| *s == input)
+                    .unwrap_or_else(|| panic!("{name}: no input {input}"));
+                u[k_in] += dv + df;
+                let mut d1 = vec![0.0; sys.n_states()];
+                sys.rhs(0.0, &x, &u, &mut d1);
+                for (k, s) in names.iter().enumerate() {
+                    let want = if *s == motor("psi_qs") {
+                        w_b * dv / v_rated * theta.cos()
+                    } else if *s == motor("psi_ds") {
+                        -w_b * dv / v_rated * theta.sin()
+                    } else if *s == motor("theta_v") {
+                        2.0 * std::f64::consts::PI * df
+                    } else {
+                        assert_eq!(d1[k], d0[k], "{name}: {input} does not reach {s}");
+                        continue;
+                    };
+                    assert!(
+                        close(d1[k] - d0[k], want, 1e-9, 1e-9),
+                        "{name}: {input} changes d({s})/dt by {} (hand {want})",
+                        d1[k] - d0[k]
+                    );
+                }
+            }
+        }
     }
 }

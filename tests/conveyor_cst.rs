@@ -68,7 +68,7 @@ fn cst_response(share: f64, t_load: f64) -> (f64, f64) {
     ((m22 * q1 - m12 * qr) / det, (m11 * qr - m12 * q1) / det)
 }
 
-/// At rest, with every input zero (supply off: V = 0, f = 0; reference 0; no load) and no gradient, the CST conveyor stays
+/// At rest, with every input zero (supply off: V_MG = V_TG = 0, f_MG = f_TG = 0; reference 0; no load) and no gradient, the CST conveyor stays
 /// at rest: every link tension of the initial state is k*delta = F_pre (the analytic pretension,
 /// computed here from the state), no tooth force acts, every derivative is zero, and 0.02 s of RK4
 /// leave the state where it was.
@@ -84,7 +84,7 @@ fn cst_conveyor_at_rest_keeps_its_pretension() {
         let e = if i + 1 < n { x[ox + i + 1] - x[ox + i] } else { x[ox] - x[ox + i] + n as f64 * delta };
         assert!(close(K * e, F_PRE, 1e-9, 0.0), "link {i}: tension {} vs k*delta {F_PRE}", K * e);
     }
-    let u = inputs(m.as_ref(), &[("V", 0.0), ("f", 0.0), ("w_ref", 0.0)]);
+    let u = inputs(m.as_ref(), &[("V_MG", 0.0), ("V_TG", 0.0), ("f_MG", 0.0), ("f_TG", 0.0), ("w_ref", 0.0)]);
     assert!(u.iter().all(|v| *v == 0.0), "every input is zero: {u:?}");
     let y = outputs(m.as_ref(), 0.0, &x, &u);
     assert_eq!(y("T_sp_MG"), 0.0);
@@ -268,8 +268,8 @@ fn cst_conveyor_start_up_brings_the_sprockets_to_the_reference() {
     let schedules = names
         .iter()
         .map(|name| match name.as_str() {
-            "V" => Schedule::constant(3300.0),
-            "f" => Schedule::constant(50.0),
+            "V_MG" | "V_TG" => Schedule::constant(3300.0),
+            "f_MG" | "f_TG" => Schedule::constant(50.0),
             "w_ref" => Schedule::from_points(vec![(0.0, 0.0), (1.5, 0.0), (2.5, w)]),
             _ => Schedule::constant(0.0),
         })
