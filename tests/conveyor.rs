@@ -1022,6 +1022,8 @@ fn study_scenarios_load_and_start() {
         "afc_cst_jam_force",
         "afc_fc_table_7_1_unloaded",
         "afc_fc_table_7_1_loaded",
+        "afc_fc_tl_jam",
+        "afc_fc_tl_ramp",
     ] {
         let out = std::env::temp_dir().join(format!("afc-study-{name}-{}", std::process::id()));
         let overrides = afc::scenario::Overrides { t_end: Some(2e-3), ..Default::default() };
@@ -1045,7 +1047,7 @@ fn per_motor_supply_feeds_its_own_end_only() {
     afc::system::install_compiled(generated::NAMES, generated::by_name);
     use afc::system::{Compiled, System};
     let (w_b, v_rated) = (2.0 * std::f64::consts::PI * 50.0, 3300.0);
-    for name in ["afc_fluid_coupling", "afc_cst", "afc_fc_2p2"] {
+    for name in ["afc_fluid_coupling", "afc_cst", "afc_fc_2p2", "afc_fc_tl"] {
         let mut sys = Compiled::by_name(name).unwrap_or_else(|| panic!("{name} is compiled in"));
         sys.set_param("chain.n", None, N_RED as f64).unwrap();
         sys.validate().unwrap();

@@ -353,3 +353,75 @@ fn torque_limiter_slips_at_its_slip_torque() {
         }
     }
 }
+
+/// The torque limiting coupling in the drive (models/fc_drive_tl.model, thesis §4.6). Independent
+/// results: the slip torque by hand from the drive's rating, T_slip = 2*T_FL*N*eta_gb = 293 316 N m;
+/// below it the coupling holds (sprocket and gearbox output at one speed, the coupling carrying the
+/// load torque, no slip energy); above it the transmitted torque is T_slip and the slip energy is
+/// the work of that torque on the slip speed, E = integral of T_tl*w_slip dt (computed here from the
+/// outputs by the trapezoid rule, against the model's own state E_slip).
+#[test]
+fn drive_with_torque_limiter_holds_below_and_slips_at_twice_the_drive_torque() {
+    let m = model("fc_drive_tl");
+    let mut x = vec![0.0; m.n_states()];
+    m.initial_state(&mut x);
+    // Started at speed as the bench above, so that the motor need not run up.
+    x[state(m.as_ref(), "d.motor.w_m")] = 157.0;
+    x[state(m.as_ref(), "d.fc.w_t")] = 156.0;
+    x[state(m.as_ref(), "lim.w_b")] = 156.0 / N;
+    let t_slip = 2.0 * T_PU;
+    let at = |t_load: f64| inputs(m.as_ref(), &[("fill", 1.0), ("T_load", t_load)]);
+    // Locked: half the drive torque, settled over 4 s.
+    let (dt, mut t) = (5e-5, 0.0);
+    let u = at(0.5 * T_PU);
+    let mut e_3s = f64::NAN;
+    while t < 4.0 - 0.5 * dt {
+        x = rk4_step(m.as_ref(), t, &x, &|_| u.clone(), dt);
+        t += dt;
+        if e_3s.is_nan() && t >= 3.0 {
+            e_3s = outputs(m.as_ref(), t, &x, &u)("E_tl");
+        }
+    }
+    let y = outputs(m.as_ref(), t, &x, &u);
+    println!(
+        "locked: T_tl {:.1} N m, w_slip {:.2e} rad/s, E_slip {:.3e} J",
+        y("T_tl"),
+        y("w_slip"),
+        y("E_tl")
+    );
+    assert!(close(y("T_tl"), 0.5 * T_PU, 1e-3, 0.0), "the locked coupling carries the load: {}", y("T_tl"));
+    assert!(y("w_slip").abs() < 1e-4 && close(y("w_s"), y("w_gb"), 1e-4, 0.0), "locked: {}", y("w_slip"));
+    // The switch-on transient slips a little (some 15 J); settled, the coupling adds nothing.
+    let e_locked = y("E_tl");
+    assert!(
+        e_locked - e_3s < 1e-3,
+        "no slip energy while locked: {} J over the last second",
+        e_locked - e_3s
+    );
+    // Slipping: three times the drive torque for 50 ms.
+    let (dt, u) = (1e-5, at(3.0 * T_PU));
+    let (mut e_hand, mut p_prev) = (0.0, y("T_tl") * y("w_slip"));
+    let t0 = t;
+    while t < t0 + 0.05 - 0.5 * dt {
+        x = rk4_step(m.as_ref(), t, &x, &|_| u.clone(), dt);
+        t += dt;
+        let y = outputs(m.as_ref(), t, &x, &u);
+        let p = y("T_tl") * y("w_slip");
+        e_hand += 0.5 * dt * (p + p_prev);
+        p_prev = p;
+    }
+    let y = outputs(m.as_ref(), t, &x, &u);
+    println!(
+        "slipping: T_tl {:.1} N m (hand {t_slip:.1}), w_slip {:.2} rad/s, E_slip {:.1} J (work {e_hand:.1} J)",
+        y("T_tl"),
+        y("w_slip"),
+        y("E_tl") - e_locked
+    );
+    assert!(y("w_slip") > 1.0, "the coupling slips: {}", y("w_slip"));
+    assert!(close(y("T_tl"), t_slip, 5e-3, 0.0), "slip torque {} vs {t_slip}", y("T_tl"));
+    assert!(
+        close(y("E_tl") - e_locked, e_hand, 2e-2, 0.0),
+        "slip energy {} vs {e_hand}",
+        y("E_tl") - e_locked
+    );
+}

@@ -76,6 +76,7 @@ macro_rules! model_snapshots {
 model_snapshots! {
     "afc_cst": afc_cst_derived_equations, afc_cst_generated_rust;
     "afc_fc_2p2": afc_fc_2p2_derived_equations, afc_fc_2p2_generated_rust;
+    "afc_fc_tl": afc_fc_tl_derived_equations, afc_fc_tl_generated_rust;
     "afc_fluid_coupling": afc_fluid_coupling_derived_equations, afc_fluid_coupling_generated_rust;
     "chain": chain_derived_equations, chain_generated_rust;
     "chain_sprocket": chain_sprocket_derived_equations, chain_sprocket_generated_rust;
@@ -86,6 +87,7 @@ model_snapshots! {
     "cst_drive": cst_drive_derived_equations, cst_drive_generated_rust;
     "fc_bench": fc_bench_derived_equations, fc_bench_generated_rust;
     "fc_drive": fc_drive_derived_equations, fc_drive_generated_rust;
+    "fc_drive_tl": fc_drive_tl_derived_equations, fc_drive_tl_generated_rust;
     "fluid_coupling": fluid_coupling_derived_equations, fluid_coupling_generated_rust;
     "gearbox": gearbox_derived_equations, gearbox_generated_rust;
     "induction_motor": induction_motor_flattened_equations, induction_motor_generated_rust;
