@@ -890,7 +890,7 @@ fn smooth_peak_tension_is_finite_and_bounded_at_any_tension() {
 }
 
 /// The jam as a step force (thesis §5.4.6, eq. 5.33): F_jam acts on each element with jam[i] = 1
-/// against its motion, -F_jam*tanh(v/v_eps), and on nothing else. On both coupled conveyors through
+/// against the running direction, -F_jam, and on nothing else. On both coupled conveyors through
 /// `afc`'s System interface, at a state with the chain moving, each jammed element's acceleration
 /// changes by exactly that force over its mass M_i = m + m_load (by hand; the step force adds no
 /// mass), and no other derivative changes.
@@ -916,8 +916,8 @@ fn jam_step_force_acts_on_the_jam_group_only() {
         let delta = F_PRE / K;
         for i in 0..n {
             x[ox + i] = i as f64 * delta + 2.0 + rng.range(0.0, 1e-8);
-            // Speeds of either sign and some within a few v_eps of 0, where the tanh is not +-1.
-            x[ov + i] = if i == 18 { 1.5e-3 } else { rng.range(-0.5, 1.6) };
+            // Speeds of either sign: the force does not depend on the speed.
+            x[ov + i] = rng.range(-0.5, 1.6);
             x[om + i] = rng.range(0.0, 100.0);
         }
         let names_in = sys.input_names();
@@ -933,8 +933,7 @@ fn jam_step_force_acts_on_the_jam_group_only() {
         for k in 0..sys.n_states() {
             let i = k.wrapping_sub(ov);
             if i < n && jammed.contains(&i) {
-                let (ml, vi) = (x[om + i], x[ov + i]);
-                let want = -f_jam * (vi / V_EPS).tanh() / (M + ml);
+                let want = -f_jam / (M + x[om + i]);
                 assert!(
                     close(d1[k] - d0[k], want, 1e-9, 1e-9),
                     "{name}: element {}: dv/dt changes by {} (hand {want})",
@@ -950,16 +949,15 @@ fn jam_step_force_acts_on_the_jam_group_only() {
 
 /// The step force's momentum balance: a free chain (no gradient, no friction, no teeth in contact,
 /// no load) running at v0 has the momentum P = n*m*v0 until the step at t_j, and the step force of
-/// n_j elements then takes n_j*F_jam from it per second while they move faster than a few v_eps
-/// (internal tensions cancel in the sum): P(t) = n*m*v0 - n_j*F_jam*(t - t_j), so the chain's mean
-/// speed reaches v_stop at t_j + n*m*(v0 - v_stop)/(n_j*F_jam) (by hand: 1.1009 s after the step here).
-/// Once stopped, the jam holds the chain (it does not push it backwards).
+/// n_j elements then takes n_j*F_jam from it per second (internal tensions cancel in the sum):
+/// P(t) = n*m*v0 - n_j*F_jam*(t - t_j), through zero at t_j + n*m*v0/(n_j*F_jam) (by hand: 1.112 s
+/// after the step here) and on below it, since the step force is an active force that drives the
+/// stopped chain backwards, as eq. 5.33 says.
 #[test]
-fn jam_step_force_stops_a_free_chain_at_the_momentum_time() {
+fn jam_step_force_takes_the_chain_momentum_linearly() {
     let n = N_RED;
-    let m = model("chain_sprocket", &[("n", n as f64), ("grad", 0.0), ("mu_c", 0.0)]);
+    let mut m = model("chain_sprocket", &[("n", n as f64), ("grad", 0.0), ("mu_c", 0.0)]);
     let jammed = [10usize, 11];
-    let mut m = m;
     for j in jammed {
         m.set("jam", Some(j + 1), 1.0).unwrap();
     }
@@ -973,9 +971,8 @@ fn jam_step_force_stops_a_free_chain_at_the_momentum_time() {
         x[ox + i] = i as f64 * delta + 1e-6;
         x[ov + i] = v0;
     }
-    // A power-of-two step, so that the step time t_j is a step boundary exactly; it is below the
-    // RK4 bound of the held chain (M/(F_jam/v_eps) = 5.6e-5 s for a jammed element at rest).
-    let (h, t_j) = (1.0 / 65536.0, 0.125);
+    // A power-of-two step, so that the step time t_j is a step boundary exactly.
+    let (h, t_j) = (1.0 / 8192.0, 0.125);
     let k_f = input(m.as_ref(), "F_jam");
     let u0 = defaults(m.as_ref());
     let u = |t: f64| {
@@ -984,31 +981,27 @@ fn jam_step_force_stops_a_free_chain_at_the_momentum_time() {
         u
     };
     let momentum = |x: &[f64]| (0..n).map(|i| M * x[ov + i]).sum::<f64>();
-    let p0 = n as f64 * M * v0;
-    let (v_stop, nj) = (0.01, jammed.len() as f64);
-    let t_stop_hand = t_j + n as f64 * M * (v0 - v_stop) / (nj * f_jam);
-    let mut t_stop = None;
+    let (p0, nj) = (n as f64 * M * v0, jammed.len() as f64);
+    let t_zero_hand = t_j + p0 / (nj * f_jam);
+    let mut t_zero = None;
     let mut k = 0u64;
-    while (k as f64) * h < 1.6 {
+    while (k as f64) * h < 1.5 {
         let t = k as f64 * h;
-        if t == t_j || t == 0.5 {
-            let want = p0 - nj * f_jam * (t - t_j).max(0.0);
+        if t == t_j || t == 0.5 || t == 1.0 || t == 1.25 {
             // RK4's last stage before t_j already sees the step: an impulse of h/6*n_j*F_jam
-            // (0.005 N s, 2.3e-6 of P0) is taken early.
-            assert!(close(momentum(&x), want, 1e-5, 0.0), "P({t}) = {} (hand {want})", momentum(&x));
+            // (0.04 N s, 2e-5 of P0) is taken early.
+            let want = p0 - nj * f_jam * (t - t_j).max(0.0);
+            assert!(close(momentum(&x), want, 0.0, 0.05), "P({t}) = {} (hand {want})", momentum(&x));
         }
-        let v_mean = momentum(&x) / (n as f64 * M);
-        if t_stop.is_none() && v_mean < v_stop {
-            t_stop = Some(t);
+        if t_zero.is_none() && momentum(&x) < 0.0 {
+            t_zero = Some(t);
         }
         x = rk4_step(m.as_ref(), t, &x, &u, h);
         k += 1;
     }
-    let t_stop = t_stop.expect("the chain stops");
-    println!("mean speed below {v_stop} m/s at {t_stop:.5} s (hand {t_stop_hand:.5} s)");
-    assert!((t_stop - t_stop_hand).abs() <= 2.0 * h, "stop at {t_stop} s, hand {t_stop_hand} s");
-    let v_end = momentum(&x) / (n as f64 * M);
-    assert!(v_end.abs() < 1e-3, "held at rest, not driven backwards: mean speed {v_end} m/s");
+    let t_zero = t_zero.expect("the momentum passes zero");
+    println!("momentum through zero at {t_zero:.5} s (hand {t_zero_hand:.5} s)");
+    assert!((t_zero - t_zero_hand).abs() <= 2.0 * h, "zero at {t_zero} s, hand {t_zero_hand} s");
 }
 
 /// The conveyor studies' scenario files load, pass the scenario checks and start with their own
