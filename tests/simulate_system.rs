@@ -27,7 +27,7 @@ fn compiled_and_loaded_agree_on_every_model() {
     for &name in generated::NAMES {
         let sets: &[(&str, f64)] = match name {
             "chain" | "chain_sprocket" => &[("n", 3.0)],
-            "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" => &[("chain.n", 3.0)],
+            "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" | "afc_fc_tl" => &[("chain.n", 3.0)],
             _ => &[],
         };
         let (c, l) = both(name, sets);
