@@ -982,3 +982,210 @@ fn smooth_peak_tension_is_finite_and_bounded_at_any_tension() {
         );
     }
 }
+
+/// The jam as a step force (thesis §5.4.6, eq. 5.33): F_jam acts on each element with jam[i] = 1
+/// against the running direction, -F_jam, and on nothing else. On both coupled conveyors through
+/// `afc`'s System interface, at a state with the chain moving, each jammed element's acceleration
+/// changes by exactly that force over its mass M_i = m + m_load (by hand; the step force adds no
+/// mass), and no other derivative changes.
+#[test]
+fn jam_step_force_acts_on_the_jam_group_only() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
+    use afc::system::{Compiled, System};
+    let n = N_RED;
+    for name in ["afc_fluid_coupling", "afc_cst"] {
+        let mut sys = Compiled::by_name(name).unwrap_or_else(|| panic!("{name} is compiled in"));
+        sys.set_param("chain.n", None, n as f64).unwrap();
+        let jammed = [17usize, 18, 19];
+        for j in jammed {
+            sys.set_param("chain.jam", Some(j + 1), 1.0).unwrap();
+        }
+        sys.validate().unwrap();
+        let names = sys.state_names();
+        let at = |s: &str| names.iter().position(|k| k == s).unwrap_or_else(|| panic!("no state {s}"));
+        let (ox, ov, om) = (at("chain.x[1]"), at("chain.v[1]"), at("chain.m_load[1]"));
+        let mut x = vec![0.0; sys.n_states()];
+        sys.initial_state(&mut x);
+        let mut rng = Rng::new(43);
+        let delta = F_PRE / K;
+        for i in 0..n {
+            x[ox + i] = i as f64 * delta + 2.0 + rng.range(0.0, 1e-8);
+            // Speeds of either sign: the force does not depend on the speed.
+            x[ov + i] = rng.range(-0.5, 1.6);
+            x[om + i] = rng.range(0.0, 100.0);
+        }
+        let names_in = sys.input_names();
+        let mut u = sys.input_defaults();
+        let k_f =
+            names_in.iter().position(|s| s == "F_jam").unwrap_or_else(|| panic!("{name}: no input F_jam"));
+        let mut d0 = vec![0.0; sys.n_states()];
+        sys.rhs(0.0, &x, &u, &mut d0);
+        let f_jam = 4.4e5;
+        u[k_f] = f_jam;
+        let mut d1 = vec![0.0; sys.n_states()];
+        sys.rhs(0.0, &x, &u, &mut d1);
+        for k in 0..sys.n_states() {
+            let i = k.wrapping_sub(ov);
+            if i < n && jammed.contains(&i) {
+                let want = -f_jam / (M + x[om + i]);
+                assert!(
+                    close(d1[k] - d0[k], want, 1e-9, 1e-9),
+                    "{name}: element {}: dv/dt changes by {} (hand {want})",
+                    i + 1,
+                    d1[k] - d0[k]
+                );
+            } else {
+                assert_eq!(d1[k], d0[k], "{name}: state {} does not feel the jam force", names[k]);
+            }
+        }
+    }
+}
+
+/// The step force's momentum balance: a free chain (no gradient, no friction, no teeth in contact,
+/// no load) running at v0 has the momentum P = n*m*v0 until the step at t_j, and the step force of
+/// n_j elements then takes n_j*F_jam from it per second (internal tensions cancel in the sum):
+/// P(t) = n*m*v0 - n_j*F_jam*(t - t_j), through zero at t_j + n*m*v0/(n_j*F_jam) (by hand: 1.112 s
+/// after the step here) and on below it, since the step force is an active force that drives the
+/// stopped chain backwards, as eq. 5.33 says.
+#[test]
+fn jam_step_force_takes_the_chain_momentum_linearly() {
+    let n = N_RED;
+    let mut m = model("chain_sprocket", &[("n", n as f64), ("grad", 0.0), ("mu_c", 0.0)]);
+    let jammed = [10usize, 11];
+    for j in jammed {
+        m.set("jam", Some(j + 1), 1.0).unwrap();
+    }
+    m.validate().unwrap();
+    let (ox, ov) = (offset(m.as_ref(), "x"), offset(m.as_ref(), "v"));
+    let mut x = vec![0.0; m.n_states()];
+    m.initial_state(&mut x);
+    let (v0, f_jam, delta) = (1.0, 1000.0, F_PRE / K);
+    for i in 0..n {
+        // 1 um ahead of the teeth, so that no tooth touches the chain running forward.
+        x[ox + i] = i as f64 * delta + 1e-6;
+        x[ov + i] = v0;
+    }
+    // A power-of-two step, so that the step time t_j is a step boundary exactly.
+    let (h, t_j) = (1.0 / 8192.0, 0.125);
+    let k_f = input(m.as_ref(), "F_jam");
+    let u0 = defaults(m.as_ref());
+    let u = |t: f64| {
+        let mut u = u0.clone();
+        u[k_f] = if t >= t_j { f_jam } else { 0.0 };
+        u
+    };
+    let momentum = |x: &[f64]| (0..n).map(|i| M * x[ov + i]).sum::<f64>();
+    let (p0, nj) = (n as f64 * M * v0, jammed.len() as f64);
+    let t_zero_hand = t_j + p0 / (nj * f_jam);
+    let mut t_zero = None;
+    let mut k = 0u64;
+    while (k as f64) * h < 1.5 {
+        let t = k as f64 * h;
+        if t == t_j || t == 0.5 || t == 1.0 || t == 1.25 {
+            // RK4's last stage before t_j already sees the step: an impulse of h/6*n_j*F_jam
+            // (0.04 N s, 2e-5 of P0) is taken early.
+            let want = p0 - nj * f_jam * (t - t_j).max(0.0);
+            assert!(close(momentum(&x), want, 0.0, 0.05), "P({t}) = {} (hand {want})", momentum(&x));
+        }
+        if t_zero.is_none() && momentum(&x) < 0.0 {
+            t_zero = Some(t);
+        }
+        x = rk4_step(m.as_ref(), t, &x, &u, h);
+        k += 1;
+    }
+    let t_zero = t_zero.expect("the momentum passes zero");
+    println!("momentum through zero at {t_zero:.5} s (hand {t_zero_hand:.5} s)");
+    assert!((t_zero - t_zero_hand).abs() <= 2.0 * h, "zero at {t_zero} s, hand {t_zero_hand} s");
+}
+
+/// The conveyor studies' scenario files load, pass the scenario checks and start with their own
+/// method: each is run for 2 ms of its 1730-element chain (their full runs take minutes; their
+/// physics is checked on reduced chains above).
+#[test]
+fn study_scenarios_load_and_start() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
+    for name in [
+        "afc_fc_jam_force",
+        "afc_cst_jam_force",
+        "afc_fc_table_7_1_unloaded",
+        "afc_fc_table_7_1_loaded",
+        "afc_fc_tl_jam",
+        "afc_fc_tl_ramp",
+    ] {
+        let out = std::env::temp_dir().join(format!("afc-study-{name}-{}", std::process::id()));
+        let overrides = afc::scenario::Overrides { t_end: Some(2e-3), ..Default::default() };
+        afc::run::run_scenario(name, overrides, Some(&out), afc::run::ProgressMode::Hidden)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let csv = std::fs::read_to_string(out.join("signals.csv")).expect("signals.csv");
+        assert!(csv.lines().count() > 2, "{name}: samples recorded");
+        std::fs::remove_dir_all(&out).ok();
+    }
+}
+
+/// Per-motor supply: V_MG and f_MG feed only the MG motors, V_TG and f_TG only the TG motor, on
+/// every conveyor. Checked on the right-hand side at a random state against the motor's
+/// equations written out by hand (docs/physics.md §2, thesis §3.5): the stator flux equations are
+/// affine in the voltage, so raising an end's line voltage by dV changes that motor's
+/// d(psi_qs)/dt by w_b*(dV/V_rated)*cos(theta_v) and d(psi_ds)/dt by -w_b*(dV/V_rated)*sin(theta_v)
+/// (w_b = 2*pi*50 rad/s, V_rated 3300 V), and raising its frequency by df changes d(theta_v)/dt by
+/// 2*pi*df; every other derivative stays bit for bit.
+#[test]
+fn per_motor_supply_feeds_its_own_end_only() {
+    afc::system::install_compiled(generated::NAMES, generated::by_name);
+    use afc::system::{Compiled, System};
+    let (w_b, v_rated) = (2.0 * std::f64::consts::PI * 50.0, 3300.0);
+    for name in ["afc_fluid_coupling", "afc_cst", "afc_fc_2p2", "afc_fc_tl"] {
+        let mut sys = Compiled::by_name(name).unwrap_or_else(|| panic!("{name} is compiled in"));
+        sys.set_param("chain.n", None, N_RED as f64).unwrap();
+        sys.validate().unwrap();
+        let names = sys.state_names();
+        let mut x = vec![0.0; sys.n_states()];
+        sys.initial_state(&mut x);
+        let mut rng = Rng::new(47);
+        for (k, s) in names.iter().enumerate() {
+            if s.contains(".em.") {
+                x[k] = rng.range(-1.0, 1.0);
+            }
+        }
+        let names_in = sys.input_names();
+        let base = sys.input_defaults();
+        let mut d0 = vec![0.0; sys.n_states()];
+        sys.rhs(0.0, &x, &base, &mut d0);
+        for end in ["MG", "TG"] {
+            let prefix = if end == "MG" { "mg." } else { "tg." };
+            let motor =
+                |s: &str| format!("{prefix}{}motor.em.{s}", if name == "afc_fc_tl" { "d." } else { "" });
+            let at = |s: &str| {
+                names.iter().position(|k| *k == motor(s)).unwrap_or_else(|| panic!("{name}: no {}", motor(s)))
+            };
+            let theta = x[at("theta_v")];
+            for (input, dv, df) in [(format!("V_{end}"), 40.0, 0.0), (format!("f_{end}"), 0.0, 0.5)] {
+                let mut u = base.clone();
+                let k_in = names_in
+                    .iter()
+                    .position(|s| *s == input)
+                    .unwrap_or_else(|| panic!("{name}: no input {input}"));
+                u[k_in] += dv + df;
+                let mut d1 = vec![0.0; sys.n_states()];
+                sys.rhs(0.0, &x, &u, &mut d1);
+                for (k, s) in names.iter().enumerate() {
+                    let want = if *s == motor("psi_qs") {
+                        w_b * dv / v_rated * theta.cos()
+                    } else if *s == motor("psi_ds") {
+                        -w_b * dv / v_rated * theta.sin()
+                    } else if *s == motor("theta_v") {
+                        2.0 * std::f64::consts::PI * df
+                    } else {
+                        assert_eq!(d1[k], d0[k], "{name}: {input} does not reach {s}");
+                        continue;
+                    };
+                    assert!(
+                        close(d1[k] - d0[k], want, 1e-9, 1e-9),
+                        "{name}: {input} changes d({s})/dt by {} (hand {want})",
+                        d1[k] - d0[k]
+                    );
+                }
+            }
+        }
+    }
+}
