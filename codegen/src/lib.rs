@@ -4,7 +4,8 @@
 //! symbolic expression DAG with value-preserving simplification and differentiation ([`expr`],
 //! [`simplify`], [`diff`]), monotone tables ([`table`]), the flattening of composed systems and
 //! Lagrange's equations ([`flatten`], [`lagrange`]), the Jacobian's sparsity ([`sparsity`]), the
-//! run-time evaluator that also serves as the test oracle ([`interp`]), and Rust emission with
+//! run-time evaluator that also serves as the test oracle ([`interp`]), the Cranelift JIT of models
+//! loaded at run time (`jit`, with the `jit` feature), and Rust emission with
 //! proc-macro2 and quote ([`mod@emit`]).
 //!
 //! Discrete logic (`discrete` variables, `when` events, `held` timers) is flattened into
@@ -21,6 +22,8 @@ pub mod expr;
 pub mod flatten;
 pub mod interp;
 pub mod ir;
+#[cfg(feature = "jit")]
+pub mod jit;
 pub mod lagrange;
 pub mod show;
 pub mod simplify;

@@ -1,0 +1,612 @@
+//! Lowering a set of expressions to one Cranelift function: a kernel.
+//!
+//! A kernel evaluates its roots for every element `i in 0..n_iter` of a loop and either stores
+//! root `k` at `dst[k][i]` ([`Mode::Store`]) or adds its one root over the elements and stores the
+//! total at `dst[0][0]` ([`Mode::Accumulate`], for reductions). A scalar group of expressions is a
+//! kernel run for one element. The loop is a loop in the machine code, so the code size does not
+//! depend on the array sizes, which are read at run time from the [`Env`].
+//!
+//! Nodes that do not depend on the running element are computed once before the loop (the same
+//! hoisting the Rust emitter does); the rest in the loop body, each node once, in the topological
+//! order of the DAG and with the operand order of [`crate::tape`], so that the values are those
+//! of the interpreter. Math functions call the Rust functions in [`super::symbols`].
+
+use std::collections::HashMap;
+
+use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
+use cranelift_codegen::ir::{types, AbiParam, Block, FuncRef, InstBuilder, MemFlagsData, Signature, Value};
+use cranelift_frontend::{FunctionBuilder, Variable};
+use cranelift_module::{FuncId, Module};
+
+use super::env::Env;
+use crate::expr::{is_loop_relative, Arena, CmpOp, ExprId, Func, Index, Node, Var};
+
+/// What a kernel does with its roots.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Mode {
+    /// Root `k` of element `i` goes to `dst[k][i]`.
+    Store,
+    /// The one root summed over the elements in increasing order, from 0.0, goes to `dst[0][0]`.
+    Accumulate,
+}
+
+/// The Rust functions a kernel may call, declared once per module.
+pub(crate) struct Imports {
+    pub f1: HashMap<&'static str, FuncId>,
+    pub f2: HashMap<&'static str, FuncId>,
+    pub powi: FuncId,
+    pub table: FuncId,
+}
+
+/// Per-function state of the lowering.
+struct Lower<'a, 'b, M: Module> {
+    b: FunctionBuilder<'a>,
+    module: &'b mut M,
+    imports: &'b Imports,
+    refs: HashMap<FuncId, FuncRef>,
+    arena: &'b Arena,
+    n_tables: usize,
+    env: Value,
+    n_loop: Value,
+    /// Values of the nodes lowered so far.
+    vals: HashMap<ExprId, Value>,
+    /// Fields of the environment loaded in the preheader, by byte offset.
+    fields: HashMap<i32, Value>,
+    /// (base pointer, element count) of each array, loaded in the preheader: states by state
+    /// index, parameter arrays by parameter index.
+    state_arrays: HashMap<u32, (Value, Value)>,
+    param_arrays: HashMap<u32, (Value, Value)>,
+    /// `n_loop.max(1)`, for `LoopIndexAt`.
+    n_loop_safe: Option<Value>,
+    /// The wrapped element index of each (count, offset) in the current iteration.
+    wrapped: HashMap<(Value, i32), Value>,
+    /// The running element inside the loop body.
+    i: Option<Value>,
+    /// Sums and products that vary with the element but have two or more invariant operands:
+    /// the invariant part, folded before the loop, and the varying operands.
+    groups: HashMap<ExprId, (Value, Vec<ExprId>)>,
+}
+
+fn flags() -> MemFlagsData {
+    MemFlagsData::trusted()
+}
+
+/// The signature every kernel has: `(env, n_iter, n_loop, dst)`.
+pub(crate) fn kernel_signature<M: Module>(module: &M) -> Signature {
+    let ptr = module.target_config().pointer_type();
+    let mut sig = module.make_signature();
+    sig.params.push(AbiParam::new(ptr));
+    sig.params.push(AbiParam::new(types::I64));
+    sig.params.push(AbiParam::new(types::I64));
+    sig.params.push(AbiParam::new(ptr));
+    sig
+}
+
+/// Builds the body of a kernel into `b`, which holds a function of [`kernel_signature`].
+pub(crate) fn build<M: Module>(
+    b: FunctionBuilder<'_>,
+    module: &mut M,
+    imports: &Imports,
+    arena: &Arena,
+    n_tables: usize,
+    roots: &[ExprId],
+    mode: Mode,
+) {
+    let mut b = b;
+    let entry = b.create_block();
+    b.append_block_params_for_function_params(entry);
+    b.switch_to_block(entry);
+    let params = b.block_params(entry).to_vec();
+    let (env, n_iter, n_loop, dst) = (params[0], params[1], params[2], params[3]);
+    let pre = b.create_block();
+    let exit = b.create_block();
+    b.ins().brif(n_iter, pre, &[], exit, &[]);
+    b.switch_to_block(pre);
+
+    let order = arena.topo_order(roots);
+    let mut variant: HashMap<ExprId, bool> = HashMap::with_capacity(order.len());
+    for &id in &order {
+        let node = arena.node(id);
+        let v = match node {
+            Node::Var(v) => is_loop_relative(*v),
+            _ => node.children().any(|c| variant.get(&c).copied().unwrap_or(false)),
+        };
+        variant.insert(id, v);
+    }
+
+    let mut l = Lower {
+        b,
+        module,
+        imports,
+        refs: HashMap::new(),
+        arena,
+        n_tables,
+        env,
+        n_loop,
+        vals: HashMap::with_capacity(order.len()),
+        fields: HashMap::new(),
+        state_arrays: HashMap::new(),
+        param_arrays: HashMap::new(),
+        n_loop_safe: None,
+        wrapped: HashMap::new(),
+        i: None,
+        groups: HashMap::new(),
+    };
+    // Everything the body reads from the environment is loaded here, before the loop.
+    for &id in &order {
+        if let Node::Table(..) = arena.node(id) {
+            l.ptr_field(std::mem::offset_of!(Env, tables));
+        }
+        if let Node::Var(v) = arena.node(id) {
+            match *v {
+                Var::StateElem(s, _) => {
+                    l.state_array(s);
+                }
+                Var::ParamElem(k, _) => {
+                    l.param_array(k);
+                }
+                Var::LoopIndexAt(_) => {
+                    l.loop_count();
+                }
+                _ => {}
+            }
+        }
+    }
+    for &id in order.iter().filter(|id| !variant[id]) {
+        let v = l.node(id);
+        l.vals.insert(id, v);
+    }
+    // As the Rust emitter does, the invariant operands of a varying sum or product are combined
+    // once before the loop (`k * (x[i+1] - x[i]) / m` multiplies by `k / m`).
+    let mut made: HashMap<(bool, Vec<ExprId>), Value> = HashMap::new();
+    for &id in order.iter().filter(|id| variant[id]) {
+        let (is_mul, ops) = match arena.node(id) {
+            Node::Mul(v) => (true, v),
+            Node::Add(v) => (false, v),
+            _ => continue,
+        };
+        let (inv, var): (Vec<ExprId>, Vec<ExprId>) = ops.iter().partition(|c| !variant[*c]);
+        if inv.len() < 2 || var.is_empty() {
+            continue;
+        }
+        let key = (is_mul, inv);
+        let v = match made.get(&key) {
+            Some(v) => *v,
+            None => {
+                let v = if is_mul {
+                    l.fold(&key.1, 1.0, |l, a, b| l.b.ins().fmul(a, b))
+                } else {
+                    l.fold(&key.1, 0.0, |l, a, b| l.b.ins().fadd(a, b))
+                };
+                made.insert(key, v);
+                v
+            }
+        };
+        l.groups.insert(id, (v, var));
+    }
+    let ptr = l.module.target_config().pointer_type();
+    let dsts: Vec<Value> = match mode {
+        Mode::Store => (0..roots.len()).map(|k| l.b.ins().load(ptr, flags(), dst, (8 * k) as i32)).collect(),
+        Mode::Accumulate => vec![l.b.ins().load(ptr, flags(), dst, 0)],
+    };
+    let i_var: Variable = l.b.declare_var(types::I64);
+    let acc_var: Variable = l.b.declare_var(types::F64);
+    let zero_i = l.b.ins().iconst(types::I64, 0);
+    l.b.def_var(i_var, zero_i);
+    let zero_f = l.b.ins().f64const(0.0);
+    l.b.def_var(acc_var, zero_f);
+    let body = l.b.create_block();
+    let done = l.b.create_block();
+    l.b.ins().jump(body, &[]);
+
+    l.b.switch_to_block(body);
+    let i = l.b.use_var(i_var);
+    l.i = Some(i);
+    l.wrapped.clear();
+    for &id in order.iter().filter(|id| variant[id]) {
+        let v = l.node(id);
+        l.vals.insert(id, v);
+    }
+    match mode {
+        Mode::Store => {
+            let byte = l.b.ins().ishl_imm_u(i, 3);
+            for (k, r) in roots.iter().enumerate() {
+                let v = l.vals[r];
+                let at = l.b.ins().iadd(dsts[k], byte);
+                l.b.ins().store(flags(), v, at, 0);
+            }
+        }
+        Mode::Accumulate => {
+            let acc = l.b.use_var(acc_var);
+            let v = roots.first().map(|r| l.vals[r]).unwrap_or(zero_f);
+            let acc = l.b.ins().fadd(acc, v);
+            l.b.def_var(acc_var, acc);
+        }
+    }
+    let next = l.b.ins().iadd_imm_s(i, 1);
+    l.b.def_var(i_var, next);
+    let more = l.b.ins().icmp(IntCC::UnsignedLessThan, next, n_iter);
+    l.b.ins().brif(more, body, &[], done, &[]);
+
+    l.b.switch_to_block(done);
+    if mode == Mode::Accumulate {
+        let acc = l.b.use_var(acc_var);
+        l.b.ins().store(flags(), acc, dsts[0], 0);
+    }
+    l.b.ins().jump(exit, &[]);
+    l.b.switch_to_block(exit);
+    l.b.ins().return_(&[]);
+    l.b.seal_all_blocks();
+    let config = l.module.target_config();
+    l.b.finalize(config);
+}
+
+impl<M: Module> Lower<'_, '_, M> {
+    fn field(&mut self, offset: usize, ty: types::Type) -> Value {
+        let offset = offset as i32;
+        if let Some(v) = self.fields.get(&offset) {
+            return *v;
+        }
+        let v = self.b.ins().load(ty, flags(), self.env, offset);
+        self.fields.insert(offset, v);
+        v
+    }
+
+    fn ptr_field(&mut self, offset: usize) -> Value {
+        let ptr = self.module.target_config().pointer_type();
+        self.field(offset, ptr)
+    }
+
+    fn f64_at(&mut self, base: Value, index: i64) -> Value {
+        self.b.ins().load(types::F64, flags(), base, (8 * index) as i32)
+    }
+
+    fn call(&mut self, id: FuncId, args: &[Value]) -> Value {
+        let r = match self.refs.get(&id) {
+            Some(r) => *r,
+            None => {
+                let r = self.module.declare_func_in_func(id, self.b.func);
+                self.refs.insert(id, r);
+                r
+            }
+        };
+        let inst = self.b.ins().call(r, args);
+        self.b.inst_results(inst)[0]
+    }
+
+    /// An array's base pointer and element count, safe to index for an empty array: then the
+    /// base is the environment's NaN and the count 1 (the interpreter reads NaN from an empty
+    /// parameter array).
+    fn guarded(&mut self, base: Value, n: Value) -> (Value, Value) {
+        let nan = self.b.ins().iadd_imm_s(self.env, std::mem::offset_of!(Env, nan) as i64);
+        let empty = self.b.ins().icmp_imm_s(IntCC::Equal, n, 0);
+        let base = self.b.ins().select(empty, nan, base);
+        let one = self.b.ins().iconst(types::I64, 1);
+        let n = self.b.ins().select(empty, one, n);
+        (base, n)
+    }
+
+    fn state_array(&mut self, s: u32) -> (Value, Value) {
+        if let Some(a) = self.state_arrays.get(&s) {
+            return *a;
+        }
+        let x = self.ptr_field(std::mem::offset_of!(Env, x));
+        let offsets = self.ptr_field(std::mem::offset_of!(Env, offsets));
+        let sizes = self.ptr_field(std::mem::offset_of!(Env, sizes));
+        let off = self.b.ins().load(types::I64, flags(), offsets, (8 * s) as i32);
+        let n = self.b.ins().load(types::I64, flags(), sizes, (8 * s) as i32);
+        let byte = self.b.ins().ishl_imm_u(off, 3);
+        let base = self.b.ins().iadd(x, byte);
+        let a = self.guarded(base, n);
+        self.state_arrays.insert(s, a);
+        a
+    }
+
+    fn param_array(&mut self, k: u32) -> (Value, Value) {
+        if let Some(a) = self.param_arrays.get(&k) {
+            return *a;
+        }
+        let arrays = self.ptr_field(std::mem::offset_of!(Env, arrays));
+        let slot = (16 * k) as i32;
+        let ptr = self.module.target_config().pointer_type();
+        let base = self.b.ins().load(ptr, flags(), arrays, slot);
+        let n = self.b.ins().load(types::I64, flags(), arrays, slot + 8);
+        let a = self.guarded(base, n);
+        self.param_arrays.insert(k, a);
+        a
+    }
+
+    fn loop_count(&mut self) -> Value {
+        if let Some(v) = self.n_loop_safe {
+            return v;
+        }
+        let one = self.b.ins().iconst(types::I64, 1);
+        let small = self.b.ins().icmp_imm_s(IntCC::Equal, self.n_loop, 0);
+        let v = self.b.ins().select(small, one, self.n_loop);
+        self.n_loop_safe = Some(v);
+        v
+    }
+
+    /// `j.rem_euclid(n)` for `n > 0`.
+    fn rem_euclid(&mut self, j: Value, n: Value) -> Value {
+        let r = self.b.ins().srem(j, n);
+        let neg = self.b.ins().icmp_imm_s(IntCC::SignedLessThan, r, 0);
+        let up = self.b.ins().iadd(r, n);
+        self.b.ins().select(neg, up, r)
+    }
+
+    /// `(i + k).rem_euclid(n)` inside the loop body: a compare in the usual case that `i + k` is
+    /// already in range, the division only when it is not.
+    fn wrap(&mut self, n: Value, k: i32) -> Value {
+        let i = self.i.expect("loop-relative index outside the loop body");
+        if let Some(v) = self.wrapped.get(&(n, k)) {
+            return *v;
+        }
+        let j = if k == 0 { i } else { self.b.ins().iadd_imm_s(i, k as i64) };
+        let ok = self.b.ins().icmp(IntCC::UnsignedLessThan, j, n);
+        let slow: Block = self.b.create_block();
+        let cont: Block = self.b.create_block();
+        self.b.append_block_param(cont, types::I64);
+        self.b.ins().brif(ok, cont, &[j.into()], slow, &[]);
+        self.b.switch_to_block(slow);
+        let r = self.rem_euclid(j, n);
+        self.b.ins().jump(cont, &[r.into()]);
+        self.b.switch_to_block(cont);
+        let v = self.b.block_params(cont)[0];
+        self.wrapped.insert((n, k), v);
+        v
+    }
+
+    /// The 0-based element of `idx` in an array of `n` elements (`n > 0`).
+    fn element(&mut self, idx: Index, n: Value) -> Value {
+        match idx {
+            Index::Loop(k) => self.wrap(n, k),
+            Index::Const(c) => {
+                let j = self.b.ins().iconst(types::I64, c - 1);
+                self.rem_euclid(j, n)
+            }
+            Index::End(o) => {
+                let j = self.b.ins().iadd_imm_s(n, o - 1);
+                self.rem_euclid(j, n)
+            }
+        }
+    }
+
+    fn load_elem(&mut self, base: Value, n: Value, idx: Index) -> Value {
+        let e = self.element(idx, n);
+        let byte = self.b.ins().ishl_imm_u(e, 3);
+        let at = self.b.ins().iadd(base, byte);
+        self.b.ins().load(types::F64, flags(), at, 0)
+    }
+
+    fn var(&mut self, v: Var) -> Value {
+        match v {
+            Var::Time => self.field(std::mem::offset_of!(Env, t), types::F64),
+            Var::Param(k) => {
+                let p = self.ptr_field(std::mem::offset_of!(Env, scalars));
+                self.f64_at(p, k as i64)
+            }
+            Var::ParamElem(k, idx) => {
+                let (base, n) = self.param_array(k);
+                self.load_elem(base, n, idx)
+            }
+            Var::Input(k) => {
+                let p = self.ptr_field(std::mem::offset_of!(Env, u));
+                self.f64_at(p, k as i64)
+            }
+            Var::State(s) => {
+                let x = self.ptr_field(std::mem::offset_of!(Env, x));
+                let offsets = self.ptr_field(std::mem::offset_of!(Env, offsets));
+                let off = self.b.ins().load(types::I64, flags(), offsets, (8 * s) as i32);
+                let byte = self.b.ins().ishl_imm_u(off, 3);
+                let at = self.b.ins().iadd(x, byte);
+                self.b.ins().load(types::F64, flags(), at, 0)
+            }
+            Var::StateElem(s, idx) => {
+                let (base, n) = self.state_array(s);
+                self.load_elem(base, n, idx)
+            }
+            Var::LoopIndex => {
+                let i = self.i.expect("loop index outside the loop body");
+                let one = self.b.ins().iadd_imm_s(i, 1);
+                self.b.ins().fcvt_from_sint(types::F64, one)
+            }
+            Var::LoopIndexAt(k) => {
+                let n = self.loop_count();
+                let e = self.wrap(n, k);
+                let one = self.b.ins().iadd_imm_s(e, 1);
+                self.b.ins().fcvt_from_sint(types::F64, one)
+            }
+            Var::Sym(_) => self.b.ins().f64const(f64::NAN),
+            Var::Discrete(d) => {
+                let p = self.ptr_field(std::mem::offset_of!(Env, discretes));
+                self.f64_at(p, d as i64)
+            }
+            Var::Sum(k) => {
+                let p = self.ptr_field(std::mem::offset_of!(Env, sums));
+                self.f64_at(p, k as i64)
+            }
+        }
+    }
+
+    fn truth(&mut self, v: Value) -> Value {
+        let zero = self.b.ins().f64const(0.0);
+        self.b.ins().fcmp(FloatCC::NotEqual, v, zero)
+    }
+
+    fn bool_f64(&mut self, c: Value) -> Value {
+        let one = self.b.ins().f64const(1.0);
+        let zero = self.b.ins().f64const(0.0);
+        self.b.ins().select(c, one, zero)
+    }
+
+    /// `b^k` for an integer `k`, by the repeated squaring of `f64::powi` (compiler-rt's
+    /// `__powidf2`), operation for operation, so the value is the same.
+    fn powi_inline(&mut self, base: Value, k: i64) -> Value {
+        let mut n = k.unsigned_abs();
+        let mut a = base;
+        let mut r: Option<Value> = None;
+        loop {
+            if n & 1 == 1 {
+                r = Some(match r {
+                    None => a,
+                    Some(r) => self.b.ins().fmul(r, a),
+                });
+            }
+            n >>= 1;
+            if n == 0 {
+                break;
+            }
+            a = self.b.ins().fmul(a, a);
+        }
+        let r = r.unwrap_or_else(|| self.b.ins().f64const(1.0));
+        if k < 0 {
+            let one = self.b.ins().f64const(1.0);
+            self.b.ins().fdiv(one, r)
+        } else {
+            r
+        }
+    }
+
+    fn pow(&mut self, a: ExprId, e: ExprId) -> Value {
+        let base = self.vals[&a];
+        if let Node::Const(bits) = self.arena.node(e) {
+            let k = f64::from_bits(*bits);
+            // The cases of `pow_f64`, decided here once instead of at every evaluation.
+            return if k == 0.5 {
+                self.b.ins().sqrt(base)
+            } else if k == -0.5 {
+                let s = self.b.ins().sqrt(base);
+                let one = self.b.ins().f64const(1.0);
+                self.b.ins().fdiv(one, s)
+            } else if k == 1.0 {
+                base
+            } else if k == 2.0 {
+                self.b.ins().fmul(base, base)
+            } else if k.fract() == 0.0 && k.abs() <= 64.0 {
+                self.powi_inline(base, k as i64)
+            } else if k.fract() == 0.0 && k.abs() < 1e6 {
+                let kk = self.b.ins().iconst(types::I32, k as i64);
+                self.call(self.imports.powi, &[base, kk])
+            } else {
+                let kv = self.vals[&e];
+                self.call(self.imports.f2["powf"], &[base, kv])
+            };
+        }
+        let ev = self.vals[&e];
+        self.call(self.imports.f2["pow"], &[base, ev])
+    }
+
+    fn fold(&mut self, ops: &[ExprId], empty: f64, op: fn(&mut Self, Value, Value) -> Value) -> Value {
+        match ops.split_first() {
+            Some((first, rest)) => {
+                let mut acc = self.vals[first];
+                for r in rest {
+                    let v = self.vals[r];
+                    acc = op(self, acc, v);
+                }
+                acc
+            }
+            None => self.b.ins().f64const(empty),
+        }
+    }
+
+    fn node(&mut self, id: ExprId) -> Value {
+        let arena = self.arena;
+        if let Some((inv, var)) = self.groups.get(&id) {
+            let (mut acc, var) = (*inv, var.clone());
+            let is_mul = matches!(arena.node(id), Node::Mul(_));
+            for r in &var {
+                let v = self.vals[r];
+                acc = if is_mul { self.b.ins().fmul(acc, v) } else { self.b.ins().fadd(acc, v) };
+            }
+            return acc;
+        }
+        match arena.node(id) {
+            Node::Const(bits) => self.b.ins().f64const(f64::from_bits(*bits)),
+            Node::Var(v) => self.var(*v),
+            Node::Add(v) => self.fold(v, 0.0, |l, a, b| l.b.ins().fadd(a, b)),
+            Node::Mul(v) => self.fold(v, 1.0, |l, a, b| l.b.ins().fmul(a, b)),
+            Node::Pow(a, e) => self.pow(*a, *e),
+            Node::Func(f, v) => match (f, v.as_slice()) {
+                (Func::Atan2, [a, b]) => {
+                    let (a, b) = (self.vals[a], self.vals[b]);
+                    self.call(self.imports.f2["atan2"], &[a, b])
+                }
+                (Func::Atan2, _) => self.b.ins().f64const(f64::NAN),
+                (Func::Min | Func::Max, [_, ..]) => {
+                    let name = if *f == Func::Min { "min" } else { "max" };
+                    let id = self.imports.f2[name];
+                    let ops = v.clone();
+                    let mut acc = self.vals[&ops[0]];
+                    for r in &ops[1..] {
+                        let x = self.vals[r];
+                        acc = self.call(id, &[acc, x]);
+                    }
+                    acc
+                }
+                (Func::Min | Func::Max, []) => self.b.ins().f64const(f64::NAN),
+                (Func::Sqrt, [a]) => {
+                    let a = self.vals[a];
+                    self.b.ins().sqrt(a)
+                }
+                (Func::Abs, [a]) => {
+                    let a = self.vals[a];
+                    self.b.ins().fabs(a)
+                }
+                (_, [a]) => {
+                    let a = self.vals[a];
+                    let id = self.imports.f1[f.name()];
+                    self.call(id, &[a])
+                }
+                _ => self.b.ins().f64const(f64::NAN),
+            },
+            Node::Table(t, k, a) => {
+                if (*t as usize) >= self.n_tables {
+                    return self.b.ins().f64const(f64::NAN);
+                }
+                let tables = self.ptr_field(std::mem::offset_of!(Env, tables));
+                let t = self.b.ins().iconst(types::I64, *t as i64);
+                let k = self.b.ins().iconst(types::I64, *k as i64);
+                let a = self.vals[a];
+                self.call(self.imports.table, &[tables, t, k, a])
+            }
+            Node::Cmp(op, a, b) => {
+                let cc = match op {
+                    CmpOp::Lt => FloatCC::LessThan,
+                    CmpOp::Le => FloatCC::LessThanOrEqual,
+                    CmpOp::Gt => FloatCC::GreaterThan,
+                    CmpOp::Ge => FloatCC::GreaterThanOrEqual,
+                    CmpOp::Eq => FloatCC::Equal,
+                    CmpOp::Ne => FloatCC::NotEqual,
+                };
+                let (a, b) = (self.vals[a], self.vals[b]);
+                let c = self.b.ins().fcmp(cc, a, b);
+                self.bool_f64(c)
+            }
+            Node::And(a, b) => {
+                let (a, b) = (self.vals[a], self.vals[b]);
+                let (a, b) = (self.truth(a), self.truth(b));
+                let c = self.b.ins().band(a, b);
+                self.bool_f64(c)
+            }
+            Node::Or(a, b) => {
+                let (a, b) = (self.vals[a], self.vals[b]);
+                let (a, b) = (self.truth(a), self.truth(b));
+                let c = self.b.ins().bor(a, b);
+                self.bool_f64(c)
+            }
+            Node::Not(a) => {
+                let a = self.vals[a];
+                let zero = self.b.ins().f64const(0.0);
+                let c = self.b.ins().fcmp(FloatCC::Equal, a, zero);
+                self.bool_f64(c)
+            }
+            Node::Select(c, a, b) => {
+                let (c, a, b) = (self.vals[c], self.vals[a], self.vals[b]);
+                let c = self.truth(c);
+                self.b.ins().select(c, a, b)
+            }
+        }
+    }
+}
