@@ -27,6 +27,10 @@ struct Cli {
     /// the folders of AFC_MODEL_PATH, then the shipped models/).
     #[arg(long = "models", value_name = "DIR", global = true)]
     models: Vec<PathBuf>,
+    /// How model files loaded at run time are evaluated: `jit` (default) compiles them to machine
+    /// code with Cranelift when loaded, `interp` runs the interpreter (the reference).
+    #[arg(long, value_name = "interp|jit", global = true, value_parser = ["interp", "jit"])]
+    engine: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -228,6 +232,9 @@ fn finished(report: &crate::run::Report) -> ExitCode {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     crate::system::search::set_command_line_folders(cli.models.clone());
+    if let Some(e) = cli.engine.as_deref().and_then(crate::system::Engine::from_name) {
+        crate::system::set_engine(e);
+    }
     let result: Result<ExitCode, CliError> = match cli.command {
         Command::Model { command } => match command {
             ModelCommand::Check { files } => model::check(&files),

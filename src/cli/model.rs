@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use codegen::interp::{Interpreted, ParamValues};
+use codegen::jit::Jitted;
 
 use super::CliError;
 use crate::system::{parse_assignment, Assignment, SystemError};
@@ -57,6 +58,9 @@ pub fn parse_set(text: &str) -> Result<Assignment, CliError> {
 /// A model loaded at run time with a point to evaluate at.
 pub struct Point {
     pub model: Interpreted,
+    /// The JIT's compilation of `model` unless `--engine interp` chose the interpreter (or the
+    /// JIT could not compile it).
+    pub jit: Option<Jitted>,
     pub params: ParamValues,
     pub x: Vec<f64>,
     pub u: Vec<f64>,
@@ -129,19 +133,29 @@ pub fn point(file: &Path, sets: &[String]) -> Result<Point, CliError> {
             return Err(CliError::UnknownName { name: a.name.clone(), model: model.model.name.clone() });
         }
     }
-    Ok(Point { model, params, x, u, state_names })
+    let jit = crate::system::engine::compile(&model, crate::system::engine::engine(), file);
+    Ok(Point { model, jit, params, x, u, state_names })
 }
 
 pub fn eval(file: &Path, sets: &[String], json: bool, t: f64) -> CmdResult {
     let p = point(file, sets)?;
     let n = p.x.len();
     let mut dx = vec![0.0; n];
-    p.model.rhs(t, &p.x, &p.u, &p.params, &mut dx);
     let (row_ptr, col_idx) = p.model.jacobian_pattern(&p.params);
     let mut values = vec![0.0; col_idx.len()];
-    p.model.jacobian(t, &p.x, &p.u, &p.params, &mut values);
     let mut y = vec![0.0; p.model.model.outputs.len()];
-    p.model.outputs(t, &p.x, &p.u, &p.params, &mut y);
+    match &p.jit {
+        Some(j) => {
+            j.rhs(t, &p.x, &p.u, &p.params, &mut dx);
+            j.jacobian(t, &p.x, &p.u, &p.params, &mut values);
+            j.outputs(t, &p.x, &p.u, &p.params, &mut y);
+        }
+        None => {
+            p.model.rhs(t, &p.x, &p.u, &p.params, &mut dx);
+            p.model.jacobian(t, &p.x, &p.u, &p.params, &mut values);
+            p.model.outputs(t, &p.x, &p.u, &p.params, &mut y);
+        }
+    }
     let mut rows = Vec::with_capacity(col_idx.len());
     for r in 0..n {
         for _ in row_ptr[r]..row_ptr[r + 1] {

@@ -1,30 +1,53 @@
-//! The adapter of a model file loaded at run time (`codegen`'s interpreter).
+//! The adapter of a model file loaded at run time: compiled by `codegen`'s JIT, or evaluated by
+//! its interpreter (see [`super::engine`]).
 
 use std::path::{Path, PathBuf};
 
 use codegen::interp::{Interpreted, ParamValues};
+use codegen::jit::Jitted;
+
+use super::engine::{engine, Engine};
 
 use super::interface::{ParamDesc, System};
 use super::states::expand_states;
 use super::SystemError;
 
-/// A model file loaded at run time and evaluated by `codegen`'s interpreter.
+/// A model file loaded at run time. The interpreter always holds the model's description and
+/// parameters; the evaluations go to the JIT's machine code when it compiled the model.
 pub struct Loaded {
     model: Interpreted,
+    jit: Option<Jitted>,
     params: ParamValues,
     /// The model file, as given.
     path: PathBuf,
 }
 
 impl Loaded {
-    /// Loads, checks and flattens the model file at `path`; on failure, the rendered diagnostics.
+    /// Loads, checks and flattens the model file at `path` and prepares it for the process's
+    /// engine; on failure, the rendered diagnostics.
     pub fn open(path: &Path) -> Result<Loaded, SystemError> {
+        Loaded::open_with(path, engine())
+    }
+
+    /// [`Loaded::open`] with a given engine. A model the JIT cannot compile is evaluated by the
+    /// interpreter, with a one-line note on stderr saying why.
+    pub fn open_with(path: &Path, engine: Engine) -> Result<Loaded, SystemError> {
         let c = codegen::compile_file_in(path, &super::search::model_search_path())
             .map_err(SystemError::Compile)?;
         let model = Interpreted::new(c.model)
             .map_err(|message| SystemError::Lower { path: path.to_path_buf(), message })?;
+        let jit = super::engine::compile(&model, engine, path);
         let params = model.default_params();
-        Ok(Loaded { model, params, path: path.to_path_buf() })
+        Ok(Loaded { model, jit, params, path: path.to_path_buf() })
+    }
+
+    /// The engine that evaluates this model.
+    pub fn engine(&self) -> Engine {
+        if self.jit.is_some() {
+            Engine::Jit
+        } else {
+            Engine::Interp
+        }
     }
 
     /// The model file this system was loaded from.
@@ -102,19 +125,31 @@ impl System for Loaded {
         self.model.validate(&self.params).map_err(SystemError::Model)
     }
     fn initial_state(&self, x: &mut [f64]) {
-        self.model.initial_state(&self.params, x)
+        match &self.jit {
+            Some(j) => j.initial_state(&self.params, x),
+            None => self.model.initial_state(&self.params, x),
+        }
     }
     fn rhs(&self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        self.model.rhs(t, x, u, &self.params, dx)
+        match &self.jit {
+            Some(j) => j.rhs(t, x, u, &self.params, dx),
+            None => self.model.rhs(t, x, u, &self.params, dx),
+        }
     }
     fn jacobian_pattern(&self) -> (Vec<usize>, Vec<usize>) {
         self.model.jacobian_pattern(&self.params)
     }
     fn jacobian(&self, t: f64, x: &[f64], u: &[f64], values: &mut [f64]) {
-        self.model.jacobian(t, x, u, &self.params, values)
+        match &self.jit {
+            Some(j) => j.jacobian(t, x, u, &self.params, values),
+            None => self.model.jacobian(t, x, u, &self.params, values),
+        }
     }
     fn outputs(&self, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
-        self.model.outputs(t, x, u, &self.params, y)
+        match &self.jit {
+            Some(j) => j.outputs(t, x, u, &self.params, y),
+            None => self.model.outputs(t, x, u, &self.params, y),
+        }
     }
     fn array_output_names(&self) -> Vec<String> {
         self.model.model.array_outputs.iter().map(|o| o.name.clone()).collect()
@@ -128,10 +163,16 @@ impl System for Loaded {
             .collect()
     }
     fn array_output(&self, k: usize, t: f64, x: &[f64], u: &[f64], y: &mut [f64]) {
-        self.model.array_output(k, t, x, u, &self.params, y)
+        match &self.jit {
+            Some(j) => j.array_output(k, t, x, u, &self.params, y),
+            None => self.model.array_output(k, t, x, u, &self.params, y),
+        }
     }
     fn init_events(&mut self, t: f64, x: &[f64], u: &[f64]) {
-        self.model.init_events(t, x, u, &mut self.params)
+        match &self.jit {
+            Some(j) => j.init_events(t, x, u, &mut self.params),
+            None => self.model.init_events(t, x, u, &mut self.params),
+        }
     }
     fn get_param(&self, name: &str, index: Option<usize>) -> Option<f64> {
         self.model.get_param(&self.params, name, index)
@@ -140,10 +181,16 @@ impl System for Loaded {
         self.model.n_events()
     }
     fn event_values(&self, t: f64, x: &[f64], u: &[f64], g: &mut [f64]) {
-        self.model.event_values(t, x, u, &self.params, g)
+        match &self.jit {
+            Some(j) => j.event_values(t, x, u, &self.params, g),
+            None => self.model.event_values(t, x, u, &self.params, g),
+        }
     }
     fn apply_event(&mut self, k: usize, t: f64, x: &[f64], u: &[f64]) -> String {
-        self.model.apply_event(k, t, x, u, &mut self.params);
+        match &self.jit {
+            Some(j) => j.apply_event(k, t, x, u, &mut self.params),
+            None => self.model.apply_event(k, t, x, u, &mut self.params),
+        }
         self.model.events().get(k).map(|e| e.to_string()).unwrap_or_default()
     }
 }

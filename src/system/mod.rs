@@ -1,12 +1,13 @@
 //! The simulator's view of a model: states, inputs, outputs and the right-hand side, whether the
-//! model was compiled in (`generated`) or loaded at run time (`codegen`'s interpreter).
+//! model was compiled in (`generated`) or loaded at run time (`codegen`'s JIT or interpreter).
 //!
 //! Discrete logic (events on conditions, latched trips, timers) is part of this interface: an
 //! event `k` fires when its event function `g_k` crosses from negative to zero or above, and
 //! applying it changes the model's discrete variables, which live inside the `System` object.
 //!
 //! Two adapters implement [`System`]: [`Compiled`] wraps a model that `generated` compiled in at
-//! build time, and [`Loaded`] wraps a model file loaded at run time through the interpreter.
+//! build time, and [`Loaded`] wraps a model file loaded at run time, compiled by the JIT or evaluated
+//! by the interpreter ([`engine`]).
 //! [`open`] picks one of them from a system name or a model file path.
 //!
 //! [`assign`] parses the `NAME=VALUE` and `x[3]=VALUE` assignments of the command line and the
@@ -18,6 +19,7 @@ use std::path::Path;
 
 pub mod assign;
 mod compiled;
+pub mod engine;
 mod error;
 mod interface;
 mod loaded;
@@ -27,6 +29,7 @@ mod states;
 
 pub use assign::{assigned_key, parse_assignment, parse_key, Assignment};
 pub use compiled::Compiled;
+pub use engine::{set_engine, Engine};
 pub use error::SystemError;
 pub use interface::{ParamDesc, System};
 pub use loaded::Loaded;
@@ -60,7 +63,7 @@ pub fn is_model_path(system: &str) -> bool {
 }
 
 /// Opens a system: a model file (a name ending in `.model` or containing `/`, relative paths taken
-/// from `base_dir`) is loaded at run time through the interpreter; any other name is looked up among
+/// from `base_dir`) is loaded at run time (JIT-compiled, or interpreted with `--engine interp`); any other name is looked up among
 /// the models compiled in at build time.
 pub fn open(system: &str, base_dir: &Path) -> Result<Box<dyn System>, SystemError> {
     if is_model_path(system) {
