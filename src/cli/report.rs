@@ -196,7 +196,13 @@ pub fn describe_sweep(r: &SweepReport) -> String {
 
 /// What `afc sweep --merge` prints: the folder, the shards joined and the table.
 pub fn describe_merge(r: &crate::sweep::MergeReport) -> String {
-    format!("wrote {}\n  {} runs from {} shards\n{}", r.out_dir.display(), r.runs, r.shards, sweep_table(&r.csv))
+    format!(
+        "wrote {}\n  {} runs from {} shards\n{}",
+        r.out_dir.display(),
+        r.runs,
+        r.shards,
+        sweep_table(&r.csv)
+    )
 }
 
 /// `afc run --list`: the built-in scenarios with their descriptions.

@@ -932,7 +932,6 @@ fn metric_plots(
     Ok(out)
 }
 
-
 /// `sweep.csv`: one row per run, each numbered by its place `k` (0-based) in the whole sweep.
 fn table(file: &SweepFile, rows: &[(usize, RunSpec, serde_json::Value)]) -> String {
     let mut header: Vec<String> = vec!["run".into()];
