@@ -17,12 +17,15 @@ use common::events::{random_discretes, same};
 use common::*;
 use generated::Model;
 
+/// Evaluates one quantity into three buffers: the JIT's, the interpreter's and the generated code's.
+type ThreeWay<'a> = dyn Fn(&mut [f64], &mut [f64], &mut [f64]) + 'a;
+
 /// Reduced array sizes, as the other model checks use, so that the test stays fast.
 fn reduced(name: &str) -> Vec<(&'static str, f64)> {
     match name {
         "chain" => vec![("n", 12.0)],
         "chain_sprocket" => vec![("n", 40.0)],
-        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" => vec![("chain.n", 40.0)],
+        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" | "afc_fc_tl" => vec![("chain.n", 40.0)],
         _ => vec![],
     }
 }
@@ -109,7 +112,7 @@ fn check(path: &Path, g: &mut dyn Model, rng: &mut Rng, trials: usize) {
         } else {
             g.reset_discretes();
         }
-        let eval3 = |f: &dyn Fn(&mut [f64], &mut [f64], &mut [f64]), len: usize, what: &str| {
+        let eval3 = |f: &ThreeWay, len: usize, what: &str| {
             let (mut a, mut b, mut c) = (vec![0.0; len], vec![0.0; len], vec![0.0; len]);
             f(&mut a, &mut b, &mut c);
             close_all(&name, &format!("{what} (jit, interp)"), &a, &b);

@@ -867,6 +867,9 @@ fn metric_number(summary: &serde_json::Value, m: &str) -> Option<f64> {
     }
 }
 
+/// A swept value with the mean, smallest and largest metric over the runs at it.
+type ValueStats = (f64, f64, f64, f64);
+
 /// One plot per swept parameter and metric, `METRIC_vs_PARAMETER`: at each value of the
 /// parameter the mean, smallest and largest metric over the runs with that value (in `grid` mode
 /// the other parameters vary among them, as thesis Table 7.3 and Fig. 7.22 average them).
@@ -888,7 +891,7 @@ fn metric_plots(
                     at.entry(x.to_bits()).or_insert((*x, Vec::new())).1.push(v);
                 }
             }
-            let mut points: Vec<(f64, f64, f64, f64)> = at
+            let mut points: Vec<ValueStats> = at
                 .values()
                 .map(|(x, vs)| {
                     let mean = vs.iter().sum::<f64>() / vs.len() as f64;
@@ -909,7 +912,7 @@ fn metric_plots(
                     format!("largest {m}"),
                 ),
             };
-            let line = |label: &str, f: &dyn Fn(&(f64, f64, f64, f64)) -> f64| Line {
+            let line = |label: &str, f: &dyn Fn(&ValueStats) -> f64| Line {
                 label: label.to_string(),
                 points: points.iter().map(|p| (p.0, f(p))).collect(),
             };
