@@ -3,9 +3,9 @@
 //! [`Jitted`] compiles the same IR and the same groups of expressions as the interpreter
 //! ([`crate::interp`]): the scalar and loop right-hand sides, the Jacobian's entries, the outputs
 //! and indexed outputs, the initial state, the event functions and assignments, and the body of
-//! every sum. Each group becomes one kernel ([`kernel`]), a function that loops over the elements
+//! every sum. Each group becomes one kernel (module `kernel`), a function that loops over the elements
 //! of its array at run time, so the code size and the compile time do not depend on the array
-//! sizes. The drivers here fill the kernels' environment ([`env::Env`]), call them in the
+//! sizes. The drivers here fill the kernels' environment (`env::Env`), call them in the
 //! interpreter's order and place the Jacobian's entries; parameters, sizes and the CSR pattern are
 //! the interpreter's, which stays the reference. Values agree with the interpreter's to rounding:
 //! the operations and their order are the same, and math functions call the same Rust functions.
