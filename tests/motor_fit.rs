@@ -104,13 +104,9 @@ fn written_model_checks_and_simulates() {
     let sim = afc(&["simulate", "motor_thesis.model", "--t-end", "0.3", "--out", "sim"]);
     assert!(dir.path().join("sim/signals.csv").exists(), "{sim}");
     // The peak is the circuit's standstill current (909 A RMS) with the DC offset of the start.
-    let peak: f64 = sim
-        .lines()
-        .find(|l| l.trim_start().starts_with("i_s"))
-        .and_then(|l| l.split("max ").nth(1))
-        .and_then(|v| v.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no i_s line in {sim}"));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sim/summary.json")).unwrap()).unwrap();
+    let peak = summary["signals"]["i_s"]["max"].as_f64().unwrap_or_else(|| panic!("no i_s max in {summary}"));
     let i_lr = f.circuit().at(1.0).1;
     assert!(peak > i_lr && peak < 2.5 * i_lr, "peak {peak} vs locked-rotor {i_lr}");
 }
