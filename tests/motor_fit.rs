@@ -79,15 +79,18 @@ fn fitted_rated_torque_matches_power_over_speed_by_hand() {
     assert!((t_max / 14187.0 - 1.0).abs() < TOLERANCE);
 }
 
+/// Runs afc in `dir` and returns what it printed, failing the test when it fails.
+fn afc_ok(dir: &std::path::Path, args: &[&str]) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir).args(args).output().unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "afc {args:?}: {text}");
+    text
+}
+
 #[test]
 fn written_model_checks_and_simulates() {
     let dir = tempfile::tempdir().unwrap();
-    let afc = |args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir.path()).args(args).output().unwrap();
-        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-        assert!(o.status.success(), "afc {args:?}: {text}");
-        text
-    };
+    let afc = |args: &[&str]| afc_ok(dir.path(), args);
     let data = workspace_path("data/motor_thesis.toml");
     let report = afc(&["motor-fit", data.to_str().unwrap(), "--out", "motor_thesis.model"]);
     assert!(report.contains("rated current [A]"), "{report}");
@@ -183,12 +186,7 @@ fn bad_model_name_is_refused() {
 #[test]
 fn a_fitted_motor_replaces_the_drives_motor_and_the_gearbox_loss_follows() {
     let dir = tempfile::tempdir().unwrap();
-    let afc = |args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_afc")).current_dir(dir.path()).args(args).output().unwrap();
-        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
-        assert!(o.status.success(), "afc {args:?}: {text}");
-        text
-    };
+    let afc = |args: &[&str]| afc_ok(dir.path(), args);
     let data = workspace_path("data/motor_thesis.toml");
     afc(&["motor-fit", data.to_str().unwrap(), "--out", "motor_thesis.model"]);
     let fitted = std::fs::read_to_string(dir.path().join("motor_thesis.model")).unwrap();

@@ -3,7 +3,9 @@
 //! `afc model show`. The numeric test checks the interpreter's bases against the expressions
 //! evaluated by hand; each diagnostic is a snapshot: the source, then the rendered message.
 
-use std::path::Path;
+mod common;
+
+use common::diagnostic;
 
 const MOTOR: &str = r#"model motor "A rotor with its rating" {
     param J: kg*m^2 = 2 "rotor inertia"
@@ -25,18 +27,7 @@ const DRIVE: &str = r#"model drive "A motor behind a gear" {
 "#;
 
 fn folder(test: &str, extra: &[(&str, &str)]) -> tempfile::TempDir {
-    let dir = tempfile::Builder::new().prefix(&format!("afc-bases-{test}-")).tempdir().expect("temp dir");
-    for (name, text) in [("motor", MOTOR), ("drive", DRIVE)].iter().chain(extra) {
-        std::fs::write(dir.path().join(format!("{name}.model")), text).expect("write");
-    }
-    dir
-}
-
-fn diagnostic(dir: &Path, model: &str) -> String {
-    match codegen::compile_file(&dir.join(format!("{model}.model"))) {
-        Ok(_) => panic!("{model} compiled"),
-        Err(e) => e.replace(&dir.display().to_string(), "<dir>"),
-    }
+    common::folder("bases", test, &[&[("motor", MOTOR), ("drive", DRIVE)], extra])
 }
 
 #[test]

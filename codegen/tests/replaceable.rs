@@ -5,25 +5,18 @@
 //! declares (its own parameters appear, the outer modifiers still apply to it, the outermost
 //! replacement wins); each diagnostic is a snapshot: the sources, then the rendered message.
 
+mod common;
+
 use std::path::Path;
+
+use common::{compiled, diagnostic};
 
 // ----- A small library -----
 
-/// A motor in a gear stage, two stages in a drive, a drive in a plant (as in tests/variants.rs),
-/// and three candidates to replace the motor: a variant of it, a model of its own with a damping
+/// Three candidates to replace the motor of the shared library (a motor in a gear stage, two stages
+/// in a drive, a drive in a plant): a variant of it, a model of its own with a damping
 /// parameter the original lacks, and one whose interface does not fit.
-const LIBRARY: &[(&str, &str)] = &[
-    (
-        "motor",
-        r#"model motor "A rotor" {
-    param J: kg*m^2 = 1 "rotor inertia"
-    input T: N*m = 0 "torque on the rotor"
-    state w: rad/s = 0 "speed"
-    der(w) = T/J
-    output w_out: rad/s = w "speed"
-}
-"#,
-    ),
+const REPLACEMENTS: &[(&str, &str)] = &[
     (
         "motor_heavy",
         r#"model motor_heavy "A heavier rotor" extends motor(J = 5) {
@@ -52,51 +45,10 @@ const LIBRARY: &[(&str, &str)] = &[
 }
 "#,
     ),
-    (
-        "gear",
-        r#"model gear "A gear stage with its motor" {
-    param N: 1 = 10 "ratio"
-    component m = motor
-    input T_load: N*m = 0 "load on the output shaft"
-    connect -T_load/N -> m.T
-    output w_out: rad/s = m.w_out/N "output speed"
-}
-"#,
-    ),
-    (
-        "drive",
-        r#"model drive "Two gear stages" {
-    component gb = gear
-    component gb2 = gear(N = 3, m.J = 2)
-    input T_n: N*m = 0 "load on both output shafts"
-    connect T_n -> gb.T_load
-    connect T_n -> gb2.T_load
-    output w_out: rad/s = gb.w_out "output speed"
-}
-"#,
-    ),
-    (
-        "plant",
-        r#"model plant "A plant with one drive" {
-    component d = drive(gb.N = 35, gb.m.J = 7)
-    output w: rad/s = d.w_out "drive speed"
-}
-"#,
-    ),
 ];
 
 fn library(test: &str, extra: &[(&str, &str)]) -> tempfile::TempDir {
-    let dir =
-        tempfile::Builder::new().prefix(&format!("afc-replaceable-{test}-")).tempdir().expect("temp dir");
-    for (name, text) in LIBRARY.iter().chain(extra) {
-        std::fs::write(dir.path().join(format!("{name}.model")), text).expect("write");
-    }
-    dir
-}
-
-fn compiled(dir: &Path, model: &str) -> codegen::Compiled {
-    codegen::compile_file(&dir.join(format!("{model}.model")))
-        .unwrap_or_else(|e| panic!("{model} does not compile:\n{e}"))
+    common::folder("replaceable", test, &[common::PLANT, REPLACEMENTS, extra])
 }
 
 fn default_of(c: &codegen::Compiled, name: &str) -> Option<f64> {
@@ -105,14 +57,6 @@ fn default_of(c: &codegen::Compiled, name: &str) -> Option<f64> {
 
 fn shown(c: &codegen::Compiled, dir: &Path) -> String {
     codegen::show::show(&c.model).replace(&dir.display().to_string(), "<dir>")
-}
-
-/// The rendered diagnostic of a model that must not compile, with the folder as `<dir>`.
-fn diagnostic(dir: &Path, model: &str) -> String {
-    match codegen::compile_file(&dir.join(format!("{model}.model"))) {
-        Ok(_) => panic!("{model} compiled"),
-        Err(e) => e.replace(&dir.display().to_string(), "<dir>"),
-    }
 }
 
 // ----- Replacements at depth 1 to 3 -----

@@ -5,68 +5,14 @@
 //! (the outermost one wins, as in Modelica), and that a variant has exactly its base's equations;
 //! each diagnostic is a snapshot: the sources, then the rendered message.
 
-use std::path::Path;
+mod common;
+
+use common::{compiled, diagnostic};
 
 // ----- A small library -----
 
-/// A motor, a gear stage holding a motor, a drive of two gear stages, and a plant holding a drive:
-/// parameters at depth 1 (`plant.d`), 2 (`d.gb`) and 3 (`d.gb.m`) below the plant.
-const LIBRARY: &[(&str, &str)] = &[
-    (
-        "motor",
-        r#"model motor "A rotor" {
-    param J: kg*m^2 = 1 "rotor inertia"
-    input T: N*m = 0 "torque on the rotor"
-    state w: rad/s = 0 "speed"
-    der(w) = T/J
-    output w_out: rad/s = w "speed"
-}
-"#,
-    ),
-    (
-        "gear",
-        r#"model gear "A gear stage with its motor" {
-    param N: 1 = 10 "ratio"
-    component m = motor
-    input T_load: N*m = 0 "load on the output shaft"
-    connect -T_load/N -> m.T
-    output w_out: rad/s = m.w_out/N "output speed"
-}
-"#,
-    ),
-    (
-        "drive",
-        r#"model drive "Two gear stages" {
-    component gb = gear
-    component gb2 = gear(N = 3, m.J = 2)
-    input T_n: N*m = 0 "load on both output shafts"
-    connect T_n -> gb.T_load
-    connect T_n -> gb2.T_load
-    output w_out: rad/s = gb.w_out "output speed"
-}
-"#,
-    ),
-    (
-        "plant",
-        r#"model plant "A plant with one drive" {
-    component d = drive(gb.N = 35, gb.m.J = 7)
-    output w: rad/s = d.w_out "drive speed"
-}
-"#,
-    ),
-];
-
 fn library(test: &str, extra: &[(&str, &str)]) -> tempfile::TempDir {
-    let dir = tempfile::Builder::new().prefix(&format!("afc-variants-{test}-")).tempdir().expect("temp dir");
-    for (name, text) in LIBRARY.iter().chain(extra) {
-        std::fs::write(dir.path().join(format!("{name}.model")), text).expect("write");
-    }
-    dir
-}
-
-fn compiled(dir: &Path, model: &str) -> codegen::Compiled {
-    codegen::compile_file(&dir.join(format!("{model}.model")))
-        .unwrap_or_else(|e| panic!("{model} does not compile:\n{e}"))
+    common::folder("variants", test, &[common::PLANT, extra])
 }
 
 fn default_of(c: &codegen::Compiled, name: &str) -> f64 {
@@ -77,14 +23,6 @@ fn default_of(c: &codegen::Compiled, name: &str) -> f64 {
         .find(|p| p.name == name)
         .unwrap_or_else(|| panic!("no `{name}` in {names:?}"))
         .default
-}
-
-/// The rendered diagnostic of a model that must not compile, with the folder as `<dir>`.
-fn diagnostic(dir: &Path, model: &str) -> String {
-    match codegen::compile_file(&dir.join(format!("{model}.model"))) {
-        Ok(_) => panic!("{model} compiled"),
-        Err(e) => e.replace(&dir.display().to_string(), "<dir>"),
-    }
 }
 
 // ----- Modifiers at depth 1 to 3 -----
