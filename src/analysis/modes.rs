@@ -656,13 +656,21 @@ pub fn run(opts: &ModesOptions, count: usize, out: Option<&Path>) -> Result<Stri
         ],
         ..Default::default()
     };
-    let harm_svg = crate::output::plot::xy_panel_svg(&harm, (900, 500), "harmonic j")?;
-    let spec_svg = crate::output::plot::xy_panel_svg(&spectrum, (900, 500), "mode number")?;
+    let harm_plot = crate::output::plot::render(&crate::output::plot::XyPanel {
+        panel: &harm,
+        size: (900, 500),
+        x_label: "harmonic j",
+    })?;
+    let spec_plot = crate::output::plot::render(&crate::output::plot::XyPanel {
+        panel: &spectrum,
+        size: (900, 500),
+        x_label: "mode number",
+    })?;
     write_atomically(&dest, |dir| {
         crate::output::write_file(dir, "frequencies.csv", &csv)?;
         crate::output::write_file(dir, "summary.json", &summary)?;
-        crate::output::write_file(dir, "plots/harmonics.svg", &harm_svg)?;
-        crate::output::write_file(dir, "plots/spectrum.svg", &spec_svg)
+        harm_plot.write(dir, "plots/harmonics")?;
+        spec_plot.write(dir, "plots/spectrum")
     })?;
     let mut report = modes.report(count);
     report.push_str(&format!("\nwrote {}\n", dest.display()));

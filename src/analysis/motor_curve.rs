@@ -162,8 +162,10 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
         lines: vec![line("dynamic model", &|p| p.current), line("equivalent circuit", &|p| p.current_ec)],
         ..Default::default()
     };
-    let torque_svg = crate::output::plot::xy_panel_svg(&torque, (900, 500), "rotor speed [rpm]")?;
-    let current_svg = crate::output::plot::xy_panel_svg(&current, (900, 500), "rotor speed [rpm]")?;
+    let against_speed =
+        |panel| crate::output::plot::XyPanel { panel, size: (900, 500), x_label: "rotor speed [rpm]" };
+    let torque_plot = crate::output::plot::render(&against_speed(&torque))?;
+    let current_plot = crate::output::plot::render(&against_speed(&current))?;
     let summary_text = serde_json::to_string_pretty(&summary)?;
     write_atomically(&dest, |dir| {
         let w = |name: &str, text: &str| {
@@ -172,9 +174,9 @@ pub fn run(system: &str, n: usize, settle_time: f64, out: Option<&Path>) -> Resu
         };
         w("curve.csv", &csv)?;
         w("summary.json", &summary_text)?;
-        std::fs::create_dir_all(dir.join("plots")).map_err(AnalysisError::Io)?;
-        w("plots/torque_speed.svg", &torque_svg)?;
-        w("plots/current_speed.svg", &current_svg)
+        torque_plot.write(dir, "plots/torque_speed")?;
+        current_plot.write(dir, "plots/current_speed")?;
+        Ok::<(), AnalysisError>(())
     })?;
     let mut report = format!("wrote {}\n", dest.display());
     if let Some(p) = pull_out {

@@ -676,51 +676,71 @@ pub fn analyse_series(opts: &PsdOptions, series: Series) -> Result<Psd, Analysis
     })
 }
 
-/// The SVG of the PSD on a log scale against frequency up to `psd.max_freq`, with vertical markers
+/// The plot of a PSD on a log scale against frequency up to `psd.max_freq`, with vertical markers
 /// at the polygon frequency, Table 7.2 and (if computed) the model's chain modes.
-pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, AnalysisError> {
-    let sp = &psd.spectrum;
-    let pts: Vec<(f64, f64)> =
-        sp.freqs.iter().zip(&sp.psd).filter(|(f, _)| **f <= psd.max_freq).map(|(f, p)| (*f, *p)).collect();
-    let hi = pts.iter().map(|p| p.1).fold(0.0_f64, f64::max);
-    let hi = if hi > 0.0 { hi * 3.0 } else { 1.0 };
-    let floor = hi * 1e-14;
-    let lo = pts.iter().map(|p| p.1).filter(|v| *v > floor).fold(hi, f64::min) / 3.0;
-    let lo = lo.max(floor);
-    let mut buf = String::new();
-    {
-        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let title = format!(
-            "PSD of {} ({} s to {} s, Welch, {} segments of {} s)",
-            psd.column,
-            crate::output::plot::format_tick(psd.window.from),
-            crate::output::plot::format_tick(psd.window.to),
-            sp.segments,
-            crate::output::plot::format_tick(sp.segment_len as f64 * psd.window.dt)
-        );
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(90)
-            .build_cartesian_2d(0.0..psd.max_freq, (lo..hi).log_scale())
-            .map_err(err)?;
-        let fmt = |v: &f64| crate::output::plot::format_tick(*v);
-        // Decades as 1e-4, not 9.999999999999999e-5 (the log axis' tick arithmetic) nor 1.000e-4.
-        let log_fmt = |v: &f64| crate::output::plot::format_tick(*v);
-        let y_desc = format!("PSD [{}]", psd.psd_unit());
-        chart
-            .configure_mesh()
-            .x_desc("frequency [Hz]")
-            .y_desc(y_desc.as_str())
-            .x_label_formatter(&fmt)
-            .y_label_formatter(&log_fmt)
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(err)?;
-        let mut marker_set =
-            |freqs: &[f64], label: &str, color: RGBColor, width: u32| -> Result<(), AnalysisError> {
+pub struct PsdPlot<'a> {
+    pub psd: &'a Psd,
+    pub size: (u32, u32),
+}
+
+impl crate::output::plot::Figure for PsdPlot<'_> {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    // One drawing: the axes, three sets of markers and the spectrum, in the order they overlap.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), crate::output::OutputError> {
+        let psd = self.psd;
+        let sp = &psd.spectrum;
+        let pts: Vec<(f64, f64)> = sp
+            .freqs
+            .iter()
+            .zip(&sp.psd)
+            .filter(|(f, _)| **f <= psd.max_freq)
+            .map(|(f, p)| (*f, *p))
+            .collect();
+        let hi = pts.iter().map(|p| p.1).fold(0.0_f64, f64::max);
+        let hi = if hi > 0.0 { hi * 3.0 } else { 1.0 };
+        let floor = hi * 1e-14;
+        let lo = pts.iter().map(|p| p.1).filter(|v| *v > floor).fold(hi, f64::min) / 3.0;
+        let lo = lo.max(floor);
+        {
+            let title = format!(
+                "PSD of {} ({} s to {} s, Welch, {} segments of {} s)",
+                psd.column,
+                crate::output::plot::format_tick(psd.window.from),
+                crate::output::plot::format_tick(psd.window.to),
+                sp.segments,
+                crate::output::plot::format_tick(sp.segment_len as f64 * psd.window.dt)
+            );
+            let mut chart = ChartBuilder::on(root)
+                .caption(title, ("sans-serif", 18))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(90)
+                .build_cartesian_2d(0.0..psd.max_freq, (lo..hi).log_scale())
+                .map_err(err)?;
+            let fmt = |v: &f64| crate::output::plot::format_tick(*v);
+            // Decades as 1e-4, not 9.999999999999999e-5 (the log axis' tick arithmetic) nor 1.000e-4.
+            let log_fmt = |v: &f64| crate::output::plot::format_tick(*v);
+            let y_desc = format!("PSD [{}]", psd.psd_unit());
+            chart
+                .configure_mesh()
+                .x_desc("frequency [Hz]")
+                .y_desc(y_desc.as_str())
+                .x_label_formatter(&fmt)
+                .y_label_formatter(&log_fmt)
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(err)?;
+            let mut marker_set = |freqs: &[f64],
+                                  label: &str,
+                                  color: RGBColor,
+                                  width: u32|
+             -> Result<(), crate::output::OutputError> {
                 let mut first = true;
                 for &f in freqs.iter().filter(|f| **f <= psd.max_freq) {
                     let s = chart
@@ -735,31 +755,31 @@ pub fn psd_svg(psd: &Psd, size: (u32, u32)) -> Result<String, AnalysisError> {
                 }
                 Ok(())
             };
-        marker_set(
-            &psd.markers.thesis_hz,
-            "chain natural frequencies, thesis Table 7.2",
-            RGBColor(150, 150, 150),
-            1,
-        )?;
-        if let Some(m) = &psd.markers.model_hz {
-            marker_set(m, "chain natural frequencies, model (afc modes)", RGBColor(44, 160, 44), 1)?;
+            marker_set(
+                &psd.markers.thesis_hz,
+                "chain natural frequencies, thesis Table 7.2",
+                RGBColor(150, 150, 150),
+                1,
+            )?;
+            if let Some(m) = &psd.markers.model_hz {
+                marker_set(m, "chain natural frequencies, model (afc modes)", RGBColor(44, 160, 44), 1)?;
+            }
+            marker_set(
+                &[psd.markers.polygon_hz],
+                &format!("polygon frequency {} Hz", psd.markers.polygon_hz),
+                RGBColor(214, 39, 40),
+                2,
+            )?;
+            let color = RGBColor(31, 119, 180);
+            chart
+                .draw_series(LineSeries::new(pts.iter().map(|&(f, p)| (f, p.max(lo))), color.stroke_width(2)))
+                .map_err(err)?
+                .label(psd.column.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
-        marker_set(
-            &[psd.markers.polygon_hz],
-            &format!("polygon frequency {} Hz", psd.markers.polygon_hz),
-            RGBColor(214, 39, 40),
-            2,
-        )?;
-        let color = RGBColor(31, 119, 180);
-        chart
-            .draw_series(LineSeries::new(pts.iter().map(|&(f, p)| (f, p.max(lo))), color.stroke_width(2)))
-            .map_err(err)?
-            .label(psd.column.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(err)?;
+        Ok(())
     }
-    Ok(buf)
 }
 
 /// Runs `afc psd` and writes `<result_dir>/psd_<signal>/` (or `--out`): `psd.csv`, `summary.json`
@@ -779,11 +799,11 @@ pub fn default_folder(signal: &str) -> String {
     format!("psd_{}", crate::output::format::slug(signal))
 }
 
-/// The rendered files of one PSD: `psd.csv`, `summary.json` and `plots/psd.svg`.
+/// The rendered files of one PSD: `psd.csv`, `summary.json` and `plots/psd.svg` with its PNG.
 pub struct PsdFiles {
     pub csv: String,
     pub summary: String,
-    pub svg: String,
+    pub plot: crate::output::plot::Rendered,
 }
 
 impl PsdFiles {
@@ -791,7 +811,7 @@ impl PsdFiles {
     pub fn write(&self, dir: &Path) -> Result<(), crate::output::OutputError> {
         crate::output::write_file(dir, "psd.csv", &self.csv)?;
         crate::output::write_file(dir, "summary.json", &self.summary)?;
-        crate::output::write_file(dir, "plots/psd.svg", &self.svg)
+        self.plot.write(dir, "plots/psd")
     }
 }
 
@@ -801,7 +821,7 @@ impl Psd {
         Ok(PsdFiles {
             csv: self.csv(),
             summary: serde_json::to_string_pretty(&self.summary())?,
-            svg: psd_svg(self, (1000, 560))?,
+            plot: crate::output::plot::render(&PsdPlot { psd: self, size: (1000, 560) })?,
         })
     }
 }

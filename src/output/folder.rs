@@ -9,9 +9,10 @@
 //!   [`super::Extremes`]), the recorded samples' extremes and the final value, the event log, and
 //!   `warnings`: a list of sentences, empty when there are none (an RK4 step near its stability
 //!   bound, a signal that the recording interval aliases), each also printed once on stderr;
-//! - `plots/*.svg`: one file per plot panel and `plots/overview.svg` with all panels stacked;
+//! - `plots/*.svg` and `plots/*.png` (the same drawing): one plot per panel and
+//!   `plots/overview` with all panels stacked;
 //! - for each `[[profile]]`, `profiles/NAME.csv` (per position bin the largest and smallest value
-//!   of an indexed output over the run, see [`super::Profile`]) and `plots/profile_NAME.svg`;
+//!   of an indexed output over the run, see [`super::Profile`]) and `plots/profile_NAME.svg` (`.png`);
 //! - `scenario.toml`: the scenario as given;
 //! - `.afc-result`: the mark that afc wrote the folder ([`RESULT_MARK`]).
 //!
@@ -308,12 +309,17 @@ fn replace_in_two_renames(tmp: tempfile::TempDir, lock: &OutputLock) -> Result<(
 
 /// Writes `text` to `dir/name`, naming the file in the error.
 pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), OutputError> {
+    write_bytes(dir, name, text.as_bytes())
+}
+
+/// Writes `bytes` to `dir/name` (a PNG), naming the file in the error.
+pub fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), OutputError> {
     let p = dir.join(name);
     if let Some(parent) = p.parent() {
         std::fs::create_dir_all(parent)
             .map_err(|source| OutputError::CreateDir { path: parent.to_path_buf(), source })?;
     }
-    std::fs::write(&p, text).map_err(|source| OutputError::Write { path: p.clone(), source })
+    std::fs::write(&p, bytes).map_err(|source| OutputError::Write { path: p.clone(), source })
 }
 
 #[cfg(test)]

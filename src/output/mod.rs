@@ -12,5 +12,5 @@ pub mod plot;
 pub mod record;
 
 pub use error::OutputError;
-pub use folder::{write_atomically, write_file, write_locked, OutputLock};
+pub use folder::{write_atomically, write_bytes, write_file, write_locked, OutputLock};
 pub use record::{Extremes, Profile, ProfileSpec, Recording, Signal, SignalSource};

@@ -1,9 +1,15 @@
-//! SVG plots of recorded signals, with plotters' SVG backend.
+//! Plots of recorded signals, drawn once with plotters and rendered as SVG and PNG.
 //!
-//! A [`Panel`] is one set of axes: a title, a shared unit label and one line per signal. Each panel
-//! becomes its own SVG, and [`overview_svg`] stacks all panels of a run vertically on one shared time
-//! axis, the way the thesis lays out its figures. Text is written as SVG text elements, so no font
-//! library is needed; the layout uses plotters' estimate of text widths.
+//! A [`Panel`] is one set of axes: a title, a shared unit label and one line per signal. Each kind
+//! of figure ([`TimePanel`], [`XyPanel`], [`ProfilePlot`], [`Overview`]) is a [`Figure`]: one
+//! drawing function generic over plotters' backend, so that [`render`] gives the SVG (text as text
+//! elements, for documents that scale) and the PNG (for word processors and e-mail) from the same
+//! code. [`Overview`] stacks all panels of a run vertically on one shared time axis, the way the
+//! thesis lays out its figures.
+//!
+//! Text is laid out and rasterised with the DejaVu Sans font bundled in the binary
+//! (`assets/fonts`), registered with plotters as `sans-serif`: a fresh machine needs no font
+//! library, and the SVG's layout uses the same metrics as the PNG's pixels.
 //!
 //! Tick labels have four significant digits at most, trailing zeros dropped; a panel with a `unit`
 //! takes one SI prefix for its axis (`kN m`, `MW`, `kA`) from its largest value. Lines differ in
@@ -14,6 +20,10 @@
 //! Long recordings are thinned before drawing: the samples are cut into [`MAX_BUCKETS`] buckets and
 //! each bucket keeps its first, smallest and largest samples, so peaks survive and files stay small.
 
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
@@ -22,6 +32,84 @@ use super::OutputError;
 
 /// The number of buckets a long line is thinned to.
 pub const MAX_BUCKETS: usize = 1500;
+
+/// The font of every label, DejaVu Sans (its licence beside it in assets/fonts).
+const SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+/// Registers [`SANS`] as plotters' `sans-serif` once per process; plotters finds no other font
+/// (the `ab_glyph` feature reads only registered ones).
+fn register_fonts() -> Result<(), OutputError> {
+    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            plotters::style::register_font("sans-serif", FontStyle::Normal, SANS)
+                .map_err(|_| "the bundled DejaVu Sans font does not parse".to_string())
+        })
+        .clone()
+        .map_err(OutputError::Plot)
+}
+
+/// A figure: its size in pixels and the drawing, written once for every plotters backend.
+pub trait Figure {
+    /// Width and height in pixels (SVG user units).
+    fn size(&self) -> (u32, u32);
+    /// Draws the figure onto `root`, which is filled white already.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), OutputError>;
+}
+
+/// A figure rendered as SVG and PNG.
+#[derive(Clone, Debug)]
+pub struct Rendered {
+    pub svg: String,
+    pub png: Vec<u8>,
+}
+
+impl Rendered {
+    /// Writes `STEM.svg` and `STEM.png` under `dir` (a folder being written atomically).
+    pub fn write(&self, dir: &Path, stem: &str) -> Result<(), OutputError> {
+        super::write_file(dir, &format!("{stem}.svg"), &self.svg)?;
+        super::write_bytes(dir, &format!("{stem}.png"), &self.png)
+    }
+}
+
+/// The SVG of `figure`.
+pub fn svg(figure: &impl Figure) -> Result<String, OutputError> {
+    register_fonts()?;
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, figure.size()).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        figure.draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
+
+/// The PNG of `figure`: 8-bit RGB, drawn by plotters' bitmap backend, encoded by the png crate.
+pub fn png(figure: &impl Figure) -> Result<Vec<u8>, OutputError> {
+    register_fonts()?;
+    let (w, h) = figure.size();
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        figure.draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(err)?;
+    writer.write_image_data(&rgb).map_err(err)?;
+    writer.finish().map_err(err)?;
+    Ok(out)
+}
+
+/// `figure` as SVG and PNG.
+pub fn render(figure: &impl Figure) -> Result<Rendered, OutputError> {
+    Ok(Rendered { svg: svg(figure)?, png: png(figure)? })
+}
 
 /// One line of a panel.
 #[derive(Clone, Debug, PartialEq)]
@@ -229,8 +317,8 @@ pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
 /// Draws one panel into `area`; `x_desc` labels the x axis (only the bottom panel of a stack).
 /// Markers are drawn as grey dashed vertical lines; `label_markers` writes their labels at the
 /// top of the axes (the top panel of a stack only, so that labels do not repeat).
-fn draw_panel(
-    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
     panel: &Panel,
     t_range: (f64, f64),
     y_range: (f64, f64),
@@ -335,37 +423,63 @@ pub fn format_tick(v: f64) -> String {
     }
 }
 
-/// The SVG of one panel whose x axis is not time: `x_label` names it, with its unit.
-pub fn xy_panel_svg(panel: &Panel, size: (u32, u32), x_label: &str) -> Result<String, OutputError> {
-    let (x, ys) = ranges(&[panel], true);
-    let mut buf = String::new();
-    {
-        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        draw_panel(&root, panel, x, ys[0], Some(x_label), true)?;
-        root.present().map_err(err)?;
-    }
-    Ok(buf)
+/// One panel against time (the x label is `time [s]`).
+pub struct TimePanel<'a> {
+    pub panel: &'a Panel,
+    pub size: (u32, u32),
 }
 
-/// The SVG of a profile along a position axis: the panel's lines against position over
-/// `[0, length]`, with a dashed vertical line and a label at each mark (race boundaries,
-/// sprockets; labels of close marks stagger downwards). `x_label` names the axis, with its unit.
-pub fn profile_svg(
-    panel: &Panel,
-    size: (u32, u32),
-    x_label: &str,
-    length: f64,
-    marks: &[(f64, String)],
-) -> Result<String, OutputError> {
-    let (_, ys) = ranges(&[panel], false);
-    let y_range = ys[0];
-    let x_range = (0.0, if length > 0.0 && length.is_finite() { length } else { 1.0 });
-    let mut buf = String::new();
-    {
-        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
+impl Figure for TimePanel<'_> {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), OutputError> {
+        let (t, ys) = ranges(&[self.panel], true);
+        draw_panel(root, self.panel, t, ys[0], Some("time [s]"), true)
+    }
+}
+
+/// One panel whose x axis is not time: `x_label` names it, with its unit.
+pub struct XyPanel<'a> {
+    pub panel: &'a Panel,
+    pub size: (u32, u32),
+    pub x_label: &'a str,
+}
+
+impl Figure for XyPanel<'_> {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), OutputError> {
+        let (x, ys) = ranges(&[self.panel], true);
+        draw_panel(root, self.panel, x, ys[0], Some(self.x_label), true)
+    }
+}
+
+/// A profile along a position axis: the panel's lines against position over `[0, length]`, with a
+/// dashed vertical line and a label at each mark (race boundaries, sprockets; labels of close
+/// marks stagger downwards). `x_label` names the axis, with its unit.
+pub struct ProfilePlot<'a> {
+    pub panel: &'a Panel,
+    pub size: (u32, u32),
+    pub x_label: &'a str,
+    pub length: f64,
+    pub marks: &'a [(f64, String)],
+}
+
+impl Figure for ProfilePlot<'_> {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), OutputError> {
+        let panel = self.panel;
+        let (_, ys) = ranges(&[panel], false);
+        let y_range = ys[0];
+        let x_range = (0.0, if self.length > 0.0 && self.length.is_finite() { self.length } else { 1.0 });
+        let mut chart = ChartBuilder::on(root)
             .caption(&panel.title, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(40)
@@ -380,13 +494,13 @@ pub fn profile_svg(
         chart
             .configure_mesh()
             .y_desc(y_desc.as_str())
-            .x_desc(x_label)
+            .x_desc(self.x_label)
             .x_label_formatter(&x_fmt)
             .y_label_formatter(&y_fmt)
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(err)?;
-        draw_markers(&mut chart, marks, x_range, y_range, true)?;
+        draw_markers(&mut chart, self.marks, x_range, y_range, true)?;
         let n = panel.lines.len();
         for (k, line) in panel.lines.iter().enumerate() {
             // Empty bins break the line rather than being bridged.
@@ -407,49 +521,39 @@ pub fn profile_svg(
         if panel.lines.len() > 1 {
             draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         }
-        root.present().map_err(err)?;
+        Ok(())
     }
-    Ok(buf)
 }
 
-/// The SVG of one panel.
-pub fn panel_svg(panel: &Panel, size: (u32, u32)) -> Result<String, OutputError> {
-    let (t, ys) = ranges(&[panel], true);
-    let mut buf = String::new();
-    {
-        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        draw_panel(&root, panel, t, ys[0], Some("time [s]"), true)?;
-        root.present().map_err(err)?;
-    }
-    Ok(buf)
+/// All panels stacked vertically on one time axis, under `title`.
+pub struct Overview<'a> {
+    pub title: &'a str,
+    pub panels: &'a [Panel],
+    pub width: u32,
+    pub panel_height: u32,
 }
 
-/// The SVG of all panels stacked vertically on one time axis, under `title`.
-pub fn overview_svg(
-    title: &str,
-    panels: &[Panel],
-    width: u32,
-    panel_height: u32,
-) -> Result<String, OutputError> {
-    let refs: Vec<&Panel> = panels.iter().collect();
-    // The overview shares one time axis: it shows the whole run, each panel's own plot its window.
-    let (t, ys) = ranges(&refs, false);
-    let n = panels.len().max(1);
-    let title_height = 40;
-    let mut buf = String::new();
-    {
-        let root = SVGBackend::with_string(&mut buf, (width, title_height + panel_height * n as u32))
-            .into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let body = root.titled(title, ("sans-serif", 22)).map_err(err)?;
-        let areas = body.split_evenly((n, 1));
-        for (k, (area, panel)) in areas.iter().zip(panels).enumerate() {
-            draw_panel(area, panel, t, ys[k], (k + 1 == panels.len()).then_some("time [s]"), k == 0)?;
+/// The height of an overview's title bar, in pixels.
+const OVERVIEW_TITLE_HEIGHT: u32 = 40;
+
+impl Figure for Overview<'_> {
+    fn size(&self) -> (u32, u32) {
+        (self.width, OVERVIEW_TITLE_HEIGHT + self.panel_height * self.panels.len().max(1) as u32)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), OutputError> {
+        let refs: Vec<&Panel> = self.panels.iter().collect();
+        // The overview shares one time axis: it shows the whole run, each panel's own plot its
+        // window.
+        let (t, ys) = ranges(&refs, false);
+        let body = root.titled(self.title, ("sans-serif", 22)).map_err(err)?;
+        let areas = body.split_evenly((self.panels.len().max(1), 1));
+        for (k, (area, panel)) in areas.iter().zip(self.panels).enumerate() {
+            let x_desc = (k + 1 == self.panels.len()).then_some("time [s]");
+            draw_panel(area, panel, t, ys[k], x_desc, k == 0)?;
         }
-        root.present().map_err(err)?;
+        Ok(())
     }
-    Ok(buf)
 }
 
 #[cfg(test)]
@@ -483,11 +587,42 @@ mod tests {
             ],
             ..Default::default()
         };
-        let svg = panel_svg(&p, (640, 360)).unwrap();
+        let svg = super::svg(&TimePanel { panel: &p, size: (640, 360) }).unwrap();
         assert!(svg.starts_with("<svg"));
         assert!(svg.contains("Motor torque") && svg.contains("time [s]") && svg.contains("T_e [N*m]"));
-        let o = overview_svg("run", &[p.clone(), p], 800, 240).unwrap();
+        let panels = [p.clone(), p];
+        let o = super::svg(&Overview { title: "run", panels: &panels, width: 800, panel_height: 240 }).unwrap();
         assert!(o.contains("run") && o.matches("Motor torque").count() == 2);
+    }
+
+    /// The PNG is the same drawing as the SVG: decoded, it has the figure's size, a white
+    /// background, the first line's colour where the SVG draws that line, and dark text pixels
+    /// (labels rasterised from the bundled font, which a machine without fonts also has).
+    #[test]
+    fn png_is_the_same_figure_in_pixels() {
+        let p = Panel {
+            title: "Motor torque".into(),
+            y_label: "T_e [N*m]".into(),
+            lines: vec![Line { label: "T_e".into(), points: vec![(0.0, 0.0), (1.0, 1.0)] }],
+            ..Default::default()
+        };
+        let figure = TimePanel { panel: &p, size: (640, 360) };
+        let bytes = png(&figure).unwrap();
+        let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+        let mut reader = decoder.read_info().unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut pixels).unwrap();
+        assert_eq!((info.width, info.height), (640, 360));
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        let rgb: Vec<[u8; 3]> = pixels.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let count = |f: &dyn Fn(&[u8; 3]) -> bool| rgb.iter().filter(|c| f(c)).count();
+        assert!(count(&|c| *c == [255, 255, 255]) > rgb.len() / 2, "mostly white background");
+        let RGBColor(r, g, b) = COLORS[0];
+        assert!(count(&|c| *c == [r, g, b]) > 200, "the line in the first colour");
+        assert!(count(&|c| c.iter().all(|v| *v < 80)) > 200, "black text and frame");
+        // The SVG draws the same line in the same colour.
+        let text = svg(&figure).unwrap();
+        assert!(text.contains(&format!("#{r:02X}{g:02X}{b:02X}")), "{}", &text[..400.min(text.len())]);
     }
 
     #[test]
@@ -498,14 +633,14 @@ mod tests {
             lines: vec![Line { label: "x".into(), points: vec![(0.0, 3.0), (1.0, 3.0)] }],
             ..Default::default()
         };
-        assert!(panel_svg(&p, (400, 300)).is_ok());
+        assert!(render(&TimePanel { panel: &p, size: (400, 300) }).is_ok());
         let p = Panel {
             title: "empty".into(),
             y_label: "x".into(),
             lines: vec![Line { label: "x".into(), points: vec![] }],
             ..Default::default()
         };
-        assert!(panel_svg(&p, (400, 300)).is_ok());
+        assert!(render(&TimePanel { panel: &p, size: (400, 300) }).is_ok());
     }
 
     #[test]
@@ -566,7 +701,7 @@ mod tests {
             markers: vec![(5.0, "trip MG".into()), (5.008, "trip TG".into())],
             window: None,
         };
-        let svg = panel_svg(&p, (900, 420)).unwrap();
+        let svg = super::svg(&TimePanel { panel: &p, size: (900, 420) }).unwrap();
         let all = texts(&svg);
         assert!(all.iter().any(|t| t == "P_in [MW]"), "{all:?}");
         let ticks = numbers(&svg);
@@ -582,7 +717,7 @@ mod tests {
         assert!(svg.matches("<polyline").count() + svg.matches("<line").count() > 2);
         // A zoom window: the time ticks lie inside it.
         let zoomed = Panel { window: Some((4.9, 5.1)), ..p };
-        let svg = panel_svg(&zoomed, (900, 420)).unwrap();
+        let svg = super::svg(&TimePanel { panel: &zoomed, size: (900, 420) }).unwrap();
         let times: Vec<f64> =
             numbers(&svg).iter().map(|t| t.parse().unwrap()).filter(|v| (4.0..6.0).contains(v)).collect();
         assert!(times.len() >= 3, "{:?}", numbers(&svg));

@@ -192,9 +192,9 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             profiles.iter().map(|pr| (pr.spec.name.clone(), pr.summary())).collect();
         summary["profiles"] = serde_json::Value::Object(map);
     }
-    let profile_files: Vec<(String, String, String)> = profiles
+    let profile_files: Vec<(String, String, plot::Rendered)> = profiles
         .iter()
-        .map(|pr| -> Result<(String, String, String), RunError> {
+        .map(|pr| -> Result<(String, String, plot::Rendered), RunError> {
             Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?))
         })
         .collect::<Result<_, _>>()?;
@@ -438,7 +438,7 @@ fn write_results(
     signals: &[output::Signal],
     rec: &Recording,
     events: &[solve::EventRecord],
-    profile_files: &[(String, String, String)],
+    profile_files: &[(String, String, plot::Rendered)],
     psd_files: &[(String, crate::analysis::psd::PsdFiles)],
     summary_text: &str,
 ) -> Result<(), OutputError> {
@@ -454,16 +454,16 @@ fn write_results(
         output::write_file(dir, "signals.csv", &csv)?;
         output::write_file(dir, "scenario.toml", &copy)?;
         for (k, panel) in panels.iter().enumerate() {
-            let svg = plot::panel_svg(panel, (900, 420))?;
-            output::write_file(dir, &format!("plots/{:02}_{}.svg", k + 1, format::slug(&panel.title)), &svg)?;
+            let figure = plot::render(&plot::TimePanel { panel, size: (900, 420) })?;
+            figure.write(dir, &format!("plots/{:02}_{}", k + 1, format::slug(&panel.title)))?;
         }
         if !panels.is_empty() {
-            let svg = plot::overview_svg(&title, &panels, 1000, 260)?;
-            output::write_file(dir, "plots/overview.svg", &svg)?;
+            let overview = plot::Overview { title: &title, panels: &panels, width: 1000, panel_height: 260 };
+            plot::render(&overview)?.write(dir, "plots/overview")?;
         }
-        for (name, csv, svg) in profile_files {
+        for (name, csv, figure) in profile_files {
             output::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
-            output::write_file(dir, &format!("plots/profile_{name}.svg"), svg)?;
+            figure.write(dir, &format!("plots/profile_{name}"))?;
         }
         for (folder, files) in psd_files {
             files.write(&dir.join(folder))?;
@@ -473,9 +473,9 @@ fn write_results(
     })
 }
 
-/// The SVG of a profile: the largest value in each bin (per unit when the profile has a base)
+/// The plot of a profile: the largest value in each bin (per unit when the profile has a base)
 /// against the bin's middle position, with the marks.
-pub fn profile_plot(pr: &Profile) -> Result<String, OutputError> {
+pub fn profile_plot(pr: &Profile) -> Result<plot::Rendered, OutputError> {
     let s = &pr.spec;
     let scale = s.base.unwrap_or(1.0);
     let points: Vec<(f64, f64)> = (0..s.bins)
@@ -497,7 +497,13 @@ pub fn profile_plot(pr: &Profile) -> Result<String, OutputError> {
     } else {
         format!("{} [{}]", s.position_name, s.position_unit)
     };
-    plot::profile_svg(&panel, (1000, 420), &x_label, s.length, &s.marks)
+    plot::render(&plot::ProfilePlot {
+        panel: &panel,
+        size: (1000, 420),
+        x_label: &x_label,
+        length: s.length,
+        marks: &s.marks,
+    })
 }
 
 /// Loads `afc run`'s scenario, applies the overrides and runs it.

@@ -547,8 +547,8 @@ pub fn run_plan(
         }
         let csv = table(file, &rows);
         output::write_file(dir, "sweep.csv", &csv)?;
-        for (name, svg) in metric_plots(file, &rows)? {
-            output::write_file(dir, &format!("plots/{name}.svg"), &svg)?;
+        for (name, figure) in metric_plots(file, &rows)? {
+            figure.write(dir, &format!("plots/{name}"))?;
         }
         let wall = start.elapsed().as_secs_f64();
         let run_sum: f64 = rows.iter().map(|(_, _, s)| s["wall_time_s"].as_f64().unwrap_or(0.0)).sum();
@@ -876,7 +876,7 @@ type ValueStats = (f64, f64, f64, f64);
 fn metric_plots(
     file: &SweepFile,
     rows: &[(usize, RunSpec, serde_json::Value)],
-) -> Result<Vec<(String, String)>, SweepError> {
+) -> Result<Vec<(String, output::plot::Rendered)>, SweepError> {
     use output::plot::{Line, Panel};
     let mut out = Vec::new();
     for key in file.values.keys() {
@@ -928,8 +928,12 @@ fn metric_plots(
                 lines,
                 ..Default::default()
             };
-            let svg = output::plot::xy_panel_svg(&panel, (900, 420), key)?;
-            out.push((format!("{}_vs_{}", output::format::slug(m), output::format::slug(key)), svg));
+            let figure = output::plot::render(&output::plot::XyPanel {
+                panel: &panel,
+                size: (900, 420),
+                x_label: key,
+            })?;
+            out.push((format!("{}_vs_{}", output::format::slug(m), output::format::slug(key)), figure));
         }
     }
     Ok(out)
