@@ -3,7 +3,7 @@
 use std::process::ExitCode;
 
 use crate::analysis::metrics;
-use crate::output::format::{format_sig, prefixed_unit, shorten, si_exponent, SIG_DIGITS};
+use crate::output::format::{format_sig, shorten, SignalText, SIG_DIGITS};
 use crate::run::Report;
 use crate::solve::VERLET_SAFETY;
 use crate::sweep::SweepReport;
@@ -64,24 +64,10 @@ pub fn describe_run(report: &Report) -> String {
         // Every signal, up to a screenful: a jam's `T_max_pu` must not hide behind the others.
         let shown = 40;
         for (name, v) in sig.iter().take(shown) {
-            let unit = v["unit"].as_str().unwrap_or("");
-            // One prefix per signal, that of its largest magnitude, so that its values compare.
-            let largest = ["final", "min", "max"]
-                .iter()
-                .filter_map(|k| v[*k].as_f64())
-                .filter(|x| x.is_finite())
-                .fold(0.0f64, |m, x| m.max(x.abs()));
-            let e3 = si_exponent(largest, unit, SIG_DIGITS);
-            let scaled = |k: &str| {
-                v[k].as_f64().map_or("-".to_string(), |x| format_sig(x / 10f64.powi(e3), SIG_DIGITS))
-            };
-            let time = v["t_max"].as_f64().map_or("-".to_string(), |t| format_sig(t, SIG_DIGITS));
-            let unit = prefixed_unit(unit, e3);
+            let t = SignalText::of(v);
             out.push_str(&format!(
-                "  {name:<16} final {} {unit}  (min {}, max {} at t = {time} s)\n",
-                scaled("final"),
-                scaled("min"),
-                scaled("max"),
+                "  {name:<16} final {} {}  (min {}, max {} at t = {} s)\n",
+                t.last, t.unit, t.min, t.max, t.t_max
             ));
             if let Some(bad) = v["non_finite"].as_u64().filter(|&b| b > 0) {
                 out.push_str(&format!(

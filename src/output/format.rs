@@ -106,6 +106,40 @@ pub fn format_si(v: f64, unit: &str, digits: usize) -> (String, String) {
     (format_sig(v / 10f64.powi(e3), digits), prefixed_unit(unit, e3))
 }
 
+/// A signal's entry of summary.json as people read it: the unit with one SI prefix (that of its
+/// largest magnitude, so that its values compare) and its minimum, maximum, time of the maximum
+/// and final value at four significant digits, `-` where absent.
+pub struct SignalText {
+    pub unit: String,
+    pub min: String,
+    pub max: String,
+    pub t_max: String,
+    pub last: String,
+}
+
+impl SignalText {
+    /// From one entry of summary.json's `signals` (`unit`, `min`, `max`, `t_max`, `final`).
+    pub fn of(entry: &serde_json::Value) -> SignalText {
+        let unit = entry["unit"].as_str().unwrap_or("");
+        let largest = ["final", "min", "max"]
+            .iter()
+            .filter_map(|k| entry[*k].as_f64())
+            .filter(|x| x.is_finite())
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        let e3 = si_exponent(largest, unit, SIG_DIGITS);
+        let scaled = |k: &str| {
+            entry[k].as_f64().map_or("-".to_string(), |x| format_sig(x / 10f64.powi(e3), SIG_DIGITS))
+        };
+        SignalText {
+            unit: prefixed_unit(unit, e3),
+            min: scaled("min"),
+            max: scaled("max"),
+            t_max: entry["t_max"].as_f64().map_or("-".to_string(), |t| format_sig(t, SIG_DIGITS)),
+            last: scaled("final"),
+        }
+    }
+}
+
 /// A file name from a title: lower-case letters, digits and `_`, other characters dropped or turned
 /// into `_`.
 pub fn slug(title: &str) -> String {

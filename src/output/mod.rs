@@ -8,6 +8,7 @@ pub mod csv;
 mod error;
 pub mod folder;
 pub mod format;
+pub mod html;
 pub mod plot;
 pub mod record;
 

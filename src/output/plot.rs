@@ -591,7 +591,8 @@ mod tests {
         assert!(svg.starts_with("<svg"));
         assert!(svg.contains("Motor torque") && svg.contains("time [s]") && svg.contains("T_e [N*m]"));
         let panels = [p.clone(), p];
-        let o = super::svg(&Overview { title: "run", panels: &panels, width: 800, panel_height: 240 }).unwrap();
+        let o =
+            super::svg(&Overview { title: "run", panels: &panels, width: 800, panel_height: 240 }).unwrap();
         assert!(o.contains("run") && o.matches("Motor torque").count() == 2);
     }
 

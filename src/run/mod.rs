@@ -11,7 +11,7 @@ use serde_json::json;
 
 use crate::analysis::metrics::{self, MetricSpec, MetricValue, StepExtremes};
 use crate::output::plot::{self, Line, Panel};
-use crate::output::{self, csv, format, Extremes, OutputError, Profile, Recording};
+use crate::output::{self, csv, format, html, Extremes, OutputError, Profile, Recording};
 use crate::scenario::{Prepared, ScenarioFile, Source};
 use crate::solve::{self, Method, Outcome};
 
@@ -200,7 +200,9 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
         .collect::<Result<_, _>>()?;
     let psd_files = psd_results(&p, &signals, &rec, &out_dir, &mut summary)?;
     let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
-    write_results(&p, &lock, &signals, &rec, &outcome.events, &profile_files, &psd_files, &summary_text)?;
+    let page = report_page(&p, &summary, &outcome.events, &warnings, &values);
+    let files = ResultFiles { profiles: &profile_files, psds: &psd_files, summary: &summary_text, page };
+    write_results(&p, &lock, &signals, &rec, &outcome.events, files)?;
     drop(lock);
     let metrics = p.metrics.iter().cloned().zip(values).collect();
     Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings, metrics })
@@ -429,18 +431,24 @@ fn psd_results(
     Ok(psd_files)
 }
 
+/// The files of a run besides its signals and panels, rendered before the folder is written.
+struct ResultFiles<'a> {
+    profiles: &'a [(String, String, plot::Rendered)],
+    psds: &'a [(String, crate::analysis::psd::PsdFiles)],
+    summary: &'a str,
+    /// `report.html` without its figures, which are added as they are written.
+    page: html::Page,
+}
+
 /// Writes the result folder atomically: signals, the scenario, the plots, the profiles, the
-/// spectra and, last, the summary.
-#[allow(clippy::too_many_arguments)]
+/// spectra, the report page and, last, the summary.
 fn write_results(
     p: &Prepared,
     lock: &output::OutputLock,
     signals: &[output::Signal],
     rec: &Recording,
     events: &[solve::EventRecord],
-    profile_files: &[(String, String, plot::Rendered)],
-    psd_files: &[(String, crate::analysis::psd::PsdFiles)],
-    summary_text: &str,
+    files: ResultFiles<'_>,
 ) -> Result<(), OutputError> {
     let csv = csv::csv(signals, rec);
     let panels = panels(p, rec, events);
@@ -450,27 +458,139 @@ fn write_results(
     } else {
         format!("{}: {}", p.name, format::shorten(&p.description, 90))
     };
+    let mut page = files.page;
+    let figure = |caption: &str, rendered: &plot::Rendered| html::FigureEntry {
+        caption: caption.to_string(),
+        svg: rendered.svg.clone(),
+    };
     output::write_locked(lock, |dir| {
         output::write_file(dir, "signals.csv", &csv)?;
         output::write_file(dir, "scenario.toml", &copy)?;
-        for (k, panel) in panels.iter().enumerate() {
-            let figure = plot::render(&plot::TimePanel { panel, size: (900, 420) })?;
-            figure.write(dir, &format!("plots/{:02}_{}", k + 1, format::slug(&panel.title)))?;
-        }
         if !panels.is_empty() {
             let overview = plot::Overview { title: &title, panels: &panels, width: 1000, panel_height: 260 };
-            plot::render(&overview)?.write(dir, "plots/overview")?;
+            let rendered = plot::render(&overview)?;
+            rendered.write(dir, "plots/overview")?;
+            page.figures.push(figure("all panels on one time axis", &rendered));
         }
-        for (name, csv, figure) in profile_files {
+        for (k, panel) in panels.iter().enumerate() {
+            let rendered = plot::render(&plot::TimePanel { panel, size: (900, 420) })?;
+            rendered.write(dir, &format!("plots/{:02}_{}", k + 1, format::slug(&panel.title)))?;
+            page.figures.push(figure(&panel.title, &rendered));
+        }
+        for (name, csv, rendered) in files.profiles {
             output::write_file(dir, &format!("profiles/{name}.csv"), csv)?;
-            figure.write(dir, &format!("plots/profile_{name}"))?;
+            rendered.write(dir, &format!("plots/profile_{name}"))?;
+            page.figures.push(figure(&format!("profile `{name}`"), rendered));
         }
-        for (folder, files) in psd_files {
-            files.write(&dir.join(folder))?;
+        for (folder, psd) in files.psds {
+            psd.write(&dir.join(folder))?;
+            page.figures.push(figure(&format!("power spectral density ({folder})"), &psd.plot));
         }
+        output::write_file(dir, "report.html", &html::html(&page))?;
         // The summary goes last; write_locked adds the mark once everything is written.
-        output::write_file(dir, "summary.json", summary_text)
+        output::write_file(dir, "summary.json", files.summary)
     })
+}
+
+/// `report.html`'s content but the figures: the scenario's description, its metrics (as the
+/// terminal prints them), the warnings, the events, the integrator's statistics, every signal's
+/// extremes and the scenario as run, all read from what the run wrote to `summary`.
+fn report_page(
+    p: &Prepared,
+    summary: &serde_json::Value,
+    events: &[solve::EventRecord],
+    warnings: &[String],
+    values: &[metrics::MetricValue],
+) -> html::Page {
+    let sig = |x: f64| format::format_sig(x, format::SIG_DIGITS);
+    let metrics = html::Table {
+        caption: String::new(),
+        columns: vec!["metric".into(), "value".into(), "what".into()],
+        rows: p
+            .metrics
+            .iter()
+            .zip(values)
+            .map(|(spec, v)| {
+                let (value, unit) = metrics::display(spec, v);
+                vec![
+                    spec.name.clone(),
+                    format!("{value} {unit}").trim().to_string(),
+                    spec.description.clone(),
+                ]
+            })
+            .collect(),
+    };
+    let events = html::Table {
+        caption: String::new(),
+        columns: vec!["time [s]".into(), "event".into()],
+        rows: events.iter().map(|e| vec![format!("{:.6}", e.time), e.description.clone()]).collect(),
+    };
+    let text = |v: &serde_json::Value| match v {
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), sig),
+        serde_json::Value::Null => "-".to_string(),
+        other => other.to_string(),
+    };
+    let mut integrator: Vec<html::Row> = Vec::new();
+    if let Some(settings) = summary["integrator"].as_object() {
+        integrator.extend(settings.iter().map(|(k, v)| vec![k.clone(), text(v)]));
+    }
+    for key in [
+        "t_end",
+        "wall_time_s",
+        "steps",
+        "rejected_steps",
+        "rhs_evals",
+        "jacobian_evals",
+        "lu_factorisations",
+        "events_applied",
+        "fixed_step",
+        "stability_bound",
+        "samples",
+    ] {
+        if !summary[key].is_null() {
+            integrator.push(vec![key.to_string(), text(&summary[key])]);
+        }
+    }
+    for (key, name) in [("stiff_states", "state"), ("step_limiters", "state")] {
+        if let Some(list) = summary[key].as_array().filter(|l| !l.is_empty()) {
+            let names: Vec<String> = list.iter().take(5).map(|e| text(&e[name])).collect();
+            integrator.push(vec![key.to_string(), names.join(", ")]);
+        }
+    }
+    let mut signals: Vec<html::Row> = Vec::new();
+    if let Some(map) = summary["signals"].as_object() {
+        for (name, v) in map {
+            let t = format::SignalText::of(v);
+            signals.push(vec![name.clone(), t.unit, t.min, t.max, t.t_max, t.last]);
+        }
+    }
+    html::Page {
+        title: p.name.clone(),
+        description: p.description.clone(),
+        metrics,
+        warnings: warnings.to_vec(),
+        figures: Vec::new(),
+        events,
+        integrator: html::Table {
+            caption: String::new(),
+            columns: vec!["statistic".into(), "value".into()],
+            rows: integrator,
+        },
+        signals: html::Table {
+            caption: String::new(),
+            columns: vec![
+                "signal".into(),
+                "unit".into(),
+                "min".into(),
+                "max".into(),
+                "time of max [s]".into(),
+                "final".into(),
+            ],
+            rows: signals,
+        },
+        scenario: scenario_copy(p),
+    }
 }
 
 /// The plot of a profile: the largest value in each bin (per unit when the profile has a base)
