@@ -27,6 +27,7 @@ use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 
 use super::modes::{THESIS_POLYGON_HZ, THESIS_TABLE_7_2_HZ};
+pub use super::results::{read_signal, Series};
 use super::AnalysisError;
 use crate::output::plot::{draw_legend, err};
 use crate::output::write_atomically;
@@ -72,126 +73,6 @@ impl PsdOptions {
             out: None,
         }
     }
-}
-
-/// One column of `signals.csv`.
-#[derive(Clone, Debug)]
-pub struct Series {
-    /// The column name, e.g. `w_m [rad/s]`.
-    pub column: String,
-    /// The unit between the brackets (empty when the column has none).
-    pub unit: String,
-    pub times: Vec<f64>,
-    pub values: Vec<f64>,
-}
-
-/// Splits one CSV line into fields (double quotes as `results::csv` writes them).
-fn split_csv(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut field = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                field.push('"');
-                chars.next();
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(std::mem::take(&mut field)),
-            _ => field.push(c),
-        }
-    }
-    out.push(field);
-    out
-}
-
-/// `name [unit]` -> (`name`, `unit`); a column without brackets has an empty unit.
-fn split_column(col: &str) -> (&str, &str) {
-    match col.rfind(" [") {
-        Some(i) if col.ends_with(']') => (&col[..i], &col[i + 2..col.len() - 1]),
-        _ => (col, ""),
-    }
-}
-
-/// Picks the column of `signal` among `header` (without `time_s`): an exact column name first, else
-/// the column named `signal [unit]` whose unit is not `pu` (the SI column).
-fn pick_column(header: &[String], signal: &str) -> Option<usize> {
-    if let Some(k) = header.iter().position(|h| h == signal) {
-        return Some(k);
-    }
-    header.iter().position(|h| {
-        let (name, unit) = split_column(h);
-        name == signal && unit != "pu"
-    })
-}
-
-/// Reads one signal of a `signals.csv`.
-pub fn read_signal(csv_path: &Path, signal: &str) -> Result<Series, AnalysisError> {
-    let text = std::fs::read_to_string(csv_path)
-        .map_err(|source| AnalysisError::Read { path: csv_path.to_path_buf(), source })?;
-    let mut lines = text.lines();
-    let header = split_csv(
-        lines.next().ok_or_else(|| AnalysisError::Invalid(format!("`{}` is empty", csv_path.display())))?,
-    );
-    if header.first().map(String::as_str) != Some("time_s") {
-        return Err(AnalysisError::Invalid(format!(
-            "`{}`: the first column must be `time_s` (an afc signals.csv)",
-            csv_path.display()
-        )));
-    }
-    let columns = &header[1..];
-    let k = pick_column(columns, signal).ok_or_else(|| {
-        let mut names: Vec<String> = Vec::new();
-        for c in columns {
-            let (name, unit) = split_column(c);
-            if unit != "pu" && !names.iter().any(|n| n == name) {
-                names.push(name.to_string());
-            }
-        }
-        AnalysisError::Invalid(format!(
-            "`{}` has no signal `{signal}`; the available signals are: {} (or a full column name, e.g. `{}`)",
-            csv_path.display(),
-            names.join(", "),
-            columns
-                .iter()
-                .find(|c| split_column(c).1 == "pu")
-                .or(columns.first())
-                .map(String::as_str)
-                .unwrap_or("-")
-        ))
-    })?;
-    let (_, unit) = split_column(&columns[k]);
-    let mut times = Vec::new();
-    let mut values = Vec::new();
-    for (i, line) in lines.enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let row = i + 1;
-        let fields = split_csv(line);
-        if fields.len() != header.len() {
-            return Err(AnalysisError::Invalid(format!(
-                "`{}` row {row} (line {}): {} fields, the header has {}",
-                csv_path.display(),
-                row + 1,
-                fields.len(),
-                header.len()
-            )));
-        }
-        let num = |s: &str, what: &str| -> Result<f64, AnalysisError> {
-            s.trim().parse::<f64>().map_err(|_| {
-                AnalysisError::Invalid(format!(
-                    "`{}` row {row} (line {}): {what} `{s}` is not a number",
-                    csv_path.display(),
-                    row + 1
-                ))
-            })
-        };
-        times.push(num(&fields[0], "time")?);
-        values.push(num(&fields[k + 1], &columns[k])?);
-    }
-    Ok(Series { column: columns[k].clone(), unit: unit.to_string(), times, values })
 }
 
 /// A one-sided power spectral density.

@@ -118,6 +118,20 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Compare two result folders: their metrics' differences and each signal overlaid.
+    Compare {
+        /// The first result folder (A), e.g. results/afc_fc_jam.
+        a: PathBuf,
+        /// The second result folder (B); differences are B - A.
+        b: PathBuf,
+        /// A signal to overlay (its SI column, or a full column name such as `T_e [pu]`);
+        /// repeatable; default every signal both folders recorded.
+        #[arg(long = "signal", value_name = "NAME")]
+        signals: Vec<String>,
+        /// The output folder (default `results/compare_A_vs_B`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Work with model files: check, show the derived equations, emit Rust, evaluate.
     Model {
         #[command(subcommand)]
@@ -323,6 +337,15 @@ pub fn main() -> ExitCode {
                 out,
             };
             crate::analysis::psd::run(&opts)
+                .map(|r| {
+                    print!("{r}");
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from)
+        }
+        Command::Compare { a, b, signals, out } => {
+            let opts = crate::analysis::compare::CompareOptions { a, b, signals, out };
+            crate::analysis::compare::run(&opts)
                 .map(|r| {
                     print!("{r}");
                     ExitCode::SUCCESS

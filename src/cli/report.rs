@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use crate::analysis::metrics;
+use crate::output::csv::split_csv;
 use crate::output::format::{format_sig, shorten, SignalText, SIG_DIGITS};
 use crate::run::Report;
 use crate::solve::VERLET_SAFETY;
@@ -129,27 +130,6 @@ pub fn sweep_table(csv: &str) -> String {
         out.push_str(cells.join("  ").trim_end());
         out.push('\n');
     }
-    out
-}
-
-/// The fields of one CSV line, with the quotes of quoted fields removed.
-fn split_csv(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
     out
 }
 
