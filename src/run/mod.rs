@@ -95,7 +95,7 @@ pub const MAX_MARKERS: usize = 40;
 /// takes the unit the signals share (with an SI prefix when drawn).
 pub fn panels(p: &Prepared, rec: &Recording, events: &[solve::EventRecord]) -> Vec<Panel> {
     let docs = p.system.output_docs();
-    let markers: Vec<(f64, String)> = events
+    let mut markers: Vec<(f64, String)> = events
         .iter()
         .take(MAX_MARKERS)
         // The component that fired and the time to the millisecond: the description's condition
@@ -105,6 +105,15 @@ pub fn panels(p: &Prepared, rec: &Recording, events: &[solve::EventRecord]) -> V
             (e.time, format!("{} {:.3} s", format::shorten(who, 30), e.time))
         })
         .collect();
+    // The scenario's own steps (a jam's onset, a load step) are no events of the model, but a
+    // reader looks for them as for a trip.
+    for (k, name) in p.system.input_names().iter().enumerate().take(p.inputs.len()) {
+        for t in p.inputs.steps_of(k).into_iter().filter(|&t| t <= p.settings.t_end) {
+            markers.push((t, format!("{name} step {t:.3} s")));
+        }
+    }
+    markers.sort_by(|a, b| a.0.total_cmp(&b.0));
+    markers.truncate(MAX_MARKERS);
     p.plots
         .iter()
         .map(|spec| {

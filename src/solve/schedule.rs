@@ -198,6 +198,16 @@ impl Inputs {
         self.breakpoints.get(k).copied()
     }
 
+    /// The times after the start where input `k` steps (its left and right values differ): a
+    /// jam's onset, a load step.
+    pub fn steps_of(&self, k: usize) -> Vec<f64> {
+        let s = &self.schedules[k];
+        s.breakpoints()
+            .into_iter()
+            .filter(|&t| t > 0.0 && s.value_at(t, Side::Left) != s.value_at(t, Side::Right))
+            .collect()
+    }
+
     /// True when some schedule jumps at `t` (its left and right values differ).
     pub fn jumps_at(&self, t: f64) -> bool {
         self.schedules.iter().any(|s| s.value_at(t, Side::Left) != s.value_at(t, Side::Right))
@@ -207,6 +217,18 @@ impl Inputs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn steps_after_the_start_only() {
+        let jam = Schedule::from_points(vec![(0.0, 0.0), (20.0, 0.0), (20.0, 1e5)]).unwrap();
+        let ramp = Schedule::from_points(vec![(0.0, 0.0), (5.0, 0.0), (15.0, 1.0)]).unwrap();
+        let at_start = Schedule::from_points(vec![(0.0, 0.0), (0.0, 1.0)]).unwrap();
+        let inputs = Inputs::new(vec![jam, ramp, at_start, Schedule::Constant(3.0)]);
+        assert_eq!(inputs.steps_of(0), vec![20.0]);
+        assert!(
+            inputs.steps_of(1).is_empty() && inputs.steps_of(2).is_empty() && inputs.steps_of(3).is_empty()
+        );
+    }
 
     #[test]
     fn holds_the_end_values_and_interpolates() {
