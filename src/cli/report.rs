@@ -39,8 +39,9 @@ pub fn describe_run(report: &Report) -> String {
     let s = &report.summary;
     let mut out = metrics_table(report);
     out.push_str(&format!(
-        "wrote {}\n  {} samples to t = {} s in {} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
+        "wrote {} (the page for a report: {})\n  {} samples to t = {} s in {} s wall time: {} steps ({} rejected), {} rhs evaluations, {} events\n",
         report.out_dir.display(),
+        report.out_dir.join("report.html").display(),
         report.samples,
         s["t_end"],
         format_sig(report.wall_time, SIG_DIGITS),
