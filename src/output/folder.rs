@@ -306,6 +306,29 @@ fn replace_in_two_renames(tmp: tempfile::TempDir, lock: &OutputLock) -> Result<(
     Ok(())
 }
 
+impl OutputLock {
+    /// A scratch folder for files that are streamed while a run goes (`[[array]]` recordings) and
+    /// moved into the result by [`move_file`]: a temporary sibling `.NAME.tmp-*`, removed when
+    /// dropped, and by the next writer's clean-up if a kill leaves it.
+    pub fn scratch(&self) -> Result<tempfile::TempDir, OutputError> {
+        let prefix = format!(".{}.tmp-", self.leaf);
+        tempfile::Builder::new().prefix(&prefix).rand_bytes(10).tempdir_in(&self.parent).map_err(|source| {
+            OutputError::CreateFolder { path: self.parent.join(format!("{prefix}*")), source }
+        })
+    }
+}
+
+/// Moves the file `from` (in a [`OutputLock::scratch`] folder, on the same file system) to
+/// `dir/name`, naming the file in the error.
+pub fn move_file(dir: &Path, name: &str, from: &Path) -> Result<(), OutputError> {
+    let p = dir.join(name);
+    if let Some(parent) = p.parent() {
+        std::fs::create_dir_all(parent)
+            .map_err(|source| OutputError::CreateDir { path: parent.to_path_buf(), source })?;
+    }
+    std::fs::rename(from, &p).map_err(|source| OutputError::Write { path: p.clone(), source })
+}
+
 /// Writes `text` to `dir/name`, naming the file in the error.
 pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), OutputError> {
     let p = dir.join(name);

@@ -11,7 +11,7 @@ use serde_json::json;
 
 use crate::analysis::metrics::{self, MetricSpec, MetricValue, StepExtremes};
 use crate::output::plot::{self, Line, Panel};
-use crate::output::{self, csv, format, Extremes, OutputError, Profile, Recording};
+use crate::output::{self, csv, format, ArrayRecorder, Extremes, OutputError, Profile, Recording};
 use crate::scenario::{Prepared, ScenarioFile, Source};
 use crate::solve::{self, Method, Outcome};
 
@@ -169,9 +169,25 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     // Locked before the run, so that a second writer of the folder fails before it computes.
     let lock = output::OutputLock::acquire(&out_dir)?;
     let signals = p.signals.clone();
+    // The arrays are streamed into a scratch folder beside the result while the run goes.
+    let scratch = if p.arrays.is_empty() { None } else { Some(lock.scratch()?) };
+    let mut arrays: Vec<ArrayRecorder> = match &scratch {
+        Some(dir) => p.arrays.iter().map(|a| ArrayRecorder::create(a, dir.path())).collect::<Result<_, _>>()?,
+        None => Vec::new(),
+    };
     let start = Instant::now();
-    let (outcome, rec, profiles, extremes, steps) = integrate_recording(&mut p, &signals, mode, start)?;
+    let (outcome, rec, profiles, extremes, steps) =
+        integrate_recording(&mut p, &signals, &mut arrays, mode, start)?;
     let wall_time = start.elapsed().as_secs_f64();
+    let mut array_files: Vec<(String, PathBuf, Option<String>)> = Vec::new();
+    for a in arrays.iter_mut() {
+        let path = a.finish()?;
+        let svg = match &a.spec.plot {
+            Some(_) => Some(snapshot_plot(a)?),
+            None => None,
+        };
+        array_files.push((a.spec.name.clone(), path, svg));
+    }
 
     let (mut summary, mut warnings) = summary_json(&p, &signals, &rec, &extremes, &outcome, wall_time);
     let values = metrics::evaluate(&p.metrics, &rec, &steps, &profiles);
@@ -198,9 +214,21 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
             Ok((pr.spec.name.clone(), pr.csv(), profile_plot(pr)?))
         })
         .collect::<Result<_, _>>()?;
+    if !arrays.is_empty() {
+        let map: serde_json::Map<String, serde_json::Value> =
+            arrays.iter().map(|a| (a.spec.name.clone(), a.summary())).collect();
+        summary["arrays"] = serde_json::Value::Object(map);
+    }
+    if !p.groups.is_empty() {
+        let groups: Vec<serde_json::Value> =
+            p.groups.iter().map(|(param, el)| json!({ "param": param, "elements": el })).collect();
+        summary["groups"] = json!(groups);
+    }
     let psd_files = psd_results(&p, &signals, &rec, &out_dir, &mut summary)?;
     let summary_text = serde_json::to_string_pretty(&summary)? + "\n";
-    write_results(&p, &lock, &signals, &rec, &outcome.events, &profile_files, &psd_files, &summary_text)?;
+    let files = ResultFiles { profiles: &profile_files, psds: &psd_files, arrays: &array_files };
+    write_results(&p, &lock, &signals, &rec, &outcome.events, &files, &summary_text)?;
+    drop(scratch);
     drop(lock);
     let metrics = p.metrics.iter().cloned().zip(values).collect();
     Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings, metrics })
@@ -212,6 +240,7 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
 fn integrate_recording(
     p: &mut Prepared,
     signals: &[output::Signal],
+    arrays: &mut [ArrayRecorder],
     mode: ProgressMode,
     start: Instant,
 ) -> Result<(Outcome, Recording, Vec<Profile>, Extremes, StepExtremes), RunError> {
@@ -276,13 +305,22 @@ fn integrate_recording(
                 b.set_position((frac * 1000.0) as u64);
             }
         };
-        let r = solve::integrate_observed(
+        let times = output::arrays::all_times(&p.arrays);
+        let mut at = |sys: &dyn crate::system::System, t: f64, x: &[f64], u: &[f64]| {
+            for a in arrays.iter_mut() {
+                a.sample(sys, t, x, u);
+            }
+        };
+        let extra: Option<(&[f64], &mut solve::Recorder<'_>)> =
+            if times.is_empty() { None } else { Some((&times, &mut at)) };
+        let r = solve::integrate_at_times(
             &mut *p.system,
             &p.inputs,
             &p.x0,
             &p.settings,
             &mut record,
             Some(&mut observe),
+            extra,
             &mut progress,
         );
         if let Some(b) = &bar {
@@ -429,19 +467,26 @@ fn psd_results(
     Ok(psd_files)
 }
 
+/// The files of a run's tables: per profile its name, CSV and SVG; per spectrum its folder and
+/// files; per array its name, its streamed CSV in the scratch folder and its snapshot plot's SVG.
+struct ResultFiles<'a> {
+    profiles: &'a [(String, String, String)],
+    psds: &'a [(String, crate::analysis::psd::PsdFiles)],
+    arrays: &'a [(String, PathBuf, Option<String>)],
+}
+
 /// Writes the result folder atomically: signals, the scenario, the plots, the profiles, the
-/// spectra and, last, the summary.
-#[allow(clippy::too_many_arguments)]
+/// spectra, the arrays and, last, the summary.
 fn write_results(
     p: &Prepared,
     lock: &output::OutputLock,
     signals: &[output::Signal],
     rec: &Recording,
     events: &[solve::EventRecord],
-    profile_files: &[(String, String, String)],
-    psd_files: &[(String, crate::analysis::psd::PsdFiles)],
+    files: &ResultFiles<'_>,
     summary_text: &str,
 ) -> Result<(), OutputError> {
+    let (profile_files, psd_files) = (files.profiles, files.psds);
     let csv = csv::csv(signals, rec);
     let panels = panels(p, rec, events);
     let copy = scenario_copy(p);
@@ -467,6 +512,12 @@ fn write_results(
         }
         for (folder, files) in psd_files {
             files.write(&dir.join(folder))?;
+        }
+        for (name, csv, svg) in files.arrays {
+            output::move_file(dir, &format!("arrays/{name}.csv"), csv)?;
+            if let Some(svg) = svg {
+                output::write_file(dir, &format!("plots/snapshots_{name}.svg"), svg)?;
+            }
         }
         // The summary goes last; write_locked adds the mark once everything is written.
         output::write_file(dir, "summary.json", summary_text)
@@ -498,6 +549,33 @@ pub fn profile_plot(pr: &Profile) -> Result<String, OutputError> {
         format!("{} [{}]", s.position_name, s.position_unit)
     };
     plot::profile_svg(&panel, (1000, 420), &x_label, s.length, &s.marks)
+}
+
+/// The SVG of an array's snapshot plot: per recorded time, the largest value in each of its
+/// profile's bins (per unit with the profile's base) against the bin's middle, with the profile's
+/// marks, one line per time (the same drawing as the profile's envelope, [`profile_plot`]).
+pub fn snapshot_plot(a: &ArrayRecorder) -> Result<String, OutputError> {
+    let Some(sp) = &a.spec.plot else {
+        return Ok(String::new());
+    };
+    let scale = sp.base.unwrap_or(1.0);
+    let width = sp.length / sp.bins as f64;
+    let lines = a
+        .bin_max
+        .iter()
+        .map(|(t, bins)| Line {
+            label: format!("t = {} s", format::format_number(*t)),
+            points: bins.iter().enumerate().map(|(b, v)| ((b as f64 + 0.5) * width, v / scale)).collect(),
+        })
+        .collect();
+    let unit = if sp.base.is_some() { "pu".to_string() } else { a.spec.unit.clone() };
+    let panel = Panel { title: sp.title.clone(), y_label: a.spec.value_name.clone(), unit, lines, ..Default::default() };
+    let x_label = if sp.position_unit.is_empty() {
+        sp.position_name.clone()
+    } else {
+        format!("{} [{}]", sp.position_name, sp.position_unit)
+    };
+    plot::profile_svg(&panel, (1000, 420), &x_label, sp.length, &sp.marks)
 }
 
 /// Loads `afc run`'s scenario, applies the overrides and runs it.

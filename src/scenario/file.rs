@@ -47,6 +47,69 @@ pub struct ScenarioFile {
     /// Headline metrics: a statistic of a recorded signal over a time window, or of a profile.
     #[serde(default, rename = "metric", skip_serializing_if = "Vec::is_empty")]
     pub metrics: Vec<MetricFile>,
+    /// Whole arrays (an indexed output or an array state) at chosen times or at an interval.
+    #[serde(default, rename = "array", skip_serializing_if = "Vec::is_empty")]
+    pub arrays: Vec<ArrayFile>,
+    /// Element parameters set on a group of chain elements chosen by position along the chain.
+    #[serde(default, rename = "group", skip_serializing_if = "Vec::is_empty")]
+    pub groups: Vec<GroupFile>,
+}
+
+/// One `[[array]]` table: every element of an indexed output or an array state, recorded at
+/// `times` or every `interval` into `arrays/NAME.csv`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ArrayFile {
+    /// The file name stem; defaults to `value`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// An indexed output (`chain.T_link`) or an array state (`chain.v`).
+    pub value: String,
+    /// Times in s to record at; give this or `interval`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub times: Option<Vec<f64>>,
+    /// Seconds between recorded rows, from `from` to `to`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to: Option<f64>,
+    /// A `[[profile]]` of the same value: the value along its positions is plotted at each time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<String>,
+}
+
+/// One `[[group]]` table: the elements of a chain found by their position, on which an element
+/// parameter (`chain.jam`, `chain.blk`) is set; the alternative to listing `"chain.jam[780]" = 1`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GroupFile {
+    /// The array parameter with one value per element, e.g. `"chain.jam"`.
+    pub param: String,
+    /// The value set on the group's elements (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    /// The indexed output of the elements' positions, e.g. `"chain.X_link"`, evaluated at the
+    /// initial state with the chain moved on by `travel`.
+    pub position: String,
+    /// The array state of the elements' displacements along the chain, e.g. `"chain.x"`; needed
+    /// with `travel`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacement: Option<String>,
+    /// How far the chain has moved (in the position's unit) at the time the group is meant to be at
+    /// `at`: added to every element's displacement before the positions are evaluated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub travel: Option<f64>,
+    /// The position of the group's front (its element nearest to this position; the rest follow
+    /// it towards lower positions).
+    pub at: f64,
+    /// The number of elements in the group; give this or `length`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elements: Option<u64>,
+    /// The group's length: every element with its position in `[at - length, at]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<f64>,
 }
 
 /// One `[[metric]]` table: the mean, RMS, largest or smallest value, or the time of the largest

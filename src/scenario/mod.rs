@@ -8,9 +8,10 @@
 //!
 //! Layout: [`mod@file`] is the file as written, [`inputs`] turns `[inputs]` values into schedules,
 //! [`mod@prepare`] the checked scenario with its system (the `[[psd]]`, `[[profile]]` and `[[metric]]` checks in
-//! `checks`), and [`mod@builtin`] the built-in scenarios of `afc run`. This folder may depend on
+//! `checks`, the `[[array]]` and `[[group]]` ones in `arrays`), and [`mod@builtin`] the built-in scenarios of `afc run`. This folder may depend on
 //! [`crate::analysis`], [`crate::output`], [`crate::solve`] and [`crate::system`].
 
+mod arrays;
 pub mod builtin;
 mod checks;
 mod error;
@@ -22,7 +23,7 @@ pub use builtin::{builtin, builtin_dir, find, Builtin};
 pub use checks::{PsdSpec, MAX_BINS};
 pub use error::ScenarioError;
 pub use file::{
-    load, parse, IntegratorFile, MethodName, MetricFile, Overrides, PlotFile, ProfileFile, PsdFile,
+    load, parse, ArrayFile, GroupFile, IntegratorFile, MethodName, MetricFile, Overrides, PlotFile, ProfileFile, PsdFile,
     RecordFile, ScenarioFile, Source,
 };
 pub use inputs::{schedule_of, schedule_value};

@@ -3,12 +3,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use super::arrays::{apply_groups, check_arrays};
 use super::checks::{check_metrics, check_profiles, check_psds, PsdSpec};
 use super::file::{MethodName, Overrides, ScenarioFile, Source};
 use super::inputs::{schedule_of, value_text};
 use super::ScenarioError;
 use crate::analysis::metrics::MetricSpec;
 use crate::output::format::list_names;
+use crate::output::arrays::ArraySpec;
 use crate::output::record::{ProfileSpec, Signal, SignalSource};
 use crate::solve::{
     Adaptive, Inputs, Method, Schedule, Settings, DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP,
@@ -46,6 +48,10 @@ pub struct Prepared {
     pub profiles: Vec<ProfileSpec>,
     pub psds: Vec<PsdSpec>,
     pub metrics: Vec<MetricSpec>,
+    /// The `[[array]]` recordings.
+    pub arrays: Vec<ArraySpec>,
+    /// Per `[[group]]`, the parameter and the 1-based elements it was set on.
+    pub groups: Vec<(String, Vec<usize>)>,
     /// The scenario with the overrides merged in.
     pub effective: ScenarioFile,
     pub source: Source,
@@ -95,6 +101,8 @@ impl Prepared {
             profiles: Vec::new(),
             psds: Vec::new(),
             metrics: Vec::new(),
+            arrays: Vec::new(),
+            groups: Vec::new(),
             effective,
             source: Source {
                 origin: name.to_string(),
@@ -224,7 +232,19 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     }
     set_params(&mut *sys, &file, &origin, &from_cli)?;
     let inputs = input_schedules(&*sys, &file, &origin)?;
-    let x0 = initial_state(&*sys, &file, &origin)?;
+    let mut x0 = initial_state(&*sys, &file, &origin)?;
+    let mut groups = Vec::new();
+    if !file.groups.is_empty() {
+        let mut u0 = vec![0.0; sys.input_names().len()];
+        inputs.eval(0.0, crate::solve::Side::Right, &mut u0);
+        groups = apply_groups(&mut *sys, &file, &origin, &x0, &u0)?;
+        sys.validate().map_err(|e| ScenarioError::SystemAt {
+            at: format!("{origin}: [[group]]: the parameters are inconsistent"),
+            source: e,
+        })?;
+        // The groups' parameters may enter the initial state.
+        x0 = initial_state(&*sys, &file, &origin)?;
+    }
     let settings = integrator_settings(&file, &origin)?;
     let signals = recorded_signals(&*sys, &file, &origin)?;
     let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
@@ -232,6 +252,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
     let profiles = check_profiles(&file, &origin, &*sys, overrides.t_end.is_some())?;
     let psds = check_psds(&file, &origin, &signals, &recorded, overrides.t_end.is_some())?;
     let metrics = check_metrics(&file, &origin, &signals, &profiles, overrides.t_end.is_some())?;
+    let arrays = check_arrays(&file, &origin, &*sys, &profiles, overrides.t_end.is_some())?;
 
     let system_path = if system::is_model_path(&file.system) {
         let p = Path::new(&file.system);
@@ -254,6 +275,8 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         profiles,
         psds,
         metrics,
+        arrays,
+        groups,
         effective: file,
         source,
         overrides,

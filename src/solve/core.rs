@@ -86,6 +86,10 @@ pub(crate) struct Core<'a, 'r, 'p, 'o> {
     pub(crate) clock: Clock,
     pub(crate) xr: Vec<f64>,
     pub(crate) record: &'a mut Recorder<'r>,
+    /// The extra recording times (increasing) with their own recorder, and the next one's index
+    /// ([`crate::solve::integrate_at_times`]).
+    pub(crate) extra: Option<(&'a [f64], &'a mut Recorder<'r>)>,
+    pub(crate) extra_next: usize,
     /// Called at every accepted step's end and at events ([`Observer`]).
     pub(crate) observe: Option<&'a mut Observer<'o>>,
     pub(crate) progress: &'a mut Progress<'p>,
@@ -155,10 +159,17 @@ impl Core<'_, '_, '_, '_> {
 
     /// True when a recording time lies before `t1 - tol`, so that the step must be interpolated.
     pub(crate) fn needs_interp(&self, t1: f64, tol: f64) -> bool {
-        self.clock.next().is_some_and(|tr| tr < t1 - tol)
+        self.clock.next().is_some_and(|tr| tr < t1 - tol) || self.next_extra().is_some_and(|tr| tr < t1 - tol)
+    }
+
+    /// The next extra recording time, if any is left.
+    fn next_extra(&self) -> Option<f64> {
+        self.extra.as_ref().and_then(|(times, _)| times.get(self.extra_next).copied())
     }
 
     /// Records every pending time up to `t1 + tol`: at `t1` itself from `x1`, before it from `interp`.
+    /// The regular times go to the recorder, the extra times to theirs; a time that is both is
+    /// interpolated once and handed to both.
     pub(crate) fn record_until(
         &mut self,
         t1: f64,
@@ -166,18 +177,35 @@ impl Core<'_, '_, '_, '_> {
         tol: f64,
         interp: &mut dyn FnMut(f64, &mut [f64]),
     ) {
-        while let Some(tr) = self.clock.next() {
+        loop {
+            let regular = self.clock.next();
+            let extra = self.next_extra();
+            let tr = match (regular, extra) {
+                (Some(a), Some(b)) => a.min(b),
+                (Some(a), None) => a,
+                (None, Some(b)) => b,
+                (None, None) => break,
+            };
             if tr > t1 + tol {
                 break;
             }
             self.inputs.eval(tr, Side::Right, &mut self.u);
-            if (tr - t1).abs() <= tol {
-                (self.record)(&*self.sys, tr, x1, &self.u);
+            let x: &[f64] = if (tr - t1).abs() <= tol {
+                x1
             } else {
                 interp(tr, &mut self.xr);
-                (self.record)(&*self.sys, tr, &self.xr, &self.u);
+                &self.xr
+            };
+            if regular == Some(tr) {
+                (self.record)(&*self.sys, tr, x, &self.u);
+                self.clock.advance();
             }
-            self.clock.advance();
+            if extra == Some(tr) {
+                if let Some((_, rec)) = self.extra.as_mut() {
+                    rec(&*self.sys, tr, x, &self.u);
+                }
+                self.extra_next += 1;
+            }
         }
     }
 

@@ -42,6 +42,10 @@ pub enum SolveError {
     InputCount { system: String, inputs: usize, schedules: usize },
     #[error("`{system}` has {states} states but the initial state has {values} values")]
     StateCount { system: String, states: usize, values: usize },
+    #[error(
+        "the extra recording time {t} s is outside the run [{t_start}, {t_end}] s or not after the one before it"
+    )]
+    ExtraTimes { t: f64, t_start: f64, t_end: f64 },
     #[error("the initial value of state `{state}` is {value}")]
     InitialNotFinite { state: String, value: f64 },
     #[error(

@@ -105,7 +105,35 @@ pub fn integrate_observed(
     observe: Option<&mut Observer<'_>>,
     progress: &mut Progress<'_>,
 ) -> Result<Outcome, SolveError> {
+    integrate_at_times(system, inputs, x0, settings, record, observe, None, progress)
+}
+
+/// [`integrate_observed`], with `at`'s recorder called at each of its times as well (increasing,
+/// inside `[t_start, t_end]`; [`SolveError::ExtraTimes`] otherwise), exactly like the recorder at
+/// the regular recording times: on a step's end when the step ends there (within the method's
+/// snapping tolerance), otherwise on the step's interpolant (the Hermite cubic of RK4 and Verlet,
+/// the dense output of the adaptive methods), so that the solution is the same with and without
+/// the extra times. A time that is also a regular recording time is handed to both recorders.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_at_times<'r>(
+    system: &mut dyn System,
+    inputs: &Inputs,
+    x0: &[f64],
+    settings: &Settings,
+    record: &mut Recorder<'r>,
+    observe: Option<&mut Observer<'_>>,
+    at: Option<(&[f64], &mut Recorder<'r>)>,
+    progress: &mut Progress<'_>,
+) -> Result<Outcome, SolveError> {
     settings.check()?;
+    if let Some((times, _)) = &at {
+        let bad = times.iter().enumerate().find(|&(k, &t)| {
+            !(t >= settings.t_start && t <= settings.t_end) || (k > 0 && t <= times[k - 1])
+        });
+        if let Some((_, &t)) = bad {
+            return Err(SolveError::ExtraTimes { t, t_start: settings.t_start, t_end: settings.t_end });
+        }
+    }
     let n_inputs = system.input_names().len();
     if inputs.len() != n_inputs {
         return Err(SolveError::InputCount {
@@ -142,6 +170,8 @@ pub fn integrate_observed(
         clock: Clock::new(settings.t_start, settings.t_end, settings.record_interval),
         xr: vec![0.0; n],
         record,
+        extra: at,
+        extra_next: 0,
         observe,
         progress,
         last_progress: -1.0,
