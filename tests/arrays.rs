@@ -8,6 +8,9 @@
 //! scenarios' groups against the element lists they replaced and against a hand computation of the
 //! element positions from the thesis' chain data (tests/common/chain.rs).
 
+// The elements are 1-based in the CSV columns and in the formulas: index loops read as the formulas.
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -143,7 +146,8 @@ fn an_array_at_chosen_times_has_one_column_per_element_and_the_exact_times() {
 
 #[test]
 fn an_interval_array_has_its_rows_and_the_values_of_signals_csv() {
-    let (report, out) = run("interval", 3.0, "[[array]]\nvalue = \"x\"\ninterval = 0.25\nfrom = 1.0\nto = 2.6");
+    let (report, out) =
+        run("interval", 3.0, "[[array]]\nvalue = \"x\"\ninterval = 0.25\nfrom = 1.0\nto = 2.6");
     let (_, rows) = read_csv(&out.join("arrays/x.csv"));
     // 1.0, 1.25, ..., 2.5: floor((2.6 - 1.0)/0.25) + 1 = 7 rows.
     let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
@@ -169,8 +173,13 @@ fn the_array_at_the_last_sample_equals_a_profile_of_that_sample_alone() {
     let path = dir.join("movers.toml");
     std::fs::write(&path, text).expect("scenario");
     let out = dir.join("out");
-    afc::run::run_scenario(path.to_str().expect("utf-8"), Default::default(), Some(&out), afc::run::ProgressMode::Hidden)
-        .expect("run");
+    afc::run::run_scenario(
+        path.to_str().expect("utf-8"),
+        Default::default(),
+        Some(&out),
+        afc::run::ProgressMode::Hidden,
+    )
+    .expect("run");
     let (_, rows) = read_csv(&out.join("arrays/T.csv"));
     let (_, bins) = read_csv(&out.join("profiles/T.csv"));
     assert_eq!(rows.len(), 1);
@@ -190,7 +199,9 @@ fn the_array_at_the_last_sample_equals_a_profile_of_that_sample_alone() {
 fn the_snapshot_plot_has_one_line_per_time_with_the_time_in_its_legend() {
     let (_, out) = run("plot", 3.0, "[[array]]\nvalue = \"T\"\ntimes = [0.5, 1.2345, 2.9]\nprofile = \"T\"");
     let svg = std::fs::read_to_string(out.join("plots/snapshots_T.svg")).expect("snapshot plot");
-    for label in ["t = 0.5 s", "t = 1.2345 s", "t = 2.9 s", "T along the loop at chosen times", "half way", "X [m]"] {
+    for label in
+        ["t = 0.5 s", "t = 1.2345 s", "t = 2.9 s", "T along the loop at chosen times", "half way", "X [m]"]
+    {
         assert!(svg.contains(label), "no `{label}` in the snapshot plot");
     }
     // The envelope beside it is still drawn.
@@ -241,7 +252,8 @@ fn a_group_takes_the_elements_nearest_its_position() {
         "[[group]]\nparam = \"g\"\nvalue = 1000.0\nposition = \"X\"\ndisplacement = \"d\"\ntravel = 1.0\nat = 7.0\nelements = 2",
     );
     assert_eq!(report.summary["groups"][0]["elements"], serde_json::json!([3, 4]));
-    let (report, _) = run("group_length", 0.1, "[[group]]\nparam = \"g\"\nposition = \"X\"\nat = 6.1\nlength = 4.1");
+    let (report, _) =
+        run("group_length", 0.1, "[[group]]\nparam = \"g\"\nposition = \"X\"\nat = 6.1\nlength = 4.1");
     assert_eq!(report.summary["groups"][0]["elements"], serde_json::json!([2, 3, 4]));
     std::fs::remove_dir_all(out.parent().expect("dir")).ok();
 }

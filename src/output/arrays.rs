@@ -124,7 +124,8 @@ impl ArrayRecorder {
     /// Starts the array's file `NAME.csv` in `dir` (a scratch folder) with its header.
     pub fn create(spec: &ArraySpec, dir: &Path) -> Result<ArrayRecorder, OutputError> {
         let path = dir.join(format!("{}.csv", spec.name));
-        let f = std::fs::File::create(&path).map_err(|source| OutputError::Write { path: path.clone(), source })?;
+        let f = std::fs::File::create(&path)
+            .map_err(|source| OutputError::Write { path: path.clone(), source })?;
         let mut file = std::io::BufWriter::with_capacity(1 << 16, f);
         file.write_all(spec.header().as_bytes())
             .map_err(|source| OutputError::Write { path: path.clone(), source })?;

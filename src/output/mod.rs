@@ -12,7 +12,7 @@ pub mod format;
 pub mod plot;
 pub mod record;
 
-pub use error::OutputError;
 pub use arrays::{ArrayRecorder, ArraySource, ArraySpec, SnapshotPlot};
+pub use error::OutputError;
 pub use folder::{move_file, write_atomically, write_file, write_locked, OutputLock};
 pub use record::{Extremes, Profile, ProfileSpec, Recording, Signal, SignalSource};

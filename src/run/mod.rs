@@ -172,7 +172,9 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     // The arrays are streamed into a scratch folder beside the result while the run goes.
     let scratch = if p.arrays.is_empty() { None } else { Some(lock.scratch()?) };
     let mut arrays: Vec<ArrayRecorder> = match &scratch {
-        Some(dir) => p.arrays.iter().map(|a| ArrayRecorder::create(a, dir.path())).collect::<Result<_, _>>()?,
+        Some(dir) => {
+            p.arrays.iter().map(|a| ArrayRecorder::create(a, dir.path())).collect::<Result<_, _>>()?
+        }
         None => Vec::new(),
     };
     let start = Instant::now();
@@ -569,7 +571,13 @@ pub fn snapshot_plot(a: &ArrayRecorder) -> Result<String, OutputError> {
         })
         .collect();
     let unit = if sp.base.is_some() { "pu".to_string() } else { a.spec.unit.clone() };
-    let panel = Panel { title: sp.title.clone(), y_label: a.spec.value_name.clone(), unit, lines, ..Default::default() };
+    let panel = Panel {
+        title: sp.title.clone(),
+        y_label: a.spec.value_name.clone(),
+        unit,
+        lines,
+        ..Default::default()
+    };
     let x_label = if sp.position_unit.is_empty() {
         sp.position_name.clone()
     } else {

@@ -165,10 +165,14 @@ pub(super) fn check_arrays(
                 let to = af.to.unwrap_or(t_end).min(t_end);
                 if from >= to {
                     if t_end_overridden {
-                        eprintln!("note: {what} is left out: it starts at {from} s, at or after --t-end {t_end}");
+                        eprintln!(
+                            "note: {what} is left out: it starts at {from} s, at or after --t-end {t_end}"
+                        );
                         continue;
                     }
-                    return Err(bad(format!("from = {from}, to = {to}: the recording must end after it starts")));
+                    return Err(bad(format!(
+                        "from = {from}, to = {to}: the recording must end after it starts"
+                    )));
                 }
                 let rows = (to - from) / dt + 1.0;
                 if rows * size as f64 > MAX_ARRAY_VALUES {
@@ -226,7 +230,12 @@ pub(super) fn check_arrays(
 /// The 1-based elements of a group: `positions` are the elements' positions (element 1 first);
 /// the front is the element nearest to `at`, and the group is it and the `elements - 1` before it
 /// (cyclically), or every element with its position in `[at - length, at]`.
-pub fn group_elements(positions: &[f64], at: f64, elements: Option<usize>, length: Option<f64>) -> Vec<usize> {
+pub fn group_elements(
+    positions: &[f64],
+    at: f64,
+    elements: Option<usize>,
+    length: Option<f64>,
+) -> Vec<usize> {
     let n = positions.len();
     match (elements, length) {
         (Some(count), _) => {
@@ -237,7 +246,9 @@ pub fn group_elements(positions: &[f64], at: f64, elements: Option<usize>, lengt
             v.sort();
             v
         }
-        (None, Some(len)) => (0..n).filter(|&i| positions[i] >= at - len && positions[i] <= at).map(|i| i + 1).collect(),
+        (None, Some(len)) => {
+            (0..n).filter(|&i| positions[i] >= at - len && positions[i] <= at).map(|i| i + 1).collect()
+        }
         (None, None) => Vec::new(),
     }
 }
@@ -268,7 +279,8 @@ pub(super) fn apply_groups(
         };
         let n = sys.array_output_sizes()[k];
         let Some(param) = sys.params().into_iter().find(|p| p.name == gf.param) else {
-            let arrays: Vec<String> = sys.params().into_iter().filter(|p| p.size.is_some()).map(|p| p.name).collect();
+            let arrays: Vec<String> =
+                sys.params().into_iter().filter(|p| p.size.is_some()).map(|p| p.name).collect();
             return Err(bad(format!(
                 "param = \"{}\": `{}` has no parameter `{}`; its array parameters are: {}",
                 gf.param,
@@ -278,7 +290,10 @@ pub(super) fn apply_groups(
             )));
         };
         if param.size.is_none() {
-            return Err(bad(format!("param = \"{}\": the parameter is not an array; a group sets one element per chain element", gf.param)));
+            return Err(bad(format!(
+                "param = \"{}\": the parameter is not an array; a group sets one element per chain element",
+                gf.param
+            )));
         }
         let mut x = x0.to_vec();
         match (gf.travel, &gf.displacement) {
@@ -331,10 +346,14 @@ pub(super) fn apply_groups(
             (Some(_), Some(l)) => {
                 return Err(bad(format!("length = {l}: give `elements` or `length`, not both")))
             }
-            (None, None) => return Err(bad("give the group's size: `elements` (a count) or `length`".to_string())),
+            (None, None) => {
+                return Err(bad("give the group's size: `elements` (a count) or `length`".to_string()))
+            }
             (Some(c), None) => {
                 if c < 1 || c as usize > n {
-                    return Err(bad(format!("elements = {c}: must be a whole number from 1 to the chain's {n}")));
+                    return Err(bad(format!(
+                        "elements = {c}: must be a whole number from 1 to the chain's {n}"
+                    )));
                 }
                 group_elements(&pos, gf.at, Some(c as usize), None)
             }
@@ -359,10 +378,8 @@ pub(super) fn apply_groups(
             return Err(bad(format!("value = {value}: must be finite")));
         }
         for &e in &elements {
-            sys.set_param(&gf.param, Some(e), value).map_err(|source| ScenarioError::SystemAt {
-                at: format!("{what}: element {e}"),
-                source,
-            })?;
+            sys.set_param(&gf.param, Some(e), value)
+                .map_err(|source| ScenarioError::SystemAt { at: format!("{what}: element {e}"), source })?;
         }
         done.push((gf.param.clone(), elements));
     }

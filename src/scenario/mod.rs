@@ -23,8 +23,8 @@ pub use builtin::{builtin, builtin_dir, find, Builtin};
 pub use checks::{PsdSpec, MAX_BINS};
 pub use error::ScenarioError;
 pub use file::{
-    load, parse, ArrayFile, GroupFile, IntegratorFile, MethodName, MetricFile, Overrides, PlotFile, ProfileFile, PsdFile,
-    RecordFile, ScenarioFile, Source,
+    load, parse, ArrayFile, GroupFile, IntegratorFile, MethodName, MetricFile, Overrides, PlotFile,
+    ProfileFile, PsdFile, RecordFile, ScenarioFile, Source,
 };
 pub use inputs::{schedule_of, schedule_value};
 pub use prepare::{prepare, PlotSpec, Prepared, MAX_SAMPLES};

@@ -9,8 +9,8 @@ use super::file::{MethodName, Overrides, ScenarioFile, Source};
 use super::inputs::{schedule_of, value_text};
 use super::ScenarioError;
 use crate::analysis::metrics::MetricSpec;
-use crate::output::format::list_names;
 use crate::output::arrays::ArraySpec;
+use crate::output::format::list_names;
 use crate::output::record::{ProfileSpec, Signal, SignalSource};
 use crate::solve::{
     Adaptive, Inputs, Method, Schedule, Settings, DEFAULT_EVENT_TOL, DEFAULT_MAX_STEPS, DEFAULT_RK4_STEP,

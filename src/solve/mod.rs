@@ -127,9 +127,10 @@ pub fn integrate_at_times<'r>(
 ) -> Result<Outcome, SolveError> {
     settings.check()?;
     if let Some((times, _)) = &at {
-        let bad = times.iter().enumerate().find(|&(k, &t)| {
-            !(t >= settings.t_start && t <= settings.t_end) || (k > 0 && t <= times[k - 1])
-        });
+        let bad = times
+            .iter()
+            .enumerate()
+            .find(|&(k, &t)| !(t >= settings.t_start && t <= settings.t_end) || (k > 0 && t <= times[k - 1]));
         if let Some((_, &t)) = bad {
             return Err(SolveError::ExtraTimes { t, t_start: settings.t_start, t_end: settings.t_end });
         }
