@@ -8,7 +8,8 @@
 //! The modules form layers, each using only those below it:
 //!
 //! - [`cli`]: the command line, parsing arguments and printing;
-//! - [`scenario`], [`run`], [`sweep`]: scenario files, running them, sensitivity sweeps;
+//! - [`scenario`], [`run`], [`sweep`], [`validate`]: scenario files, running them, sensitivity
+//!   sweeps, the validation table;
 //! - [`analysis`]: modes, spectra, identification, motor curves;
 //! - [`output`]: recording, CSV, result folders, plots;
 //! - [`solve`]: the integrators, the sparse LU and the input schedules;
@@ -25,3 +26,4 @@ pub mod scenario;
 pub mod solve;
 pub mod sweep;
 pub mod system;
+pub mod validate;

@@ -7,6 +7,7 @@ use crate::run::RunError;
 use crate::scenario::ScenarioError;
 use crate::sweep::SweepError;
 use crate::system::SystemError;
+use crate::validate::ValidateError;
 
 /// What a command can fail with; the message is what the command line prints.
 #[derive(Debug, Error)]
@@ -21,6 +22,8 @@ pub enum CliError {
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
     System(#[from] SystemError),
+    #[error(transparent)]
+    Validate(#[from] ValidateError),
     /// What the model compiler (`codegen`) reports, as its rendered text: diagnostics, a model
     /// that cannot be lowered or emitted, or inconsistent parameters.
     #[error("{0}")]

@@ -167,6 +167,23 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// Rerun the validation table (validation/rows.toml): each row's reference, afc's value, the
+    /// difference and the command; writes docs/validation.md and exits 1 when a row leaves its
+    /// tolerance.
+    Validate {
+        /// Also run the rows that need long conveyor runs.
+        #[arg(long)]
+        full: bool,
+        /// Run only this row (repeatable); then a report file is written only with --out.
+        #[arg(long = "only", value_name = "ID")]
+        only: Vec<String>,
+        /// The rows file (default validation/rows.toml of the workspace).
+        #[arg(long, value_name = "FILE")]
+        rows: Option<PathBuf>,
+        /// The report file (default docs/validation.md).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
     /// Simulate a model file loaded at run time and write a result folder.
     Simulate {
         /// The model file.
@@ -335,6 +352,10 @@ pub fn main() -> ExitCode {
                 ExitCode::SUCCESS
             })
             .map_err(CliError::from),
+        Command::Validate { full, only, rows, out } => {
+            let opts = crate::validate::Options { rows, full, only, out };
+            crate::validate::run(&opts).map(|r| report::describe_validation(&r)).map_err(CliError::from)
+        }
         Command::Simulate { file, t_end, set, input, method, step, rtol, atol, interval, out } => {
             let args = crate::run::SimulateArgs {
                 file,

@@ -239,3 +239,29 @@ mod tests {
         assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
     }
 }
+
+/// Prints `afc validate`'s table; names every row outside its tolerance (or in error) on stderr and
+/// then exits 1.
+pub fn describe_validation(r: &crate::validate::Report) -> ExitCode {
+    print!("{}", crate::validate::table(r));
+    let failures = r.failures();
+    if failures.is_empty() {
+        return ExitCode::SUCCESS;
+    }
+    for f in &failures {
+        let row = &f.row;
+        match &f.status {
+            crate::validate::Status::Error(e) => eprintln!("afc validate: row `{}`: {e}", row.id),
+            _ => eprintln!(
+                "afc validate: row `{}` is outside its tolerance: afc {} against {} ({}), difference {}",
+                row.id,
+                f.afc.map(|v| crate::validate::value_text(v, &row.unit)).unwrap_or_default(),
+                f.reference.map(|v| crate::validate::value_text(v, &row.unit)).unwrap_or_default(),
+                crate::validate::tolerance_text(row),
+                crate::validate::difference_text(f)
+            ),
+        }
+    }
+    eprintln!("afc validate: {} of {} rows failed", failures.len(), r.results.len());
+    ExitCode::FAILURE
+}

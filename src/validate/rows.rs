@@ -1,0 +1,515 @@
+//! The rows file of `afc validate` (`validation/rows.toml`, docs/analyses.md "afc validate"): each
+//! `[[row]]` names what is checked, the reference (a value, or a metric of the same run times a
+//! factor), the tolerance, and how afc's value is obtained: a scenario's metric or an entry of its
+//! `summary.json`, a quantity of an analysis, or a test of the suite that `afc validate` only names.
+//! Everything is checked here, before any row runs, with the key, the value and the reason.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::ValidateError;
+use crate::scenario::Overrides;
+
+/// One `[[row]]` as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRow {
+    id: String,
+    check: String,
+    against: String,
+    #[serde(default)]
+    note: String,
+    #[serde(default)]
+    full: bool,
+    reference: Option<f64>,
+    reference_metric: Option<String>,
+    reference_factor: Option<f64>,
+    origin: Option<f64>,
+    unit: Option<String>,
+    abs: Option<f64>,
+    rel: Option<f64>,
+    #[serde(default)]
+    reported: bool,
+    scenario: Option<String>,
+    metric: Option<String>,
+    summary: Option<String>,
+    t_end: Option<f64>,
+    method: Option<String>,
+    #[serde(default)]
+    set: Vec<String>,
+    analysis: Option<String>,
+    quantity: Option<String>,
+    file: Option<String>,
+    test: Option<String>,
+    filter: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    row: Vec<RawRow>,
+}
+
+/// The value afc's result is compared with.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reference {
+    /// A number in the row's unit.
+    Value(f64),
+    /// Another metric of the same scenario run times `factor` (an analytic relation, e.g. the
+    /// element passing frequency v/l from the chain speed).
+    Metric { name: String, factor: f64 },
+    /// A test row: the test holds its own reference.
+    InTest,
+}
+
+/// How far afc's value may be from the reference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tolerance {
+    /// |afc - reference| <= this, in the row's unit.
+    Abs(f64),
+    /// |afc - reference| <= this * |reference|.
+    Rel(f64),
+    /// The row is known not to agree (the README says why): its difference is reported, never a
+    /// failure.
+    Reported,
+    /// A test of the suite decides.
+    Test,
+}
+
+/// What a scenario row takes of its run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Take {
+    /// A `[[metric]]` by name.
+    Metric(String),
+    /// A number in `summary.json`, by JSON pointer (`/psd/w_m_MG/peaks/0/f_refined_Hz`).
+    Summary(String),
+}
+
+/// The analyses a row can take a quantity of, each with its quantities and their units.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Analysis {
+    /// `afc motor-curve` on `induction_motor_em` (40 speeds, 30 s settling) and its equivalent
+    /// circuit.
+    MotorCurve,
+    /// The compiled `fluid_coupling` evaluated at Table C.4's points, fills and speeds.
+    FluidCoupling,
+    /// `afc modes` on the compiled `chain`.
+    Modes,
+    /// `afc identify FILE`.
+    Identify(PathBuf),
+}
+
+impl Analysis {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Analysis::MotorCurve => "motor-curve",
+            Analysis::FluidCoupling => "fluid-coupling",
+            Analysis::Modes => "modes",
+            Analysis::Identify(_) => "identify",
+        }
+    }
+
+    /// The quantities it gives, with their units.
+    pub fn quantities(&self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Analysis::MotorCurve => &[
+                ("largest_relative_difference", "1"),
+                ("locked_rotor_torque", "N*m"),
+                ("locked_rotor_current", "A"),
+                ("pull_out_torque", "N*m"),
+                ("pull_out_speed", "rpm"),
+            ],
+            Analysis::FluidCoupling => &[("table_c4_largest_relative_difference", "1")],
+            Analysis::Modes => &[("ring_largest_relative_error", "1"), ("fundamental", "Hz")],
+            Analysis::Identify(_) => &[("mu_chain", "1"), ("mu_coal", "1"), ("mu_carry_back", "1")],
+        }
+    }
+}
+
+/// Where afc's value of a row comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    Scenario { scenario: String, path: PathBuf, overrides: Overrides, take: Take },
+    Analysis { analysis: Analysis, quantity: String },
+    Test { name: String, filter: Option<String> },
+}
+
+/// A checked row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub id: String,
+    pub check: String,
+    /// The reference's source: a thesis table or section, a formula, a hand derivation.
+    pub against: String,
+    /// Why the row agrees or does not, carried into docs/validation.md.
+    pub note: String,
+    /// Needs `--full` (a long conveyor run).
+    pub full: bool,
+    pub reference: Reference,
+    /// The unit of afc's value and of the reference: SI as the metrics give it (`W`, not `kW`),
+    /// `pu`, `1` for a pure number, `rpm`.
+    pub unit: String,
+    /// Subtracted from afc's value before the comparison: the time of a step, so that the row
+    /// compares the delay after it (at four significant digits 30.008 s is only `30.01 s`).
+    pub origin: f64,
+    pub tolerance: Tolerance,
+    pub source: Source,
+}
+
+impl Row {
+    /// The key that rows sharing one run or one analysis have in common.
+    pub fn job_key(&self) -> String {
+        match &self.source {
+            Source::Scenario { scenario, overrides, .. } => {
+                format!("run {scenario} {:?} {:?} {:?}", overrides.t_end, overrides.method, overrides.sets)
+            }
+            Source::Analysis { analysis, .. } => format!("analysis {analysis:?}"),
+            Source::Test { name, filter } => format!("test {name} {filter:?}"),
+        }
+    }
+
+    /// The command that reproduces the row's value.
+    pub fn command(&self) -> String {
+        match &self.source {
+            Source::Scenario { scenario, overrides, take, .. } => {
+                let mut c = format!("afc run {scenario}");
+                if let Some(t) = overrides.t_end {
+                    c.push_str(&format!(" --t-end {t}"));
+                }
+                if let Some(m) = &overrides.method {
+                    c.push_str(&format!(" --method {m}"));
+                }
+                for s in &overrides.sets {
+                    c.push_str(&format!(" --set {s}"));
+                }
+                match take {
+                    Take::Metric(m) => c.push_str(&format!(" (metric `{m}`")),
+                    Take::Summary(p) => c.push_str(&format!(" (summary.json `{p}`")),
+                }
+                if self.origin != 0.0 {
+                    c.push_str(&format!(" minus {}", self.origin));
+                }
+                c.push(')');
+                c
+            }
+            Source::Analysis { analysis, quantity } => {
+                let c = match analysis {
+                    Analysis::MotorCurve => "afc motor-curve".to_string(),
+                    Analysis::FluidCoupling => {
+                        "cargo test --release --test drives fluid_coupling_torque_is_table_c4".to_string()
+                    }
+                    Analysis::Modes => "afc modes".to_string(),
+                    Analysis::Identify(file) => format!("afc identify {}", file.display()),
+                };
+                format!("{c} (`{quantity}`)")
+            }
+            Source::Test { name, filter } => match filter {
+                Some(f) => format!("cargo test --release --test {name} {f} -- --nocapture"),
+                None => format!("cargo test --release --test {name}"),
+            },
+        }
+    }
+}
+
+/// The rows file of the workspace this binary was built from, else `validation/rows.toml` of the
+/// current folder (as the built-in scenarios are found).
+pub fn default_rows_file() -> PathBuf {
+    let sim = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let baked = sim.parent().unwrap_or(sim).join("validation").join("rows.toml");
+    if baked.is_file() {
+        baked
+    } else {
+        PathBuf::from("validation/rows.toml")
+    }
+}
+
+/// Reads and checks a rows file; paths in it (`file`, a scenario given as a path) are relative to
+/// the file's folder.
+pub fn load(path: &Path) -> Result<Vec<Row>, ValidateError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| ValidateError::Read { path: path.to_path_buf(), source })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    parse(&text, &path.display().to_string(), dir)
+}
+
+/// Parses and checks the text of a rows file from `origin`, with paths relative to `dir`.
+pub fn parse(text: &str, origin: &str, dir: &Path) -> Result<Vec<Row>, ValidateError> {
+    let raw: RawFile = toml::from_str(text)
+        .map_err(|e| ValidateError::Toml { origin: origin.to_string(), message: e.to_string() })?;
+    let mut rows: Vec<Row> = Vec::with_capacity(raw.row.len());
+    for r in raw.row {
+        let row = check(r, origin, dir)?;
+        if rows.iter().any(|o| o.id == row.id) {
+            return Err(bad(
+                origin,
+                &row.id,
+                "id",
+                &quoted(&row.id),
+                "another row has this id; ids are unique",
+            ));
+        }
+        rows.push(row);
+    }
+    if rows.is_empty() {
+        return Err(ValidateError::Toml { origin: origin.to_string(), message: "no [[row]]".to_string() });
+    }
+    Ok(rows)
+}
+
+fn quoted(s: &str) -> String {
+    format!("\"{s}\"")
+}
+
+fn bad(origin: &str, id: &str, key: &str, value: &str, why: &str) -> ValidateError {
+    ValidateError::Row {
+        origin: origin.to_string(),
+        id: id.to_string(),
+        key: key.to_string(),
+        value: value.to_string(),
+        why: why.to_string(),
+    }
+}
+
+/// One row's checks. It is long because it is one list of independent checks, each with its
+/// message; splitting it would only pass the same five arguments around.
+fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
+    let id = r.id.clone();
+    let err = |key: &str, value: String, why: &str| bad(origin, &id, key, &value, why);
+    if id.is_empty() || !id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.') {
+        return Err(err("id", quoted(&id), "an id is letters, digits, `-`, `_` and `.`"));
+    }
+    let kinds = [r.scenario.is_some(), r.analysis.is_some(), r.test.is_some()];
+    if kinds.iter().filter(|k| **k).count() != 1 {
+        let given: Vec<&str> =
+            ["scenario", "analysis", "test"].iter().zip(kinds).filter(|(_, k)| *k).map(|(n, _)| *n).collect();
+        return Err(err(
+            "scenario/analysis/test",
+            if given.is_empty() { "(none)".to_string() } else { given.join(", ") },
+            "a row takes its value from exactly one of a scenario, an analysis or a test",
+        ));
+    }
+    let finite = |key: &str, v: Option<f64>| -> Result<(), ValidateError> {
+        match v {
+            Some(x) if !x.is_finite() => Err(err(key, format!("{x}"), "must be a finite number")),
+            _ => Ok(()),
+        }
+    };
+    finite("reference", r.reference)?;
+    finite("reference_factor", r.reference_factor)?;
+    finite("origin", r.origin)?;
+    finite("t_end", r.t_end)?;
+    if let Some(t) = r.t_end {
+        if t <= 0.0 {
+            return Err(err("t_end", format!("{t}"), "the end time must be positive"));
+        }
+    }
+    if let Some(test) = r.test {
+        for (key, given) in [
+            ("reference", r.reference.is_some()),
+            ("reference_metric", r.reference_metric.is_some()),
+            ("abs", r.abs.is_some()),
+            ("rel", r.rel.is_some()),
+            ("reported", r.reported),
+            ("unit", r.unit.is_some()),
+            ("origin", r.origin.is_some()),
+            ("full", r.full),
+        ] {
+            if given {
+                return Err(err(
+                    key,
+                    "(given)".into(),
+                    "a test row holds its reference and tolerance in the test",
+                ));
+            }
+        }
+        if test.is_empty() || !test.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(err("test", quoted(&test), "the name of a test file of tests/, without `.rs`"));
+        }
+        return Ok(Row {
+            id: id.clone(),
+            check: r.check,
+            against: r.against,
+            note: r.note,
+            full: false,
+            reference: Reference::InTest,
+            unit: String::new(),
+            origin: 0.0,
+            tolerance: Tolerance::Test,
+            source: Source::Test { name: test, filter: r.filter },
+        });
+    }
+    if r.filter.is_some() {
+        return Err(err("filter", "(given)".into(), "`filter` belongs to a test row"));
+    }
+    let unit = r.unit.clone().ok_or_else(|| {
+        err(
+            "unit",
+            "(missing)".into(),
+            "the unit of the reference and of afc's value (`1` for a pure number)",
+        )
+    })?;
+    let reference = match (r.reference, &r.reference_metric) {
+        (Some(v), None) => {
+            if r.reference_factor.is_some() {
+                return Err(err(
+                    "reference_factor",
+                    "(given)".into(),
+                    "a factor goes with `reference_metric`",
+                ));
+            }
+            Reference::Value(v)
+        }
+        (None, Some(m)) => {
+            if r.scenario.is_none() {
+                return Err(err(
+                    "reference_metric",
+                    quoted(m),
+                    "a reference metric is one of the row's scenario run",
+                ));
+            }
+            Reference::Metric { name: m.clone(), factor: r.reference_factor.unwrap_or(1.0) }
+        }
+        (Some(_), Some(m)) => {
+            return Err(err(
+                "reference_metric",
+                quoted(m),
+                "give either `reference` or `reference_metric`, not both",
+            ))
+        }
+        (None, None) => {
+            return Err(err(
+                "reference",
+                "(missing)".into(),
+                "a row needs `reference` (a value) or `reference_metric`",
+            ))
+        }
+    };
+    let tolerance = match (r.abs, r.rel, r.reported) {
+        (Some(a), None, false) if a.is_finite() && a >= 0.0 => Tolerance::Abs(a),
+        (None, Some(q), false) if q.is_finite() && q >= 0.0 => Tolerance::Rel(q),
+        (None, None, true) => Tolerance::Reported,
+        (Some(a), None, false) => {
+            return Err(err("abs", format!("{a}"), "a tolerance is a finite number >= 0"))
+        }
+        (None, Some(q), false) => {
+            return Err(err("rel", format!("{q}"), "a tolerance is a finite number >= 0"))
+        }
+        _ => {
+            return Err(err(
+                "abs/rel/reported",
+                format!("abs {:?}, rel {:?}, reported {}", r.abs, r.rel, r.reported),
+                "a row has exactly one of `abs`, `rel` or `reported = true`",
+            ))
+        }
+    };
+    if matches!(tolerance, Tolerance::Rel(_)) && reference == Reference::Value(0.0) {
+        return Err(err(
+            "rel",
+            format!("{:?}", r.rel),
+            "a relative tolerance needs a reference other than 0; use `abs`",
+        ));
+    }
+    let source = if let Some(scenario) = r.scenario {
+        let path = if scenario.ends_with(".toml") || scenario.contains('/') {
+            let p = dir.join(&scenario);
+            crate::scenario::find(&p.display().to_string())
+        } else {
+            crate::scenario::find(&scenario)
+        }
+        .map_err(|e| err("scenario", quoted(&scenario), &e.to_string()))?;
+        let take = match (r.metric, r.summary) {
+            (Some(m), None) => Take::Metric(m),
+            (None, Some(p)) if p.starts_with('/') => Take::Summary(p),
+            (None, Some(p)) => return Err(err("summary", quoted(&p), "a JSON pointer into summary.json starts with `/`")),
+            _ => {
+                return Err(err(
+                    "metric/summary",
+                    "(both or neither)".into(),
+                    "a scenario row takes exactly one of `metric` (a [[metric]] name) or `summary` (a JSON pointer)",
+                ))
+            }
+        };
+        if let Some(m) = &r.method {
+            if !["rk4", "verlet", "adaptive", "rodas"].contains(&m.as_str()) {
+                return Err(err("method", quoted(m), "rk4, verlet, adaptive or rodas"));
+            }
+        }
+        for (key, given) in [("quantity", r.quantity.is_some()), ("file", r.file.is_some())] {
+            if given {
+                return Err(err(key, "(given)".into(), "belongs to an analysis row"));
+            }
+        }
+        let overrides = Overrides { sets: r.set, t_end: r.t_end, method: r.method };
+        Source::Scenario { scenario, path, overrides, take }
+    } else {
+        let name = r.analysis.unwrap_or_default();
+        for (key, given) in [
+            ("metric", r.metric.is_some()),
+            ("summary", r.summary.is_some()),
+            ("t_end", r.t_end.is_some()),
+            ("method", r.method.is_some()),
+            ("set", !r.set.is_empty()),
+        ] {
+            if given {
+                return Err(err(key, "(given)".into(), "belongs to a scenario row"));
+            }
+        }
+        let analysis = match (name.as_str(), &r.file) {
+            ("motor-curve", None) => Analysis::MotorCurve,
+            ("fluid-coupling", None) => Analysis::FluidCoupling,
+            ("modes", None) => Analysis::Modes,
+            ("identify", Some(f)) => {
+                let p = dir.join(f);
+                if !p.is_file() {
+                    return Err(err("file", quoted(f), &format!("{} is not a file", p.display())));
+                }
+                Analysis::Identify(p)
+            }
+            ("identify", None) => {
+                return Err(err("file", "(missing)".into(), "`identify` needs its data file"))
+            }
+            ("motor-curve" | "fluid-coupling" | "modes", Some(f)) => {
+                return Err(err("file", quoted(f), "only `identify` reads a file"))
+            }
+            _ => {
+                return Err(err(
+                    "analysis",
+                    quoted(&name),
+                    "the analyses are motor-curve, fluid-coupling, modes and identify",
+                ))
+            }
+        };
+        let quantity = r
+            .quantity
+            .ok_or_else(|| err("quantity", "(missing)".into(), "which quantity of the analysis"))?;
+        let known = analysis.quantities();
+        match known.iter().find(|(q, _)| *q == quantity) {
+            None => {
+                let names: Vec<&str> = known.iter().map(|(q, _)| *q).collect();
+                return Err(err(
+                    "quantity",
+                    quoted(&quantity),
+                    &format!("`{}` gives {}", analysis.name(), names.join(", ")),
+                ));
+            }
+            Some((_, u)) if *u != unit => {
+                return Err(err("unit", quoted(&unit), &format!("`{quantity}` is in `{u}`")));
+            }
+            Some(_) => {}
+        }
+        Source::Analysis { analysis, quantity }
+    };
+    Ok(Row {
+        id: r.id,
+        check: r.check,
+        against: r.against,
+        note: r.note,
+        full: r.full,
+        reference,
+        unit,
+        origin: r.origin.unwrap_or(0.0),
+        tolerance,
+        source,
+    })
+}

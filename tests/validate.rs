@@ -1,0 +1,192 @@
+//! `afc validate`: the short rows of validation/rows.toml run and pass (each row's reference is its
+//! own independent check: a thesis table, an analytic formula or a hand derivation, named in the
+//! row), a row outside its tolerance makes the command fail and names the row, and a bad rows file
+//! is an error with the key, the value and the reason. No conveyor run here: the `full` rows'
+//! mechanism (a scenario's metric, a `summary.json` entry, a reference from another metric) is the
+//! same as the short bench rows', which the last test exercises.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn afc_validate(args: &[&str], out: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_afc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .arg("validate")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("afc runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// The short rows of the shipped file, with whether each is a test row and whether it is reported only.
+fn short_rows() -> Vec<(String, bool, bool)> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/rows.toml");
+    let v: toml::Value = toml::from_str(&std::fs::read_to_string(path).expect("rows file")).expect("TOML");
+    v["row"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .filter(|r| !r.get("full").and_then(toml::Value::as_bool).unwrap_or(false))
+        .map(|r| {
+            (
+                r["id"].as_str().expect("id").to_string(),
+                r.get("test").is_some(),
+                r.get("reported").and_then(toml::Value::as_bool).unwrap_or(false),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_short_rows_pass_and_the_report_lists_each() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("validation.md");
+    let o = afc_validate(&[], &out);
+    assert!(o.status.success(), "stdout:\n{}\nstderr:\n{}", text(&o.stdout), text(&o.stderr));
+    let md = std::fs::read_to_string(&out).expect("report written");
+    assert!(md.starts_with("# Validation"), "{md}");
+    let rows = short_rows();
+    assert!(rows.len() >= 10, "{rows:?}");
+    for (id, test, reported) in rows {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{id}` |")))
+            .unwrap_or_else(|| panic!("{id}:\n{md}"));
+        let want = if test {
+            "| by the test suite |"
+        } else if reported {
+            "| reported |"
+        } else {
+            "| pass |"
+        };
+        assert!(line.contains(want), "{id}: {line}");
+    }
+    // The full rows are listed as not run.
+    assert!(md.contains("`fc-unloaded-total`") && md.contains("not run (needs --full)"), "{md}");
+    assert!(text(&o.stdout).contains("motor-steady-state"), "{}", text(&o.stdout));
+}
+
+fn rows_file(dir: &Path, body: &str) -> String {
+    let p = dir.join("rows.toml");
+    std::fs::write(&p, body).expect("write rows");
+    p.display().to_string()
+}
+
+#[test]
+fn a_row_outside_its_tolerance_fails_the_command_and_is_named() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rows = rows_file(
+        dir.path(),
+        r#"
+[[row]]
+id = "c4-impossible"
+check = "Table C.4 against a reference it cannot meet"
+against = "nothing"
+analysis = "fluid-coupling"
+quantity = "table_c4_largest_relative_difference"
+reference = 1.0
+unit = "1"
+abs = 1e-12
+
+[[row]]
+id = "c4-fine"
+check = "Table C.4"
+against = "Table C.4"
+analysis = "fluid-coupling"
+quantity = "table_c4_largest_relative_difference"
+reference = 0.0
+unit = "1"
+abs = 1e-9
+"#,
+    );
+    let out = dir.path().join("v.md");
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(!o.status.success());
+    let stderr = text(&o.stderr);
+    assert!(stderr.contains("row `c4-impossible` is outside its tolerance"), "{stderr}");
+    assert!(!stderr.contains("c4-fine"), "{stderr}");
+    let md = std::fs::read_to_string(&out).expect("the report is written all the same");
+    assert!(md.lines().any(|l| l.starts_with("| `c4-impossible` |") && l.contains("| FAIL |")), "{md}");
+    assert!(md.lines().any(|l| l.starts_with("| `c4-fine` |") && l.contains("| pass |")), "{md}");
+}
+
+#[test]
+fn a_bad_rows_file_is_an_error_with_key_value_and_reason() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let row = |extra: &str| {
+        format!(
+            "[[row]]\nid = \"r\"\ncheck = \"c\"\nagainst = \"a\"\nreference = 0.0\nunit = \"1\"\nabs = 1e-9\n{extra}\n"
+        )
+    };
+    for (extra, wanted) in [
+        (
+            "analysis = \"motor-curves\"\nquantity = \"x\"",
+            "row `r`: analysis = \"motor-curves\": the analyses are motor-curve, fluid-coupling, modes and identify",
+        ),
+        ("analysis = \"modes\"\nquantity = \"fundamental\"", "row `r`: unit = \"1\": `fundamental` is in `Hz`"),
+        ("analysis = \"modes\"\nquantity = \"q\"", "quantity = \"q\": `modes` gives ring_largest_relative_error, fundamental"),
+        ("scenario = \"no_such_scenario\"\nmetric = \"m\"", "row `r`: scenario = \"no_such_scenario\""),
+        ("analysis = \"modes\"\nquantity = \"fundamental\"\nrel = 0.1", "a row has exactly one of `abs`, `rel` or `reported = true`"),
+        ("analysis = \"modes\"\ncolour = 1", "unknown field `colour`"),
+    ] {
+        let rows = rows_file(dir.path(), &row(extra));
+        let out = dir.path().join("v.md");
+        let o = afc_validate(&["--rows", &rows], &out);
+        assert!(!o.status.success(), "{extra}");
+        let stderr = text(&o.stderr);
+        assert!(stderr.contains(wanted), "{extra}: {stderr}");
+        assert!(stderr.contains("rows.toml"), "{stderr}");
+        assert!(!out.exists(), "no report for a bad rows file");
+    }
+}
+
+/// The mechanism of the conveyor rows on a short run: a `summary.json` entry by JSON pointer, a
+/// reference from another metric of the same run times a factor, and `--only` (one row) with
+/// `t_end` shortening the run. The reference is the metric itself, so the difference is exactly 0.
+#[test]
+fn scenario_rows_take_metrics_and_summary_entries() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rows = rows_file(
+        dir.path(),
+        r#"
+[[row]]
+id = "pointer"
+check = "the mean motor torque through summary.json"
+against = "the same metric"
+scenario = "fc_bench_startup"
+summary = "/metrics/T_e_mean/value"
+reference_metric = "T_e_mean"
+reference_factor = 1.0
+unit = "N*m"
+abs = 0.0
+
+[[row]]
+id = "other"
+check = "not selected"
+against = "-"
+analysis = "modes"
+quantity = "fundamental"
+reference = 1.0
+unit = "Hz"
+abs = 0.0
+"#,
+    );
+    let out = dir.path().join("v.md");
+    let o = afc_validate(&["--rows", &rows, "--only", "pointer"], &out);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let md = std::fs::read_to_string(&out).expect("report");
+    let line = md.lines().find(|l| l.starts_with("| `pointer` |")).expect("row");
+    assert!(line.contains("| pass |") && line.contains("afc run fc_bench_startup"), "{line}");
+    assert!(
+        md.lines().any(|l| l.starts_with("| `other` |") && l.contains("not run (not in --only)")),
+        "{md}"
+    );
+    let o = afc_validate(&["--rows", &rows, "--only", "nope"], &out);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("--only nope: no row of"), "{}", text(&o.stderr));
+}
