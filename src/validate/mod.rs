@@ -457,7 +457,7 @@ pub fn markdown(report: &Report, date: &str) -> String {
             (Reference::InTest, None) => "in the test".into(),
         };
         s.push_str(&format!(
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} | `{}` |\n",
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.row.id,
             escape(&r.row.check),
             reference,
@@ -466,7 +466,10 @@ pub fn markdown(report: &Report, date: &str) -> String {
             difference_text(r),
             tolerance_text(&r.row),
             escape(&r.status.text()),
-            r.row.command()
+            match r.row.reads() {
+                reads if reads.is_empty() => format!("`{}`", r.row.command()),
+                reads => format!("`{}` ({reads})", r.row.command()),
+            }
         ));
     }
     let notes: Vec<&RowResult> = report.results.iter().filter(|r| !r.row.note.is_empty()).collect();

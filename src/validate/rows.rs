@@ -172,7 +172,7 @@ impl Row {
     /// The command that reproduces the row's value.
     pub fn command(&self) -> String {
         match &self.source {
-            Source::Scenario { scenario, overrides, take, .. } => {
+            Source::Scenario { scenario, overrides, .. } => {
                 let mut c = format!("afc run {scenario}");
                 if let Some(t) = overrides.t_end {
                     c.push_str(&format!(" --t-end {t}"));
@@ -183,33 +183,54 @@ impl Row {
                 for s in &overrides.sets {
                     c.push_str(&format!(" --set {s}"));
                 }
-                match take {
-                    Take::Metric(m) => c.push_str(&format!(" (metric `{m}`")),
-                    Take::Summary(p) => c.push_str(&format!(" (summary.json `{p}`")),
-                }
-                if self.origin != 0.0 {
-                    c.push_str(&format!(" minus {}", self.origin));
-                }
-                c.push(')');
                 c
             }
-            Source::Analysis { analysis, quantity } => {
-                let c = match analysis {
-                    Analysis::MotorCurve => "afc motor-curve".to_string(),
-                    Analysis::FluidCoupling => {
-                        "cargo test --release --test drives fluid_coupling_torque_is_table_c4".to_string()
-                    }
-                    Analysis::Modes => "afc modes".to_string(),
-                    Analysis::Identify(file) => format!("afc identify {}", file.display()),
-                };
-                format!("{c} (`{quantity}`)")
-            }
+            Source::Analysis { analysis, .. } => match analysis {
+                Analysis::MotorCurve => "afc motor-curve".to_string(),
+                Analysis::FluidCoupling => {
+                    "cargo test --release --test drives fluid_coupling_torque_is_table_c4".to_string()
+                }
+                Analysis::Modes => "afc modes".to_string(),
+                Analysis::Identify(file) => format!("afc identify {}", shown(file).display()),
+            },
             Source::Test { name, filter } => match filter {
                 Some(f) => format!("cargo test --release --test {name} {f} -- --nocapture"),
                 None => format!("cargo test --release --test {name}"),
             },
         }
     }
+
+    /// What of the command's result the row reads, as Markdown: "metric `P_total_mean`".
+    pub fn reads(&self) -> String {
+        let mut r = match &self.source {
+            Source::Scenario { take: Take::Metric(m), .. } => format!("metric `{m}`"),
+            Source::Scenario { take: Take::Summary(p), .. } => format!("summary.json `{p}`"),
+            Source::Analysis { quantity, .. } => format!("`{quantity}`"),
+            Source::Test { .. } => return String::new(),
+        };
+        if self.origin != 0.0 {
+            r.push_str(&format!(" minus {}", self.origin));
+        }
+        r
+    }
+}
+
+/// A path as a command run from the workspace's folder takes it: relative to the workspace when it
+/// lies inside it (`data/identify_thesis.toml`), with `..` resolved; otherwise as it is.
+fn shown(path: &Path) -> PathBuf {
+    let mut clean = PathBuf::new();
+    for c in path.components() {
+        match c {
+            std::path::Component::ParentDir if clean.file_name().is_some() => {
+                clean.pop();
+            }
+            std::path::Component::CurDir => {}
+            other => clean.push(other),
+        }
+    }
+    let sim = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = sim.parent().unwrap_or(sim);
+    clean.strip_prefix(root).map(Path::to_path_buf).unwrap_or(clean)
 }
 
 /// The rows file of the workspace this binary was built from, else `validation/rows.toml` of the
