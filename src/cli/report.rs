@@ -224,22 +224,6 @@ pub fn list_scenarios() -> ExitCode {
     ExitCode::SUCCESS
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
-        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
-        let t = sweep_table(csv);
-        let lines: Vec<&str> = t.lines().collect();
-        assert_eq!(lines.len(), 3, "{t}");
-        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
-        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
-        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
-    }
-}
-
 /// Prints `afc validate`'s table; names every row outside its tolerance (or in error) on stderr and
 /// then exits 1.
 pub fn describe_validation(r: &crate::validate::Report) -> ExitCode {
@@ -264,4 +248,20 @@ pub fn describe_validation(r: &crate::validate::Report) -> ExitCode {
     }
     eprintln!("afc validate: {} of {} rows failed", failures.len(), r.results.len());
     ExitCode::FAILURE
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
+        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
+        let t = sweep_table(csv);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3, "{t}");
+        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
+        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
+        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
+    }
 }
