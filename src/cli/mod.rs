@@ -167,6 +167,44 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
+    /// The time-step study (thesis §7.6): a scenario at a ladder of steps or tolerances per method,
+    /// each run's error against a reference run and its cost, with a convergence plot.
+    Timestep {
+        /// A built-in scenario name or a path to a scenario .toml file.
+        scenario: String,
+        /// A method to study: rk4, verlet, adaptive or rodas (repeatable, or comma-separated;
+        /// default: the scenario's own).
+        #[arg(long = "method", value_name = "rk4|verlet|adaptive|rodas")]
+        methods: Vec<String>,
+        /// The steps in s of rk4 and verlet, comma-separated (default: the method's own step
+        /// times 4, 2, 1, 1/2 and 1/4).
+        #[arg(long, value_name = "DT1,DT2,...", allow_hyphen_values = true)]
+        steps: Option<String>,
+        /// The relative tolerances of adaptive and rodas, comma-separated (default
+        /// 1e-3,1e-4,1e-5,1e-6,1e-7; atol in the scenario's ratio to rtol).
+        #[arg(long, value_name = "RTOL1,RTOL2,...", allow_hyphen_values = true)]
+        tolerances: Option<String>,
+        /// A metric to compare: a [[metric]] of the scenario or a recorded signal (its largest
+        /// value); repeatable (default: the scenario's [[metric]]s).
+        #[arg(long = "metric", value_name = "NAME")]
+        metrics: Vec<String>,
+        /// The run every other is compared with (default: the finest run of the first method).
+        #[arg(long, value_name = "METHOD:VALUE", allow_hyphen_values = true)]
+        reference: Option<String>,
+        /// The end time of every run, in s (default: the scenario's).
+        #[arg(long = "end", value_name = "T", allow_hyphen_values = true)]
+        end: Option<f64>,
+        /// Override a parameter, input or initial state in every run: `NAME=VALUE`.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Runs at once, at least 1 (default: every core). Parallel runs slow each other: use
+        /// `--jobs 1` for wall times to quote.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The result folder (default `results/<scenario>_timestep`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// Simulate a model file loaded at run time and write a result folder.
     Simulate {
         /// The model file.
@@ -280,6 +318,37 @@ pub fn main() -> ExitCode {
                 })
                 .map_err(CliError::from),
         },
+        Command::Timestep {
+            scenario,
+            methods,
+            steps,
+            tolerances,
+            metrics,
+            reference,
+            end,
+            set,
+            jobs,
+            out,
+        } => {
+            let opts = crate::sweep::timestep::Options {
+                scenario,
+                methods,
+                steps,
+                tolerances,
+                metrics,
+                reference,
+                t_end: end,
+                sets: set,
+                out,
+                jobs,
+            };
+            crate::sweep::timestep::run(&opts)
+                .map(|r| {
+                    print!("{}", report::describe_timestep(&r));
+                    ExitCode::SUCCESS
+                })
+                .map_err(CliError::from)
+        }
         Command::MotorCurve { model, points, settle, out } => {
             crate::analysis::motor_curve::run(&model, points, settle, out.as_deref())
                 .map(|r| {

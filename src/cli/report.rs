@@ -194,6 +194,91 @@ pub fn describe_sweep(r: &SweepReport) -> String {
     )
 }
 
+/// What `afc timestep` prints: the folder, the reference, the table at four significant digits
+/// (`timestep.csv` has every digit and the absolute errors) and the observed orders.
+pub fn describe_timestep(r: &crate::sweep::timestep::Report) -> String {
+    let fmt = |v: Option<f64>| v.map(|v| format_sig(v, SIG_DIGITS)).unwrap_or_else(|| "-".into());
+    let mut head: Vec<String> = [
+        "method",
+        "step/rtol",
+        "step taken",
+        "status",
+        "wall [s]",
+        "rhs evals",
+        "steps",
+        "signal error",
+        "worst signal",
+        "order",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    head.extend(r.metrics.iter().map(|(m, _)| format!("{m} rel err")));
+    let mut rows = vec![head];
+    for row in &r.rows {
+        let mut f = vec![
+            format!("{}{}", row.setting.method.name(), if row.is_reference { " (ref)" } else { "" }),
+            format_sig(row.setting.value, SIG_DIGITS),
+            fmt(row.step_taken),
+            row.status.name().to_string(),
+            fmt(row.wall_time),
+            row.rhs_evals.map(|v| v.to_string()).unwrap_or_else(|| "-".into()),
+            row.steps.map(|v| v.to_string()).unwrap_or_else(|| "-".into()),
+            fmt(row.signal_error),
+            row.worst_signal.clone().unwrap_or_else(|| "-".into()),
+            fmt(row.order),
+        ];
+        f.extend(row.metrics.iter().map(|e| fmt(e.rel_error)));
+        rows.push(f);
+    }
+    let n = rows[0].len();
+    let widths: Vec<usize> =
+        (0..n).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
+    let mut out = format!(
+        "wrote {}\n  {}, t_end = {} s: {} runs on {} worker{} in {} s wall time; errors against {}\n",
+        r.out_dir.display(),
+        r.scenario,
+        format_sig(r.t_end, SIG_DIGITS),
+        r.rows.len(),
+        r.jobs,
+        if r.jobs == 1 { "" } else { "s" },
+        format_sig(r.wall_time, SIG_DIGITS),
+        r.reference.label()
+    );
+    for row in &rows {
+        let cells: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(c, x)| {
+                if c == 0 || c == 8 {
+                    format!("{x:<w$}", w = widths[c])
+                } else {
+                    format!("{x:>w$}", w = widths[c])
+                }
+            })
+            .collect();
+        out.push_str("  ");
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    for row in r.rows.iter().filter(|row| row.status != crate::sweep::timestep::Status::Ok) {
+        out.push_str(&format!(
+            "  {} {}: {}\n",
+            row.setting.label(),
+            row.status.name(),
+            crate::output::format::shorten(row.status.message(), 200)
+        ));
+    }
+    for (m, o) in &r.orders {
+        out.push_str(&format!(
+            "  observed order of {}: {}\n",
+            m.name(),
+            o.map(|o| format_sig(o, 3)).unwrap_or_else(|| "none (fewer than two runs with an error)".into())
+        ));
+    }
+    out
+}
+
 /// What `afc sweep --merge` prints: the folder, the shards joined and the table.
 pub fn describe_merge(r: &crate::sweep::MergeReport) -> String {
     format!(

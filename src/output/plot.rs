@@ -452,6 +452,103 @@ pub fn overview_svg(
     Ok(buf)
 }
 
+/// One log-log chart of [`loglog_svg`]: its title, axis labels (with units) and lines. Points
+/// that are not positive and finite cannot be drawn on a log axis and are left out.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LogChart {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub lines: Vec<Line>,
+    /// Per line, its place in the colour and dash cycle (so that one method keeps its style in
+    /// every chart of a figure); empty: the lines' own places.
+    pub styles: Vec<usize>,
+    /// The legend in the upper left corner (where a rising line leaves room), else upper right.
+    pub legend_left: bool,
+}
+
+/// The range of the positive finite values `vs` on a log axis, widened by a factor of 1.5 each
+/// side (a decade when there is one value only); `(1e-16, 1)` when there is none.
+fn log_range(vs: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = vs
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if lo > hi {
+        (1e-16, 1.0)
+    } else if lo == hi {
+        (lo / 10.0, hi * 10.0)
+    } else {
+        (lo / 1.5, hi * 1.5)
+    }
+}
+
+/// The SVG of log-log charts side by side under `title` (a convergence study: error against step
+/// and against cost). Lines are styled as in every afc plot (colour, dash and width by their place,
+/// [`dash_of`], [`width_of`]), each point is marked with a circle (a study has few points), and tick
+/// labels are [`format_tick`]'s.
+pub fn loglog_svg(title: &str, charts: &[LogChart], size: (u32, u32)) -> Result<String, OutputError> {
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let body = root.titled(title, ("sans-serif", 20)).map_err(err)?;
+        let areas = body.split_evenly((1, charts.len().max(1)));
+        for (area, c) in areas.iter().zip(charts) {
+            let finite = |p: &&(f64, f64)| p.0.is_finite() && p.0 > 0.0 && p.1.is_finite() && p.1 > 0.0;
+            let pts = || c.lines.iter().flat_map(|l| l.points.iter().filter(finite));
+            let x = log_range(pts().map(|p| p.0));
+            let y = log_range(pts().map(|p| p.1));
+            let mut chart = ChartBuilder::on(area)
+                .caption(&c.title, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d((x.0..x.1).log_scale(), (y.0..y.1).log_scale())
+                .map_err(err)?;
+            let fmt = |v: &f64| format_tick(*v);
+            chart
+                .configure_mesh()
+                .x_desc(c.x_label.as_str())
+                .y_desc(c.y_label.as_str())
+                .x_label_formatter(&fmt)
+                .y_label_formatter(&fmt)
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(err)?;
+            let n = c.lines.len();
+            for (j, line) in c.lines.iter().enumerate() {
+                let k = c.styles.get(j).copied().unwrap_or(j);
+                let pts: Vec<(f64, f64)> = line.points.iter().filter(finite).copied().collect();
+                let color = COLORS[k % COLORS.len()];
+                let style = color.stroke_width(width_of(k, n));
+                let series = match dash_of(k) {
+                    None => chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?,
+                    Some((dash, gap)) => chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), dash, gap, style))
+                        .map_err(err)?,
+                };
+                series.label(line.label.as_str()).legend(move |(x, y)| match dash_of(k) {
+                    None => DashedPathElement::new(vec![(x, y), (x + 24, y)], 24, 0, style),
+                    Some((dash, gap)) => {
+                        DashedPathElement::new(vec![(x, y), (x + 24, y)], dash.min(8), gap.min(4), style)
+                    }
+                });
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(err)?;
+            }
+            if n > 0 {
+                let corner = if c.legend_left {
+                    SeriesLabelPosition::UpperLeft
+                } else {
+                    SeriesLabelPosition::UpperRight
+                };
+                draw_legend(&mut chart, corner)?;
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -164,7 +164,17 @@ pub fn panels(p: &Prepared, rec: &Recording, events: &[solve::EventRecord]) -> V
 }
 
 /// Runs the scenario and writes its result folder to `out` (default `results/<name>`).
-pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, RunError> {
+pub fn execute(p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Result<Report, RunError> {
+    execute_recorded(p, out, mode).map(|(report, _)| report)
+}
+
+/// [`execute`], also returning the recorded samples (as `signals.csv` holds them, every digit):
+/// what a study comparing runs sample by sample (`afc timestep`) reads.
+pub fn execute_recorded(
+    mut p: Prepared,
+    out: Option<&Path>,
+    mode: ProgressMode,
+) -> Result<(Report, Recording), RunError> {
     let out_dir = out.map(Path::to_path_buf).unwrap_or_else(|| default_out_dir(&p.name));
     // Locked before the run, so that a second writer of the folder fails before it computes.
     let lock = output::OutputLock::acquire(&out_dir)?;
@@ -203,7 +213,8 @@ pub fn execute(mut p: Prepared, out: Option<&Path>, mode: ProgressMode) -> Resul
     write_results(&p, &lock, &signals, &rec, &outcome.events, &profile_files, &psd_files, &summary_text)?;
     drop(lock);
     let metrics = p.metrics.iter().cloned().zip(values).collect();
-    Ok(Report { out_dir, outcome, wall_time, samples: rec.len(), summary, warnings, metrics })
+    let samples = rec.len();
+    Ok((Report { out_dir, outcome, wall_time, samples, summary, warnings, metrics }, rec))
 }
 
 /// Integrates the prepared run, recording its signals and profiles and tracking the signals'

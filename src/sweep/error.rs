@@ -29,6 +29,10 @@ pub enum SweepError {
     /// Run `run` (1-based, with its values `values`) failed.
     #[error("run {run} ({values}): {source}")]
     Run { run: usize, values: String, source: Box<RunError> },
+    /// A run of `afc timestep` (its method and step or tolerance in `setting`) that failed for
+    /// another reason than its integration (writing its folder, say).
+    #[error("{setting}: {source}")]
+    TimestepRun { setting: String, source: Box<RunError> },
     /// `jobs = 0` in the file (`key` = "jobs") or `--jobs 0` (`key` = "--jobs").
     #[error(
         "{origin}: {key} = 0: the number of runs at once must be at least 1 (leave it out to use every core)"

@@ -14,6 +14,7 @@
 //! sweep at once with the message of the run that would have failed.
 
 mod error;
+pub mod timestep;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
