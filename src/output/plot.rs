@@ -484,7 +484,7 @@ fn log_range(vs: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// The SVG of log-log charts side by side under `title` (a convergence study: error against step
 /// and against cost). Lines are styled as in every afc plot (colour, dash and width by their place,
-/// [`dash_of`], [`width_of`]), each point is marked with a circle (a study has few points), and tick
+/// `dash_of`, `width_of`), each point is marked with a circle (a study has few points), and tick
 /// labels are [`format_tick`]'s.
 pub fn loglog_svg(title: &str, charts: &[LogChart], size: (u32, u32)) -> Result<String, OutputError> {
     let mut buf = String::new();

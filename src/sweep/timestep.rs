@@ -271,7 +271,7 @@ impl Plan {
     }
 
     fn atol_of(&self, s: &Setting) -> Option<f64> {
-        (!s.method.is_fixed_step()).then(|| s.value * self.atol_ratio)
+        (!s.method.is_fixed_step()).then_some(s.value * self.atol_ratio)
     }
 
     /// The prepared run of `s`, its scenario.toml the scenario it amounts to.
@@ -540,6 +540,9 @@ fn fitted_order(points: &[(f64, f64)]) -> Option<f64> {
     Some(pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx)
 }
 
+/// What the written folder was made of: the rows, the metrics with their units, the wall time.
+type Finished = (Vec<Row>, Vec<(String, String)>, f64);
+
 /// Runs the study and writes its folder: `timestep.csv`, `summary.json`, `plots/convergence.svg`
 /// and every run's result folder under `runs/`.
 // One function from the plan to the written folder: the folder is written atomically, so the runs
@@ -560,7 +563,7 @@ pub fn run(opts: &Options) -> Result<Report, SweepError> {
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let total = plan.settings.len();
-    let mut result: Option<(Vec<Row>, Vec<(String, String)>, f64)> = None;
+    let mut result: Option<Finished> = None;
     output::write_atomically(&out_dir, |dir| {
         let outcomes: Vec<Result<Outcome, SweepError>> = pool.install(|| {
             plan.settings
