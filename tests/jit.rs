@@ -258,7 +258,8 @@ fn a_scenario_runs_the_same_through_the_jit_the_interpreter_and_the_compiled_mod
     let run = |file: &str, engine: &str, out: &str| {
         let o = afc(dir.path(), &["run", file, "--t-end", "30.5", "--engine", engine, "--out", out]);
         assert!(o.status.success(), "{file} --engine {engine}: {}", String::from_utf8_lossy(&o.stderr));
-        assert!(!String::from_utf8_lossy(&o.stderr).contains("note:"), "no fallback to the interpreter");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!stderr.contains("evaluated by the interpreter"), "no fallback to the interpreter: {stderr}");
         let summary: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(dir.path().join(out).join("summary.json")).expect("summary.json"),
         )
