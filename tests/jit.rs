@@ -20,16 +20,6 @@ use generated::Model;
 /// Evaluates one quantity into three buffers: the JIT's, the interpreter's and the generated code's.
 type ThreeWay<'a> = dyn Fn(&mut [f64], &mut [f64], &mut [f64]) + 'a;
 
-/// Reduced array sizes, as the other model checks use, so that the test stays fast.
-fn reduced(name: &str) -> Vec<(&'static str, f64)> {
-    match name {
-        "chain" => vec![("n", 12.0)],
-        "chain_sprocket" => vec![("n", 40.0)],
-        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" | "afc_fc_tl" => vec![("chain.n", 40.0)],
-        _ => vec![],
-    }
-}
-
 fn fixture_files() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(workspace_path("codegen/tests/fixtures"))
         .expect("codegen/tests/fixtures/ exists")
@@ -82,7 +72,7 @@ fn random_point(m: &Interpreted, p: &ParamValues, rng: &mut Rng) -> (Vec<f64>, V
 fn check(path: &Path, g: &mut dyn Model, rng: &mut Rng, trials: usize) {
     let m = interpret(path);
     let name = m.model.name.clone();
-    let sets = reduced(&name);
+    let sets = common::reduced_size(&name);
     for (k, v) in &sets {
         g.set(k, None, *v).expect("parameter exists");
     }

@@ -9,19 +9,6 @@ mod common;
 use common::events::*;
 use common::*;
 
-/// Reduced sizes so that dense finite differences stay cheap.
-fn reduced(name: &str) -> Vec<(&'static str, f64)> {
-    match name {
-        "chain" => vec![("n", 12.0)],
-        // The engagement ramp is widened from 50 mm to 0.4 m (below L_w/2): the central differences
-        // step 1e-6 of a position (about 1e-4 m), and their truncation error over the smoothstep's
-        // curvature, (h/L_eng)^2, is 4e-6 at 50 mm, at the tolerance.
-        "chain_sprocket" => vec![("n", 40.0), ("L_eng", 0.4)],
-        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" => vec![("chain.n", 40.0), ("chain.L_eng", 0.4)],
-        _ => vec![],
-    }
-}
-
 /// A generator of its own for each model, so that adding a model file does not move the random
 /// points of the others.
 fn rng_for(seed: u64, name: &str) -> Rng {
@@ -104,11 +91,17 @@ fn generated_jacobian_matches_central_differences() {
     for f in model_files() {
         let m = interpret(&f);
         let mut rng = rng_for(7, &m.model.name);
-        let sets = reduced(&m.model.name);
+        let sets = common::reduced(&m.model.name);
         let p = params_with(&m, &sets);
         let g = generated_with(&m.model.name, &sets);
         for trial in 0..3 {
             let (x, u) = random_point(&m, &p, &mut rng);
+            assert!(
+                x.len() <= 1000,
+                "{}: {} states, too many for dense differences: reduce it in common::reduced",
+                m.model.name,
+                x.len()
+            );
             let t = 0.1 * trial as f64;
             let (dense, diffs) = jacobian_and_differences(g.as_ref(), t, &x, &u);
             let report = jacobian::check(&diffs, &dense, 1e-6);
@@ -177,7 +170,7 @@ fn interpreted_and_generated_agree() {
     for f in model_files() {
         let m = interpret(&f);
         let mut rng = rng_for(11, &m.model.name);
-        let sets = reduced(&m.model.name);
+        let sets = common::reduced(&m.model.name);
         let p = params_with(&m, &sets);
         let g = generated_with(&m.model.name, &sets);
         assert_eq!(m.n_states(&p), g.n_states(), "{}: state count", m.model.name);
@@ -250,7 +243,7 @@ fn interpreted_and_generated_events_agree() {
         if m.n_events() == 0 && m.model.discretes.is_empty() {
             continue;
         }
-        let sets = reduced(&m.model.name);
+        let sets = common::reduced(&m.model.name);
         let mut g = generated_with(&m.model.name, &sets);
         let p = params_with(&m, &sets);
         check_events_agree(&m, &p, &mut *g, &mut rng);

@@ -172,8 +172,12 @@ fn report_opens_in_chromium_without_errors_or_missing_images() {
         ))
     };
     let metrics = cells("metrics");
-    assert_eq!(metrics[0][0], "i_s_peak");
-    assert_eq!(metrics[0][1], summary["metrics"]["i_s_peak"]["text"], "{metrics}");
+    let rows = metrics.as_array().unwrap();
+    assert_eq!(rows.len(), summary["metrics"].as_object().unwrap().len(), "{metrics}");
+    for name in ["i_s_peak", "t_trip"] {
+        let row = rows.iter().find(|r| r[0] == name).unwrap_or_else(|| panic!("no metric {name}: {metrics}"));
+        assert_eq!(row[1], summary["metrics"][name]["text"], "{metrics}");
+    }
     let events = cells("events");
     let logged = summary["events"].as_array().unwrap();
     assert_eq!(events.as_array().unwrap().len(), logged.len());

@@ -206,3 +206,31 @@ pub fn motor_slip_at_torque(t_e: f64) -> f64 {
     let a = (-qb + (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
     r_r / a
 }
+
+/// The reduced sizes every whole-model check uses (Jacobian against finite differences, generated
+/// against interpreted against JIT-compiled code), so that dense matrices stay small: the chains
+/// get 12 or 40 elements, and every conveyor model a 40-element chain. A conveyor model missing here
+/// would be checked with its 1730 elements, a dense 5000-square Jacobian and gigabytes of finite
+/// differences (tests/models.rs refuses more than 1000 states).
+pub fn reduced_size(name: &str) -> Vec<(&'static str, f64)> {
+    match name {
+        "chain" => vec![("n", 12.0)],
+        "chain_sprocket" => vec![("n", 40.0)],
+        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" | "afc_fc_tl" => vec![("chain.n", 40.0)],
+        _ => vec![],
+    }
+}
+
+/// [`reduced_size`] with the engagement ramp widened from 50 mm to 0.4 m (below L_w/2), for the
+/// checks against finite differences: they step 1e-6 of a position (about 1e-4 m), and their
+/// truncation error over the smoothstep's curvature, (h/L_eng)^2, is 4e-6 at 50 mm, at the
+/// tolerance.
+pub fn reduced(name: &str) -> Vec<(&'static str, f64)> {
+    let mut sets = reduced_size(name);
+    match name {
+        "chain_sprocket" => sets.push(("L_eng", 0.4)),
+        "afc_fluid_coupling" | "afc_cst" | "afc_fc_2p2" | "afc_fc_tl" => sets.push(("chain.L_eng", 0.4)),
+        _ => {}
+    }
+    sets
+}
