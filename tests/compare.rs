@@ -5,29 +5,11 @@
 //! overlay plots are read back from their SVG text; bad folders and signals give errors that name
 //! them.
 
+mod common;
+
+use common::{afc_command as afc, column, text};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn afc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_afc"))
-}
-
-fn text(o: &Output) -> String {
-    format!("{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
-    let mut lines = csv.lines();
-    let names: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let k =
-        names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
-    lines
-        .map(|l| {
-            let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
-            (f[0], f[k])
-        })
-        .collect()
-}
 
 fn run(out: &Path, set: &[&str]) {
     let mut c = afc();

@@ -3,30 +3,11 @@
 //! digit, and `df[(t >= a) & (t <= b)].mean()` is the arithmetic mean of the rows in the window),
 //! the terminal table at four significant digits, sweep columns, and the errors of bad tables.
 
+mod common;
+
+use common::{afc_command as afc, column, text};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn afc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_afc"))
-}
-
-fn text(o: &Output) -> String {
-    format!("{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
-
-/// The (time, value) rows of one column of a `signals.csv`.
-fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
-    let mut lines = csv.lines();
-    let names: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let k =
-        names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
-    lines
-        .map(|l| {
-            let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
-            (f[0], f[k])
-        })
-        .collect()
-}
 
 /// What pandas gives for the rows with `a <= t <= b`: their mean and root mean square.
 fn window_mean_rms(rows: &[(f64, f64)], a: f64, b: f64) -> (f64, f64, usize) {

@@ -5,6 +5,8 @@
 
 mod common;
 
+use common::column;
+
 use std::path::PathBuf;
 
 use afc::run::{run_scenario, ProgressMode, Report};
@@ -25,20 +27,6 @@ fn run_with_csv(name: &str) -> (Report, String) {
     let csv = std::fs::read_to_string(out.join("signals.csv")).expect("signals.csv");
     std::fs::remove_dir_all(&out).ok();
     (report, csv)
-}
-
-/// The (time, value) samples of one CSV column.
-fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
-    let mut lines = csv.lines();
-    let names: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let k =
-        names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
-    lines
-        .map(|l| {
-            let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
-            (f[0], f[k])
-        })
-        .collect()
 }
 
 fn stat(r: &Report, signal: &str, key: &str) -> f64 {

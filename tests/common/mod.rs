@@ -234,3 +234,27 @@ pub fn reduced(name: &str) -> Vec<(&'static str, f64)> {
     }
     sets
 }
+
+/// The `afc` binary of this build, as a command to add arguments to.
+pub fn afc_command() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_afc"))
+}
+
+/// A finished command's standard output and error, for failure messages.
+pub fn text(o: &std::process::Output) -> String {
+    format!("{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+/// The (time, value) rows of one column of a `signals.csv` text.
+pub fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
+    let mut lines = csv.lines();
+    let names: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let k =
+        names.iter().position(|n| *n == header).unwrap_or_else(|| panic!("no column {header} in {names:?}"));
+    lines
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect();
+            (f[0], f[k])
+        })
+        .collect()
+}
