@@ -17,7 +17,7 @@ use serde_json::{json, Value};
 
 use super::results::SignalsCsv;
 use super::AnalysisError;
-use crate::output::format::{csv_field, format_si, format_sig, slug, SIG_DIGITS};
+use crate::output::format::{aligned, csv_field, format_si, format_sig, slug, SIG_DIGITS};
 use crate::output::plot::{self, Line, Panel};
 use crate::output::write_atomically;
 
@@ -263,32 +263,6 @@ fn show(v: Option<f64>, unit: &str) -> String {
     }
 }
 
-/// Columns aligned, the first left and the others right.
-fn aligned(rows: &[Vec<String>]) -> String {
-    let n = rows.iter().map(Vec::len).max().unwrap_or(0);
-    let widths: Vec<usize> = (0..n)
-        .map(|c| rows.iter().filter_map(|r| r.get(c)).map(|x| x.chars().count()).max().unwrap_or(0))
-        .collect();
-    let mut out = String::new();
-    for r in rows {
-        let cells: Vec<String> =
-            r.iter()
-                .enumerate()
-                .map(|(c, x)| {
-                    if c == 0 {
-                        format!("{x:<w$}", w = widths[c])
-                    } else {
-                        format!("{x:>w$}", w = widths[c])
-                    }
-                })
-                .collect();
-        out.push_str("  ");
-        out.push_str(cells.join("  ").trim_end());
-        out.push('\n');
-    }
-    out
-}
-
 impl Comparison {
     /// What the command prints: the two runs, the metric table, the signal table.
     pub fn report(&self) -> String {
@@ -322,7 +296,7 @@ impl Comparison {
                         .map_or("-".to_string(), |r| format!("{} %", format_sig(100.0 * r, SIG_DIGITS))),
                 ]);
             }
-            out.push_str(&aligned(&rows));
+            out.push_str(&aligned(&rows, &[0]));
         }
         out.push_str("signals (recorded samples; |B - A| over the times both runs cover):\n");
         let mut rows = vec![vec![
@@ -346,7 +320,7 @@ impl Comparison {
                 s.max_abs_diff.map_or("-".to_string(), |d| format!("{} s", format_sig(d.1, SIG_DIGITS))),
             ]);
         }
-        out.push_str(&aligned(&rows));
+        out.push_str(&aligned(&rows, &[0]));
         out
     }
 

@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use crate::analysis::metrics;
 use crate::output::csv::split_csv;
-use crate::output::format::{format_sig, shorten, SignalText, SIG_DIGITS};
+use crate::output::format::{aligned, format_sig, shorten, SignalText, SIG_DIGITS};
 use crate::run::Report;
 use crate::solve::VERLET_SAFETY;
 use crate::sweep::SweepReport;
@@ -119,19 +119,7 @@ pub fn sweep_table(csv: &str) -> String {
                 .collect()
         })
         .collect();
-    let n = rows.iter().map(Vec::len).max().unwrap_or(0);
-    let widths: Vec<usize> = (0..n)
-        .map(|c| rows.iter().filter_map(|r| r.get(c)).map(|x| x.chars().count()).max().unwrap_or(0))
-        .collect();
-    let mut out = String::new();
-    for r in &rows {
-        let cells: Vec<String> =
-            r.iter().enumerate().map(|(c, x)| format!("{x:>w$}", w = widths[c])).collect();
-        out.push_str("  ");
-        out.push_str(cells.join("  ").trim_end());
-        out.push('\n');
-    }
-    out
+    aligned(&rows, &[])
 }
 
 /// What the command prints: the work done, then the table at four significant digits
@@ -198,9 +186,6 @@ pub fn describe_timestep(r: &crate::sweep::timestep::Report) -> String {
         f.extend(row.metrics.iter().map(|e| fmt(e.rel_error)));
         rows.push(f);
     }
-    let n = rows[0].len();
-    let widths: Vec<usize> =
-        (0..n).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
     let mut out = format!(
         "wrote {}\n  {}, t_end = {} s: {} runs on {} worker{} in {} s wall time; errors against {}\n",
         r.out_dir.display(),
@@ -212,22 +197,8 @@ pub fn describe_timestep(r: &crate::sweep::timestep::Report) -> String {
         format_sig(r.wall_time, SIG_DIGITS),
         r.reference.label()
     );
-    for row in &rows {
-        let cells: Vec<String> = row
-            .iter()
-            .enumerate()
-            .map(|(c, x)| {
-                if c == 0 || c == 8 {
-                    format!("{x:<w$}", w = widths[c])
-                } else {
-                    format!("{x:>w$}", w = widths[c])
-                }
-            })
-            .collect();
-        out.push_str("  ");
-        out.push_str(cells.join("  ").trim_end());
-        out.push('\n');
-    }
+    // The method and the worst signal (columns 0 and 8) are names, left-aligned.
+    out.push_str(&aligned(&rows, &[0, 8]));
     for row in r.rows.iter().filter(|row| row.status != crate::sweep::timestep::Status::Ok) {
         out.push_str(&format!(
             "  {} {}: {}\n",

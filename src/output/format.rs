@@ -106,6 +106,34 @@ pub fn format_si(v: f64, unit: &str, digits: usize) -> (String, String) {
     (format_sig(v / 10f64.powi(e3), digits), prefixed_unit(unit, e3))
 }
 
+/// A table for the terminal: each line indented two spaces, the cells separated by two spaces and
+/// padded to their column's widest cell, left-aligned in the columns `left` and right-aligned in
+/// the others (numbers), trailing spaces cut. Rows may have fewer cells than others.
+pub fn aligned(rows: &[Vec<String>], left: &[usize]) -> String {
+    let n = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..n)
+        .map(|c| rows.iter().filter_map(|r| r.get(c)).map(|x| x.chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut out = String::new();
+    for r in rows {
+        let cells: Vec<String> = r
+            .iter()
+            .enumerate()
+            .map(|(c, x)| {
+                if left.contains(&c) {
+                    format!("{x:<w$}", w = widths[c])
+                } else {
+                    format!("{x:>w$}", w = widths[c])
+                }
+            })
+            .collect();
+        out.push_str("  ");
+        out.push_str(cells.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
+}
+
 /// A signal's entry of summary.json as people read it: the unit with one SI prefix (that of its
 /// largest magnitude, so that its values compare) and its minimum, maximum, time of the maximum
 /// and final value at four significant digits, `-` where absent.
