@@ -8,8 +8,8 @@
 //! The modules form layers, each using only those below it:
 //!
 //! - [`cli`]: the command line, parsing arguments and printing;
-//! - [`scenario`], [`run`], [`sweep`], [`validate`]: scenario files, running them, sensitivity
-//!   sweeps, the validation table;
+//! - [`scenario`], [`run`], [`sweep`], [`validate`], [`export`]: scenario files, running them,
+//!   sensitivity sweeps, the validation table, models as FMUs for other tools;
 //! - [`analysis`]: modes, spectra, identification, motor curves;
 //! - [`output`]: recording, CSV, result folders, plots;
 //! - [`solve`]: the integrators, the sparse LU and the input schedules;
@@ -20,6 +20,7 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod export;
 pub mod output;
 pub mod run;
 pub mod scenario;

@@ -3,6 +3,7 @@
 use thiserror::Error;
 
 use crate::analysis::AnalysisError;
+use crate::export::ExportError;
 use crate::run::RunError;
 use crate::scenario::ScenarioError;
 use crate::sweep::SweepError;
@@ -24,6 +25,8 @@ pub enum CliError {
     System(#[from] SystemError),
     #[error(transparent)]
     Validate(#[from] ValidateError),
+    #[error(transparent)]
+    Export(#[from] ExportError),
     /// What the model compiler (`codegen`) reports, as its rendered text: diagnostics, a model
     /// that cannot be lowered or emitted, or inconsistent parameters.
     #[error("{0}")]

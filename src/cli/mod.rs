@@ -137,6 +137,11 @@ enum Command {
         #[command(subcommand)]
         command: ModelCommand,
     },
+    /// Export a model for other tools.
+    Export {
+        #[command(subcommand)]
+        command: ExportCommand,
+    },
     /// Run a scenario (a built-in name or a .toml file) and write its result folder.
     Run {
         /// A built-in scenario name (see --list) or a path to a scenario .toml file.
@@ -272,6 +277,26 @@ enum Command {
 }
 
 #[derive(Subcommand)]
+enum ExportCommand {
+    /// Write an FMI 2.0 Model Exchange FMU of a model (its shared library is built with cargo).
+    Fmu {
+        /// A model in the model search path (`fc_bench`) or a path to a .model file.
+        model: String,
+        /// A parameter value the FMU starts from: `NAME=VALUE`, array elements as `NAME[3]=VALUE`
+        /// (array lengths are fixed in the FMU).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// The FMU to write (default `MODEL.fmu`).
+        #[arg(long, value_name = "FILE.fmu")]
+        out: Option<PathBuf>,
+        /// A folder for the cargo build, kept so that the next export of this model rebuilds only
+        /// what changed (default: a temporary folder).
+        #[arg(long, value_name = "DIR")]
+        build_dir: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
 enum ModelCommand {
     /// Check model files; exit 1 with diagnostics if any is invalid.
     Check {
@@ -320,6 +345,12 @@ pub fn main() -> ExitCode {
             ModelCommand::Emit { file } => model::emit(&file),
             ModelCommand::Eval { file, set, json, t } => model::eval(&file, &set, json, t),
         },
+        Command::Export { command: ExportCommand::Fmu { model, set, out, build_dir } } => {
+            let opts = crate::export::FmuOptions { model, sets: set, out, build_dir };
+            crate::export::fmu(&opts, &mut |what| eprintln!("{what}"))
+                .map(|e| report::describe_fmu(&e))
+                .map_err(CliError::from)
+        }
         Command::Run { scenario, list, out, set, t_end, method } => {
             if list {
                 Ok(report::list_scenarios())

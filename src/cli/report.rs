@@ -288,3 +288,19 @@ mod tests {
         assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
     }
 }
+
+/// `afc export fmu`'s summary of the FMU it wrote.
+pub fn describe_fmu(e: &crate::export::FmuExport) -> ExitCode {
+    println!(
+        "wrote {}: FMI 2.0 Model Exchange FMU of `{}` ({})",
+        e.path.display(),
+        e.model,
+        e.file.display()
+    );
+    println!(
+        "  {} states, {} event indicators, {} variables; binaries/{}; guid {}",
+        e.n_states, e.n_event_indicators, e.n_variables, e.platform, e.guid
+    );
+    println!("  shared library built in {:.1} s", e.build_seconds);
+    ExitCode::SUCCESS
+}
