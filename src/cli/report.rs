@@ -273,22 +273,6 @@ pub fn describe_validation(r: &crate::validate::Report) -> ExitCode {
     ExitCode::FAILURE
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
-        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
-        let t = sweep_table(csv);
-        let lines: Vec<&str> = t.lines().collect();
-        assert_eq!(lines.len(), 3, "{t}");
-        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
-        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
-        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
-    }
-}
-
 /// `afc export fmu`'s summary of the FMU it wrote.
 pub fn describe_fmu(e: &crate::export::FmuExport) -> ExitCode {
     println!(
@@ -303,4 +287,20 @@ pub fn describe_fmu(e: &crate::export::FmuExport) -> ExitCode {
     );
     println!("  shared library built in {:.1} s", e.build_seconds);
     ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sweep_table_shows_four_digits_and_keeps_run_numbers() {
+        let csv = "run,drive.J_s,\"T_e max [N*m]\",T_e non_finite [samples]\n001,100.0,29503.123456789,0\n002,300.0,-1698070.1740867645,0\n";
+        let t = sweep_table(csv);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3, "{t}");
+        assert!(lines[0].contains("T_e max [N*m]"), "{t}");
+        assert!(lines[1].contains("001") && lines[1].contains("100.0") && lines[1].contains("29503"), "{t}");
+        assert!(lines[2].contains("-1.698e6") && !t.contains("1698070.17"), "{t}");
+    }
 }

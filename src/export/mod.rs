@@ -145,6 +145,10 @@ fn model_file(model: &str) -> Result<PathBuf, ExportError> {
     }
     let search = model_search_path();
     let found = search.folders().iter().map(|f| f.join(format!("{model}.model"))).find(|p| p.is_file());
+    // Relative to the current folder where it can be, as the build writes `models/NAME.model`:
+    // the path is the model's `source` in the FMU and in its messages.
+    let cwd = std::env::current_dir().unwrap_or_default();
+    let found = found.map(|p| p.strip_prefix(&cwd).map(Path::to_path_buf).unwrap_or(p));
     found.ok_or_else(|| ExportError::NotFound {
         name: model.to_string(),
         folders: search.folders().iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
