@@ -102,6 +102,60 @@ fn each_mode_varies_one_parameter_at_a_time() {
     assert_eq!((rows[3][1].as_str(), rows[3][2].as_str()), ("", "2.0"));
 }
 
+/// A key of two parameters joined by `&` sets both to each value: its run equals `afc run` with
+/// both `--set`s, and differs from the run with the first alone (Table 7.3's turbine inertia is
+/// two parameters of the conveyor, one per drive).
+#[test]
+fn a_key_of_several_parameters_sets_each_of_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = GRID
+        .replace("mode = \"grid\"", "mode = \"each\"")
+        .replace("\"drive.fc.J_i\" = [2.0, 4.0]\n", "")
+        .replace("\"drive.J_s\" = [100.0, 300.0]", "\"drive.motor.J & drive.fc.J_i\" = [30.0]")
+        .replace("t_end = 8.0", "t_end = 2.0");
+    let sweep = write_sweep(dir.path(), &body);
+    let out = dir.path().join("out");
+    let o = afc().arg("sweep").arg(&sweep).args(["--jobs", "1", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = read_csv(&out.join("sweep.csv"));
+    assert_eq!(rows[0][1], "drive.motor.J & drive.fc.J_i");
+    let single = dir.path().join("single");
+    let o = afc()
+        .args(["run", "fc_bench_small_step", "--t-end", "2", "--method", "adaptive"])
+        .args(["--set", "drive.motor.J=30", "--set", "drive.fc.J_i=30", "--out"])
+        .arg(&single)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+    // summary.json's number read back by serde_json may be an ulp off the table's.
+    let t_e_max = s["signals"]["T_e"]["max"].as_f64().unwrap();
+    assert!((rows[1][2].parse::<f64>().unwrap() / t_e_max - 1.0).abs() < 1e-15);
+    let sweep_run = std::fs::read_to_string(out.join("runs").join(&rows[1][0]).join("signals.csv")).unwrap();
+    assert_eq!(sweep_run, std::fs::read_to_string(single.join("signals.csv")).unwrap());
+    // Both were set: the run with only the first differs.
+    let first_only = dir.path().join("first_only");
+    let o = afc()
+        .args([
+            "run",
+            "fc_bench_small_step",
+            "--t-end",
+            "2",
+            "--method",
+            "adaptive",
+            "--set",
+            "drive.motor.J=30",
+            "--out",
+        ])
+        .arg(&first_only)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let other = std::fs::read_to_string(first_only.join("signals.csv")).unwrap();
+    assert!(sweep_run != other, "the second parameter of the key was not set");
+}
+
 #[test]
 fn bad_sweeps_are_refused_before_any_run() {
     let dir = tempfile::tempdir().unwrap();
@@ -115,7 +169,15 @@ fn bad_sweeps_are_refused_before_any_run() {
         (GRID.replace("mode = \"grid\"", "mode = \"random\""), "unknown variant `random`"),
         (
             GRID.replace("jobs = 2", "jobs = 2\nset = [\"drive.J_s=5\"]"),
-            "\"drive.J_s\" is also fixed in `set`",
+            "\"drive.J_s\": `drive.J_s` is also fixed in `set`",
+        ),
+        (
+            GRID.replace("\"drive.J_s\" =", "\"drive.J_s & \" ="),
+            "\"drive.J_s & \": a name is empty; join several parameters that take the same values with `&`",
+        ),
+        (
+            GRID.replace("\"drive.J_s\" =", "\"drive.J_s & drive.fc.J_i\" ="),
+            "`drive.fc.J_i` is in another key too; name it in one place",
         ),
     ] {
         let sweep = write_sweep(dir.path(), &body);

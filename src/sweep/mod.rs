@@ -171,9 +171,24 @@ pub fn check_file(file: SweepFile, origin: &str) -> Result<SweepFile, SweepError
                 "{origin}: [values] \"{name}\": {v} is not a finite number"
             )));
         }
-        if file.set.iter().any(|s| crate::system::assigned_key(s) == name.as_str()) {
+        if key_names(name).any(str::is_empty) {
             return Err(SweepError::Invalid(format!(
-                "{origin}: [values] \"{name}\" is also fixed in `set`; name it in one place"
+                "{origin}: [values] \"{name}\": a name is empty; join several parameters that take the same values \
+                 with `&`, like \"mg.fc.J_t & tg.fc.J_t\""
+            )));
+        }
+        for part in key_names(name) {
+            if file.set.iter().any(|s| crate::system::assigned_key(s) == part) {
+                return Err(SweepError::Invalid(format!(
+                    "{origin}: [values] \"{name}\": `{part}` is also fixed in `set`; name it in one place"
+                )));
+            }
+        }
+        if let Some(part) = key_names(name).find(|part| {
+            file.values.keys().any(|other| other != name && key_names(other).any(|o| o == *part))
+        }) {
+            return Err(SweepError::Invalid(format!(
+                "{origin}: [values] \"{name}\": `{part}` is in another key too; name it in one place"
             )));
         }
     }
@@ -231,6 +246,12 @@ pub fn scenario_path(file: &SweepFile, origin: &str, base_dir: &Path) -> Result<
     })
 }
 
+/// The parameters a `[values]` key sets: one name, or several joined by `&` that take the same
+/// value in every run (`"mg.fc.J_t & tg.fc.J_t"`: both drives' turbine inertia).
+pub fn key_names(key: &str) -> impl Iterator<Item = &str> {
+    key.split('&').map(str::trim)
+}
+
 /// The overrides of one run: the sweep's fixed `set`, then the run's values.
 fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
     Overrides {
@@ -238,7 +259,11 @@ fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
             .set
             .iter()
             .cloned()
-            .chain(r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))))
+            .chain(
+                r.values
+                    .iter()
+                    .flat_map(|(key, v)| key_names(key).map(move |n| format!("{n}={}", format_value(*v)))),
+            )
             .collect(),
         t_end: file.t_end,
         method: file.method.clone(),
