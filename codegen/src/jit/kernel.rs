@@ -9,9 +9,15 @@
 //! Nodes that do not depend on the running element are computed once before the loop (the same
 //! hoisting the Rust emitter does); the rest in the loop body, each node once, in the topological
 //! order of the DAG and with the operand order of [`crate::tape`], so that the values are those
-//! of the interpreter. Math functions call the Rust functions in [`super::symbols`].
+//! of the interpreter. As in the emitted code, the elements where no cyclic index wraps run a
+//! body without the wrap tests (the elements before and after them a general body), and a value
+//! that the next element needs again (`T[i]` there is `T[i-1]` here) is carried to it. Math
+//! functions with a machine instruction (`sqrt`, `abs`, `floor`, `min`, `max`, `sign`) are
+//! inline; the others call the Rust functions in [`super::symbols`]. Comparisons and logical
+//! operations keep their condition for the selects that use them instead of testing their 1.0
+//! or 0.0 again.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{types, AbiParam, Block, FuncRef, InstBuilder, MemFlagsData, Signature, Value};
@@ -62,6 +68,10 @@ struct Lower<'a, 'b, M: Module> {
     wrapped: HashMap<(Value, i32), Value>,
     /// The running element inside the loop body.
     i: Option<Value>,
+    /// Whether the body being lowered is the interior one, where no index wraps.
+    interior: bool,
+    /// The conditions of the comparisons and logical operations lowered so far, by node.
+    conds: HashMap<ExprId, Value>,
     /// Sums and products that vary with the element but have two or more invariant operands:
     /// the invariant part, folded before the loop, and the varying operands.
     groups: HashMap<ExprId, (Value, Vec<ExprId>)>,
@@ -130,6 +140,8 @@ pub(crate) fn build<M: Module>(
         n_loop_safe: None,
         wrapped: HashMap::new(),
         i: None,
+        interior: false,
+        conds: HashMap::new(),
         groups: HashMap::new(),
     };
     // Everything the body reads from the environment is loaded here, before the loop.
@@ -184,49 +196,59 @@ pub(crate) fn build<M: Module>(
         };
         l.groups.insert(id, (v, var));
     }
+    // As the emitter does, a value that the next element needs again (`T[i]` here is `T[i-1]`
+    // there) is carried to it in a variable instead of being computed twice; its value at
+    // element 0 is computed here.
+    let carried: Vec<(ExprId, ExprId, Variable)> = carried_pairs(arena, &order, &variant)
+        .into_iter()
+        .map(|(prev, next)| (prev, next, l.b.declare_var(types::F64)))
+        .collect();
+    if !carried.is_empty() {
+        let prevs: Vec<ExprId> = carried.iter().map(|c| c.0).collect();
+        let first: Vec<ExprId> = arena.topo_order(&prevs).into_iter().filter(|id| variant[id]).collect();
+        let zero = l.b.ins().iconst(types::I64, 0);
+        l.lower_element(&first, &[], zero, false);
+        for &(prev, _, var) in &carried {
+            let v = l.vals[&prev];
+            l.b.def_var(var, v);
+        }
+    }
+    let body_nodes = body_nodes(arena, &order, &variant, roots, &carried);
     let ptr = l.module.target_config().pointer_type();
     let dsts: Vec<Value> = match mode {
         Mode::Store => (0..roots.len()).map(|k| l.b.ins().load(ptr, flags(), dst, (8 * k) as i32)).collect(),
         Mode::Accumulate => vec![l.b.ins().load(ptr, flags(), dst, 0)],
     };
+    // The elements where no loop-relative index wraps, `lo..hi`, run a body without the wrap
+    // tests (the emitter's interior rows); those before and after it run the general body, one
+    // copy for each side, so that the three loops follow each other and none is nested in
+    // another (Cranelift hoists the invariant operations out of a loop only to the block before
+    // it). The elements still run in increasing order, and both bodies compute the same values.
+    let (lo, hi, wraps) = l.interior(&order, n_iter);
     let i_var: Variable = l.b.declare_var(types::I64);
     let acc_var: Variable = l.b.declare_var(types::F64);
     let zero_i = l.b.ins().iconst(types::I64, 0);
     l.b.def_var(i_var, zero_i);
     let zero_f = l.b.ins().f64const(0.0);
     l.b.def_var(acc_var, zero_f);
-    let body = l.b.create_block();
     let done = l.b.create_block();
-    l.b.ins().jump(body, &[]);
-
-    l.b.switch_to_block(body);
-    let i = l.b.use_var(i_var);
-    l.i = Some(i);
-    l.wrapped.clear();
-    for &id in order.iter().filter(|id| variant[id]) {
-        let v = l.node(id);
-        l.vals.insert(id, v);
+    let segments: &[(Value, bool)] =
+        if wraps { &[(lo, false), (hi, true), (n_iter, false)] } else { &[(n_iter, true)] };
+    for &(end, interior) in segments {
+        let check = l.b.create_block();
+        let body = l.b.create_block();
+        let next = l.b.create_block();
+        l.b.ins().jump(check, &[]);
+        l.b.switch_to_block(check);
+        let i = l.b.use_var(i_var);
+        let more = l.b.ins().icmp(IntCC::SignedLessThan, i, end);
+        l.b.ins().brif(more, body, &[], next, &[]);
+        l.b.switch_to_block(body);
+        l.element_body(&body_nodes, &carried, roots, mode, &dsts, i_var, acc_var, interior);
+        l.b.ins().jump(check, &[]);
+        l.b.switch_to_block(next);
     }
-    match mode {
-        Mode::Store => {
-            let byte = l.b.ins().ishl_imm_u(i, 3);
-            for (k, r) in roots.iter().enumerate() {
-                let v = l.vals[r];
-                let at = l.b.ins().iadd(dsts[k], byte);
-                l.b.ins().store(flags(), v, at, 0);
-            }
-        }
-        Mode::Accumulate => {
-            let acc = l.b.use_var(acc_var);
-            let v = roots.first().map(|r| l.vals[r]).unwrap_or(zero_f);
-            let acc = l.b.ins().fadd(acc, v);
-            l.b.def_var(acc_var, acc);
-        }
-    }
-    let next = l.b.ins().iadd_imm_s(i, 1);
-    l.b.def_var(i_var, next);
-    let more = l.b.ins().icmp(IntCC::UnsignedLessThan, next, n_iter);
-    l.b.ins().brif(more, body, &[], done, &[]);
+    l.b.ins().jump(done, &[]);
 
     l.b.switch_to_block(done);
     if mode == Mode::Accumulate {
@@ -241,7 +263,192 @@ pub(crate) fn build<M: Module>(
     l.b.finalize(config);
 }
 
+/// Pairs `(e, e')` of varying nodes of `order` where `e'` is `e` with every loop-relative index
+/// one further on (`x[i+1]` for `x[i]`), so that the value of `e` at element `i + 1` is that of
+/// `e'` at element `i`: the same operations on the same values. Only structurally identical
+/// nodes pair (the same operands in the same order), so a carried value is bit for bit the one
+/// the interpreter computes; only the outermost such nodes (their parts are carried with them),
+/// and no node that reads the unwrapped loop index.
+fn carried_pairs(arena: &Arena, order: &[ExprId], variant: &HashMap<ExprId, bool>) -> Vec<(ExprId, ExprId)> {
+    let index: HashMap<&Node, ExprId> = order.iter().map(|&id| (arena.node(id), id)).collect();
+    let mut shifted: HashMap<ExprId, ExprId> = HashMap::new();
+    for &id in order {
+        if !variant[&id] {
+            continue;
+        }
+        let node = arena.node(id);
+        let s = match node {
+            Node::Var(v) => {
+                let next = match *v {
+                    Var::StateElem(s, Index::Loop(k)) => Some(Var::StateElem(s, Index::Loop(k + 1))),
+                    Var::ParamElem(p, Index::Loop(k)) => Some(Var::ParamElem(p, Index::Loop(k + 1))),
+                    Var::LoopIndexAt(k) => Some(Var::LoopIndexAt(k + 1)),
+                    _ => None,
+                };
+                next.and_then(|v| index.get(&Node::Var(v)).copied())
+            }
+            _ => {
+                let kids: Option<Vec<ExprId>> = node
+                    .children()
+                    .map(|c| if variant[&c] { shifted.get(&c).copied() } else { Some(c) })
+                    .collect();
+                kids.and_then(|kids| index.get(&with_children(node, &kids)).copied())
+            }
+        };
+        if let Some(s) = s {
+            shifted.insert(id, s);
+        }
+    }
+    let mut pairs = Vec::new();
+    let mut covered: HashSet<ExprId> = HashSet::new();
+    for &id in order.iter().rev() {
+        if covered.contains(&id) || matches!(arena.node(id), Node::Var(_) | Node::Const(_)) {
+            continue;
+        }
+        if let Some(&next) = shifted.get(&id) {
+            pairs.push((id, next));
+            covered.extend(arena.topo_order(&[id]));
+        }
+    }
+    pairs
+}
+
+/// `node` with its operands replaced by `kids` (same count and order), not interned.
+fn with_children(node: &Node, kids: &[ExprId]) -> Node {
+    let k = |i: usize| kids[i];
+    match node {
+        Node::Const(_) | Node::Var(_) => node.clone(),
+        Node::Add(_) => Node::Add(kids.to_vec()),
+        Node::Mul(_) => Node::Mul(kids.to_vec()),
+        Node::Func(f, _) => Node::Func(*f, kids.to_vec()),
+        Node::Pow(..) => Node::Pow(k(0), k(1)),
+        Node::Table(t, o, _) => Node::Table(*t, *o, k(0)),
+        Node::Cmp(op, ..) => Node::Cmp(*op, k(0), k(1)),
+        Node::And(..) => Node::And(k(0), k(1)),
+        Node::Or(..) => Node::Or(k(0), k(1)),
+        Node::Not(_) => Node::Not(k(0)),
+        Node::Select(..) => Node::Select(k(0), k(1), k(2)),
+    }
+}
+
+/// The varying nodes of `order` that the loop body computes: those the roots and the carried
+/// successors need, where a carried node comes from its variable (its parts are not needed for
+/// it).
+fn body_nodes(
+    arena: &Arena,
+    order: &[ExprId],
+    variant: &HashMap<ExprId, bool>,
+    roots: &[ExprId],
+    carried: &[(ExprId, ExprId, Variable)],
+) -> Vec<ExprId> {
+    let prevs: HashSet<ExprId> = carried.iter().map(|c| c.0).collect();
+    let mut needed: HashSet<ExprId> = HashSet::new();
+    let mut stack: Vec<ExprId> = roots.iter().copied().chain(carried.iter().map(|c| c.1)).collect();
+    while let Some(id) = stack.pop() {
+        if !variant[&id] || !needed.insert(id) || prevs.contains(&id) {
+            continue;
+        }
+        stack.extend(arena.node(id).children());
+    }
+    order.iter().copied().filter(|id| needed.contains(id)).collect()
+}
+
 impl<M: Module> Lower<'_, '_, M> {
+    /// The elements `lo..hi` (`lo <= hi <= n_iter`, signed) where every loop-relative index of
+    /// `order` is in range without wrapping: `0 <= i + k < n` for each array of `n` elements read
+    /// at offset `k` (and for `LoopIndexAt(k)` with the loop's size); and whether there is any
+    /// such index (else every element is interior).
+    fn interior(&mut self, order: &[ExprId], n_iter: Value) -> (Value, Value, bool) {
+        let mut lo: i64 = 0;
+        let mut hi = n_iter;
+        let mut seen: HashMap<(Value, i32), ()> = HashMap::new();
+        for &id in order {
+            let (n, k) = match self.arena.node(id) {
+                Node::Var(Var::StateElem(s, Index::Loop(k))) => (self.state_array(*s).1, *k),
+                Node::Var(Var::ParamElem(p, Index::Loop(k))) => (self.param_array(*p).1, *k),
+                Node::Var(Var::LoopIndexAt(k)) => (self.loop_count(), *k),
+                _ => continue,
+            };
+            if seen.insert((n, k), ()).is_some() {
+                continue;
+            }
+            lo = lo.max(-(k as i64));
+            let bound = self.b.ins().iadd_imm_s(n, -(k as i64));
+            hi = self.b.ins().smin(hi, bound);
+        }
+        let lo = self.b.ins().iconst(types::I64, lo);
+        let lo = self.b.ins().smin(lo, n_iter);
+        let hi = self.b.ins().smax(hi, lo);
+        (lo, hi, !seen.is_empty())
+    }
+
+    /// The varying `nodes` (in order) at element `i`, the carried ones (`carried`: node, its
+    /// successor, variable) from their variables. `interior`: no index wraps here.
+    fn lower_element(
+        &mut self,
+        nodes: &[ExprId],
+        carried: &[(ExprId, ExprId, Variable)],
+        i: Value,
+        interior: bool,
+    ) {
+        self.i = Some(i);
+        self.interior = interior;
+        self.wrapped.clear();
+        for &id in nodes {
+            let v = match carried.iter().find(|c| c.0 == id) {
+                Some(&(_, _, var)) => {
+                    self.conds.remove(&id);
+                    self.b.use_var(var)
+                }
+                None => self.node(id),
+            };
+            self.vals.insert(id, v);
+        }
+    }
+
+    /// One element's evaluation at the running `i_var`: the varying nodes, the roots stored (or
+    /// added to `acc_var`), the carried values passed on, and `i_var` advanced.
+    #[allow(clippy::too_many_arguments)]
+    fn element_body(
+        &mut self,
+        nodes: &[ExprId],
+        carried: &[(ExprId, ExprId, Variable)],
+        roots: &[ExprId],
+        mode: Mode,
+        dsts: &[Value],
+        i_var: Variable,
+        acc_var: Variable,
+        interior: bool,
+    ) {
+        let i = self.b.use_var(i_var);
+        self.lower_element(nodes, carried, i, interior);
+        for &(_, next, var) in carried {
+            let v = self.vals[&next];
+            self.b.def_var(var, v);
+        }
+        match mode {
+            Mode::Store => {
+                let byte = self.b.ins().ishl_imm_u(i, 3);
+                for (k, r) in roots.iter().enumerate() {
+                    let v = self.vals[r];
+                    let at = self.b.ins().iadd(dsts[k], byte);
+                    self.b.ins().store(flags(), v, at, 0);
+                }
+            }
+            Mode::Accumulate => {
+                let acc = self.b.use_var(acc_var);
+                let v = match roots.first() {
+                    Some(r) => self.vals[r],
+                    None => self.b.ins().f64const(0.0),
+                };
+                let acc = self.b.ins().fadd(acc, v);
+                self.b.def_var(acc_var, acc);
+            }
+        }
+        let next = self.b.ins().iadd_imm_s(i, 1);
+        self.b.def_var(i_var, next);
+    }
+
     fn field(&mut self, offset: usize, ty: types::Type) -> Value {
         let offset = offset as i32;
         if let Some(v) = self.fields.get(&offset) {
@@ -343,6 +550,10 @@ impl<M: Module> Lower<'_, '_, M> {
             return *v;
         }
         let j = if k == 0 { i } else { self.b.ins().iadd_imm_s(i, k as i64) };
+        if self.interior {
+            self.wrapped.insert((n, k), j);
+            return j;
+        }
         let ok = self.b.ins().icmp(IntCC::UnsignedLessThan, j, n);
         let slow: Block = self.b.create_block();
         let cont: Block = self.b.create_block();
@@ -429,12 +640,59 @@ impl<M: Module> Lower<'_, '_, M> {
         }
     }
 
-    fn truth(&mut self, v: Value) -> Value {
+    /// Whether node `id` is a constant that is not NaN.
+    fn is_number(&self, id: ExprId) -> bool {
+        self.arena.as_const(id).is_some_and(|v| !v.is_nan())
+    }
+
+    /// `f64::min(a, b)` (`is_min`) or `f64::max(a, b)` as LLVM compiles them for the generated
+    /// code: `minsd`/`maxsd` of `(b, a)`, which gives `a` when the operands are equal or `b` is
+    /// NaN, then `b` when `a` is NaN; one instruction when an operand is known not to be NaN
+    /// (`a_number`, `b_number`). A call to the Rust function would cost the spill of every live
+    /// floating-point register (all are caller-saved).
+    fn min_max(&mut self, is_min: bool, a: Value, a_number: bool, b: Value, b_number: bool) -> Value {
+        let lt = |l: &mut Self, x: Value, y: Value| l.b.ins().fcmp(FloatCC::LessThan, x, y);
+        if b_number && !a_number {
+            // `minsd a, b` / `maxsd a, b`: `b` when `a` is NaN.
+            let c = if is_min { lt(self, a, b) } else { lt(self, b, a) };
+            return self.b.ins().select(c, a, b);
+        }
+        // `select(b < a, b, a)` is `minsd b, a`; `select(a < b, b, a)` is `maxsd b, a`.
+        let c = if is_min { lt(self, b, a) } else { lt(self, a, b) };
+        let r = self.b.ins().select(c, b, a);
+        if a_number {
+            return r;
+        }
+        let a_nan = self.b.ins().fcmp(FloatCC::Unordered, a, a);
+        self.b.ins().select(a_nan, b, r)
+    }
+
+    /// [`afc_runtime::sign`]: 1 above zero, -1 below, 0 at zero and for NaN.
+    fn sign(&mut self, a: Value) -> Value {
+        let zero = self.b.ins().f64const(0.0);
+        let one = self.b.ins().f64const(1.0);
+        let minus = self.b.ins().f64const(-1.0);
+        let pos = self.b.ins().fcmp(FloatCC::GreaterThan, a, zero);
+        let neg = self.b.ins().fcmp(FloatCC::LessThan, a, zero);
+        let r = self.b.ins().select(neg, minus, zero);
+        self.b.ins().select(pos, one, r)
+    }
+
+    /// Whether node `id` is true (not 0.0): the condition it was computed from if it is a
+    /// comparison or a logical operation, without going through its 1.0 or 0.0.
+    fn truth(&mut self, id: ExprId) -> Value {
+        if let Some(c) = self.conds.get(&id) {
+            return *c;
+        }
+        let v = self.vals[&id];
         let zero = self.b.ins().f64const(0.0);
         self.b.ins().fcmp(FloatCC::NotEqual, v, zero)
     }
 
-    fn bool_f64(&mut self, c: Value) -> Value {
+    /// The value of the condition `c` (1 or 0 in an `i8`) of node `id`: 1.0 or 0.0, the
+    /// condition remembered for [`Lower::truth`].
+    fn bool_f64(&mut self, id: ExprId, c: Value) -> Value {
+        self.conds.insert(id, c);
         let one = self.b.ins().f64const(1.0);
         let zero = self.b.ins().f64const(0.0);
         self.b.ins().select(c, one, zero)
@@ -534,16 +792,24 @@ impl<M: Module> Lower<'_, '_, M> {
                     self.call(self.imports.f2["atan2"], &[a, b])
                 }
                 (Func::Atan2, _) => self.b.ins().f64const(f64::NAN),
-                (Func::Min | Func::Max, [_, ..]) => {
-                    let name = if *f == Func::Min { "min" } else { "max" };
-                    let id = self.imports.f2[name];
-                    let ops = v.clone();
-                    let mut acc = self.vals[&ops[0]];
-                    for r in &ops[1..] {
+                (Func::Min | Func::Max, [first, rest @ ..]) => {
+                    let is_min = *f == Func::Min;
+                    let mut acc = self.vals[first];
+                    let mut acc_number = self.is_number(*first);
+                    for r in rest {
                         let x = self.vals[r];
-                        acc = self.call(id, &[acc, x]);
+                        acc = self.min_max(is_min, acc, acc_number, x, self.is_number(*r));
+                        acc_number = acc_number || self.is_number(*r);
                     }
                     acc
+                }
+                (Func::Floor, [a]) => {
+                    let a = self.vals[a];
+                    self.b.ins().floor(a)
+                }
+                (Func::Sign, [a]) => {
+                    let a = self.vals[a];
+                    self.sign(a)
                 }
                 (Func::Min | Func::Max, []) => self.b.ins().f64const(f64::NAN),
                 (Func::Sqrt, [a]) => {
@@ -582,29 +848,26 @@ impl<M: Module> Lower<'_, '_, M> {
                 };
                 let (a, b) = (self.vals[a], self.vals[b]);
                 let c = self.b.ins().fcmp(cc, a, b);
-                self.bool_f64(c)
+                self.bool_f64(id, c)
             }
             Node::And(a, b) => {
-                let (a, b) = (self.vals[a], self.vals[b]);
-                let (a, b) = (self.truth(a), self.truth(b));
+                let (a, b) = (self.truth(*a), self.truth(*b));
                 let c = self.b.ins().band(a, b);
-                self.bool_f64(c)
+                self.bool_f64(id, c)
             }
             Node::Or(a, b) => {
-                let (a, b) = (self.vals[a], self.vals[b]);
-                let (a, b) = (self.truth(a), self.truth(b));
+                let (a, b) = (self.truth(*a), self.truth(*b));
                 let c = self.b.ins().bor(a, b);
-                self.bool_f64(c)
+                self.bool_f64(id, c)
             }
             Node::Not(a) => {
-                let a = self.vals[a];
-                let zero = self.b.ins().f64const(0.0);
-                let c = self.b.ins().fcmp(FloatCC::Equal, a, zero);
-                self.bool_f64(c)
+                let a = self.truth(*a);
+                let c = self.b.ins().bxor_imm_u(a, 1);
+                self.bool_f64(id, c)
             }
             Node::Select(c, a, b) => {
-                let (c, a, b) = (self.vals[c], self.vals[a], self.vals[b]);
-                let c = self.truth(c);
+                let c = self.truth(*c);
+                let (a, b) = (self.vals[a], self.vals[b]);
                 self.b.ins().select(c, a, b)
             }
         }

@@ -118,7 +118,12 @@ impl Compiler {
     fn new() -> Result<Compiler, String> {
         let mut flags = settings::builder();
         let set = |f: &mut settings::Builder, k: &str, v: &str| f.set(k, v).map_err(|e| format!("{k}: {e}"));
-        set(&mut flags, "opt_level", "speed")?;
+        // The kernels are optimised where they are built (each node once, invariants before
+        // the loops, the interior without index wraps). Cranelift's e-graph pass ("speed")
+        // places pure instructions at their uses again, and with three loops in a kernel it
+        // puts the invariant arithmetic back inside the loop bodies: chain_sprocket's rhs
+        // measures 148 us with it against 115 us without (same build, one machine).
+        set(&mut flags, "opt_level", "none")?;
         set(&mut flags, "use_colocated_libcalls", "false")?;
         set(&mut flags, "is_pic", "false")?;
         let isa = cranelift_native::builder()

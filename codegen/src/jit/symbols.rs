@@ -1,8 +1,9 @@
 //! The Rust functions that JIT-compiled kernels call by symbol, with the C calling convention.
 //!
 //! Each one is the function the interpreter and the generated code use (`f64::sin`,
-//! [`crate::expr::pow_f64`], [`afc_runtime::sign`], [`TableData::eval`]), so the three evaluators
-//! agree to the last bit on them.
+//! [`crate::expr::pow_f64`], [`TableData::eval`]), so the three evaluators agree to the last bit
+//! on them. The functions that have machine instructions (`sqrt`, `abs`, `floor`, `min`, `max`,
+//! `sign`) are not here: the kernels compute them inline, with the same results.
 
 use crate::table::TableData;
 
@@ -32,10 +33,6 @@ unary! {
     afc_jit_exp => f64::exp;
     afc_jit_ln => f64::ln;
     afc_jit_log10 => f64::log10;
-    afc_jit_sqrt => f64::sqrt;
-    afc_jit_abs => f64::abs;
-    afc_jit_sign => afc_runtime::sign;
-    afc_jit_floor => f64::floor;
 }
 
 macro_rules! binary {
@@ -53,8 +50,6 @@ macro_rules! binary {
 
 binary! {
     afc_jit_atan2 => f64::atan2;
-    afc_jit_min => f64::min;
-    afc_jit_max => f64::max;
     afc_jit_powf => f64::powf;
     afc_jit_pow => crate::expr::pow_f64;
 }
