@@ -44,8 +44,19 @@ pub(crate) struct Imports {
     pub table: FuncId,
 }
 
+/// An arithmetic instruction that [`Lower::arith`] shares.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+enum Arith {
+    Add,
+    Mul,
+    /// `1 / a` (the second operand is ignored).
+    Recip,
+}
+
 /// Per-function state of the lowering.
 struct Lower<'a, 'b, M: Module> {
+    /// Whether each node of the kernel varies with the element.
+    variant: HashMap<ExprId, bool>,
     b: FunctionBuilder<'a>,
     module: &'b mut M,
     imports: &'b Imports,
@@ -72,6 +83,12 @@ struct Lower<'a, 'b, M: Module> {
     interior: bool,
     /// The conditions of the comparisons and logical operations lowered so far, by node.
     conds: HashMap<ExprId, Value>,
+    /// The arithmetic instructions made so far, by operation and operands, so that a partial
+    /// product or sum that several nodes share (`a*b` in `a*b*c` and `a*b*d`) is computed once,
+    /// as LLVM's value numbering does for the generated code; `memo_outer` holds those made
+    /// before the loops, which every loop body may use.
+    memo: HashMap<(Arith, Value, Value), Value>,
+    memo_outer: HashMap<(Arith, Value, Value), Value>,
     /// Sums and products that vary with the element but have two or more invariant operands:
     /// the invariant part, folded before the loop, and the varying operands.
     groups: HashMap<ExprId, (Value, Vec<ExprId>)>,
@@ -125,6 +142,7 @@ pub(crate) fn build<M: Module>(
     }
 
     let mut l = Lower {
+        variant: variant.clone(),
         b,
         module,
         imports,
@@ -142,6 +160,8 @@ pub(crate) fn build<M: Module>(
         i: None,
         interior: false,
         conds: HashMap::new(),
+        memo: HashMap::new(),
+        memo_outer: HashMap::new(),
         groups: HashMap::new(),
     };
     // Everything the body reads from the environment is loaded here, before the loop.
@@ -186,9 +206,9 @@ pub(crate) fn build<M: Module>(
             Some(v) => *v,
             None => {
                 let v = if is_mul {
-                    l.fold(&key.1, 1.0, |l, a, b| l.b.ins().fmul(a, b))
+                    l.fold(&key.1, 1.0, |l, a, b| l.arith(Arith::Mul, a, b))
                 } else {
-                    l.fold(&key.1, 0.0, |l, a, b| l.b.ins().fadd(a, b))
+                    l.fold(&key.1, 0.0, |l, a, b| l.arith(Arith::Add, a, b))
                 };
                 made.insert(key, v);
                 v
@@ -203,6 +223,7 @@ pub(crate) fn build<M: Module>(
         .into_iter()
         .map(|(prev, next)| (prev, next, l.b.declare_var(types::F64)))
         .collect();
+    l.memo_outer = l.memo.clone();
     if !carried.is_empty() {
         let prevs: Vec<ExprId> = carried.iter().map(|c| c.0).collect();
         let first: Vec<ExprId> = arena.topo_order(&prevs).into_iter().filter(|id| variant[id]).collect();
@@ -391,6 +412,8 @@ impl<M: Module> Lower<'_, '_, M> {
         i: Value,
         interior: bool,
     ) {
+        // What an earlier loop body computed does not dominate this one.
+        self.memo.clone_from(&self.memo_outer);
         self.i = Some(i);
         self.interior = interior;
         self.wrapped.clear();
@@ -640,6 +663,23 @@ impl<M: Module> Lower<'_, '_, M> {
         }
     }
 
+    /// `a + b`, `a * b` or `1 / a`, made once for the same operands.
+    fn arith(&mut self, op: Arith, a: Value, b: Value) -> Value {
+        if let Some(v) = self.memo.get(&(op, a, b)) {
+            return *v;
+        }
+        let v = match op {
+            Arith::Add => self.b.ins().fadd(a, b),
+            Arith::Mul => self.b.ins().fmul(a, b),
+            Arith::Recip => {
+                let one = self.b.ins().f64const(1.0);
+                self.b.ins().fdiv(one, a)
+            }
+        };
+        self.memo.insert((op, a, b), v);
+        v
+    }
+
     /// Whether node `id` is a constant that is not NaN.
     fn is_number(&self, id: ExprId) -> bool {
         self.arena.as_const(id).is_some_and(|v| !v.is_nan())
@@ -678,13 +718,38 @@ impl<M: Module> Lower<'_, '_, M> {
         self.b.ins().select(pos, one, r)
     }
 
+    /// The value of operand `id` for the node being lowered. Inside a loop body, a parameter,
+    /// input, discrete variable, sum or constant is read again where it is used rather than
+    /// kept from before the loop: the read is no dearer than the reload of a spilled register
+    /// (there are many more invariants than registers), Cranelift folds it into the instruction
+    /// that uses it, and the registers stay free for the element's own values.
+    fn val(&mut self, id: ExprId) -> Value {
+        if self.i.is_some() && !self.variant_now(id) {
+            match self.arena.node(id) {
+                Node::Const(bits) => return self.b.ins().f64const(f64::from_bits(*bits)),
+                Node::Var(
+                    v @ (Var::Param(_) | Var::Input(_) | Var::Discrete(_) | Var::Sum(_) | Var::Time),
+                ) => {
+                    return self.var(*v);
+                }
+                _ => {}
+            }
+        }
+        self.vals[&id]
+    }
+
+    /// Whether node `id` varies with the element.
+    fn variant_now(&self, id: ExprId) -> bool {
+        self.variant.get(&id).copied().unwrap_or(false)
+    }
+
     /// Whether node `id` is true (not 0.0): the condition it was computed from if it is a
     /// comparison or a logical operation, without going through its 1.0 or 0.0.
     fn truth(&mut self, id: ExprId) -> Value {
         if let Some(c) = self.conds.get(&id) {
             return *c;
         }
-        let v = self.vals[&id];
+        let v = self.val(id);
         let zero = self.b.ins().f64const(0.0);
         self.b.ins().fcmp(FloatCC::NotEqual, v, zero)
     }
@@ -708,26 +773,25 @@ impl<M: Module> Lower<'_, '_, M> {
             if n & 1 == 1 {
                 r = Some(match r {
                     None => a,
-                    Some(r) => self.b.ins().fmul(r, a),
+                    Some(r) => self.arith(Arith::Mul, r, a),
                 });
             }
             n >>= 1;
             if n == 0 {
                 break;
             }
-            a = self.b.ins().fmul(a, a);
+            a = self.arith(Arith::Mul, a, a);
         }
         let r = r.unwrap_or_else(|| self.b.ins().f64const(1.0));
         if k < 0 {
-            let one = self.b.ins().f64const(1.0);
-            self.b.ins().fdiv(one, r)
+            self.arith(Arith::Recip, r, r)
         } else {
             r
         }
     }
 
     fn pow(&mut self, a: ExprId, e: ExprId) -> Value {
-        let base = self.vals[&a];
+        let base = self.val(a);
         if let Node::Const(bits) = self.arena.node(e) {
             let k = f64::from_bits(*bits);
             // The cases of `pow_f64`, decided here once instead of at every evaluation.
@@ -735,32 +799,31 @@ impl<M: Module> Lower<'_, '_, M> {
                 self.b.ins().sqrt(base)
             } else if k == -0.5 {
                 let s = self.b.ins().sqrt(base);
-                let one = self.b.ins().f64const(1.0);
-                self.b.ins().fdiv(one, s)
+                self.arith(Arith::Recip, s, s)
             } else if k == 1.0 {
                 base
             } else if k == 2.0 {
-                self.b.ins().fmul(base, base)
+                self.arith(Arith::Mul, base, base)
             } else if k.fract() == 0.0 && k.abs() <= 64.0 {
                 self.powi_inline(base, k as i64)
             } else if k.fract() == 0.0 && k.abs() < 1e6 {
                 let kk = self.b.ins().iconst(types::I32, k as i64);
                 self.call(self.imports.powi, &[base, kk])
             } else {
-                let kv = self.vals[&e];
+                let kv = self.val(e);
                 self.call(self.imports.f2["powf"], &[base, kv])
             };
         }
-        let ev = self.vals[&e];
+        let ev = self.val(e);
         self.call(self.imports.f2["pow"], &[base, ev])
     }
 
     fn fold(&mut self, ops: &[ExprId], empty: f64, op: fn(&mut Self, Value, Value) -> Value) -> Value {
         match ops.split_first() {
             Some((first, rest)) => {
-                let mut acc = self.vals[first];
+                let mut acc = self.val(*first);
                 for r in rest {
-                    let v = self.vals[r];
+                    let v = self.val(*r);
                     acc = op(self, acc, v);
                 }
                 acc
@@ -775,53 +838,53 @@ impl<M: Module> Lower<'_, '_, M> {
             let (mut acc, var) = (*inv, var.clone());
             let is_mul = matches!(arena.node(id), Node::Mul(_));
             for r in &var {
-                let v = self.vals[r];
-                acc = if is_mul { self.b.ins().fmul(acc, v) } else { self.b.ins().fadd(acc, v) };
+                let v = self.val(*r);
+                acc = self.arith(if is_mul { Arith::Mul } else { Arith::Add }, acc, v);
             }
             return acc;
         }
         match arena.node(id) {
             Node::Const(bits) => self.b.ins().f64const(f64::from_bits(*bits)),
             Node::Var(v) => self.var(*v),
-            Node::Add(v) => self.fold(v, 0.0, |l, a, b| l.b.ins().fadd(a, b)),
-            Node::Mul(v) => self.fold(v, 1.0, |l, a, b| l.b.ins().fmul(a, b)),
+            Node::Add(v) => self.fold(v, 0.0, |l, a, b| l.arith(Arith::Add, a, b)),
+            Node::Mul(v) => self.fold(v, 1.0, |l, a, b| l.arith(Arith::Mul, a, b)),
             Node::Pow(a, e) => self.pow(*a, *e),
             Node::Func(f, v) => match (f, v.as_slice()) {
                 (Func::Atan2, [a, b]) => {
-                    let (a, b) = (self.vals[a], self.vals[b]);
+                    let (a, b) = (self.val(*a), self.val(*b));
                     self.call(self.imports.f2["atan2"], &[a, b])
                 }
                 (Func::Atan2, _) => self.b.ins().f64const(f64::NAN),
                 (Func::Min | Func::Max, [first, rest @ ..]) => {
                     let is_min = *f == Func::Min;
-                    let mut acc = self.vals[first];
+                    let mut acc = self.val(*first);
                     let mut acc_number = self.is_number(*first);
                     for r in rest {
-                        let x = self.vals[r];
+                        let x = self.val(*r);
                         acc = self.min_max(is_min, acc, acc_number, x, self.is_number(*r));
                         acc_number = acc_number || self.is_number(*r);
                     }
                     acc
                 }
                 (Func::Floor, [a]) => {
-                    let a = self.vals[a];
+                    let a = self.val(*a);
                     self.b.ins().floor(a)
                 }
                 (Func::Sign, [a]) => {
-                    let a = self.vals[a];
+                    let a = self.val(*a);
                     self.sign(a)
                 }
                 (Func::Min | Func::Max, []) => self.b.ins().f64const(f64::NAN),
                 (Func::Sqrt, [a]) => {
-                    let a = self.vals[a];
+                    let a = self.val(*a);
                     self.b.ins().sqrt(a)
                 }
                 (Func::Abs, [a]) => {
-                    let a = self.vals[a];
+                    let a = self.val(*a);
                     self.b.ins().fabs(a)
                 }
                 (_, [a]) => {
-                    let a = self.vals[a];
+                    let a = self.val(*a);
                     let id = self.imports.f1[f.name()];
                     self.call(id, &[a])
                 }
@@ -834,7 +897,7 @@ impl<M: Module> Lower<'_, '_, M> {
                 let tables = self.ptr_field(std::mem::offset_of!(Env, tables));
                 let t = self.b.ins().iconst(types::I64, *t as i64);
                 let k = self.b.ins().iconst(types::I64, *k as i64);
-                let a = self.vals[a];
+                let a = self.val(*a);
                 self.call(self.imports.table, &[tables, t, k, a])
             }
             Node::Cmp(op, a, b) => {
@@ -846,7 +909,7 @@ impl<M: Module> Lower<'_, '_, M> {
                     CmpOp::Eq => FloatCC::Equal,
                     CmpOp::Ne => FloatCC::NotEqual,
                 };
-                let (a, b) = (self.vals[a], self.vals[b]);
+                let (a, b) = (self.val(*a), self.val(*b));
                 let c = self.b.ins().fcmp(cc, a, b);
                 self.bool_f64(id, c)
             }
@@ -867,7 +930,7 @@ impl<M: Module> Lower<'_, '_, M> {
             }
             Node::Select(c, a, b) => {
                 let c = self.truth(*c);
-                let (a, b) = (self.vals[a], self.vals[b]);
+                let (a, b) = (self.val(*a), self.val(*b));
                 self.b.ins().select(c, a, b)
             }
         }

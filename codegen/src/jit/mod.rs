@@ -42,7 +42,8 @@ struct Kernel {
 
 /// The layout at some parameter values, and the Jacobian placement that follows from it.
 struct Layout {
-    scalars: Vec<f64>,
+    /// The sizes it was made for: the value of each size parameter (`Jitted::size_params`).
+    sizes_key: Vec<usize>,
     offsets: Vec<usize>,
     sizes: Vec<usize>,
     n_states: usize,
@@ -92,6 +93,10 @@ pub struct Jitted {
     sums_array_outputs: Vec<Vec<u32>>,
     sums_inits: Vec<u32>,
     sums_events: Vec<u32>,
+    /// The parameters that size arrays: the layout depends on these values alone.
+    size_params: Vec<u32>,
+    /// The array parameters, whose slots the environment fills.
+    array_params: Vec<usize>,
     scratch: RefCell<Scratch>,
 }
 
@@ -342,6 +347,10 @@ impl Jitted {
             sums_array_outputs,
             sums_inits,
             sums_events,
+            size_params: (0..model.params.len() as u32)
+                .filter(|&k| model.params[k as usize].is_size)
+                .collect(),
+            array_params: (0..model.params.len()).filter(|&k| model.params[k].size.is_some()).collect(),
             tables,
             module: Some(module),
             model,
@@ -406,7 +415,7 @@ impl Jitted {
             })
             .collect();
         Layout {
-            scalars: p.scalars.clone(),
+            sizes_key: self.size_params.iter().map(|&k| self.model.size_of(&p.scalars, k)).collect(),
             offsets,
             sizes,
             n_states,
@@ -420,32 +429,42 @@ impl Jitted {
     /// Fills the scratch's layout, inputs, discretes and array slots for a call at `p`; returns
     /// the environment (its `x` and `t` still to be set).
     fn prepare(&self, s: &mut Scratch, u: &[f64], p: &ParamValues) -> Env {
-        if s.layout.as_ref().is_none_or(|l| l.scalars != p.scalars) {
+        let same_sizes = |l: &Layout| {
+            self.size_params.iter().zip(&l.sizes_key).all(|(&k, &n)| self.model.size_of(&p.scalars, k) == n)
+        };
+        if s.layout.as_ref().is_none_or(|l| !same_sizes(l)) {
             s.layout = Some(self.layout_for(p));
         }
-        s.u.clear();
-        s.u.extend((0..self.model.inputs.len()).map(|k| u.get(k).copied().unwrap_or(f64::NAN)));
-        s.discretes.clear();
-        s.discretes
-            .extend((0..self.model.discretes.len()).map(|k| p.discretes.get(k).copied().unwrap_or(f64::NAN)));
+        // The caller's inputs and discretes when there are enough of them, else a copy padded
+        // with NaN (what the interpreter reads for a missing one).
+        let padded = |have: &[f64], n: usize, buf: &mut Vec<f64>| -> *const f64 {
+            if have.len() >= n {
+                return have.as_ptr();
+            }
+            buf.clear();
+            buf.extend((0..n).map(|k| have.get(k).copied().unwrap_or(f64::NAN)));
+            buf.as_ptr()
+        };
+        let u_ptr = padded(u, self.model.inputs.len(), &mut s.u);
+        let discretes_ptr = padded(&p.discretes, self.model.discretes.len(), &mut s.discretes);
         if s.sums.len() < self.sum_kernels.len() {
             s.sums.resize(self.sum_kernels.len(), f64::NAN);
         }
-        s.arrays.clear();
-        s.arrays.extend((0..self.model.params.len()).map(|k| {
-            p.arrays.get(k).map_or(ArraySlot { ptr: std::ptr::null(), len: 0 }, |a| ArraySlot {
-                ptr: a.as_ptr(),
-                len: a.len(),
-            })
-        }));
+        // One slot per parameter, by its index; only the array parameters' slots are read.
+        s.arrays.resize(self.model.params.len(), ArraySlot { ptr: std::ptr::null(), len: 0 });
+        for &k in &self.array_params {
+            s.arrays[k] = p.arrays.get(k).map_or(ArraySlot { ptr: std::ptr::null(), len: 0 }, |a| {
+                ArraySlot { ptr: a.as_ptr(), len: a.len() }
+            });
+        }
         let l = s.layout.as_ref().expect("layout set above");
         Env {
             t: 0.0,
             x: std::ptr::null(),
-            u: s.u.as_ptr(),
+            u: u_ptr,
             scalars: p.scalars.as_ptr(),
             arrays: s.arrays.as_ptr(),
-            discretes: s.discretes.as_ptr(),
+            discretes: discretes_ptr,
             sums: s.sums.as_ptr(),
             offsets: l.offsets.as_ptr(),
             sizes: l.sizes.as_ptr(),
