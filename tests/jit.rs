@@ -278,3 +278,47 @@ fn a_scenario_runs_the_same_through_the_jit_the_interpreter_and_the_compiled_mod
         }
     }
 }
+
+/// Runs a loaded model file with RK4 from its initial state over 0.2 s at its default inputs and
+/// returns the recorded states.
+fn run_loaded(sys: &mut afc::system::Loaded) -> Vec<Vec<f64>> {
+    use afc::solve::{integrate, Inputs, Method, Settings};
+    use afc::system::System;
+    let mut x0 = vec![0.0; sys.n_states()];
+    sys.initial_state(&mut x0);
+    let inputs = Inputs::constants(&sys.input_defaults());
+    let settings = Settings::new(Method::Rk4 { step: 1e-4 }, 0.2, 0.01);
+    let mut samples = Vec::new();
+    integrate(sys, &inputs, &x0, &settings, &mut |_, _, x, _| samples.push(x.to_vec()), &mut |_| {})
+        .expect("runs");
+    samples
+}
+
+/// A model file the JIT cannot compile is run by the interpreter, with a one-line note that
+/// names the file and the reason. The failure is Cranelift's own: a setting it refuses, given
+/// through the compile step the engine runs (`Jitted::with_settings`). The run is then the
+/// interpreter's to the bit, and the JIT's run of the same file agrees with it to 1e-12.
+#[test]
+fn a_model_the_jit_cannot_compile_runs_through_the_interpreter_with_a_note() {
+    use afc::system::{Engine, Loaded};
+    let path = workspace_path("models/fc_bench.model");
+    let refused = |m: &Interpreted| Jitted::with_settings(m, &[("opt_level", "fastest")]);
+    let mut fallback = Loaded::open_with_jit(&path, Engine::Jit, refused).expect("loads");
+    assert_eq!(fallback.engine(), Engine::Interp);
+    let note = fallback.note().expect("a note says why").to_string();
+    assert_eq!(note.lines().count(), 1, "{note}");
+    for part in ["fc_bench.model", "evaluated by the interpreter", "opt_level = fastest"] {
+        assert!(note.contains(part), "the note names `{part}`: {note}");
+    }
+    let mut interp = Loaded::open_with(&path, Engine::Interp).expect("loads");
+    assert!(interp.note().is_none());
+    let mut jit = Loaded::open_with(&path, Engine::Jit).expect("loads");
+    assert_eq!(jit.engine(), Engine::Jit);
+    assert!(jit.note().is_none());
+    let (a, b, c) = (run_loaded(&mut fallback), run_loaded(&mut interp), run_loaded(&mut jit));
+    assert_eq!(a, b, "the fallback's run is the interpreter's");
+    assert_eq!(a.len(), c.len());
+    for (k, (x, y)) in c.iter().zip(&b).enumerate() {
+        close_all("fc_bench", &format!("state at sample {k} (jit, interp)"), x, y);
+    }
+}

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use codegen::interp::Interpreted;
-use codegen::jit::Jitted;
+use codegen::jit::{JitError, Jitted};
 
 /// An evaluator of model files loaded at run time.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -54,17 +54,33 @@ pub fn engine() -> Engine {
 /// interpreter, and also, with a one-line note on stderr saying why, when the JIT cannot compile
 /// the model: the interpreter evaluates it then.
 pub fn compile(model: &Interpreted, engine: Engine, path: &Path) -> Option<Jitted> {
+    let (jit, note) = compile_with(model, engine, path, Jitted::new);
+    if let Some(note) = note {
+        eprintln!("{note}");
+    }
+    jit
+}
+
+/// [`compile`] with the JIT's compile step `jit` (normally [`Jitted::new`]; a caller may pass
+/// Cranelift settings through [`Jitted::with_settings`]), returning the note instead of printing
+/// it: the JIT's machine code, or `None` and, when the JIT was asked for, the one line saying
+/// why the interpreter evaluates the model.
+pub fn compile_with(
+    model: &Interpreted,
+    engine: Engine,
+    path: &Path,
+    jit: impl FnOnce(&Interpreted) -> Result<Jitted, JitError>,
+) -> (Option<Jitted>, Option<String>) {
     match engine {
-        Engine::Interp => None,
-        Engine::Jit => match Jitted::new(model) {
-            Ok(j) => Some(j),
-            Err(why) => {
-                eprintln!(
-                    "note: {}: evaluated by the interpreter, since the JIT cannot compile it: {why}",
-                    path.display()
-                );
-                None
-            }
+        Engine::Interp => (None, None),
+        Engine::Jit => match jit(model) {
+            Ok(j) => (Some(j), None),
+            Err(why) => (None, Some(fallback_note(path, &why))),
         },
     }
+}
+
+/// The note for a model file the JIT cannot compile.
+fn fallback_note(path: &Path, why: &JitError) -> String {
+    format!("note: {}: evaluated by the interpreter, since the JIT cannot compile it: {why}", path.display())
 }

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use codegen::interp::{Interpreted, ParamValues};
-use codegen::jit::Jitted;
+use codegen::jit::{JitError, Jitted};
 
 use super::engine::{engine, Engine};
 
@@ -17,6 +17,8 @@ use super::SystemError;
 pub struct Loaded {
     model: Interpreted,
     jit: Option<Jitted>,
+    /// Why the JIT does not evaluate the model although it was asked to (the note printed).
+    note: Option<String>,
     params: ParamValues,
     /// The model file, as given.
     path: PathBuf,
@@ -32,13 +34,34 @@ impl Loaded {
     /// [`Loaded::open`] with a given engine. A model the JIT cannot compile is evaluated by the
     /// interpreter, with a one-line note on stderr saying why.
     pub fn open_with(path: &Path, engine: Engine) -> Result<Loaded, SystemError> {
+        Loaded::open_with_jit(path, engine, Jitted::new)
+    }
+
+    /// [`Loaded::open_with`] with the JIT's compile step `jit` (see
+    /// [`super::engine::compile_with`]): when it fails, the interpreter evaluates the model, the
+    /// note saying why goes to stderr and stays readable with [`Loaded::note`].
+    pub fn open_with_jit(
+        path: &Path,
+        engine: Engine,
+        jit: impl FnOnce(&Interpreted) -> Result<Jitted, JitError>,
+    ) -> Result<Loaded, SystemError> {
         let c = codegen::compile_file_in(path, &super::search::model_search_path())
             .map_err(SystemError::Compile)?;
         let model = Interpreted::new(c.model)
             .map_err(|message| SystemError::Lower { path: path.to_path_buf(), message })?;
-        let jit = super::engine::compile(&model, engine, path);
+        let (jit, note) = super::engine::compile_with(&model, engine, path, jit);
+        if let Some(note) = &note {
+            eprintln!("{note}");
+        }
         let params = model.default_params();
-        Ok(Loaded { model, jit, params, path: path.to_path_buf() })
+        Ok(Loaded { model, jit, note, params, path: path.to_path_buf() })
+    }
+
+    /// Why the JIT does not evaluate this model although it was asked to: the one-line note
+    /// printed when it was loaded. `None` when the JIT compiled it or the interpreter was asked
+    /// for.
+    pub fn note(&self) -> Option<&str> {
+        self.note.as_deref()
     }
 
     /// The engine that evaluates this model.

@@ -33,6 +33,50 @@ use kernel::{Imports, Mode};
 
 type KernelFn = unsafe extern "C" fn(*const Env, u64, u64, *const *mut f64);
 
+/// Why the JIT could not compile a model. Each says it in one line.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum JitError {
+    /// Cranelift has no code generator for this machine.
+    Host(String),
+    /// Cranelift refused a code-generation setting.
+    Setting { name: String, value: String, reason: String },
+    /// Cranelift could not compile one of the kernels (its number, in compile order).
+    Kernel { kernel: usize, reason: String },
+    /// Declaring, linking or finalising the kernels failed.
+    Module(String),
+}
+
+/// One line of a Cranelift message that may have several (a verifier's list of errors).
+fn one_line(text: &str) -> String {
+    text.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ")
+}
+
+impl std::fmt::Display for JitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            JitError::Host(why) => write!(f, "Cranelift does not support this machine: {}", one_line(why)),
+            JitError::Setting { name, value, reason } => {
+                write!(f, "Cranelift refused the setting {name} = {value}: {}", one_line(reason))
+            }
+            JitError::Kernel { kernel, reason } => {
+                write!(f, "Cranelift could not compile kernel {kernel}: {}", one_line(reason))
+            }
+            JitError::Module(why) => write!(f, "Cranelift: {}", one_line(why)),
+        }
+    }
+}
+
+impl std::error::Error for JitError {}
+
+/// The Cranelift settings of every compilation, before the caller's own
+/// ([`Jitted::with_settings`]). The kernels are optimised where they are built (each node once,
+/// invariants before the loops, the interior without index wraps); Cranelift's e-graph pass
+/// (`opt_level = speed`) places pure instructions at their uses again, and with three loops in a
+/// kernel it puts the invariant arithmetic back inside the loop bodies: chain_sprocket's rhs
+/// measures 148 us with it against 115 us without (same build, one machine).
+const SETTINGS: [(&str, &str); 3] =
+    [("opt_level", "none"), ("use_colocated_libcalls", "false"), ("is_pic", "false")];
+
 /// One compiled group of expressions.
 #[derive(Clone, Copy)]
 struct Kernel {
@@ -110,6 +154,16 @@ impl Drop for Jitted {
     }
 }
 
+/// The message of a failed kernel compilation: a verifier's errors, or what else went wrong.
+fn kernel_error(e: cranelift_module::ModuleError) -> String {
+    match e {
+        cranelift_module::ModuleError::Compilation(cranelift_codegen::CodegenError::Verifier(errors)) => {
+            errors.to_string()
+        }
+        e => e.to_string(),
+    }
+}
+
 /// Declares the Rust functions and compiles kernels into one module.
 struct Compiler {
     module: JITModule,
@@ -120,21 +174,19 @@ struct Compiler {
 }
 
 impl Compiler {
-    fn new() -> Result<Compiler, String> {
+    fn new(extra: &[(&str, &str)]) -> Result<Compiler, JitError> {
         let mut flags = settings::builder();
-        let set = |f: &mut settings::Builder, k: &str, v: &str| f.set(k, v).map_err(|e| format!("{k}: {e}"));
-        // The kernels are optimised where they are built (each node once, invariants before
-        // the loops, the interior without index wraps). Cranelift's e-graph pass ("speed")
-        // places pure instructions at their uses again, and with three loops in a kernel it
-        // puts the invariant arithmetic back inside the loop bodies: chain_sprocket's rhs
-        // measures 148 us with it against 115 us without (same build, one machine).
-        set(&mut flags, "opt_level", "none")?;
-        set(&mut flags, "use_colocated_libcalls", "false")?;
-        set(&mut flags, "is_pic", "false")?;
+        for (name, value) in SETTINGS.iter().chain(extra) {
+            flags.set(name, value).map_err(|e| JitError::Setting {
+                name: name.to_string(),
+                value: value.to_string(),
+                reason: e.to_string(),
+            })?;
+        }
         let isa = cranelift_native::builder()
-            .map_err(|e| format!("this machine is not supported by Cranelift: {e}"))?
+            .map_err(|e| JitError::Host(e.to_string()))?
             .finish(settings::Flags::new(flags))
-            .map_err(|e| format!("Cranelift: {e}"))?;
+            .map_err(|e| JitError::Host(e.to_string()))?;
         let mut jb = JITBuilder::with_isa(isa, default_libcall_names());
         let unary = symbols::unary();
         let binary = symbols::binary();
@@ -144,7 +196,7 @@ impl Compiler {
         jb.symbol("afc_jit_powi", symbols::afc_jit_powi as *const u8);
         jb.symbol("afc_jit_table", symbols::afc_jit_table as *const u8);
         let mut module = JITModule::new(jb);
-        let err = |e: cranelift_module::ModuleError| format!("Cranelift: {e}");
+        let err = |e: cranelift_module::ModuleError| JitError::Module(e.to_string());
         let ptr = module.target_config().pointer_type();
         let sig = |module: &JITModule, params: &[types::Type]| {
             let mut s = module.make_signature();
@@ -177,30 +229,38 @@ impl Compiler {
     }
 
     /// Compiles one kernel; its address is known after [`Compiler::finish`].
-    fn kernel(&mut self, model: &FlatModel, roots: &[ExprId], mode: Mode) -> Result<usize, String> {
+    fn kernel(&mut self, model: &FlatModel, roots: &[ExprId], mode: Mode) -> Result<usize, JitError> {
+        self.define(roots.len(), |b, module, imports| {
+            kernel::build(b, module, imports, &model.arena, model.tables.len(), roots, mode)
+        })
+    }
+
+    /// Defines the next kernel (of `n_roots` roots) with the body `body` builds.
+    fn define(
+        &mut self,
+        n_roots: usize,
+        body: impl FnOnce(FunctionBuilder<'_>, &mut JITModule, &Imports),
+    ) -> Result<usize, JitError> {
         let k = self.pending.len();
         let sig = kernel::kernel_signature(&self.module);
         let name = format!("kernel_{k}");
         let id = self
             .module
             .declare_function(&name, Linkage::Local, &sig)
-            .map_err(|e| format!("Cranelift: {e}"))?;
+            .map_err(|e| JitError::Module(e.to_string()))?;
         self.module.clear_context(&mut self.ctx);
         self.ctx.func.signature = sig;
         self.ctx.func.name = UserFuncName::user(0, k as u32);
-        {
-            let b = FunctionBuilder::new(&mut self.ctx.func, &mut self.fctx);
-            kernel::build(b, &mut self.module, &self.imports, &model.arena, model.tables.len(), roots, mode);
-        }
+        body(FunctionBuilder::new(&mut self.ctx.func, &mut self.fctx), &mut self.module, &self.imports);
         self.module
             .define_function(id, &mut self.ctx)
-            .map_err(|e| format!("Cranelift could not compile a kernel: {e:?}"))?;
-        self.pending.push((id, roots.len()));
+            .map_err(|e| JitError::Kernel { kernel: k, reason: kernel_error(e) })?;
+        self.pending.push((id, n_roots));
         Ok(k)
     }
 
-    fn finish(mut self) -> Result<(JITModule, Vec<Kernel>), String> {
-        self.module.finalize_definitions().map_err(|e| format!("Cranelift: {e}"))?;
+    fn finish(mut self) -> Result<(JITModule, Vec<Kernel>), JitError> {
+        self.module.finalize_definitions().map_err(|e| JitError::Module(e.to_string()))?;
         let kernels = self
             .pending
             .iter()
@@ -233,11 +293,18 @@ struct Plan {
 }
 
 impl Jitted {
-    /// Compiles every group of the interpreter's model; on failure, why (one line).
-    pub fn new(interp: &Interpreted) -> Result<Jitted, String> {
+    /// Compiles every group of the interpreter's model; on failure, why.
+    pub fn new(interp: &Interpreted) -> Result<Jitted, JitError> {
+        Jitted::with_settings(interp, &[])
+    }
+
+    /// [`Jitted::new`] with Cranelift settings (name, value) applied after this module's own,
+    /// for example `("enable_verifier", "true")` to have Cranelift's verifier check every
+    /// kernel. A setting Cranelift does not know or refuses is a [`JitError::Setting`].
+    pub fn with_settings(interp: &Interpreted, settings: &[(&str, &str)]) -> Result<Jitted, JitError> {
         let model = interp.model.clone();
         let structure = interp.structure.clone();
-        let mut c = Compiler::new()?;
+        let mut c = Compiler::new(settings)?;
         let m = &model;
         let store = |c: &mut Compiler, roots: Vec<ExprId>| c.kernel(m, &roots, Mode::Store);
         let plan = Plan {
@@ -265,7 +332,7 @@ impl Jitted {
                     })
                 })
                 .map(|(s, a, e)| Ok((s, a, store(&mut c, vec![e])?)))
-                .collect::<Result<_, String>>()?,
+                .collect::<Result<_, JitError>>()?,
             loop_jac: structure
                 .loops
                 .iter()
@@ -694,5 +761,46 @@ impl Jitted {
         for ((d, _), v) in self.model.starts.iter().zip(&s.out) {
             p.discretes[*d as usize] = *v;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use cranelift_codegen::ir::InstBuilder;
+    use cranelift_module::Module;
+
+    use super::{Compiler, JitError};
+
+    /// A kernel that Cranelift's verifier rejects (it adds two floating-point values with the
+    /// integer add) is a `JitError::Kernel` that says which kernel and what the verifier found,
+    /// in one line.
+    #[test]
+    fn a_kernel_the_verifier_rejects_is_a_kernel_error_in_one_line() {
+        let mut c = Compiler::new(&[("enable_verifier", "true")]).expect("the host is supported");
+        let e = c
+            .define(0, |mut b, module, _| {
+                let entry = b.create_block();
+                b.append_block_params_for_function_params(entry);
+                b.switch_to_block(entry);
+                let x = b.ins().f64const(1.0);
+                b.ins().iadd(x, x);
+                b.ins().return_(&[]);
+                b.seal_all_blocks();
+                b.finalize(module.target_config());
+            })
+            .expect_err("the verifier rejects it");
+        let JitError::Kernel { kernel, .. } = &e else { panic!("not a kernel error: {e:?}") };
+        assert_eq!(*kernel, 0);
+        let text = e.to_string();
+        assert_eq!(text.lines().count(), 1, "{text}");
+        assert!(text.starts_with("Cranelift could not compile kernel 0: "), "{text}");
+        assert!(text.contains("iadd"), "the verifier's message names the instruction: {text}");
+    }
+
+    /// A setting Cranelift does not know is a `JitError::Setting` naming it.
+    #[test]
+    fn an_unknown_setting_is_a_setting_error() {
+        let e = Compiler::new(&[("no_such_setting", "1")]).err().expect("refused");
+        assert!(matches!(&e, JitError::Setting { name, .. } if name == "no_such_setting"), "{e:?}");
     }
 }
