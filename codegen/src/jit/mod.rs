@@ -98,6 +98,9 @@ struct Layout {
     place_range: Vec<Vec<usize>>,
     /// Per loop: the CSR slot of entry `k` of element `i` at `i * entries + k`.
     place_loop: Vec<Vec<usize>>,
+    /// The offset in `x` of the state of each scalar equation, and of each loop's equations.
+    rhs_scalar: Vec<usize>,
+    rhs_loops: Vec<Vec<usize>>,
 }
 
 #[derive(Default)]
@@ -481,6 +484,13 @@ impl Jitted {
                 v
             })
             .collect();
+        let rhs_scalar = self.model.equations.iter().map(|e| offsets[e.state as usize]).collect();
+        let rhs_loops = self
+            .model
+            .loops
+            .iter()
+            .map(|lp| lp.equations.iter().map(|e| offsets[e.state as usize]).collect())
+            .collect();
         Layout {
             sizes_key: self.size_params.iter().map(|&k| self.model.size_of(&p.scalars, k)).collect(),
             offsets,
@@ -490,6 +500,8 @@ impl Jitted {
             place_scalar,
             place_range,
             place_loop,
+            rhs_scalar,
+            rhs_loops,
         }
     }
 
@@ -589,14 +601,14 @@ impl Jitted {
         let base = dx.as_mut_ptr();
         s.dst.clear();
         // SAFETY: every state's offset is inside `dx`, checked above.
-        s.dst.extend(self.model.equations.iter().map(|e| unsafe { base.add(l.offsets[e.state as usize]) }));
+        s.dst.extend(l.rhs_scalar.iter().map(|&o| unsafe { base.add(o) }));
         // SAFETY: one element per scalar equation.
         unsafe { Self::run(&env, self.scalar_rhs, 1, 0, &s.dst) };
-        for (lp, k) in self.model.loops.iter().zip(&self.loop_rhs) {
+        for ((lp, k), offsets) in self.model.loops.iter().zip(&self.loop_rhs).zip(&l.rhs_loops) {
             let n = self.model.size_of(&p.scalars, lp.size);
             s.dst.clear();
             // SAFETY: each loop state's `n` elements start at its offset inside `dx`.
-            s.dst.extend(lp.equations.iter().map(|e| unsafe { base.add(l.offsets[e.state as usize]) }));
+            s.dst.extend(offsets.iter().map(|&o| unsafe { base.add(o) }));
             // SAFETY: as above.
             unsafe { Self::run(&env, *k, n, n, &s.dst) };
         }
