@@ -371,7 +371,31 @@ fn body_nodes(
         }
         stack.extend(arena.node(id).children());
     }
-    order.iter().copied().filter(|id| needed.contains(id)).collect()
+    let nodes: Vec<ExprId> = order.iter().copied().filter(|id| needed.contains(id)).collect();
+    // The calls first, with what they need: every floating-point register is caller-saved, so
+    // a value computed before a call and used after it is spilled around it. The order stays
+    // topological (the rest keeps its order, and what it needs is before it), and each node is
+    // computed from the same operands, so the values do not change.
+    let calls: Vec<ExprId> = nodes.iter().copied().filter(|&id| is_call(arena, id)).collect();
+    let first: Vec<ExprId> = arena.topo_order(&calls).into_iter().filter(|id| needed.contains(id)).collect();
+    let early: HashSet<ExprId> = first.iter().copied().collect();
+    first.into_iter().chain(nodes.into_iter().filter(|id| !early.contains(id))).collect()
+}
+
+/// Whether the lowering of node `id` calls a Rust function (see [`Lower::node`] and
+/// [`Lower::pow`]).
+fn is_call(arena: &Arena, id: ExprId) -> bool {
+    match arena.node(id) {
+        Node::Func(f, _) => {
+            !matches!(f, Func::Sqrt | Func::Abs | Func::Min | Func::Max | Func::Floor | Func::Sign)
+        }
+        Node::Table(..) => true,
+        Node::Pow(_, e) => match arena.as_const(*e) {
+            Some(k) => !(k == 0.5 || k == -0.5 || (k.fract() == 0.0 && k.abs() <= 64.0)),
+            None => true,
+        },
+        _ => false,
+    }
 }
 
 impl<M: Module> Lower<'_, '_, M> {
