@@ -420,8 +420,15 @@ proptest! {
     #[test]
     fn diff_matches_finite_differences(t in smooth_tree(), x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0) {
         let tables = tables();
-        let f = |x: f64| reference(&t, [x, y, z], &tables);
-        prop_assume!(f(x).is_some(), "no finite reference");
+        prop_assume!(reference(&t, [x, y, z], &tables).is_some(), "no finite reference");
+        let mut arena = Arena::new();
+        let e = build(&mut arena, &t);
+        // The differences are taken of the built (simplified) expression, the one `diff` derives:
+        // a rewrite that is exact in the reals may round differently from the reference tree, and
+        // at a comparison's tie (`z <= z` after `-1/(-1/z)` became `z`) pick the other branch of a
+        // `Select`, which the reference's differences would then hold against the derivative.
+        // simplification_preserves_values compares the two expressions' values.
+        let f = |x: f64| Some(eval(&arena, e, &mut var_values([x, y, z]), &tables)).filter(|v| v.is_finite());
         // Central differences with one Richardson step, at two step sizes: where they disagree the
         // function is not smooth enough around x, and the case is skipped.
         let central = |h: f64| -> Option<f64> { Some((f(x + h)? - f(x - h)?) / (2.0 * h)) };
@@ -430,8 +437,6 @@ proptest! {
         prop_assume!(r1.is_some() && r2.is_some(), "no finite differences");
         let (r1, r2) = (r1.unwrap(), r2.unwrap());
         prop_assume!((r1 - r2).abs() <= 1e-6 * (1.0 + r2.abs()) && r2.abs() <= 1e6, "not smooth around x");
-        let mut arena = Arena::new();
-        let e = build(&mut arena, &t);
         let d = diff(&mut arena, e, VARS[0]);
         let got = eval(&arena, d, &mut var_values([x, y, z]), &tables);
         prop_assert!(
