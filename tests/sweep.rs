@@ -84,6 +84,27 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
     assert_ne!(rows[1][3..w_s_final_col + 1], rows[3][3..w_s_final_col + 1]);
 }
 
+/// Runs the sweep `body` on one worker into `dir/out`; the folder and its table's rows.
+fn sweep_rows(dir: &Path, body: &str) -> (std::path::PathBuf, Vec<Vec<String>>) {
+    let sweep = write_sweep(dir, body);
+    let out = dir.join("out");
+    let o = afc().arg("sweep").arg(&sweep).args(["--jobs", "1", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = read_csv(&out.join("sweep.csv"));
+    (out, rows)
+}
+
+/// `afc run fc_bench_small_step` to 2 s, adaptive, with `--set`s, into `out`.
+fn small_step_run(out: &Path, sets: &[&str]) {
+    let mut cmd = afc();
+    cmd.args(["run", "fc_bench_small_step", "--t-end", "2", "--method", "adaptive"]);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.arg("--out").arg(out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 #[test]
 fn each_mode_varies_one_parameter_at_a_time() {
     let dir = tempfile::tempdir().unwrap();
@@ -91,11 +112,7 @@ fn each_mode_varies_one_parameter_at_a_time() {
         .replace("mode = \"grid\"", "mode = \"each\"")
         .replace("[2.0, 4.0]", "[2.0, 4.0, 6.0]")
         .replace("t_end = 8.0", "t_end = 2.0");
-    let sweep = write_sweep(dir.path(), &body);
-    let out = dir.path().join("out");
-    let o = afc().arg("sweep").arg(&sweep).args(["--jobs", "1", "--out"]).arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows = read_csv(&out.join("sweep.csv"));
+    let (_, rows) = sweep_rows(dir.path(), &body);
     assert_eq!(rows.len(), 1 + 2 + 3);
     // A run of `each` leaves the other key empty: it is at the scenario's value.
     assert_eq!((rows[1][1].as_str(), rows[1][2].as_str()), ("100.0", ""));
@@ -113,20 +130,10 @@ fn a_key_of_several_parameters_sets_each_of_them() {
         .replace("\"drive.fc.J_i\" = [2.0, 4.0]\n", "")
         .replace("\"drive.J_s\" = [100.0, 300.0]", "\"drive.motor.J & drive.fc.J_i\" = [30.0]")
         .replace("t_end = 8.0", "t_end = 2.0");
-    let sweep = write_sweep(dir.path(), &body);
-    let out = dir.path().join("out");
-    let o = afc().arg("sweep").arg(&sweep).args(["--jobs", "1", "--out"]).arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows = read_csv(&out.join("sweep.csv"));
+    let (out, rows) = sweep_rows(dir.path(), &body);
     assert_eq!(rows[0][1], "drive.motor.J & drive.fc.J_i");
     let single = dir.path().join("single");
-    let o = afc()
-        .args(["run", "fc_bench_small_step", "--t-end", "2", "--method", "adaptive"])
-        .args(["--set", "drive.motor.J=30", "--set", "drive.fc.J_i=30", "--out"])
-        .arg(&single)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    small_step_run(&single, &["drive.motor.J=30", "drive.fc.J_i=30"]);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
     // summary.json's number read back by serde_json may be an ulp off the table's.
@@ -136,22 +143,7 @@ fn a_key_of_several_parameters_sets_each_of_them() {
     assert_eq!(sweep_run, std::fs::read_to_string(single.join("signals.csv")).unwrap());
     // Both were set: the run with only the first differs.
     let first_only = dir.path().join("first_only");
-    let o = afc()
-        .args([
-            "run",
-            "fc_bench_small_step",
-            "--t-end",
-            "2",
-            "--method",
-            "adaptive",
-            "--set",
-            "drive.motor.J=30",
-            "--out",
-        ])
-        .arg(&first_only)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    small_step_run(&first_only, &["drive.motor.J=30"]);
     let other = std::fs::read_to_string(first_only.join("signals.csv")).unwrap();
     assert!(sweep_run != other, "the second parameter of the key was not set");
 }
