@@ -81,17 +81,7 @@ fn error(test: &str, tables: &str) -> String {
     let dir = temp_dir(test);
     let path = dir.join("movers.toml");
     std::fs::write(&path, scenario_text(3.0, tables)).expect("scenario");
-    let out = dir.join("out");
-    let e = match afc::run::run_scenario(
-        path.to_str().expect("utf-8"),
-        Default::default(),
-        Some(&out),
-        afc::run::ProgressMode::Hidden,
-    ) {
-        Ok(_) => panic!("{test}: the scenario ran, but it should not"),
-        Err(e) => e.to_string(),
-    };
-    assert!(!out.exists(), "a bad scenario wrote a result");
+    let e = common::scenario_error(test, &path, &dir.join("out"));
     let e = e.replace(&path.display().to_string(), "movers.toml");
     std::fs::remove_dir_all(&dir).ok();
     e

@@ -62,6 +62,12 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
+/// A parameter of the conveyor as the model file gives it.
+fn param(name: &str) -> f64 {
+    let model = generated::afc_fluid_coupling::Model::default();
+    model.get(name, None).unwrap_or_else(|| panic!("no parameter {name}"))
+}
+
 /// The chain's parameters as the model file gives them.
 struct Chain {
     m: f64,
@@ -79,21 +85,19 @@ struct Chain {
 
 impl Chain {
     fn of_the_model() -> Chain {
-        let model = generated::afc_fluid_coupling::Model::default();
-        let p = |name: &str| model.get(name, None).unwrap_or_else(|| panic!("no parameter {name}"));
-        let grad = p("chain.grad");
-        let (pcd, l_afc) = (p("chain.PCD"), p("chain.L_afc"));
+        let grad = param("chain.grad");
+        let (pcd, l_afc) = (param("chain.PCD"), param("chain.L_afc"));
         let l_w = std::f64::consts::PI * pcd / 2.0;
         Chain {
-            m: p("chain.m"),
-            g: p("chain.g"),
+            m: param("chain.m"),
+            g: param("chain.g"),
             cos_a: 1.0 / (1.0 + grad * grad).sqrt(),
             sin_a: grad / (1.0 + grad * grad).sqrt(),
-            mu_c: p("chain.mu_c"),
-            mu_coal: p("chain.mu_coal"),
-            mu_cb: p("chain.mu_cb"),
+            mu_c: param("chain.mu_c"),
+            mu_coal: param("chain.mu_coal"),
+            mu_cb: param("chain.mu_cb"),
             pcd,
-            eta_sp: p("chain.eta_sp"),
+            eta_sp: param("chain.eta_sp"),
             race_share: 2.0 * l_afc / (2.0 * l_afc + 2.0 * l_w),
             pitch: (2.0 * l_afc + 2.0 * l_w) / N,
         }
@@ -190,10 +194,9 @@ fn loaded_residual(scenario: &str, v_sh: f64, r_sh: f64, r_adv: f64) -> f64 {
 
 #[test]
 fn the_loaded_chain_s_drive_force_balances_friction_gravity_and_loading() {
-    let model = generated::afc_fluid_coupling::Model::default();
-    let p = |name: &str| model.get(name, None).unwrap();
     let v_sh = 0.27;
-    let r_sh = p("chain.eta_l") * p("chain.rho_c") * p("chain.w_web") * p("chain.H_cut") * v_sh;
+    let r_sh =
+        param("chain.eta_l") * param("chain.rho_c") * param("chain.w_web") * param("chain.H_cut") * v_sh;
     let residual = loaded_residual("afc_fc_loaded", v_sh, r_sh, 0.0);
     assert!((-4.4e-3..3e-4).contains(&residual), "tooth forces against the balance: {residual:e}");
 }
@@ -209,11 +212,10 @@ fn the_loaded_chain_s_drive_force_balances_friction_gravity_and_loading() {
 /// (`loading_momentum_matches_the_hand_derivation`).
 #[test]
 fn the_flitting_chain_s_drive_force_balances_friction_gravity_and_loading() {
-    let model = generated::afc_fluid_coupling::Model::default();
-    let p = |name: &str| model.get(name, None).unwrap();
     let v_sh: f64 = -0.55;
-    let cut = p("chain.rho_c") * p("chain.w_web") * v_sh.abs();
-    let (r_sh, r_adv) = (cut * p("chain.H_flit"), (1.0 - p("chain.eta_l")) * cut * p("chain.H_cut"));
+    let cut = param("chain.rho_c") * param("chain.w_web") * v_sh.abs();
+    let (r_sh, r_adv) =
+        (cut * param("chain.H_flit"), (1.0 - param("chain.eta_l")) * cut * param("chain.H_cut"));
     let residual = loaded_residual("afc_fc_flitting", v_sh, r_sh, r_adv);
     assert!((-4.4e-3..3e-4).contains(&residual), "tooth forces against the balance: {residual:e}");
 }

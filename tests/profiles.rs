@@ -421,17 +421,7 @@ fn profile_positions_outside_the_length_are_skipped_and_counted() {
 fn profile_error(test: &str, profile: &str) -> String {
     let dir = temp_dir(test);
     let path = scenario(&dir, profile);
-    let out = dir.join("out");
-    let e = match afc::run::run_scenario(
-        path.to_str().expect("utf-8"),
-        Default::default(),
-        Some(&out),
-        afc::run::ProgressMode::Hidden,
-    ) {
-        Ok(_) => panic!("{test}: the scenario ran, but it should not"),
-        Err(e) => e.to_string(),
-    };
-    assert!(!out.exists(), "a bad scenario wrote a result");
+    let e = common::scenario_error(test, &path, &dir.join("out"));
     std::fs::remove_dir_all(&dir).ok();
     e
 }

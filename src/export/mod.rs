@@ -103,7 +103,7 @@ pub fn fmu(opts: &FmuOptions, progress: &mut dyn FnMut(&str)) -> Result<FmuExpor
     let build_seconds = started.elapsed().as_secs_f64();
     let description = describe(&build)?;
     let (platform, prefix, ext) = platform();
-    let library = build.join("target").join("release").join(format!("{prefix}{}.{ext}", crate_name(&name)));
+    let library = build.join("target").join("release").join(format!("{prefix}{name}.{ext}"));
     let library_bytes = std::fs::read(&library).map_err(|source| ExportError::Io {
         what: "reading the built library",
         path: library.clone(),
@@ -215,11 +215,6 @@ struct Package<'a> {
     sets: &'a [(String, Option<usize>, f64)],
 }
 
-/// The cargo package name of the FMU's library (a model name is a Rust identifier already).
-fn crate_name(model: &str) -> String {
-    model.to_string()
-}
-
 /// Writes the build workspace: `runtime/` and `fmi/` from the embedded sources, and `model/`,
 /// whose library is the FMU (a `cdylib`, and an `rlib` for `describe`).
 ///
@@ -250,11 +245,13 @@ fn write_workspace(dir: &Path, package: &Package) -> Result<(), ExportError> {
     for (path, text) in sources::FMI {
         files.push((Path::new("fmi").join(path), text.to_string()));
     }
+    // The package and its library are named after the model, a Rust identifier already; the
+    // library file is then `libNAME.so`, renamed to the model identifier in the archive.
     files.push((
         "model/Cargo.toml".into(),
         manifest(
-            &crate_name(name),
-            &crate_name(name),
+            name,
+            name,
             "crate-type = [\"cdylib\", \"rlib\"]\n\n[dependencies]\nafc-runtime = { path = \"../runtime\" }\nafc-fmi = { path = \"../fmi\" }\n",
         ),
     ));
@@ -321,7 +318,7 @@ fn write_workspace(dir: &Path, package: &Package) -> Result<(), ExportError> {
              \x20       }}\n\
              \x20   }}\n\
              }}\n",
-            crate_name(name)
+            name
         ),
     ));
     for (path, text) in files {

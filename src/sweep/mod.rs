@@ -542,10 +542,7 @@ pub fn run_plan(
         cores,
         origin,
     )?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|source| SweepError::Threads { jobs, source })?;
+    let pool = thread_pool(jobs)?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let total = selected.len();
@@ -843,6 +840,14 @@ fn copy_tree(from: &Path, to: &Path) -> Result<(), SweepError> {
         }
     }
     Ok(())
+}
+
+/// A pool of `jobs` worker threads for the runs of a sweep or a time-step study.
+pub(crate) fn thread_pool(jobs: usize) -> Result<rayon::ThreadPool, SweepError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|source| SweepError::Threads { jobs, source })
 }
 
 /// The most workers per core: more only add threads that wait.

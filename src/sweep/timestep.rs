@@ -35,7 +35,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde_json::json;
 
-use super::{worker_count, SweepError};
+use super::{thread_pool, worker_count, SweepError};
 use crate::output::{self, format, plot, Recording};
 use crate::run::{self, ProgressMode, RunError};
 use crate::scenario::{self, MethodName, Overrides, ScenarioFile, Source};
@@ -556,10 +556,7 @@ pub fn run(opts: &Options) -> Result<Report, SweepError> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let (jobs, _) =
         worker_count(opts.jobs.map(|j| (j, "--jobs")), plan.settings.len(), cores, "afc timestep")?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|source| SweepError::Threads { jobs, source })?;
+    let pool = thread_pool(jobs)?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let total = plan.settings.len();

@@ -258,3 +258,19 @@ pub fn column(csv: &str, header: &str) -> Vec<(f64, f64)> {
         })
         .collect()
 }
+
+/// Runs the scenario file `path` through the library with its result folder at `out`, expecting
+/// it to fail: the error's text. A failing scenario must leave no result folder.
+pub fn scenario_error(test: &str, path: &Path, out: &Path) -> String {
+    let e = match afc::run::run_scenario(
+        path.to_str().expect("utf-8"),
+        Default::default(),
+        Some(out),
+        afc::run::ProgressMode::Hidden,
+    ) {
+        Ok(_) => panic!("{test}: the scenario ran, but it should not"),
+        Err(e) => e.to_string(),
+    };
+    assert!(!out.exists(), "a bad scenario wrote a result");
+    e
+}
