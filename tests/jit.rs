@@ -322,3 +322,78 @@ fn a_model_the_jit_cannot_compile_runs_through_the_interpreter_with_a_note() {
         close_all("fc_bench", &format!("state at sample {k} (jit, interp)"), x, y);
     }
 }
+
+/// Tables of up to `INLINE_TABLE_KNOTS` (8) knots are evaluated inline by the JIT, larger ones by
+/// a call of the Rust function. Inline or called, the value is `TableData::eval`'s to the last bit
+/// (same operations in the same order; the segment constants come from
+/// `afc_runtime::pchip_segment`, which `eval_table` uses too): at every knot, between knots,
+/// beyond both ends, at the infinities and at NaN; for the value (an output), the first
+/// derivative (a potential's force) and the second (that force's Jacobian entry).
+#[test]
+fn inline_tables_are_the_table_function_to_the_last_bit() {
+    let big: Vec<String> =
+        (0..12).map(|k| format!("({}, {})", k as f64 * 0.5, ((k * k) % 7) as f64)).collect();
+    let text = format!(
+        "model tables \"tables inline and called\" {{
+    table L(x: m) -> J = linear [(0, 1), (1, 3), (2, 2), (4, 5), (5, 5)]
+    table P(x: m) -> J = pchip [(0, 0), (0.078, 5122), (0.75, 12930), (1.0, 11400)]
+    table B(x: m) -> J = pchip [{}]
+    param m0: kg = 1 \"unit mass\"
+    input u: m = 0 \"table argument\"
+    lagrangian {{
+        coord q -> w: m \"argument of P\"
+        coord r -> v: m \"argument of B\"
+        coord s -> z: m \"argument of L\"
+        kinetic = 1/2*m0*w^2 + 1/2*m0*v^2 + 1/2*m0*z^2
+        potential = P(q) + B(r) + L(s)
+    }}
+    output yL: J = L(u) \"linear, 5 knots\"
+    output yP: J = P(u) \"pchip, 4 knots\"
+    output yB: J = B(u) \"pchip, 12 knots (called)\"
+}}",
+        big.join(", ")
+    );
+    let c = codegen::compile_str("tables.model", &text, Path::new(".")).unwrap_or_else(|e| panic!("{e}"));
+    let m = Interpreted::new(c.model).expect("structure");
+    let j = Jitted::new(&m).expect("the JIT compiles it");
+    let p = m.default_params();
+    let data = |name: &str| {
+        let t = m.model.tables.iter().find(|t| t.name == name).expect("table");
+        t.data.clone()
+    };
+    let (l, pc, b) = (data("L"), data("P"), data("B"));
+    let mut points: Vec<f64> = vec![f64::NEG_INFINITY, f64::INFINITY, f64::NAN, -1.0, -0.0, 0.0, 7.5, 1e300];
+    for t in [&l, &pc, &b] {
+        for w in t.xs.windows(2) {
+            points.extend([w[0], w[1], 0.5 * (w[0] + w[1]), w[0] + 0.1 * (w[1] - w[0]), w[0] - 1e-9]);
+        }
+        let last = *t.xs.last().expect("knots");
+        points.extend([last + 1e-9, last + 0.3]);
+    }
+    let bits_equal = |a: f64, e: f64| a.to_bits() == e.to_bits() || (a.is_nan() && e.is_nan());
+    let nnz = m.jacobian_pattern(&p).1.len();
+    let mut y = vec![0.0; m.model.outputs.len()];
+    let (mut dx, mut dx_interp) = (vec![0.0; 6], vec![0.0; 6]);
+    let (mut jac, mut jac_interp) = (vec![0.0; nnz], vec![0.0; nnz]);
+    for &x in &points {
+        j.outputs(0.0, &[0.0; 6], &[x], &p, &mut y);
+        for (k, t) in [&l, &pc, &b].iter().enumerate() {
+            assert!(bits_equal(y[k], t.eval(0, x)), "output {k} at {x:e}: {:e} vs {:e}", y[k], t.eval(0, x));
+        }
+        // States q, w, r, v, s, z: der(w) = -P'(q), der(v) = -B'(r), der(z) = -L'(s), and the
+        // Jacobian holds -P''(q), -B''(r) (the linear table's second derivative is 0): against
+        // the interpreter, which calls `TableData::eval` in the same expressions.
+        let state = [x, 0.0, x, 0.0, x, 0.0];
+        j.rhs(0.0, &state, &[0.0], &p, &mut dx);
+        m.rhs(0.0, &state, &[0.0], &p, &mut dx_interp);
+        j.jacobian(0.0, &state, &[0.0], &p, &mut jac);
+        m.jacobian(0.0, &state, &[0.0], &p, &mut jac_interp);
+        for (k, (a, e)) in dx.iter().zip(&dx_interp).enumerate() {
+            assert!(bits_equal(*a, *e), "rhs {k} at {x:e}: {a:e} vs {e:e}");
+        }
+        for (k, (a, e)) in jac.iter().zip(&jac_interp).enumerate() {
+            assert!(bits_equal(*a, *e), "Jacobian value {k} at {x:e}: {a:e} vs {e:e}");
+        }
+    }
+    assert_eq!(nnz, 6, "three speeds, and the three forces on their coordinates (the linear one 0)");
+}

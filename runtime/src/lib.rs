@@ -13,7 +13,7 @@ mod model;
 mod table;
 
 pub use model::Model;
-pub use table::eval_table;
+pub use table::{eval_table, pchip_segment};
 
 /// The largest array a model may have: a size parameter above it is refused when the model is
 /// compiled and when it is set, before anything is allocated.

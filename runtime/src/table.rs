@@ -49,12 +49,8 @@ pub fn eval_table(xs: &[f64], ys: &[f64], ds: &[f64], pchip: bool, order: u8, x:
             _ => 0.0,
         };
     }
-    let h = xs[k + 1] - xs[k];
-    let delta = (ys[k + 1] - ys[k]) / h;
-    let (d0, d1) = (ds[k], ds[k + 1]);
-    // On this segment p(s) = y0 + d0*s + c2*s^2 + c3*s^3 with s = x - xs[k].
-    let c2 = (3.0 * delta - 2.0 * d0 - d1) / h;
-    let c3 = (d0 + d1 - 2.0 * delta) / (h * h);
+    let d0 = ds[k];
+    let (c2, c3) = pchip_segment(xs, ys, ds, k);
     match order {
         0 => ys[k] + s * (d0 + s * (c2 + s * c3)),
         1 => d0 + s * (2.0 * c2 + 3.0 * c3 * s),
@@ -62,4 +58,17 @@ pub fn eval_table(xs: &[f64], ys: &[f64], ds: &[f64], pchip: bool, order: u8, x:
         3 => 6.0 * c3,
         _ => 0.0,
     }
+}
+
+/// The coefficients `(c2, c3)` of PCHIP segment `k` (from knot `k` to `k + 1`), on which the table is
+/// `ys[k] + ds[k]*s + c2*s^2 + c3*s^3` with `s = x - xs[k]`. [`eval_table`] evaluates segments with
+/// them, and the JIT, which inlines small tables, takes its constants from here, so that both round
+/// alike. `k + 1` must index all three slices.
+pub fn pchip_segment(xs: &[f64], ys: &[f64], ds: &[f64], k: usize) -> (f64, f64) {
+    let h = xs[k + 1] - xs[k];
+    let delta = (ys[k + 1] - ys[k]) / h;
+    let (d0, d1) = (ds[k], ds[k + 1]);
+    let c2 = (3.0 * delta - 2.0 * d0 - d1) / h;
+    let c3 = (d0 + d1 - 2.0 * delta) / (h * h);
+    (c2, c3)
 }

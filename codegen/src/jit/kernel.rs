@@ -13,7 +13,9 @@
 //! body without the wrap tests (the elements before and after them a general body), and a value
 //! that the next element needs again (`T[i]` there is `T[i-1]` here) is carried to it. Math
 //! functions with a machine instruction (`sqrt`, `abs`, `floor`, `min`, `max`, `sign`) are
-//! inline; the others call the Rust functions in [`super::symbols`]. Comparisons and logical
+//! inline; the others call the Rust functions in [`super::symbols`]. Tables of up to
+//! [`INLINE_TABLE_KNOTS`] knots are inline too: their segment is chosen by comparisons against the
+//! knots and its coefficients by selects among constants. Comparisons and logical
 //! operations keep their condition for the selects that use them instead of testing their 1.0
 //! or 0.0 again.
 
@@ -26,6 +28,8 @@ use cranelift_module::{FuncId, Module};
 
 use super::env::Env;
 use crate::expr::{is_loop_relative, Arena, CmpOp, ExprId, Func, Index, Node, Var};
+use crate::ir::TableInfo;
+use crate::table::{Interp, TableData};
 
 /// What a kernel does with its roots.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
@@ -35,6 +39,11 @@ pub enum Mode {
     /// The one root summed over the elements in increasing order, from 0.0, goes to `dst[0][0]`.
     Accumulate,
 }
+
+/// Tables with at most this many knots are evaluated inline (a comparison per knot and a select
+/// per coefficient and knot); larger ones call [`super::symbols::afc_jit_table`], whose binary
+/// search costs less than the selects there.
+pub(crate) const INLINE_TABLE_KNOTS: usize = 8;
 
 /// The Rust functions a kernel may call, declared once per module.
 pub(crate) struct Imports {
@@ -62,7 +71,7 @@ struct Lower<'a, 'b, M: Module> {
     imports: &'b Imports,
     refs: HashMap<FuncId, FuncRef>,
     arena: &'b Arena,
-    n_tables: usize,
+    tables: &'b [TableInfo],
     env: Value,
     n_loop: Value,
     /// Values of the nodes lowered so far.
@@ -115,7 +124,7 @@ pub(crate) fn build<M: Module>(
     module: &mut M,
     imports: &Imports,
     arena: &Arena,
-    n_tables: usize,
+    tables: &[TableInfo],
     roots: &[ExprId],
     mode: Mode,
 ) {
@@ -148,7 +157,7 @@ pub(crate) fn build<M: Module>(
         imports,
         refs: HashMap::new(),
         arena,
-        n_tables,
+        tables,
         env,
         n_loop,
         vals: HashMap::with_capacity(order.len()),
@@ -166,8 +175,10 @@ pub(crate) fn build<M: Module>(
     };
     // Everything the body reads from the environment is loaded here, before the loop.
     for &id in &order {
-        if let Node::Table(..) = arena.node(id) {
-            l.ptr_field(std::mem::offset_of!(Env, tables));
+        if let Node::Table(t, ..) = arena.node(id) {
+            if tables.get(*t as usize).is_some_and(|t| t.data.xs.len() > INLINE_TABLE_KNOTS) {
+                l.ptr_field(std::mem::offset_of!(Env, tables));
+            }
         }
         if let Node::Var(v) = arena.node(id) {
             match *v {
@@ -732,6 +743,127 @@ impl<M: Module> Lower<'_, '_, M> {
     }
 
     /// [`afc_runtime::sign`]: 1 above zero, -1 below, 0 at zero and for NaN.
+    /// The derivative of order `order` of a small table at `x`, inline: the operations of
+    /// [`crate::table::eval_table`] in its order, with the segment's constants chosen by selects
+    /// (segment `k` holds when `x >= xs[k]`, the last such knot winning) instead of a search, so
+    /// that the value is the function's to the last bit.
+    fn table_inline(&mut self, t: &TableData, order: u8, x: Value) -> Value {
+        let (xs, ys, ds) = (&t.xs, &t.ys, &t.ds);
+        let n = xs.len();
+        let pchip = t.interp == Interp::Pchip;
+        let secant = |k: usize| (ys[k + 1] - ys[k]) / (xs[k + 1] - xs[k]);
+        let at_or_after: Vec<Value> =
+            (1..n - 1).map(|k| self.knot_test(FloatCC::GreaterThanOrEqual, x, xs[k])).collect();
+        let segments = 0..n - 1;
+        let per_segment = |f: &dyn Fn(usize) -> f64| segments.clone().map(f).collect::<Vec<f64>>();
+        let inside = match (pchip, order) {
+            (false, 0) => {
+                let x0 = self.pick(&at_or_after, &per_segment(&|k| xs[k]));
+                let y0 = self.pick(&at_or_after, &per_segment(&|k| ys[k]));
+                let m = self.pick(&at_or_after, &per_segment(&secant));
+                let s = self.b.ins().fsub(x, x0);
+                let ms = self.b.ins().fmul(m, s);
+                self.b.ins().fadd(y0, ms)
+            }
+            (false, 1) => self.pick(&at_or_after, &per_segment(&secant)),
+            (true, 0..=3) => {
+                let c = per_segment(&|k| afc_runtime::pchip_segment(xs, ys, ds, k).0);
+                let c2 = self.pick(&at_or_after, &c);
+                let c = per_segment(&|k| afc_runtime::pchip_segment(xs, ys, ds, k).1);
+                let c3 = self.pick(&at_or_after, &c);
+                let x0 = self.pick(&at_or_after, &per_segment(&|k| xs[k]));
+                let y0 = self.pick(&at_or_after, &per_segment(&|k| ys[k]));
+                let d0 = self.pick(&at_or_after, &per_segment(&|k| ds[k]));
+                let s = self.b.ins().fsub(x, x0);
+                self.hermite(order, s, y0, d0, c2, c3)
+            }
+            _ => self.b.ins().f64const(0.0),
+        };
+        // Outside the knots: linear extrapolation with the end slope.
+        let (d_left, d_right) = if pchip { (ds[0], ds[n - 1]) } else { (secant(0), secant(n - 2)) };
+        let below = self.knot_test(FloatCC::LessThan, x, xs[0]);
+        let above = self.knot_test(FloatCC::GreaterThan, x, xs[n - 1]);
+        let end = |l: &mut Self, left: f64, right: f64| l.pick(&[above], &[left, right]);
+        let outside_value = match order {
+            0 => {
+                let x0 = end(self, xs[0], xs[n - 1]);
+                let y0 = end(self, ys[0], ys[n - 1]);
+                let d0 = end(self, d_left, d_right);
+                let dx = self.b.ins().fsub(x, x0);
+                let t = self.b.ins().fmul(d0, dx);
+                self.b.ins().fadd(y0, t)
+            }
+            1 => end(self, d_left, d_right),
+            _ => self.b.ins().f64const(0.0),
+        };
+        let b = &mut self.b;
+        let outside = b.ins().bor(below, above);
+        let r = b.ins().select(outside, outside_value, inside);
+        let nan = b.ins().fcmp(FloatCC::Unordered, x, x);
+        let nan_value = b.ins().f64const(f64::NAN);
+        b.ins().select(nan, nan_value, r)
+    }
+
+    /// `x cc knot`, for the segment tests of an inline table.
+    fn knot_test(&mut self, cc: FloatCC, x: Value, knot: f64) -> Value {
+        let knot = self.b.ins().f64const(knot);
+        self.b.ins().fcmp(cc, x, knot)
+    }
+
+    /// `v[k]` for the last `k` whose test `tests[k - 1]` holds (`v[0]` when none does); the tests
+    /// are of increasing knots, so one that holds implies the ones before it. A constant equal to
+    /// its predecessor needs no select.
+    fn pick(&mut self, tests: &[Value], v: &[f64]) -> Value {
+        let mut r = self.b.ins().f64const(v[0]);
+        for (k, c) in tests.iter().enumerate() {
+            if v[k + 1].to_bits() != v[k].to_bits() {
+                let vk = self.b.ins().f64const(v[k + 1]);
+                r = self.b.ins().select(*c, vk, r);
+            }
+        }
+        r
+    }
+
+    /// The derivative of order `order` (0 to 3) of the cubic `y0 + d0*s + c2*s^2 + c3*s^3`, in
+    /// the operations and order of `eval_table`.
+    fn hermite(&mut self, order: u8, s: Value, y0: Value, d0: Value, c2: Value, c3: Value) -> Value {
+        let b = &mut self.b;
+        match order {
+            // ys[k] + s*(d0 + s*(c2 + s*c3))
+            0 => {
+                let t = b.ins().fmul(s, c3);
+                let t = b.ins().fadd(c2, t);
+                let t = b.ins().fmul(s, t);
+                let t = b.ins().fadd(d0, t);
+                let t = b.ins().fmul(s, t);
+                b.ins().fadd(y0, t)
+            }
+            // d0 + s*(2*c2 + 3*c3*s)
+            1 => {
+                let (two, three) = (b.ins().f64const(2.0), b.ins().f64const(3.0));
+                let a = b.ins().fmul(two, c2);
+                let t = b.ins().fmul(three, c3);
+                let t = b.ins().fmul(t, s);
+                let t = b.ins().fadd(a, t);
+                let t = b.ins().fmul(s, t);
+                b.ins().fadd(d0, t)
+            }
+            // 2*c2 + 6*c3*s
+            2 => {
+                let (two, six) = (b.ins().f64const(2.0), b.ins().f64const(6.0));
+                let a = b.ins().fmul(two, c2);
+                let t = b.ins().fmul(six, c3);
+                let t = b.ins().fmul(t, s);
+                b.ins().fadd(a, t)
+            }
+            // 6*c3
+            _ => {
+                let six = b.ins().f64const(6.0);
+                b.ins().fmul(six, c3)
+            }
+        }
+    }
+
     fn sign(&mut self, a: Value) -> Value {
         let zero = self.b.ins().f64const(0.0);
         let one = self.b.ins().f64const(1.0);
@@ -915,8 +1047,12 @@ impl<M: Module> Lower<'_, '_, M> {
                 _ => self.b.ins().f64const(f64::NAN),
             },
             Node::Table(t, k, a) => {
-                if (*t as usize) >= self.n_tables {
+                let Some(table) = self.tables.get(*t as usize) else {
                     return self.b.ins().f64const(f64::NAN);
+                };
+                if table.data.xs.len() <= INLINE_TABLE_KNOTS {
+                    let a = self.val(*a);
+                    return self.table_inline(&table.data, *k, a);
                 }
                 let tables = self.ptr_field(std::mem::offset_of!(Env, tables));
                 let t = self.b.ins().iconst(types::I64, *t as i64);

@@ -234,7 +234,7 @@ impl Compiler {
     /// Compiles one kernel; its address is known after [`Compiler::finish`].
     fn kernel(&mut self, model: &FlatModel, roots: &[ExprId], mode: Mode) -> Result<usize, JitError> {
         self.define(roots.len(), |b, module, imports| {
-            kernel::build(b, module, imports, &model.arena, model.tables.len(), roots, mode)
+            kernel::build(b, module, imports, &model.arena, &model.tables, roots, mode)
         })
     }
 
