@@ -126,13 +126,14 @@ fn a_bad_rows_file_is_an_error_with_key_value_and_reason() {
     for (extra, wanted) in [
         (
             "analysis = \"motor-curves\"\nquantity = \"x\"",
-            "row `r`: analysis = \"motor-curves\": the analyses are motor-curve, fluid-coupling, modes and identify",
+            "row `r`: analysis = \"motor-curves\": the analyses are motor-curve, fluid-coupling, modes, identify and motor-fit",
         ),
         ("analysis = \"modes\"\nquantity = \"fundamental\"", "row `r`: unit = \"1\": `fundamental` is in `Hz`"),
         ("analysis = \"modes\"\nquantity = \"q\"", "quantity = \"q\": `modes` gives ring_largest_relative_error, fundamental"),
         ("scenario = \"no_such_scenario\"\nmetric = \"m\"", "row `r`: scenario = \"no_such_scenario\""),
         ("analysis = \"modes\"\nquantity = \"fundamental\"\nrel = 0.1", "a row has exactly one of `abs`, `rel` or `reported = true`"),
         ("analysis = \"modes\"\ncolour = 1", "unknown field `colour`"),
+        ("analysis = \"motor-fit\"\nquantity = \"rated_current_error\"", "row `r`: file = (missing): `motor-fit` needs its data file"),
     ] {
         let rows = rows_file(dir.path(), &row(extra));
         let out = dir.path().join("v.md");
@@ -189,4 +190,67 @@ abs = 0.0
     let o = afc_validate(&["--rows", &rows, "--only", "nope"], &out);
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("--only nope: no row of"), "{}", text(&o.stderr));
+}
+
+/// A reference from another run: the fluid coupling bench at no load with the gearbox efficiency
+/// lowered from 0.95 to 0.90 against the nominal run (`reference_set = []`). At no load the motor
+/// torque is the gearbox loss b_e N w_s with b_e = (1 - eta_gb) T_FL/w_FL (row
+/// `fc-bench-no-load-torque`), so it doubles, less the lower sprocket speed at the doubled load:
+/// the coupling slips about 0.078*257/5122 = 0.39 % more (Table C.4's first segment, 5122 N m at
+/// 7.8 % slip, taken as linear) and the motor about 0.03 % more (its rated 0.6 % slip scaled to
+/// 257 N m), 0.42 % in all; hence a tolerance of 6e-3, which the nominal run itself (factor 1,
+/// 50 % off) fails.
+/// A reference run that cannot be found is an error naming `reference_scenario`.
+#[test]
+fn a_row_takes_its_reference_from_another_run() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rows = rows_file(
+        dir.path(),
+        r#"
+[[row]]
+id = "double-loss"
+check = "no-load motor torque with twice the gearbox loss"
+against = "twice the nominal run's"
+scenario = "fc_bench_startup"
+set = ["drive.gb.eta_gb=0.9"]
+metric = "T_e_mean"
+reference_set = []
+reference_factor = 2.0
+unit = "N*m"
+rel = 6e-3
+"#,
+    );
+    let out = dir.path().join("v.md");
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let md = std::fs::read_to_string(&out).expect("report");
+    let line = md.lines().find(|l| l.starts_with("| `double-loss` |")).expect("row");
+    assert!(line.contains("| pass |"), "{line}");
+    assert!(
+        line.contains("--set drive.gb.eta_gb=0.9")
+            && line.contains("reference: `afc run fc_bench_startup` (metric `T_e_mean`)"),
+        "{line}"
+    );
+
+    // The same with the factor 1 fails: the reference is the other run's, not the row's own.
+    let rows = rows_file(
+        dir.path(),
+        &std::fs::read_to_string(&rows).expect("rows").replace("reference_factor = 2.0\n", ""),
+    );
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("row `double-loss` is outside its tolerance"), "{}", text(&o.stderr));
+
+    for (extra, wanted) in [
+        ("reference_scenario = \"no_such_scenario\"", "row `r`: reference_scenario = \"no_such_scenario\""),
+        ("reference_set = []\nreference = 1.0", "give either `reference` or a reference run"),
+    ] {
+        let body = format!(
+            "[[row]]\nid = \"r\"\ncheck = \"c\"\nagainst = \"a\"\nscenario = \"fc_bench_startup\"\nmetric = \"T_e_mean\"\nunit = \"N*m\"\nabs = 1.0\n{extra}\n"
+        );
+        let rows = rows_file(dir.path(), &body);
+        let o = afc_validate(&["--rows", &rows], &out);
+        assert!(!o.status.success(), "{extra}");
+        assert!(text(&o.stderr).contains(wanted), "{extra}: {}", text(&o.stderr));
+    }
 }

@@ -135,14 +135,24 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
         }
         (r.full && !opts.full).then_some("needs --full")
     };
-    // One job per distinct run or analysis among the selected value rows.
-    let mut jobs: Vec<(String, &Row)> = Vec::new();
+    // One job per distinct run or analysis among the selected value rows and their reference runs.
+    let mut jobs: Vec<(String, Job)> = Vec::new();
     for r in &rows {
-        if selected(r).is_none() && !matches!(r.source, Source::Test { .. }) {
-            let key = r.job_key();
+        if selected(r).is_some() {
+            continue;
+        }
+        let mut add = |key: String, job: Job| {
             if !jobs.iter().any(|(k, _)| *k == key) {
-                jobs.push((key, r));
+                jobs.push((key, job));
             }
+        };
+        match &r.source {
+            Source::Scenario { run, .. } => add(run.key(), Job::Run(run.clone())),
+            Source::Analysis { analysis, .. } => add(r.job_key(), Job::Analysis(analysis.clone())),
+            Source::Test { .. } => continue,
+        }
+        if let Reference::Run { run, .. } = &r.reference {
+            add(run.key(), Job::Run(run.clone()));
         }
     }
     let scratch = tempfile::Builder::new()
@@ -152,7 +162,7 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
     let outputs: Vec<(String, Result<Values, String>)> = jobs
         .par_iter()
         .enumerate()
-        .map(|(k, (key, row))| (key.clone(), run_job(row, &scratch.path().join(format!("job-{k}")))))
+        .map(|(k, (key, job))| (key.clone(), run_job(job, &scratch.path().join(format!("job-{k}")))))
         .collect();
     let outputs: BTreeMap<String, Result<Values, String>> = outputs.into_iter().collect();
     let results = rows
@@ -164,9 +174,21 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
             if matches!(row.source, Source::Test { .. }) {
                 return RowResult { row, afc: None, reference: None, status: Status::Test };
             }
-            match &outputs[&row.job_key()] {
-                Err(e) => RowResult { row, afc: None, reference: None, status: Status::Error(e.clone()) },
-                Ok(values) => judge(row, values),
+            let reference_run = match &row.reference {
+                Reference::Run { run, .. } => Some(&outputs[&run.key()]),
+                _ => None,
+            };
+            match (&outputs[&row.job_key()], reference_run) {
+                (Err(e), _) => {
+                    RowResult { row, afc: None, reference: None, status: Status::Error(e.clone()) }
+                }
+                (Ok(_), Some(Err(e))) => {
+                    let e = format!("the reference run failed: {e}");
+                    RowResult { row, afc: None, reference: None, status: Status::Error(e) }
+                }
+                (Ok(values), reference_run) => {
+                    judge(row, values, reference_run.and_then(|r| r.as_ref().ok()))
+                }
             }
         })
         .collect();
@@ -189,8 +211,9 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
     Ok(report)
 }
 
-/// A row's value and reference from its job's values, against its tolerance.
-fn judge(row: Row, values: &Values) -> RowResult {
+/// A row's value and reference from its job's values (and its reference run's), against its
+/// tolerance.
+fn judge(row: Row, values: &Values, reference_run: Option<&Values>) -> RowResult {
     let err = |row: Row, e: String| RowResult { row, afc: None, reference: None, status: Status::Error(e) };
     let named = |name: &str, what: &str| -> Result<(f64, String), String> {
         values.named.get(name).cloned().ok_or_else(|| {
@@ -224,6 +247,22 @@ fn judge(row: Row, values: &Values) -> RowResult {
             Ok((v, _)) => v * factor,
             Err(e) => return err(row, e),
         },
+        Reference::Run { metric, factor, .. } => {
+            match reference_run.and_then(|v| v.named.get(metric)).map(|(v, u)| (*v * factor, u.clone())) {
+                Some((v, u)) if u == row.unit => v,
+                Some((_, u)) => {
+                    let why = format!(
+                        "the reference run's `{metric}` is in `{u}`, the row's unit is `{}`",
+                        row.unit
+                    );
+                    return err(row, why);
+                }
+                None => {
+                    let why = format!("the reference run has no metric `{metric}`");
+                    return err(row, why);
+                }
+            }
+        }
         Reference::InTest => return err(row, "a test row has no reference value".into()),
     };
     let d = (afc - reference).abs();
@@ -238,14 +277,20 @@ fn judge(row: Row, values: &Values) -> RowResult {
     RowResult { row, afc: Some(afc), reference: Some(reference), status }
 }
 
+/// What one job computes: a scenario run or an analysis.
+enum Job {
+    Run(rows::RunJob),
+    Analysis(Analysis),
+}
+
 /// Runs one job: the scenario (into `scratch`, without a progress bar) or the analysis.
-fn run_job(row: &Row, scratch: &Path) -> Result<Values, String> {
-    match &row.source {
-        Source::Scenario { path, overrides, .. } => {
-            let p = path.display().to_string();
+fn run_job(job: &Job, scratch: &Path) -> Result<Values, String> {
+    match job {
+        Job::Run(run) => {
+            let p = run.path.display().to_string();
             let report = crate::run::run_scenario(
                 &p,
-                overrides.clone(),
+                run.overrides.clone(),
                 Some(scratch),
                 crate::run::ProgressMode::Hidden,
             )
@@ -254,10 +299,7 @@ fn run_job(row: &Row, scratch: &Path) -> Result<Values, String> {
                 report.metrics.iter().map(|(s, v)| (s.name.clone(), (v.value, s.unit.clone()))).collect();
             Ok(Values { named, summary: Some(report.summary) })
         }
-        Source::Analysis { analysis, .. } => {
-            analyse(analysis).map_err(|e| e.to_string().trim_end().to_string())
-        }
-        Source::Test { .. } => Ok(Values::default()),
+        Job::Analysis(analysis) => analyse(analysis).map_err(|e| e.to_string().trim_end().to_string()),
     }
 }
 
@@ -297,6 +339,16 @@ fn analyse(analysis: &Analysis) -> Result<Values, crate::analysis::AnalysisError
             let id = identify::identify(&identify::load(file)?)?;
             for (name, mu) in identify::COEFFICIENTS.iter().zip(id.fit.mu) {
                 put(name, mu, "1");
+            }
+        }
+        Analysis::MotorFit(file) => {
+            let fit = crate::analysis::motor_fit::fit(&crate::analysis::motor_fit::load(file)?)?;
+            for ((name, unit), point) in analysis.quantities().iter().zip(crate::analysis::motor_fit::POINTS)
+            {
+                let row = fit.rows.iter().find(|r| r.point == point).ok_or_else(|| {
+                    crate::analysis::AnalysisError::Invalid(format!("the fit has no row `{point}`"))
+                })?;
+                put(name, row.error(), unit);
             }
         }
     }
@@ -454,6 +506,9 @@ pub fn markdown(report: &Report, date: &str) -> String {
             (_, Some(v)) => value_text(v, &r.row.unit),
             (Reference::Value(v), None) => value_text(*v, &r.row.unit),
             (Reference::Metric { name, factor }, None) => format!("{factor} x `{name}`"),
+            (Reference::Run { run, metric, factor }, None) => {
+                format!("{factor} x `{metric}` of `{}`", run.command())
+            }
             (Reference::InTest, None) => "in the test".into(),
         };
         s.push_str(&format!(
@@ -466,10 +521,7 @@ pub fn markdown(report: &Report, date: &str) -> String {
             difference_text(r),
             tolerance_text(&r.row),
             escape(&r.status.text()),
-            match r.row.reads() {
-                reads if reads.is_empty() => format!("`{}`", r.row.command()),
-                reads => format!("`{}` ({reads})", r.row.command()),
-            }
+            command_cell(&r.row)
         ));
     }
     let notes: Vec<&RowResult> = report.results.iter().filter(|r| !r.row.note.is_empty()).collect();
@@ -480,6 +532,19 @@ pub fn markdown(report: &Report, date: &str) -> String {
         }
     }
     s
+}
+
+/// The command column: the row's command, what of its result the row reads, and the reference
+/// run's command when the reference is another run.
+fn command_cell(row: &Row) -> String {
+    let mut c = match row.reads() {
+        reads if reads.is_empty() => format!("`{}`", row.command()),
+        reads => format!("`{}` ({reads})", row.command()),
+    };
+    if let Reference::Run { run, metric, .. } = &row.reference {
+        c.push_str(&format!("; reference: `{}` (metric `{metric}`)", run.command()));
+    }
+    c
 }
 
 /// The report as a plain table for the terminal.

@@ -25,6 +25,9 @@ struct RawRow {
     reference: Option<f64>,
     reference_metric: Option<String>,
     reference_factor: Option<f64>,
+    reference_scenario: Option<String>,
+    reference_set: Option<Vec<String>>,
+    reference_method: Option<String>,
     origin: Option<f64>,
     unit: Option<String>,
     abs: Option<f64>,
@@ -59,8 +62,43 @@ pub enum Reference {
     /// Another metric of the same scenario run times `factor` (an analytic relation, e.g. the
     /// element passing frequency v/l from the chain speed).
     Metric { name: String, factor: f64 },
+    /// A metric of another run times `factor`: the row's scenario with other `set`s (a
+    /// sensitivity against the nominal run), another scenario (a variant against its base) or
+    /// another method, with the row's `t_end` (and `method`, unless another is given).
+    Run { run: RunJob, metric: String, factor: f64 },
     /// A test row: the test holds its own reference.
     InTest,
+}
+
+/// A scenario run that rows share: the scenario's name as written, its file, and the overrides.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunJob {
+    pub scenario: String,
+    pub path: PathBuf,
+    pub overrides: Overrides,
+}
+
+impl RunJob {
+    /// The key that rows (and references) sharing this run have in common.
+    pub fn key(&self) -> String {
+        let o = &self.overrides;
+        format!("run {} {:?} {:?} {:?}", self.scenario, o.t_end, o.method, o.sets)
+    }
+
+    /// The command that makes this run.
+    pub fn command(&self) -> String {
+        let mut c = format!("afc run {}", self.scenario);
+        if let Some(t) = self.overrides.t_end {
+            c.push_str(&format!(" --t-end {t}"));
+        }
+        if let Some(m) = &self.overrides.method {
+            c.push_str(&format!(" --method {m}"));
+        }
+        for s in &self.overrides.sets {
+            c.push_str(&format!(" --set {s}"));
+        }
+        c
+    }
 }
 
 /// How far afc's value may be from the reference.
@@ -98,6 +136,8 @@ pub enum Analysis {
     Modes,
     /// `afc identify FILE`.
     Identify(PathBuf),
+    /// `afc motor-fit FILE`: each datasheet point's relative error of the fitted circuit.
+    MotorFit(PathBuf),
 }
 
 impl Analysis {
@@ -107,6 +147,7 @@ impl Analysis {
             Analysis::FluidCoupling => "fluid-coupling",
             Analysis::Modes => "modes",
             Analysis::Identify(_) => "identify",
+            Analysis::MotorFit(_) => "motor-fit",
         }
     }
 
@@ -123,14 +164,27 @@ impl Analysis {
             Analysis::FluidCoupling => &[("table_c4_largest_relative_difference", "1")],
             Analysis::Modes => &[("ring_largest_relative_error", "1"), ("fundamental", "Hz")],
             Analysis::Identify(_) => &[("mu_chain", "1"), ("mu_coal", "1"), ("mu_carry_back", "1")],
+            Analysis::MotorFit(_) => &MOTOR_FIT_QUANTITIES,
         }
     }
 }
 
+/// The quantities of `motor-fit`: the relative error (model/datasheet - 1) of the fitted circuit at
+/// each datasheet point of [`crate::analysis::motor_fit::POINTS`], in its order.
+const MOTOR_FIT_QUANTITIES: [(&str, &str); 7] = [
+    ("rated_current_error", "1"),
+    ("rated_power_factor_error", "1"),
+    ("rated_efficiency_error", "1"),
+    ("rated_torque_error", "1"),
+    ("locked_rotor_torque_error", "1"),
+    ("locked_rotor_current_error", "1"),
+    ("breakdown_torque_error", "1"),
+];
+
 /// Where afc's value of a row comes from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Source {
-    Scenario { scenario: String, path: PathBuf, overrides: Overrides, take: Take },
+    Scenario { run: RunJob, take: Take },
     Analysis { analysis: Analysis, quantity: String },
     Test { name: String, filter: Option<String> },
 }
@@ -161,9 +215,7 @@ impl Row {
     /// The key that rows sharing one run or one analysis have in common.
     pub fn job_key(&self) -> String {
         match &self.source {
-            Source::Scenario { scenario, overrides, .. } => {
-                format!("run {scenario} {:?} {:?} {:?}", overrides.t_end, overrides.method, overrides.sets)
-            }
+            Source::Scenario { run, .. } => run.key(),
             Source::Analysis { analysis, .. } => format!("analysis {analysis:?}"),
             Source::Test { name, filter } => format!("test {name} {filter:?}"),
         }
@@ -172,19 +224,7 @@ impl Row {
     /// The command that reproduces the row's value.
     pub fn command(&self) -> String {
         match &self.source {
-            Source::Scenario { scenario, overrides, .. } => {
-                let mut c = format!("afc run {scenario}");
-                if let Some(t) = overrides.t_end {
-                    c.push_str(&format!(" --t-end {t}"));
-                }
-                if let Some(m) = &overrides.method {
-                    c.push_str(&format!(" --method {m}"));
-                }
-                for s in &overrides.sets {
-                    c.push_str(&format!(" --set {s}"));
-                }
-                c
-            }
+            Source::Scenario { run, .. } => run.command(),
             Source::Analysis { analysis, .. } => match analysis {
                 Analysis::MotorCurve => "afc motor-curve".to_string(),
                 Analysis::FluidCoupling => {
@@ -192,6 +232,7 @@ impl Row {
                 }
                 Analysis::Modes => "afc modes".to_string(),
                 Analysis::Identify(file) => format!("afc identify {}", shown(file).display()),
+                Analysis::MotorFit(file) => format!("afc motor-fit {}", shown(file).display()),
             },
             Source::Test { name, filter } => match filter {
                 Some(f) => format!("cargo test --release --test {name} {f} -- --nocapture"),
@@ -213,6 +254,17 @@ impl Row {
         }
         r
     }
+}
+
+/// A scenario by name (a built-in one) or by path (ending in `.toml` or holding a `/`: relative to
+/// the rows file's folder `dir`).
+fn find_scenario(scenario: &str, dir: &Path) -> Result<PathBuf, String> {
+    if scenario.ends_with(".toml") || scenario.contains('/') {
+        crate::scenario::find(&dir.join(scenario).display().to_string())
+    } else {
+        crate::scenario::find(scenario)
+    }
+    .map_err(|e| e.to_string())
 }
 
 /// A path as a command run from the workspace's folder takes it: relative to the workspace when it
@@ -297,6 +349,12 @@ fn bad(origin: &str, id: &str, key: &str, value: &str, why: &str) -> ValidateErr
 fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
     let id = r.id.clone();
     let err = |key: &str, value: String, why: &str| bad(origin, &id, key, &value, why);
+    let check_method = |key: &str, m: &str| -> Result<(), ValidateError> {
+        match ["rk4", "verlet", "adaptive", "rodas"].contains(&m) {
+            true => Ok(()),
+            false => Err(err(key, quoted(m), "rk4, verlet, adaptive or rodas")),
+        }
+    };
     if id.is_empty() || !id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.') {
         return Err(err("id", quoted(&id), "an id is letters, digits, `-`, `_` and `.`"));
     }
@@ -329,6 +387,9 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
         for (key, given) in [
             ("reference", r.reference.is_some()),
             ("reference_metric", r.reference_metric.is_some()),
+            ("reference_scenario", r.reference_scenario.is_some()),
+            ("reference_set", r.reference_set.is_some()),
+            ("reference_method", r.reference_method.is_some()),
             ("abs", r.abs.is_some()),
             ("rel", r.rel.is_some()),
             ("reported", r.reported),
@@ -370,8 +431,10 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             "the unit of the reference and of afc's value (`1` for a pure number)",
         )
     })?;
-    let reference = match (r.reference, &r.reference_metric) {
-        (Some(v), None) => {
+    let other_run =
+        r.reference_scenario.is_some() || r.reference_set.is_some() || r.reference_method.is_some();
+    let reference = match (r.reference, &r.reference_metric, other_run) {
+        (Some(v), None, false) => {
             if r.reference_factor.is_some() {
                 return Err(err(
                     "reference_factor",
@@ -381,7 +444,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             }
             Reference::Value(v)
         }
-        (None, Some(m)) => {
+        (None, Some(m), false) => {
             if r.scenario.is_none() {
                 return Err(err(
                     "reference_metric",
@@ -391,18 +454,57 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             }
             Reference::Metric { name: m.clone(), factor: r.reference_factor.unwrap_or(1.0) }
         }
-        (Some(_), Some(m)) => {
+        (None, m, true) => {
+            let Some(scenario) = &r.scenario else {
+                return Err(err(
+                    "reference_scenario/reference_set/reference_method",
+                    "(given)".into(),
+                    "a reference run belongs to a scenario row",
+                ));
+            };
+            let metric = match (m, &r.metric) {
+                (Some(m), _) | (None, Some(m)) => m.clone(),
+                (None, None) => {
+                    return Err(err(
+                        "reference_metric",
+                        "(missing)".into(),
+                        "a row that reads summary.json names the reference run's metric",
+                    ))
+                }
+            };
+            let name = r.reference_scenario.clone().unwrap_or_else(|| scenario.clone());
+            let path = find_scenario(&name, dir).map_err(|e| {
+                err(if r.reference_scenario.is_some() { "reference_scenario" } else { "scenario" }, quoted(&name), &e)
+            })?;
+            if let Some(m) = &r.reference_method {
+                check_method("reference_method", m)?;
+            }
+            let overrides = Overrides {
+                sets: r.reference_set.clone().unwrap_or_default(),
+                t_end: r.t_end,
+                method: r.reference_method.clone().or_else(|| r.method.clone()),
+            };
+            Reference::Run { run: RunJob { scenario: name, path, overrides }, metric, factor: r.reference_factor.unwrap_or(1.0) }
+        }
+        (Some(_), Some(m), _) => {
             return Err(err(
                 "reference_metric",
                 quoted(m),
                 "give either `reference` or `reference_metric`, not both",
             ))
         }
-        (None, None) => {
+        (Some(v), None, true) => {
+            return Err(err(
+                "reference",
+                format!("{v}"),
+                "give either `reference` or a reference run (`reference_scenario`, `reference_set`, `reference_method`), not both",
+            ))
+        }
+        (None, None, false) => {
             return Err(err(
                 "reference",
                 "(missing)".into(),
-                "a row needs `reference` (a value) or `reference_metric`",
+                "a row needs `reference` (a value), `reference_metric` or a reference run (`reference_scenario`, `reference_set`, `reference_method`)",
             ))
         }
     };
@@ -432,13 +534,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
         ));
     }
     let source = if let Some(scenario) = r.scenario {
-        let path = if scenario.ends_with(".toml") || scenario.contains('/') {
-            let p = dir.join(&scenario);
-            crate::scenario::find(&p.display().to_string())
-        } else {
-            crate::scenario::find(&scenario)
-        }
-        .map_err(|e| err("scenario", quoted(&scenario), &e.to_string()))?;
+        let path = find_scenario(&scenario, dir).map_err(|e| err("scenario", quoted(&scenario), &e))?;
         let take = match (r.metric, r.summary) {
             (Some(m), None) => Take::Metric(m),
             (None, Some(p)) if p.starts_with('/') => Take::Summary(p),
@@ -452,9 +548,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             }
         };
         if let Some(m) = &r.method {
-            if !["rk4", "verlet", "adaptive", "rodas"].contains(&m.as_str()) {
-                return Err(err("method", quoted(m), "rk4, verlet, adaptive or rodas"));
-            }
+            check_method("method", m)?;
         }
         for (key, given) in [("quantity", r.quantity.is_some()), ("file", r.file.is_some())] {
             if given {
@@ -462,7 +556,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             }
         }
         let overrides = Overrides { sets: r.set, t_end: r.t_end, method: r.method };
-        Source::Scenario { scenario, path, overrides, take }
+        Source::Scenario { run: RunJob { scenario, path, overrides }, take }
     } else {
         let name = r.analysis.unwrap_or_default();
         for (key, given) in [
@@ -480,24 +574,28 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             ("motor-curve", None) => Analysis::MotorCurve,
             ("fluid-coupling", None) => Analysis::FluidCoupling,
             ("modes", None) => Analysis::Modes,
-            ("identify", Some(f)) => {
+            ("identify" | "motor-fit", Some(f)) => {
                 let p = dir.join(f);
                 if !p.is_file() {
                     return Err(err("file", quoted(f), &format!("{} is not a file", p.display())));
                 }
-                Analysis::Identify(p)
+                if name == "identify" {
+                    Analysis::Identify(p)
+                } else {
+                    Analysis::MotorFit(p)
+                }
             }
-            ("identify", None) => {
-                return Err(err("file", "(missing)".into(), "`identify` needs its data file"))
+            ("identify" | "motor-fit", None) => {
+                return Err(err("file", "(missing)".into(), &format!("`{name}` needs its data file")))
             }
             ("motor-curve" | "fluid-coupling" | "modes", Some(f)) => {
-                return Err(err("file", quoted(f), "only `identify` reads a file"))
+                return Err(err("file", quoted(f), "only `identify` and `motor-fit` read a file"))
             }
             _ => {
                 return Err(err(
                     "analysis",
                     quoted(&name),
-                    "the analyses are motor-curve, fluid-coupling, modes and identify",
+                    "the analyses are motor-curve, fluid-coupling, modes, identify and motor-fit",
                 ))
             }
         };
