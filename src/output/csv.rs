@@ -14,31 +14,41 @@ pub fn column_name(s: &Signal) -> String {
     }
 }
 
-/// The text of `signals.csv`.
+/// The text of `signals.csv` (as [`write_csv`] writes it).
 pub fn csv(signals: &[Signal], rec: &Recording) -> String {
-    let mut out = String::with_capacity(rec.len() * (signals.len() + 1) * 14 + 64);
-    out.push_str("time_s");
+    let mut out = Vec::with_capacity(rec.len() * (signals.len() + 1) * 14 + 64);
+    write_csv(signals, rec, &mut out).expect("writing to a Vec does not fail");
+    String::from_utf8(out).expect("the CSV is UTF-8")
+}
+
+/// Writes `signals.csv` line by line to `w`, so that a long recording is never held twice (as
+/// samples and as text) in memory.
+pub fn write_csv(signals: &[Signal], rec: &Recording, w: &mut impl std::io::Write) -> std::io::Result<()> {
+    let mut line = String::from("time_s");
     for s in signals {
-        out.push(',');
-        out.push_str(&csv_field(&column_name(s)));
+        line.push(',');
+        line.push_str(&csv_field(&column_name(s)));
         if s.base.is_some() {
-            out.push(',');
-            out.push_str(&csv_field(&format!("{} [pu]", s.name)));
+            line.push(',');
+            line.push_str(&csv_field(&format!("{} [pu]", s.name)));
         }
     }
-    out.push('\n');
+    line.push('\n');
+    w.write_all(line.as_bytes())?;
     for r in 0..rec.len() {
-        out.push_str(&format_number(rec.times[r]));
+        line.clear();
+        line.push_str(&format_number(rec.times[r]));
         for (k, s) in signals.iter().enumerate() {
             let v = rec.value(r, k);
-            let _ = write!(out, ",{}", format_number(v));
+            let _ = write!(line, ",{}", format_number(v));
             if let Some(b) = s.base {
-                let _ = write!(out, ",{}", format_number(v / b));
+                let _ = write!(line, ",{}", format_number(v / b));
             }
         }
-        out.push('\n');
+        line.push('\n');
+        w.write_all(line.as_bytes())?;
     }
-    out
+    Ok(())
 }
 
 /// The fields of one CSV line, with the quotes of quoted fields removed.

@@ -335,6 +335,24 @@ pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<(), OutputError>
     write_bytes(dir, name, text.as_bytes())
 }
 
+/// Writes `dir/name` through `write` on a buffered file (a long `signals.csv`, written as it is
+/// formatted), naming the file in the error.
+pub fn write_with(
+    dir: &Path,
+    name: &str,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), OutputError> {
+    use std::io::Write as _;
+    let p = dir.join(name);
+    if let Some(parent) = p.parent() {
+        std::fs::create_dir_all(parent)
+            .map_err(|source| OutputError::CreateDir { path: parent.to_path_buf(), source })?;
+    }
+    let file = std::fs::File::create(&p).map_err(|source| OutputError::Write { path: p.clone(), source })?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, file);
+    write(&mut w).and_then(|()| w.flush()).map_err(|source| OutputError::Write { path: p.clone(), source })
+}
+
 /// Writes `bytes` to `dir/name` (a PNG), naming the file in the error.
 pub fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), OutputError> {
     let p = dir.join(name);

@@ -15,5 +15,7 @@ pub mod record;
 
 pub use arrays::{ArrayRecorder, ArraySource, ArraySpec, SnapshotPlot};
 pub use error::OutputError;
-pub use folder::{move_file, write_atomically, write_bytes, write_file, write_locked, OutputLock};
+pub use folder::{
+    move_file, write_atomically, write_bytes, write_file, write_locked, write_with, OutputLock,
+};
 pub use record::{Extremes, Profile, ProfileSpec, Recording, Signal, SignalSource};

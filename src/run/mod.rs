@@ -514,7 +514,6 @@ fn write_results(
     events: &[solve::EventRecord],
     files: ResultFiles<'_>,
 ) -> Result<(), OutputError> {
-    let csv = csv::csv(signals, rec);
     let panels = panels(p, rec, events);
     let copy = scenario_copy(p);
     let title = if p.description.is_empty() {
@@ -528,7 +527,7 @@ fn write_results(
         svg: rendered.svg.clone(),
     };
     output::write_locked(lock, |dir| {
-        output::write_file(dir, "signals.csv", &csv)?;
+        output::write_with(dir, "signals.csv", |w| csv::write_csv(signals, rec, w))?;
         output::write_file(dir, "scenario.toml", &copy)?;
         if !panels.is_empty() {
             let overview = plot::Overview { title: &title, panels: &panels, width: 1000, panel_height: 260 };
