@@ -1,4 +1,4 @@
-//! The text of `signals.csv`.
+//! `signals.csv`, written line by line.
 
 use std::fmt::Write as _;
 
@@ -12,13 +12,6 @@ pub fn column_name(s: &Signal) -> String {
     } else {
         format!("{} [{}]", s.name, s.unit)
     }
-}
-
-/// The text of `signals.csv` (as [`write_csv`] writes it).
-pub fn csv(signals: &[Signal], rec: &Recording) -> String {
-    let mut out = Vec::with_capacity(rec.len() * (signals.len() + 1) * 14 + 64);
-    write_csv(signals, rec, &mut out).expect("writing to a Vec does not fail");
-    String::from_utf8(out).expect("the CSV is UTF-8")
 }
 
 /// Writes `signals.csv` line by line to `w`, so that a long recording is never held twice (as
@@ -87,7 +80,9 @@ mod tests {
         let mut rec = Recording::new(2);
         rec.push(0.0, &[1.0, 2.0]);
         rec.push(0.001, &[3.0, 1e-7]);
-        let text = csv(&signals, &rec);
+        let mut bytes = Vec::new();
+        write_csv(&signals, &rec, &mut bytes).expect("written to memory");
+        let text = String::from_utf8(bytes).expect("UTF-8");
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], "time_s,T_e [N*m],T_e [pu],w [rad/s]");
         assert_eq!(lines[1], "0,1,0.5,2");

@@ -355,12 +355,8 @@ pub fn write_with(
 
 /// Writes `bytes` to `dir/name` (a PNG), naming the file in the error.
 pub fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), OutputError> {
-    let p = dir.join(name);
-    if let Some(parent) = p.parent() {
-        std::fs::create_dir_all(parent)
-            .map_err(|source| OutputError::CreateDir { path: parent.to_path_buf(), source })?;
-    }
-    std::fs::write(&p, bytes).map_err(|source| OutputError::Write { path: p.clone(), source })
+    use std::io::Write as _;
+    write_with(dir, name, |w| w.write_all(bytes))
 }
 
 #[cfg(test)]

@@ -767,10 +767,9 @@ impl<M: Module> Lower<'_, '_, M> {
             }
             (false, 1) => self.pick(&at_or_after, &per_segment(&secant)),
             (true, 0..=3) => {
-                let c = per_segment(&|k| afc_runtime::pchip_segment(xs, ys, ds, k).0);
-                let c2 = self.pick(&at_or_after, &c);
-                let c = per_segment(&|k| afc_runtime::pchip_segment(xs, ys, ds, k).1);
-                let c3 = self.pick(&at_or_after, &c);
+                let (c2, c3): (Vec<f64>, Vec<f64>) =
+                    segments.clone().map(|k| afc_runtime::pchip_segment(xs, ys, ds, k)).unzip();
+                let (c2, c3) = (self.pick(&at_or_after, &c2), self.pick(&at_or_after, &c3));
                 let x0 = self.pick(&at_or_after, &per_segment(&|k| xs[k]));
                 let y0 = self.pick(&at_or_after, &per_segment(&|k| ys[k]));
                 let d0 = self.pick(&at_or_after, &per_segment(&|k| ds[k]));
