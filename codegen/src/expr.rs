@@ -985,7 +985,7 @@ pub fn apply_func1(f: Func, x: f64) -> f64 {
         Func::Abs => x.abs(),
         Func::Sign => sign_f64(x),
         Func::Min | Func::Max => x,
-        Func::Floor => x.floor(),
+        Func::Floor => afc_runtime::floor(x),
     }
 }
 

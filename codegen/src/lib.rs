@@ -20,6 +20,7 @@ pub mod display;
 pub mod emit;
 pub mod expr;
 pub mod flatten;
+pub mod fusion;
 pub mod interp;
 pub mod ir;
 #[cfg(feature = "jit")]

@@ -79,6 +79,26 @@ pub fn structural_error(model: &str, name: &str, value: f64, derived: &[&str]) -
     )
 }
 
+/// `floor(x)`, exactly `f64::floor` for every `x` (NaN and the infinities included), written
+/// without a branch or a call: on the x86-64 baseline (SSE2, no `roundsd`) `f64::floor` is a call
+/// into libm, which keeps the compiler from vectorising the chain's element loop, where `mod` puts
+/// a floor in every element's global position. Below 2^52 in magnitude, `(|x| + 2^52) - 2^52` is
+/// `|x|` rounded to an integer (the sum's rounding does it, and IEEE arithmetic is not reassociated
+/// in Rust); with `x`'s sign it is `x` rounded to an integer, from which 1 is taken when it lies
+/// above `x`. From 2^52 on every double is an integer and is its own floor.
+#[inline(always)]
+pub fn floor(x: f64) -> f64 {
+    const TWO_52: f64 = 4_503_599_627_370_496.0;
+    let a = x.abs();
+    let r = ((a + TWO_52) - TWO_52).copysign(x);
+    let f = r - if r > x { 1.0 } else { 0.0 };
+    if a < TWO_52 {
+        f
+    } else {
+        x
+    }
+}
+
 /// The sign of `x`: -1, 0 or 1 (0 at zero, unlike `f64::signum`, and 0 for NaN).
 #[inline(always)]
 pub fn sign(x: f64) -> f64 {
@@ -88,5 +108,63 @@ pub fn sign(x: f64) -> f64 {
         -1.0
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::floor;
+
+    /// Against `f64::floor` (the reference it must equal bit for bit, sign of zero included): the
+    /// special values, the integers and half-integers around zero and around 2^52 and 2^53, and a
+    /// sweep over bit patterns that covers every exponent.
+    #[test]
+    fn floor_is_f64_floor_to_the_bit() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+            f64::MAX,
+            f64::MIN,
+            0.5,
+            -0.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+        ];
+        for base in [0.0, 4_503_599_627_370_496.0, 9_007_199_254_740_992.0] {
+            for k in -8..=8 {
+                for frac in [0.0, 0.25, 0.5, 0.75] {
+                    let v = base + k as f64 + frac;
+                    xs.extend([
+                        v,
+                        -v,
+                        f64::from_bits(v.to_bits() + 1),
+                        f64::from_bits(v.to_bits().saturating_sub(1)),
+                    ]);
+                }
+            }
+        }
+        let mut bits: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..200_000 {
+            bits ^= bits << 13;
+            bits ^= bits >> 7;
+            bits ^= bits << 17;
+            xs.push(f64::from_bits(bits));
+            // The same mantissa with a small exponent, where the fraction matters.
+            xs.push(f64::from_bits((bits & 0x800F_FFFF_FFFF_FFFF) | ((1023 + (bits >> 52) % 60) << 52)));
+        }
+        for x in xs {
+            let (want, got) = (x.floor(), floor(x));
+            assert!(
+                want.to_bits() == got.to_bits() || (want.is_nan() && got.is_nan()),
+                "floor({x:e}) = {got:e}, f64::floor gives {want:e}"
+            );
+        }
     }
 }

@@ -302,7 +302,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
                     Func::Sqrt => quote!(#x.sqrt()),
                     Func::Abs => quote!(#x.abs()),
                     Func::Sign => quote!(::afc_runtime::sign(#x)),
-                    Func::Floor => quote!(#x.floor()),
+                    Func::Floor => quote!(::afc_runtime::floor(#x)),
                     // Variadic after simplification (`max(max(a, b), c)` is `max(a, b, c)`): a
                     // left fold, as every evaluator computes it.
                     Func::Min => {

@@ -4,15 +4,16 @@
 use std::collections::HashSet;
 
 use proc_macro2::TokenStream;
-use quote::quote;
+use quote::{format_ident, quote};
 
 use super::context::Ctx;
 use super::emitter::Emitter;
 use super::layout::Reads;
 use super::loops::loop_tokens;
-use super::straight_line::preamble;
+use super::straight_line::{preamble, sum_defs_except};
 use super::{doc_attr, slice_ident};
-use crate::expr::ExprId;
+use crate::expr::{ExprId, Var};
+use crate::ir::FlatModel;
 use crate::sparsity::Structure;
 
 /// The function `rhs`.
@@ -33,19 +34,74 @@ pub(super) fn rhs(ctx: &Ctx, st: &Structure, reads: &Reads) -> TokenStream {
     }
 }
 
-/// The body of `rhs` after the reads: the shared preamble, the scalar derivatives, the slices of the
-/// array derivatives and the loops.
+/// The body of `rhs` after the reads. A sum that only the scalar derivatives read, over a loop's
+/// range (the sprocket torques: sums of the tooth forces that the chain's loop computes anyway), is
+/// accumulated in that loop ([`crate::fusion`], [`fused_body`]). Without one: the shared preamble,
+/// the scalar derivatives, the slices of the array derivatives and the loops.
 fn body(ctx: &Ctx, st: &Structure) -> TokenStream {
     let model = ctx.model;
-    let n_scalar = model.n_scalar_states();
     let roots: Vec<ExprId> = model.equations.iter().map(|e| e.rhs).collect();
+    let fused = crate::fusion::rhs_fusion(model, st);
+    if fused.iter().any(|f| !f.is_empty()) {
+        return fused_body(ctx, st, &roots, &fused);
+    }
     let all: Vec<ExprId> = roots
         .iter()
         .copied()
         .chain(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs)))
         .collect();
     let (mut em, pre) = preamble(ctx, model, &all, &roots);
-    let assigns: Vec<TokenStream> = model
+    let assigns = scalar_assigns(model, &em);
+    let loops: Vec<TokenStream> =
+        st.loops.iter().map(|lr| equation_loop(ctx, &mut em, lr, &[], model)).collect();
+    let splits = splits(ctx);
+    quote! {
+        #pre #(#assigns)*
+        #splits
+        #(#loops)*
+    }
+}
+
+/// The body with sums fused into loops (`fused[l]` for loop `l`): the other sums, the slices of the
+/// array derivatives, the loops accumulating their sums, then the scalar derivatives, which read
+/// them. Each accumulator adds the same values in the same order as its own pass would.
+fn fused_body(ctx: &Ctx, st: &Structure, roots: &[ExprId], fused: &[Vec<u32>]) -> TokenStream {
+    let model = ctx.model;
+    let arena = &model.arena;
+    let fused_set: HashSet<u32> = fused.iter().flatten().copied().collect();
+    let mut all: Vec<ExprId> = roots.to_vec();
+    all.extend(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs)));
+    all.extend(fused_set.iter().map(|&k| arena.sum_info(k).body));
+    let sums = sum_defs_except(ctx, model, &all, &fused_set);
+    let mut em = Emitter::new(arena, ctx);
+    let mut loops = Vec::new();
+    for (lr, sums) in st.loops.iter().zip(fused) {
+        let before = em.bound.clone();
+        let inits = sums.iter().map(|&k| {
+            let name = format_ident!("sum{}", k as usize);
+            let doc = format!("@@{}", crate::show::var_name(model, Var::Sum(k)));
+            quote!(#[doc = #doc] let mut #name = 0.0f64;)
+        });
+        let lp = equation_loop(ctx, &mut em, lr, sums, model);
+        loops.push(quote!(#(#inits)* #lp));
+        // The loop's hoisted locals live in its block.
+        em.bound = before;
+    }
+    let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
+    let assigns = scalar_assigns(model, &em);
+    let splits = splits(ctx);
+    quote! {
+        #sums
+        #splits
+        #(#loops)*
+        #(#lets)*
+        #(#assigns)*
+    }
+}
+
+/// The stores of the scalar states' derivatives.
+fn scalar_assigns(model: &FlatModel, em: &Emitter) -> Vec<TokenStream> {
+    model
         .equations
         .iter()
         .map(|eq| {
@@ -54,31 +110,46 @@ fn body(ctx: &Ctx, st: &Structure) -> TokenStream {
             let c = format!("@@der({}) ({})", model.states[eq.state as usize].name, eq.origin);
             quote!(#[doc = #c] { dx[#off] = #v; })
         })
-        .collect();
-    let loops: Vec<TokenStream> = st
-        .loops
-        .iter()
-        .map(|lr| {
-            let lp = &model.loops[lr.lp];
-            let roots: Vec<ExprId> = lp.equations.iter().map(|e| e.rhs).collect();
-            let body = |em: &mut Emitter| -> TokenStream {
-                let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
-                let assigns: Vec<TokenStream> = lp
-                    .equations
-                    .iter()
-                    .map(|eq| {
-                        let v = em.expr(eq.rhs);
-                        let d = slice_ident("ds", &model.states[eq.state as usize].name);
-                        quote!(#d[i] = #v;)
-                    })
-                    .collect();
-                quote!(#(#lets)* #(#assigns)*)
-            };
-            loop_tokens(ctx, &mut em, lr, &roots, body, model, true)
-        })
-        .collect();
-    // The arrays' derivatives are written through one slice each, split off after the scalars.
-    let nsl = proc_macro2::Literal::usize_unsuffixed(n_scalar);
+        .collect()
+}
+
+/// One loop of array equations, adding the bodies of the sums `sums` to their locals at each row.
+fn equation_loop(
+    ctx: &Ctx,
+    em: &mut Emitter,
+    lr: &crate::sparsity::LoopRows,
+    sums: &[u32],
+    model: &FlatModel,
+) -> TokenStream {
+    let lp = &model.loops[lr.lp];
+    let arena = &model.arena;
+    let mut roots: Vec<ExprId> = lp.equations.iter().map(|e| e.rhs).collect();
+    roots.extend(sums.iter().map(|&k| arena.sum_info(k).body));
+    let body = |em: &mut Emitter| -> TokenStream {
+        let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
+        let assigns: Vec<TokenStream> = lp
+            .equations
+            .iter()
+            .map(|eq| {
+                let v = em.expr(eq.rhs);
+                let d = slice_ident("ds", &model.states[eq.state as usize].name);
+                quote!(#d[i] = #v;)
+            })
+            .collect();
+        let adds = sums.iter().map(|&k| {
+            let name = format_ident!("sum{}", k as usize);
+            let v = em.expr(arena.sum_info(k).body);
+            quote!(#name += #v;)
+        });
+        quote!(#(#lets)* #(#assigns)* #(#adds)*)
+    };
+    loop_tokens(ctx, em, lr, &roots, body, model, true)
+}
+
+/// The arrays' derivatives are written through one slice each, split off after the scalars.
+fn splits(ctx: &Ctx) -> TokenStream {
+    let model = ctx.model;
+    let nsl = proc_macro2::Literal::usize_unsuffixed(model.n_scalar_states());
     let splits: Vec<TokenStream> = model
         .array_states()
         .map(|(_, s)| {
@@ -88,10 +159,8 @@ fn body(ctx: &Ctx, st: &Structure) -> TokenStream {
         })
         .collect();
     quote! {
-        #pre #(#assigns)*
         let (_, dx_rest) = dx.split_at_mut(#nsl);
         #(#splits)*
         let _ = dx_rest;
-        #(#loops)*
     }
 }

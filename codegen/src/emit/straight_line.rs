@@ -53,22 +53,78 @@ pub(super) fn preamble<'a, 'm>(
     (em, quote!(#sums #(#lets)*))
 }
 
-/// The locals `sumK` of every sum that `roots` need, in evaluation order: each a loop accumulating
-/// its body in increasing element order (as the interpreter does), computed once per call, before
-/// any loop that uses it.
+/// The locals `sumK` of every sum that `roots` need, in evaluation order: each accumulates its body
+/// in increasing element order (as the interpreter does), computed once per call, before any loop
+/// that uses it. Sums over the same range share one loop when neither reads the other (the chain's
+/// two sprocket sums, an output's many reductions): one pass over the elements instead of one each,
+/// with the parts their bodies share (an element's global position) computed once, and every
+/// accumulator adding the same values in the same order as alone.
 pub(super) fn sum_defs(ctx: &Ctx, model: &FlatModel, roots: &[ExprId]) -> TokenStream {
+    sum_defs_except(ctx, model, roots, &HashSet::new())
+}
+
+/// [`sum_defs`] without the sums in `except` (computed elsewhere: accumulated in a loop).
+pub(super) fn sum_defs_except(
+    ctx: &Ctx,
+    model: &FlatModel,
+    roots: &[ExprId],
+    except: &HashSet<u32>,
+) -> TokenStream {
     let arena = &model.arena;
+    let needed: Vec<u32> = arena.sums_needed(roots).into_iter().filter(|k| !except.contains(k)).collect();
     let mut out = Vec::new();
-    for k in arena.sums_needed(roots) {
-        let info = arena.sum_info(k);
-        let name = format_ident!("sum{}", k as usize);
-        let body = info.body;
-        let lp = elem_loop(ctx, arena, info.size, &[body], &|em: &Emitter| {
-            let v = em.expr(body);
-            quote!(acc += #v;)
+    for group in sum_groups(arena, &needed) {
+        let bodies: Vec<ExprId> = group.iter().map(|&k| arena.sum_info(k).body).collect();
+        let size = arena.sum_info(group[0]).size;
+        let accs: Vec<_> = (0..group.len()).map(|j| format_ident!("acc{}", j)).collect();
+        let names: Vec<_> = group.iter().map(|&k| format_ident!("sum{}", k as usize)).collect();
+        let docs: Vec<String> =
+            group.iter().map(|&k| format!("@@{}", crate::show::var_name(model, Var::Sum(k)))).collect();
+        if let [body] = bodies[..] {
+            let lp = elem_loop(ctx, arena, size, &[body], &|em: &Emitter| {
+                let v = em.expr(body);
+                quote!(acc += #v;)
+            });
+            let (name, doc) = (&names[0], &docs[0]);
+            out.push(quote!(#[doc = #doc] let #name: f64 = { let mut acc = 0.0f64; #lp acc };));
+            continue;
+        }
+        let lp = elem_loop(ctx, arena, size, &bodies, &|em: &Emitter| {
+            let adds = bodies.iter().zip(&accs).map(|(&b, acc)| {
+                let v = em.expr(b);
+                quote!(#acc += #v;)
+            });
+            quote!(#(#adds)*)
         });
-        let doc = format!("@@{}", crate::show::var_name(model, Var::Sum(k)));
-        out.push(quote!(#[doc = #doc] let #name: f64 = { let mut acc = 0.0f64; #lp acc };));
+        let tys = names.iter().map(|_| quote!(f64));
+        out.push(quote! {
+            #(#[doc = #docs])*
+            let (#(#names),*): (#(#tys),*) = { #(let mut #accs = 0.0f64;)* #lp (#(#accs),*) };
+        });
     }
     quote!(#(#out)*)
+}
+
+/// The sums `needed` (in evaluation order) in groups that can share a loop, the groups in an
+/// evaluation order: a sum joins the first group over its range that comes after every group
+/// holding a sum its body reads, directly or not.
+fn sum_groups(arena: &crate::expr::Arena, needed: &[u32]) -> Vec<Vec<u32>> {
+    let mut groups: Vec<Vec<u32>> = Vec::new();
+    let mut group_of: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+    for &k in needed {
+        let info = arena.sum_info(k);
+        let after =
+            arena.sums_needed(&[info.body]).iter().filter_map(|d| group_of.get(d)).map(|&g| g + 1).max();
+        let from = after.unwrap_or(0);
+        let g = match (from..groups.len()).find(|&g| arena.sum_info(groups[g][0]).size == info.size) {
+            Some(g) => g,
+            None => {
+                groups.push(Vec::new());
+                groups.len() - 1
+            }
+        };
+        groups[g].push(k);
+        group_of.insert(k, g);
+    }
+    groups
 }

@@ -38,6 +38,21 @@ pub enum Mode {
     Store,
     /// The one root summed over the elements in increasing order, from 0.0, goes to `dst[0][0]`.
     Accumulate,
+    /// The roots but the last `n` as [`Mode::Store`] does, the last `n` each summed as
+    /// [`Mode::Accumulate`] does into `dst[k][0]`: a loop's equations with the reductions fused
+    /// into it ([`crate::fusion`]).
+    StoreAndAccumulate(usize),
+}
+
+impl Mode {
+    /// How many of `n_roots` roots are summed.
+    fn n_accumulated(self, n_roots: usize) -> usize {
+        match self {
+            Mode::Store => 0,
+            Mode::Accumulate => n_roots,
+            Mode::StoreAndAccumulate(n) => n.min(n_roots),
+        }
+    }
 }
 
 /// Tables with at most this many knots are evaluated inline (a comparison per knot and a select
@@ -101,6 +116,8 @@ struct Lower<'a, 'b, M: Module> {
     /// Sums and products that vary with the element but have two or more invariant operands:
     /// the invariant part, folded before the loop, and the varying operands.
     groups: HashMap<ExprId, (Value, Vec<ExprId>)>,
+    /// The selects of the loop body lowered as a branch, and the nodes only their arms need.
+    lazy: LazyArms,
 }
 
 fn flags() -> MemFlagsData {
@@ -172,6 +189,7 @@ pub(crate) fn build<M: Module>(
         memo: HashMap::new(),
         memo_outer: HashMap::new(),
         groups: HashMap::new(),
+        lazy: LazyArms::default(),
     };
     // Everything the body reads from the environment is loaded here, before the loop.
     for &id in &order {
@@ -246,11 +264,11 @@ pub(crate) fn build<M: Module>(
         }
     }
     let body_nodes = body_nodes(arena, &order, &variant, roots, &carried);
+    l.lazy = lazy_arms(arena, &body_nodes, roots, &carried);
     let ptr = l.module.target_config().pointer_type();
-    let dsts: Vec<Value> = match mode {
-        Mode::Store => (0..roots.len()).map(|k| l.b.ins().load(ptr, flags(), dst, (8 * k) as i32)).collect(),
-        Mode::Accumulate => vec![l.b.ins().load(ptr, flags(), dst, 0)],
-    };
+    let dsts: Vec<Value> =
+        (0..roots.len()).map(|k| l.b.ins().load(ptr, flags(), dst, (8 * k) as i32)).collect();
+    let n_store = roots.len() - mode.n_accumulated(roots.len());
     // The elements where no loop-relative index wraps, `lo..hi`, run a body without the wrap
     // tests (the emitter's interior rows); those before and after it run the general body, one
     // copy for each side, so that the three loops follow each other and none is nested in
@@ -258,11 +276,13 @@ pub(crate) fn build<M: Module>(
     // it). The elements still run in increasing order, and both bodies compute the same values.
     let (lo, hi, wraps) = l.interior(&order, n_iter);
     let i_var: Variable = l.b.declare_var(types::I64);
-    let acc_var: Variable = l.b.declare_var(types::F64);
+    let acc_vars: Vec<Variable> = (n_store..roots.len()).map(|_| l.b.declare_var(types::F64)).collect();
     let zero_i = l.b.ins().iconst(types::I64, 0);
     l.b.def_var(i_var, zero_i);
     let zero_f = l.b.ins().f64const(0.0);
-    l.b.def_var(acc_var, zero_f);
+    for &acc in &acc_vars {
+        l.b.def_var(acc, zero_f);
+    }
     let done = l.b.create_block();
     let segments: &[(Value, bool)] =
         if wraps { &[(lo, false), (hi, true), (n_iter, false)] } else { &[(n_iter, true)] };
@@ -276,16 +296,16 @@ pub(crate) fn build<M: Module>(
         let more = l.b.ins().icmp(IntCC::SignedLessThan, i, end);
         l.b.ins().brif(more, body, &[], next, &[]);
         l.b.switch_to_block(body);
-        l.element_body(&body_nodes, &carried, roots, mode, &dsts, i_var, acc_var, interior);
+        l.element_body(&body_nodes, &carried, roots, n_store, &dsts, i_var, &acc_vars, interior);
         l.b.ins().jump(check, &[]);
         l.b.switch_to_block(next);
     }
     l.b.ins().jump(done, &[]);
 
     l.b.switch_to_block(done);
-    if mode == Mode::Accumulate {
-        let acc = l.b.use_var(acc_var);
-        l.b.ins().store(flags(), acc, dsts[0], 0);
+    for (&acc, &at) in acc_vars.iter().zip(&dsts[n_store..]) {
+        let acc = l.b.use_var(acc);
+        l.b.ins().store(flags(), acc, at, 0);
     }
     l.b.ins().jump(exit, &[]);
     l.b.switch_to_block(exit);
@@ -361,6 +381,106 @@ fn with_children(node: &Node, kids: &[ExprId]) -> Node {
         Node::Not(_) => Node::Not(k(0)),
         Node::Select(..) => Node::Select(k(0), k(1), k(2)),
     }
+}
+
+/// The selects of a loop body that branch instead of computing both arms and selecting, as the
+/// generated Rust's `if` lets LLVM do: an element outside both sprocket wraps skips the tooth
+/// forces, a chain without snaking skips that force's test. A node belongs to an arm (its `home`)
+/// when every use of it that a root or a carried value needs goes through that arm, and to the
+/// innermost such arm (arms nest: the sets are nested or disjoint). A select branches when one of
+/// its arms computes at least [`LAZY_MIN_NODES`] nodes of its own or calls a function. The values
+/// are the same either way: the same operations on the same operands.
+#[derive(Default)]
+struct LazyArms {
+    home: HashMap<ExprId, (ExprId, bool)>,
+    selects: HashSet<ExprId>,
+}
+
+/// Below this many nodes of its own an arm is cheaper computed than branched around (a
+/// mispredicted branch costs about as much as a dozen arithmetic instructions).
+const LAZY_MIN_NODES: usize = 4;
+
+/// The caches of [`Lower`] that an arm of a branching select may add to.
+struct Caches {
+    fields: HashMap<i32, Value>,
+    state_arrays: HashMap<u32, (Value, Value)>,
+    param_arrays: HashMap<u32, (Value, Value)>,
+    n_loop_safe: Option<Value>,
+    wrapped: HashMap<(Value, i32), Value>,
+    conds: HashMap<ExprId, Value>,
+    memo: HashMap<(Arith, Value, Value), Value>,
+}
+
+/// The [`LazyArms`] of a loop body `nodes` (see [`body_nodes`]) with these roots and carried
+/// values.
+fn lazy_arms(
+    arena: &Arena,
+    nodes: &[ExprId],
+    roots: &[ExprId],
+    carried: &[(ExprId, ExprId, Variable)],
+) -> LazyArms {
+    let in_body: HashSet<ExprId> = nodes.iter().copied().collect();
+    let prevs: HashSet<ExprId> = carried.iter().map(|c| c.0).collect();
+    let demand: Vec<ExprId> = roots.iter().copied().chain(carried.iter().map(|c| c.1)).collect();
+    // The operands through which a node's value is computed (a carried node has none here).
+    let operands = |e: ExprId| -> Vec<ExprId> {
+        if prevs.contains(&e) {
+            Vec::new()
+        } else {
+            arena.node(e).children().collect()
+        }
+    };
+    let mut arms: Vec<(ExprId, bool, HashSet<ExprId>)> = Vec::new();
+    for &s in nodes {
+        let Node::Select(_, a, b) = *arena.node(s) else { continue };
+        if prevs.contains(&s) {
+            continue;
+        }
+        let mut own_arms = Vec::new();
+        for (arm, x) in [(true, a), (false, b)] {
+            // What the demand reaches without this arm of this select...
+            let mut reached: HashSet<ExprId> = HashSet::new();
+            let mut stack = demand.clone();
+            while let Some(e) = stack.pop() {
+                if !in_body.contains(&e) || !reached.insert(e) {
+                    continue;
+                }
+                if e == s {
+                    if let Node::Select(c, a2, b2) = *arena.node(e) {
+                        stack.push(c);
+                        stack.push(if arm { b2 } else { a2 });
+                    }
+                } else {
+                    stack.extend(operands(e));
+                }
+            }
+            // ...and what only the arm reaches.
+            let mut own: HashSet<ExprId> = HashSet::new();
+            let mut stack = vec![x];
+            while let Some(e) = stack.pop() {
+                if !in_body.contains(&e) || reached.contains(&e) || !own.insert(e) {
+                    continue;
+                }
+                stack.extend(operands(e));
+            }
+            own_arms.push((arm, own));
+        }
+        let worth = own_arms
+            .iter()
+            .any(|(_, own)| own.len() >= LAZY_MIN_NODES || own.iter().any(|&e| is_call(arena, e)));
+        if worth {
+            arms.extend(own_arms.into_iter().map(|(arm, own)| (s, arm, own)));
+        }
+    }
+    let mut lazy = LazyArms::default();
+    arms.sort_by_key(|(_, _, own)| own.len());
+    for (s, arm, own) in arms {
+        lazy.selects.insert(s);
+        for e in own {
+            lazy.home.entry(e).or_insert((s, arm));
+        }
+    }
+    lazy
 }
 
 /// The varying nodes of `order` that the loop body computes: those the roots and the carried
@@ -452,16 +572,85 @@ impl<M: Module> Lower<'_, '_, M> {
         self.i = Some(i);
         self.interior = interior;
         self.wrapped.clear();
+        self.lower_list(nodes, carried, None);
+    }
+
+    /// Lowers the nodes of `nodes` whose home is `home` (`None`: the body itself; otherwise an arm
+    /// of a branching select, see [`LazyArms`]), in their order.
+    fn lower_list(
+        &mut self,
+        nodes: &[ExprId],
+        carried: &[(ExprId, ExprId, Variable)],
+        home: Option<(ExprId, bool)>,
+    ) {
         for &id in nodes {
+            if self.lazy.home.get(&id).copied() != home {
+                continue;
+            }
             let v = match carried.iter().find(|c| c.0 == id) {
                 Some(&(_, _, var)) => {
                     self.conds.remove(&id);
                     self.b.use_var(var)
                 }
-                None => self.node(id),
+                None => match *self.arena.node(id) {
+                    Node::Select(c, a, b) if self.lazy.selects.contains(&id) => {
+                        self.branch_select(id, (c, a, b), nodes, carried)
+                    }
+                    _ => self.node(id),
+                },
             };
             self.vals.insert(id, v);
         }
+    }
+
+    /// A select whose arms compute enough of their own to be worth a branch: the condition, then
+    /// each arm's own nodes in a block of its own, joined with the arm's value. What an arm
+    /// computes or loads does not dominate the code after the join, so the caches of values are
+    /// those from before the branch again after each arm.
+    fn branch_select(
+        &mut self,
+        id: ExprId,
+        (c, a, b): (ExprId, ExprId, ExprId),
+        nodes: &[ExprId],
+        carried: &[(ExprId, ExprId, Variable)],
+    ) -> Value {
+        let cond = self.truth(c);
+        let (then_block, else_block, join) =
+            (self.b.create_block(), self.b.create_block(), self.b.create_block());
+        self.b.append_block_param(join, types::F64);
+        self.b.ins().brif(cond, then_block, &[], else_block, &[]);
+        for (block, arm, x) in [(then_block, true, a), (else_block, false, b)] {
+            self.b.switch_to_block(block);
+            let saved = self.caches();
+            self.lower_list(nodes, carried, Some((id, arm)));
+            let v = self.val(x);
+            self.b.ins().jump(join, &[v.into()]);
+            self.restore(saved);
+        }
+        self.b.switch_to_block(join);
+        self.b.block_params(join)[0]
+    }
+
+    fn caches(&self) -> Caches {
+        Caches {
+            fields: self.fields.clone(),
+            state_arrays: self.state_arrays.clone(),
+            param_arrays: self.param_arrays.clone(),
+            n_loop_safe: self.n_loop_safe,
+            wrapped: self.wrapped.clone(),
+            conds: self.conds.clone(),
+            memo: self.memo.clone(),
+        }
+    }
+
+    fn restore(&mut self, c: Caches) {
+        self.fields = c.fields;
+        self.state_arrays = c.state_arrays;
+        self.param_arrays = c.param_arrays;
+        self.n_loop_safe = c.n_loop_safe;
+        self.wrapped = c.wrapped;
+        self.conds = c.conds;
+        self.memo = c.memo;
     }
 
     /// One element's evaluation at the running `i_var`: the varying nodes, the roots stored (or
@@ -472,10 +661,10 @@ impl<M: Module> Lower<'_, '_, M> {
         nodes: &[ExprId],
         carried: &[(ExprId, ExprId, Variable)],
         roots: &[ExprId],
-        mode: Mode,
+        n_store: usize,
         dsts: &[Value],
         i_var: Variable,
-        acc_var: Variable,
+        acc_vars: &[Variable],
         interior: bool,
     ) {
         let i = self.b.use_var(i_var);
@@ -484,24 +673,19 @@ impl<M: Module> Lower<'_, '_, M> {
             let v = self.vals[&next];
             self.b.def_var(var, v);
         }
-        match mode {
-            Mode::Store => {
-                let byte = self.b.ins().ishl_imm_u(i, 3);
-                for (k, r) in roots.iter().enumerate() {
-                    let v = self.vals[r];
-                    let at = self.b.ins().iadd(dsts[k], byte);
-                    self.b.ins().store(flags(), v, at, 0);
-                }
+        if n_store > 0 {
+            let byte = self.b.ins().ishl_imm_u(i, 3);
+            for (k, r) in roots[..n_store].iter().enumerate() {
+                let v = self.vals[r];
+                let at = self.b.ins().iadd(dsts[k], byte);
+                self.b.ins().store(flags(), v, at, 0);
             }
-            Mode::Accumulate => {
-                let acc = self.b.use_var(acc_var);
-                let v = match roots.first() {
-                    Some(r) => self.vals[r],
-                    None => self.b.ins().f64const(0.0),
-                };
-                let acc = self.b.ins().fadd(acc, v);
-                self.b.def_var(acc_var, acc);
-            }
+        }
+        for (&acc_var, r) in acc_vars.iter().zip(&roots[n_store..]) {
+            let acc = self.b.use_var(acc_var);
+            let v = self.vals[r];
+            let acc = self.b.ins().fadd(acc, v);
+            self.b.def_var(acc_var, acc);
         }
         let next = self.b.ins().iadd_imm_s(i, 1);
         self.b.def_var(i_var, next);

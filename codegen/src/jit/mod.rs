@@ -15,7 +15,7 @@ mod kernel;
 mod symbols;
 
 use std::cell::RefCell;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use cranelift_codegen::ir::{types, AbiParam, UserFuncName};
 use cranelift_codegen::settings::{self, Configurable};
@@ -135,6 +135,9 @@ pub struct Jitted {
     starts: Kernel,
     sum_kernels: Vec<Kernel>,
     sums_rhs: Vec<u32>,
+    /// For each loop, the sums its right-hand side kernel accumulates ([`crate::fusion`]), which
+    /// `sums_rhs` leaves out.
+    fused_rhs: Vec<Vec<u32>>,
     sums_jac: Vec<u32>,
     sums_outputs: Vec<u32>,
     sums_array_outputs: Vec<Vec<u32>>,
@@ -310,12 +313,19 @@ impl Jitted {
         let mut c = Compiler::new(settings)?;
         let m = &model;
         let store = |c: &mut Compiler, roots: Vec<ExprId>| c.kernel(m, &roots, Mode::Store);
+        // The sums fused into each loop of the right-hand side, as the emitted `rhs` has them.
+        let fused_rhs = crate::fusion::rhs_fusion(m, &structure);
         let plan = Plan {
             scalar_rhs: store(&mut c, m.equations.iter().map(|e| e.rhs).collect())?,
             loop_rhs: m
                 .loops
                 .iter()
-                .map(|l| store(&mut c, l.equations.iter().map(|e| e.rhs).collect()))
+                .zip(&fused_rhs)
+                .map(|(l, sums)| {
+                    let mut roots: Vec<ExprId> = l.equations.iter().map(|e| e.rhs).collect();
+                    roots.extend(sums.iter().map(|&k| m.arena.sum_info(k).body));
+                    c.kernel(m, &roots, Mode::StoreAndAccumulate(sums.len()))
+                })
                 .collect::<Result<_, _>>()?,
             scalar_jac: store(
                 &mut c,
@@ -369,12 +379,15 @@ impl Jitted {
         let (module, ks) = c.finish()?;
         let arena = &model.arena;
         let all = |roots: Vec<ExprId>| arena.sums_needed(&roots);
-        let sums_rhs = all(model
+        let fused: HashSet<u32> = fused_rhs.iter().flatten().copied().collect();
+        let mut sums_rhs = all(model
             .equations
             .iter()
             .chain(model.loops.iter().flat_map(|l| l.equations.iter()))
             .map(|e| e.rhs)
+            .chain(fused.iter().map(|&k| arena.sum_info(k).body))
             .collect());
+        sums_rhs.retain(|k| !fused.contains(k));
         let sums_jac = all(structure
             .scalar_rows
             .iter()
@@ -412,6 +425,7 @@ impl Jitted {
             starts: k(plan.starts),
             sum_kernels: plan.sums.iter().map(|&i| k(i)).collect(),
             sums_rhs,
+            fused_rhs,
             sums_jac,
             sums_outputs,
             sums_array_outputs,
@@ -599,19 +613,28 @@ impl Jitted {
         self.sums(s, &env, &self.sums_rhs, p);
         let l = s.layout.as_ref().expect("prepared");
         let base = dx.as_mut_ptr();
+        let sums = s.sums.as_mut_ptr();
+        // The loops first: they accumulate the sums that the scalar equations read.
+        for (((lp, k), offsets), fused) in
+            self.model.loops.iter().zip(&self.loop_rhs).zip(&l.rhs_loops).zip(&self.fused_rhs)
+        {
+            let n = self.model.size_of(&p.scalars, lp.size);
+            s.dst.clear();
+            // SAFETY: each loop state's `n` elements start at its offset inside `dx`.
+            s.dst.extend(offsets.iter().map(|&o| unsafe { base.add(o) }));
+            for &k in fused {
+                // SAFETY: `sums` has one slot per sum of the model; zero is the total of no elements.
+                unsafe { *sums.add(k as usize) = 0.0 };
+                s.dst.push(unsafe { sums.add(k as usize) });
+            }
+            // SAFETY: as above.
+            unsafe { Self::run(&env, *k, n, n, &s.dst) };
+        }
         s.dst.clear();
         // SAFETY: every state's offset is inside `dx`, checked above.
         s.dst.extend(l.rhs_scalar.iter().map(|&o| unsafe { base.add(o) }));
         // SAFETY: one element per scalar equation.
         unsafe { Self::run(&env, self.scalar_rhs, 1, 0, &s.dst) };
-        for ((lp, k), offsets) in self.model.loops.iter().zip(&self.loop_rhs).zip(&l.rhs_loops) {
-            let n = self.model.size_of(&p.scalars, lp.size);
-            s.dst.clear();
-            // SAFETY: each loop state's `n` elements start at its offset inside `dx`.
-            s.dst.extend(offsets.iter().map(|&o| unsafe { base.add(o) }));
-            // SAFETY: as above.
-            unsafe { Self::run(&env, *k, n, n, &s.dst) };
-        }
     }
 
     /// The Jacobian's values in the CSR order of [`Interpreted::jacobian_pattern`].
