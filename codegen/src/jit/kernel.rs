@@ -1279,3 +1279,51 @@ impl<M: Module> Lower<'_, '_, M> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{lazy_arms, LAZY_MIN_NODES};
+    use crate::expr::{Arena, CmpOp, Func, Index, Node, Var};
+
+    /// The arms of a small loop body, derived by hand from its DAG: `outer = if y > 0 { inner *
+    /// sin(y) } else { 0 }` with `inner = if x > 0 { sin(x*y) + x } else { 0 }`, a second root
+    /// `x*y`, and `small = if x > 1 { x + y } else { 0 }`. The inner select's arm owns `sin(x*y)`
+    /// and the sum (not `x*y`, which the second root needs); the outer select's arm owns `inner`,
+    /// its condition and `sin(y)`; `small`'s arm is one node with no call, cheaper computed.
+    #[test]
+    fn a_select_branches_around_what_only_its_arm_needs() {
+        let mut a = Arena::default();
+        let x = a.var(Var::StateElem(0, Index::Loop(0)));
+        let y = a.var(Var::StateElem(1, Index::Loop(0)));
+        let zero = a.zero();
+        let one = a.one();
+        let xy = a.make(Node::Mul(vec![x, y]));
+        let sin_xy = a.make(Node::Func(Func::Sin, vec![xy]));
+        let arm = a.make(Node::Add(vec![sin_xy, x]));
+        let c_x = a.make(Node::Cmp(CmpOp::Gt, x, zero));
+        let inner = a.make(Node::Select(c_x, arm, zero));
+        let sin_y = a.make(Node::Func(Func::Sin, vec![y]));
+        let outer_arm = a.make(Node::Mul(vec![inner, sin_y]));
+        let c_y = a.make(Node::Cmp(CmpOp::Gt, y, zero));
+        let outer = a.make(Node::Select(c_y, outer_arm, zero));
+        let x_plus_y = a.make(Node::Add(vec![x, y]));
+        let c_1 = a.make(Node::Cmp(CmpOp::Gt, x, one));
+        let small = a.make(Node::Select(c_1, x_plus_y, zero));
+        let roots = [outer, xy, small];
+        let nodes: Vec<_> = a.topo_order(&roots).into_iter().filter(|&e| e != zero && e != one).collect();
+
+        let lazy = lazy_arms(&a, &nodes, &roots, &[]);
+        assert!(LAZY_MIN_NODES > 1, "a one-node arm is not worth a branch");
+        assert!(lazy.selects.contains(&inner) && lazy.selects.contains(&outer));
+        assert!(!lazy.selects.contains(&small));
+        for (node, home) in [(sin_xy, Some((inner, true))), (arm, Some((inner, true)))] {
+            assert_eq!(lazy.home.get(&node).copied(), home);
+        }
+        for node in [inner, c_x, sin_y, outer_arm] {
+            assert_eq!(lazy.home.get(&node).copied(), Some((outer, true)));
+        }
+        for node in [xy, x, y, outer, c_y, small, x_plus_y] {
+            assert_eq!(lazy.home.get(&node), None);
+        }
+    }
+}
