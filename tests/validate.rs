@@ -254,3 +254,61 @@ rel = 6e-3
         assert!(text(&o.stderr).contains(wanted), "{extra}: {}", text(&o.stderr));
     }
 }
+
+/// A reference that is the mean of a metric over the runs of a sweep file: the no-load motor torque
+/// of `fc_bench_startup` with the gearbox efficiency at 0.925 against the mean of the runs at 0.95
+/// and 0.90. The gearbox loss is linear in `1 - eta_gb` (models/gearbox.model: `b_e = (1 -
+/// eta_gb) T_FL/w_FL`), and the torque nearly so (the previous test: 0.42 % for a doubled loss), so
+/// the mean of the two ends is the middle's value to second order: within 1e-3 by far. Moved by 1 %
+/// (`reference_factor`), the row fails. A sweep with one run, a missing sweep file and a sweep given
+/// with `reference_set` are refused, naming `reference_sweep`.
+#[test]
+fn a_row_takes_its_reference_from_the_mean_of_an_ensemble() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let sweep = |values: &str| {
+        std::fs::write(
+            dir.path().join("ens.toml"),
+            format!(
+                "scenario = \"fc_bench_startup\"\nmetrics = [\"T_e\"]\n[values]\n\"drive.gb.eta_gb\" = [{values}]\n"
+            ),
+        )
+        .expect("write sweep");
+    };
+    sweep("0.95, 0.9");
+    let row = |extra: &str| {
+        format!(
+            "[[row]]\nid = \"mid-loss\"\ncheck = \"c\"\nagainst = \"a\"\nscenario = \"fc_bench_startup\"\nset = [\"drive.gb.eta_gb=0.925\"]\nmetric = \"T_e_mean\"\nunit = \"N*m\"\nrel = 1e-3\n{extra}\n"
+        )
+    };
+    let out = dir.path().join("v.md");
+    let rows = rows_file(dir.path(), &row("reference_sweep = \"ens.toml\""));
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let md = std::fs::read_to_string(&out).expect("report");
+    let line = md.lines().find(|l| l.starts_with("| `mid-loss` |")).expect("row");
+    assert!(line.contains("| pass |"), "{line}");
+    assert!(line.contains("ens.toml` (the mean of metric `T_e_mean` over its 2 runs)"), "{line}");
+
+    let rows = rows_file(dir.path(), &row("reference_sweep = \"ens.toml\"\nreference_factor = 1.01"));
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("row `mid-loss` is outside its tolerance"), "{}", text(&o.stderr));
+
+    for (extra, wanted) in [
+        ("reference_sweep = \"missing.toml\"", "reference_sweep = \"missing.toml\""),
+        (
+            "reference_sweep = \"ens.toml\"\nreference_set = []",
+            "give it without `reference_scenario`, `reference_set`",
+        ),
+    ] {
+        let rows = rows_file(dir.path(), &row(extra));
+        let o = afc_validate(&["--rows", &rows], &out);
+        assert!(!o.status.success(), "{extra}");
+        assert!(text(&o.stderr).contains(wanted), "{extra}: {}", text(&o.stderr));
+    }
+    sweep("0.95");
+    let rows = rows_file(dir.path(), &row("reference_sweep = \"ens.toml\""));
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("an ensemble needs two runs or more"), "{}", text(&o.stderr));
+}

@@ -154,6 +154,11 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
         if let Reference::Run { run, .. } = &r.reference {
             add(run.key(), Job::Run(run.clone()));
         }
+        if let Reference::Ensemble { runs, .. } = &r.reference {
+            for run in runs {
+                add(run.key(), Job::Run(run.clone()));
+            }
+        }
     }
     let scratch = tempfile::Builder::new()
         .prefix("afc-validate-")
@@ -174,20 +179,23 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
             if matches!(row.source, Source::Test { .. }) {
                 return RowResult { row, afc: None, reference: None, status: Status::Test };
             }
-            let reference_run = match &row.reference {
-                Reference::Run { run, .. } => Some(&outputs[&run.key()]),
-                _ => None,
+            let reference_runs: Vec<&Result<Values, String>> = match &row.reference {
+                Reference::Run { run, .. } => vec![&outputs[&run.key()]],
+                Reference::Ensemble { runs, .. } => runs.iter().map(|run| &outputs[&run.key()]).collect(),
+                _ => Vec::new(),
             };
-            match (&outputs[&row.job_key()], reference_run) {
+            let failed = reference_runs.iter().find_map(|r| r.as_ref().err());
+            match (&outputs[&row.job_key()], failed) {
                 (Err(e), _) => {
                     RowResult { row, afc: None, reference: None, status: Status::Error(e.clone()) }
                 }
-                (Ok(_), Some(Err(e))) => {
+                (Ok(_), Some(e)) => {
                     let e = format!("the reference run failed: {e}");
                     RowResult { row, afc: None, reference: None, status: Status::Error(e) }
                 }
-                (Ok(values), reference_run) => {
-                    judge(row, values, reference_run.and_then(|r| r.as_ref().ok()))
+                (Ok(values), None) => {
+                    let runs: Vec<&Values> = reference_runs.iter().filter_map(|r| r.as_ref().ok()).collect();
+                    judge(row, values, &runs)
                 }
             }
         })
@@ -211,9 +219,9 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
     Ok(report)
 }
 
-/// A row's value and reference from its job's values (and its reference run's), against its
-/// tolerance.
-fn judge(row: Row, values: &Values, reference_run: Option<&Values>) -> RowResult {
+/// A row's value and reference from its job's values (and its reference runs': one, or an
+/// ensemble's), against its tolerance.
+fn judge(row: Row, values: &Values, reference_runs: &[&Values]) -> RowResult {
     let err = |row: Row, e: String| RowResult { row, afc: None, reference: None, status: Status::Error(e) };
     let named = |name: &str, what: &str| -> Result<(f64, String), String> {
         values.named.get(name).cloned().ok_or_else(|| {
@@ -247,21 +255,26 @@ fn judge(row: Row, values: &Values, reference_run: Option<&Values>) -> RowResult
             Ok((v, _)) => v * factor,
             Err(e) => return err(row, e),
         },
-        Reference::Run { metric, factor, .. } => {
-            match reference_run.and_then(|v| v.named.get(metric)).map(|(v, u)| (*v * factor, u.clone())) {
-                Some((v, u)) if u == row.unit => v,
-                Some((_, u)) => {
-                    let why = format!(
-                        "the reference run's `{metric}` is in `{u}`, the row's unit is `{}`",
-                        row.unit
-                    );
-                    return err(row, why);
-                }
-                None => {
-                    let why = format!("the reference run has no metric `{metric}`");
-                    return err(row, why);
+        Reference::Run { metric, factor, .. } | Reference::Ensemble { metric, factor, .. } => {
+            // The mean over the reference runs, each in the row's unit.
+            let mut total = 0.0;
+            for run in reference_runs {
+                match run.named.get(metric) {
+                    Some((v, u)) if *u == row.unit => total += v,
+                    Some((_, u)) => {
+                        let why = format!(
+                            "the reference run's `{metric}` is in `{u}`, the row's unit is `{}`",
+                            row.unit
+                        );
+                        return err(row, why);
+                    }
+                    None => {
+                        let why = format!("the reference run has no metric `{metric}`");
+                        return err(row, why);
+                    }
                 }
             }
+            total / reference_runs.len() as f64 * factor
         }
         Reference::InTest => return err(row, "a test row has no reference value".into()),
     };
@@ -509,6 +522,9 @@ pub fn markdown(report: &Report, date: &str) -> String {
             (Reference::Run { run, metric, factor }, None) => {
                 format!("{factor} x `{metric}` of `{}`", run.command())
             }
+            (Reference::Ensemble { sweep, runs, metric, factor }, None) => {
+                format!("{factor} x the mean `{metric}` of the {} runs of `afc sweep {sweep}`", runs.len())
+            }
             (Reference::InTest, None) => "in the test".into(),
         };
         s.push_str(&format!(
@@ -543,6 +559,12 @@ fn command_cell(row: &Row) -> String {
     };
     if let Reference::Run { run, metric, .. } = &row.reference {
         c.push_str(&format!("; reference: `{}` (metric `{metric}`)", run.command()));
+    }
+    if let Reference::Ensemble { sweep, runs, metric, .. } = &row.reference {
+        c.push_str(&format!(
+            "; reference: `afc sweep {sweep}` (the mean of metric `{metric}` over its {} runs)",
+            runs.len()
+        ));
     }
     c
 }

@@ -28,6 +28,7 @@ struct RawRow {
     reference_scenario: Option<String>,
     reference_set: Option<Vec<String>>,
     reference_method: Option<String>,
+    reference_sweep: Option<String>,
     origin: Option<f64>,
     unit: Option<String>,
     abs: Option<f64>,
@@ -66,6 +67,11 @@ pub enum Reference {
     /// sensitivity against the nominal run), another scenario (a variant against its base) or
     /// another method, with the row's `t_end` (and `method`, unless another is given).
     Run { run: RunJob, metric: String, factor: f64 },
+    /// The mean of a metric over the runs of a sweep file (`sweep`, as written) times `factor`: an
+    /// ensemble of runs a hair apart, for a result whose single run scatters by more than the row's
+    /// tolerance (the FC jam's peak; sweeps/fc_jam_ensemble.toml).
+    /// `sweep` is the file's path from the workspace (the rows file's folder's parent).
+    Ensemble { sweep: String, runs: Vec<RunJob>, metric: String, factor: f64 },
     /// A test row: the test holds its own reference.
     InTest,
 }
@@ -258,6 +264,55 @@ impl Row {
 
 /// A scenario by name (a built-in one) or by path (ending in `.toml` or holding a `/`: relative to
 /// the rows file's folder `dir`).
+/// `path` (under `dir`, the rows file's folder) as a path from the workspace, `dir`'s parent, for the
+/// commands of docs/validation.md: `validation/../sweeps/x.toml` is `sweeps/x.toml`. Lexical: a path
+/// outside the workspace is shown whole.
+fn from_workspace(path: &Path, dir: &Path) -> String {
+    let mut parts: Vec<std::path::Component> = Vec::new();
+    for c in path.components() {
+        match c {
+            std::path::Component::ParentDir
+                if matches!(parts.last(), Some(std::path::Component::Normal(_))) =>
+            {
+                parts.pop();
+            }
+            std::path::Component::CurDir => {}
+            c => parts.push(c),
+        }
+    }
+    let normal: PathBuf = parts.iter().collect();
+    let root = dir.parent().unwrap_or(dir);
+    normal.strip_prefix(root).unwrap_or(&normal).display().to_string()
+}
+
+/// The runs of the sweep file `sweep` (relative to `dir`, the rows file's folder), as validate's jobs: the
+/// sweep's scenario with its fixed `set`s and each run's values, its `t_end` and its method.
+fn ensemble_runs(sweep: &str, dir: &Path) -> Result<Vec<RunJob>, String> {
+    let path = dir.join(sweep);
+    let file = crate::sweep::load(&path).map_err(|e| e.to_string())?;
+    let base = path.parent().unwrap_or(dir);
+    let scenario =
+        crate::sweep::scenario_path(&file, &path.display().to_string(), base).map_err(|e| e.to_string())?;
+    let runs = crate::sweep::runs_of(&file);
+    if runs.len() < 2 {
+        return Err(format!("an ensemble needs two runs or more; the sweep has {}", runs.len()));
+    }
+    Ok(runs
+        .into_iter()
+        .map(|spec| {
+            let mut sets = file.set.clone();
+            for (key, v) in &spec.values {
+                sets.extend(crate::sweep::key_names(key).map(|name| format!("{name}={v:?}")));
+            }
+            RunJob {
+                scenario: file.scenario.clone(),
+                path: scenario.clone(),
+                overrides: Overrides { sets, t_end: file.t_end, method: file.method.clone() },
+            }
+        })
+        .collect())
+}
+
 fn find_scenario(scenario: &str, dir: &Path) -> Result<PathBuf, String> {
     if scenario.ends_with(".toml") || scenario.contains('/') {
         crate::scenario::find(&dir.join(scenario).display().to_string())
@@ -431,9 +486,34 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             "the unit of the reference and of afc's value (`1` for a pure number)",
         )
     })?;
-    let other_run =
-        r.reference_scenario.is_some() || r.reference_set.is_some() || r.reference_method.is_some();
+    let other_run = r.reference_scenario.is_some()
+        || r.reference_set.is_some()
+        || r.reference_method.is_some()
+        || r.reference_sweep.is_some();
     let reference = match (r.reference, &r.reference_metric, other_run) {
+        (None, m, true) if r.reference_sweep.is_some() => {
+            let sweep = r.reference_sweep.clone().unwrap_or_default();
+            if r.reference_scenario.is_some() || r.reference_set.is_some() || r.reference_method.is_some() {
+                return Err(err(
+                    "reference_sweep",
+                    quoted(&sweep),
+                    "the sweep file names its scenario, sets and method: give it without `reference_scenario`, `reference_set` and `reference_method`",
+                ));
+            }
+            let metric = match (m, &r.metric) {
+                (Some(m), _) | (None, Some(m)) => m.clone(),
+                (None, None) => {
+                    return Err(err(
+                        "reference_metric",
+                        "(missing)".into(),
+                        "a row that reads summary.json names the ensemble's metric",
+                    ))
+                }
+            };
+            let runs = ensemble_runs(&sweep, dir).map_err(|why| err("reference_sweep", quoted(&sweep), &why))?;
+            let sweep = from_workspace(&dir.join(&sweep), dir);
+            Reference::Ensemble { sweep, runs, metric, factor: r.reference_factor.unwrap_or(1.0) }
+        }
         (Some(v), None, false) => {
             if r.reference_factor.is_some() {
                 return Err(err(

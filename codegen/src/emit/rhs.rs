@@ -1,5 +1,6 @@
-//! `rhs`: the derivatives of the scalar states, then one loop per indexed equation writing the array
-//! states' derivatives.
+//! `rhs`: the derivatives of the scalar states and one loop per indexed equation writing the array
+//! states' derivatives; the loops first when they accumulate sums that the scalar derivatives read
+//! ([`crate::fusion`]).
 
 use std::collections::HashSet;
 
@@ -71,7 +72,7 @@ fn fused_body(ctx: &Ctx, st: &Structure, roots: &[ExprId], fused: &[Vec<u32>]) -
     let fused_set: HashSet<u32> = fused.iter().flatten().copied().collect();
     let mut all: Vec<ExprId> = roots.to_vec();
     all.extend(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs)));
-    all.extend(fused_set.iter().map(|&k| arena.sum_info(k).body));
+    all.extend(fused.iter().flatten().map(|&k| arena.sum_info(k).body));
     let sums = sum_defs_except(ctx, model, &all, &fused_set);
     let mut em = Emitter::new(arena, ctx);
     let mut loops = Vec::new();
