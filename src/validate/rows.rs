@@ -490,6 +490,18 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
         || r.reference_set.is_some()
         || r.reference_method.is_some()
         || r.reference_sweep.is_some();
+    // The reference runs' metric: `reference_metric`, else the row's own.
+    let row_metric = &r.metric;
+    let reference_metric = |m: &Option<String>| -> Result<String, ValidateError> {
+        match (m, row_metric) {
+            (Some(m), _) | (None, Some(m)) => Ok(m.clone()),
+            (None, None) => Err(err(
+                "reference_metric",
+                "(missing)".into(),
+                "a row that reads summary.json names the reference runs' metric",
+            )),
+        }
+    };
     let reference = match (r.reference, &r.reference_metric, other_run) {
         (None, m, true) if r.reference_sweep.is_some() => {
             let sweep = r.reference_sweep.clone().unwrap_or_default();
@@ -500,16 +512,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
                     "the sweep file names its scenario, sets and method: give it without `reference_scenario`, `reference_set` and `reference_method`",
                 ));
             }
-            let metric = match (m, &r.metric) {
-                (Some(m), _) | (None, Some(m)) => m.clone(),
-                (None, None) => {
-                    return Err(err(
-                        "reference_metric",
-                        "(missing)".into(),
-                        "a row that reads summary.json names the ensemble's metric",
-                    ))
-                }
-            };
+            let metric = reference_metric(m)?;
             let runs = ensemble_runs(&sweep, dir).map_err(|why| err("reference_sweep", quoted(&sweep), &why))?;
             let sweep = from_workspace(&dir.join(&sweep), dir);
             Reference::Ensemble { sweep, runs, metric, factor: r.reference_factor.unwrap_or(1.0) }
@@ -542,16 +545,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
                     "a reference run belongs to a scenario row",
                 ));
             };
-            let metric = match (m, &r.metric) {
-                (Some(m), _) | (None, Some(m)) => m.clone(),
-                (None, None) => {
-                    return Err(err(
-                        "reference_metric",
-                        "(missing)".into(),
-                        "a row that reads summary.json names the reference run's metric",
-                    ))
-                }
-            };
+            let metric = reference_metric(m)?;
             let name = r.reference_scenario.clone().unwrap_or_else(|| scenario.clone());
             let path = find_scenario(&name, dir).map_err(|e| {
                 err(if r.reference_scenario.is_some() { "reference_scenario" } else { "scenario" }, quoted(&name), &e)

@@ -1313,7 +1313,7 @@ mod tests {
         let nodes: Vec<_> = a.topo_order(&roots).into_iter().filter(|&e| e != zero && e != one).collect();
 
         let lazy = lazy_arms(&a, &nodes, &roots, &[]);
-        assert!(LAZY_MIN_NODES > 1, "a one-node arm is not worth a branch");
+        const { assert!(LAZY_MIN_NODES > 1, "a one-node arm is not worth a branch") };
         assert!(lazy.selects.contains(&inner) && lazy.selects.contains(&outer));
         assert!(!lazy.selects.contains(&small));
         for (node, home) in [(sin_xy, Some((inner, true))), (arm, Some((inner, true)))] {
