@@ -5,12 +5,12 @@
 //! (`cargo bench --bench conveyor -- rhs` for the right-hand side alone). Target (issue 4): under
 //! 20 s of wall time per simulated second.
 
-use std::hint::black_box;
 use std::path::Path;
-use std::time::Instant;
 
 use afc::scenario::{load, prepare, Overrides};
-use afc::solve::{integrate, Method};
+use afc::solve::Method;
+
+mod common;
 
 fn main() {
     afc::system::install_compiled(generated::NAMES, generated::by_name);
@@ -23,18 +23,9 @@ fn main() {
 
     // The right-hand side alone, at the initial state with the scenario's inputs at t = 0.
     let n = p.system.n_states();
-    let mut u = vec![0.0; p.system.input_names().len()];
-    p.inputs.eval(0.0, afc::solve::Side::Right, &mut u);
-    let mut dx = vec![0.0; n];
     let reps = 2000;
-    let mut best = f64::MAX;
-    for _ in 0..5 {
-        let s = Instant::now();
-        for _ in 0..reps {
-            p.system.rhs(0.0, black_box(&p.x0), black_box(&u), black_box(&mut dx));
-        }
-        best = best.min(s.elapsed().as_secs_f64() / reps as f64);
-    }
+    let x0 = p.x0.clone();
+    let best = common::rhs_seconds(&mut p, 0.0, &x0, reps);
     println!("afc_fluid_coupling, {n_elements} chain elements, {n} states");
     println!(
         "  rhs: {:.1} us per evaluation, {:.1} ns per chain element (best of 5 x {reps})",
@@ -45,17 +36,7 @@ fn main() {
         return;
     }
 
-    let start = Instant::now();
-    let outcome = integrate(
-        p.system.as_mut(),
-        &p.inputs,
-        &p.x0.clone(),
-        &p.settings,
-        &mut |_, _, _, _| {},
-        &mut |_| {},
-    )
-    .expect("the run succeeds");
-    let wall = start.elapsed().as_secs_f64();
+    let (wall, outcome) = common::integrate_timed(&mut p);
     println!(
         "  1 s simulated with RK4 at 1e-5 s: {wall:.2} s wall, {} rhs evaluations ({:.1} us each including the integrator)",
         outcome.stats.rhs_evals,

@@ -11,12 +11,11 @@
 //! each against the 263 m face's. Linear growth in the element count shows as a cost per element and
 //! step that does not grow. Run with `cargo bench --bench face_length`.
 
-use std::hint::black_box;
 use std::path::Path;
-use std::time::Instant;
 
 use afc::scenario::{load, prepare, Overrides};
-use afc::solve::{integrate, Side};
+
+mod common;
 
 /// (elements, face length in m): the element length `(2 L_afc + pi PCD)/n` is 0.3052-0.3054 m.
 const FACES: [(usize, f64); 3] = [(1730, 263.0), (3000, 450.0), (6000, 900.0)];
@@ -39,32 +38,10 @@ fn run(n: usize, l_afc: f64) -> Measured {
         method: None,
     };
     let mut p = prepare(file, source, overrides).expect("the scenario is valid");
-    let start = Instant::now();
-    let outcome = integrate(
-        p.system.as_mut(),
-        &p.inputs,
-        &p.x0.clone(),
-        &p.settings,
-        &mut |_, _, _, _| {},
-        &mut |_| {},
-    )
-    .expect("the run succeeds");
-    let wall = start.elapsed().as_secs_f64();
-
+    let (wall, outcome) = common::integrate_timed(&mut p);
     // The right-hand side alone at the final state, where the chain moves and the tooth contacts
     // and slack links are those of a running conveyor.
-    let mut u = vec![0.0; p.system.input_names().len()];
-    p.inputs.eval(outcome.t, Side::Right, &mut u);
-    let mut dx = vec![0.0; outcome.x.len()];
-    let reps = 400;
-    let mut rhs_at_end = f64::MAX;
-    for _ in 0..5 {
-        let s = Instant::now();
-        for _ in 0..reps {
-            p.system.rhs(outcome.t, black_box(&outcome.x), black_box(&u), black_box(&mut dx));
-        }
-        rhs_at_end = rhs_at_end.min(s.elapsed().as_secs_f64() / reps as f64);
-    }
+    let rhs_at_end = common::rhs_seconds(&mut p, outcome.t, &outcome.x, 400);
     Measured {
         wall,
         step: outcome.fixed_step.unwrap_or(f64::NAN),

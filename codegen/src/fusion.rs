@@ -44,3 +44,19 @@ pub fn rhs_fusion(model: &FlatModel, st: &Structure) -> Vec<Vec<u32>> {
     }
     plan
 }
+
+/// The sums the right-hand side computes before its loops, given the plan `fused` of
+/// [`rhs_fusion`], in evaluation order: those the scalar and loop equations need and those the fused
+/// sums' bodies read, less the fused ones (which the loops accumulate).
+pub fn sums_before_loops(model: &FlatModel, fused: &[Vec<u32>]) -> Vec<u32> {
+    let arena = &model.arena;
+    let fused_set: HashSet<u32> = fused.iter().flatten().copied().collect();
+    let roots: Vec<ExprId> = model
+        .equations
+        .iter()
+        .chain(model.loops.iter().flat_map(|l| l.equations.iter()))
+        .map(|e| e.rhs)
+        .chain(fused.iter().flatten().map(|&k| arena.sum_info(k).body))
+        .collect();
+    arena.sums_needed(&roots).into_iter().filter(|k| !fused_set.contains(k)).collect()
+}

@@ -253,7 +253,7 @@ pub fn key_names(key: &str) -> impl Iterator<Item = &str> {
 }
 
 /// The overrides of one run: the sweep's fixed `set`, then the run's values.
-fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
+pub fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
     Overrides {
         sets: file
             .set

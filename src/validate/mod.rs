@@ -151,13 +151,8 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
             Source::Analysis { analysis, .. } => add(r.job_key(), Job::Analysis(analysis.clone())),
             Source::Test { .. } => continue,
         }
-        if let Reference::Run { run, .. } = &r.reference {
+        for run in r.reference.runs() {
             add(run.key(), Job::Run(run.clone()));
-        }
-        if let Reference::Ensemble { runs, .. } = &r.reference {
-            for run in runs {
-                add(run.key(), Job::Run(run.clone()));
-            }
         }
     }
     let scratch = tempfile::Builder::new()
@@ -179,11 +174,8 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
             if matches!(row.source, Source::Test { .. }) {
                 return RowResult { row, afc: None, reference: None, status: Status::Test };
             }
-            let reference_runs: Vec<&Result<Values, String>> = match &row.reference {
-                Reference::Run { run, .. } => vec![&outputs[&run.key()]],
-                Reference::Ensemble { runs, .. } => runs.iter().map(|run| &outputs[&run.key()]).collect(),
-                _ => Vec::new(),
-            };
+            let reference_runs: Vec<&Result<Values, String>> =
+                row.reference.runs().iter().map(|run| &outputs[&run.key()]).collect();
             let failed = reference_runs.iter().find_map(|r| r.as_ref().err());
             match (&outputs[&row.job_key()], failed) {
                 (Err(e), _) => {

@@ -76,6 +76,18 @@ pub enum Reference {
     InTest,
 }
 
+impl Reference {
+    /// The runs the reference is taken from: one for [`Reference::Run`], the ensemble's for
+    /// [`Reference::Ensemble`], none otherwise.
+    pub fn runs(&self) -> &[RunJob] {
+        match self {
+            Reference::Run { run, .. } => std::slice::from_ref(run),
+            Reference::Ensemble { runs, .. } => runs,
+            Reference::Value(_) | Reference::Metric { .. } | Reference::InTest => &[],
+        }
+    }
+}
+
 /// A scenario run that rows share: the scenario's name as written, its file, and the overrides.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunJob {
@@ -262,8 +274,6 @@ impl Row {
     }
 }
 
-/// A scenario by name (a built-in one) or by path (ending in `.toml` or holding a `/`: relative to
-/// the rows file's folder `dir`).
 /// `path` (under `dir`, the rows file's folder) as a path from the workspace, `dir`'s parent, for the
 /// commands of docs/validation.md: `validation/../sweeps/x.toml` is `sweeps/x.toml`. Lexical: a path
 /// outside the workspace is shown whole.
@@ -298,21 +308,17 @@ fn ensemble_runs(sweep: &str, dir: &Path) -> Result<Vec<RunJob>, String> {
         return Err(format!("an ensemble needs two runs or more; the sweep has {}", runs.len()));
     }
     Ok(runs
-        .into_iter()
-        .map(|spec| {
-            let mut sets = file.set.clone();
-            for (key, v) in &spec.values {
-                sets.extend(crate::sweep::key_names(key).map(|name| format!("{name}={v:?}")));
-            }
-            RunJob {
-                scenario: file.scenario.clone(),
-                path: scenario.clone(),
-                overrides: Overrides { sets, t_end: file.t_end, method: file.method.clone() },
-            }
+        .iter()
+        .map(|spec| RunJob {
+            scenario: file.scenario.clone(),
+            path: scenario.clone(),
+            overrides: crate::sweep::overrides_of(&file, spec),
         })
         .collect())
 }
 
+/// A scenario by name (a built-in one) or by path (ending in `.toml` or holding a `/`: relative to
+/// the rows file's folder `dir`).
 fn find_scenario(scenario: &str, dir: &Path) -> Result<PathBuf, String> {
     if scenario.ends_with(".toml") || scenario.contains('/') {
         crate::scenario::find(&dir.join(scenario).display().to_string())

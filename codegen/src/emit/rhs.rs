@@ -11,7 +11,7 @@ use super::context::Ctx;
 use super::emitter::Emitter;
 use super::layout::Reads;
 use super::loops::loop_tokens;
-use super::straight_line::{preamble, sum_defs_except};
+use super::straight_line::{preamble, sum_defs_of};
 use super::{doc_attr, slice_ident};
 use crate::expr::{ExprId, Var};
 use crate::ir::FlatModel;
@@ -69,11 +69,7 @@ fn body(ctx: &Ctx, st: &Structure) -> TokenStream {
 fn fused_body(ctx: &Ctx, st: &Structure, roots: &[ExprId], fused: &[Vec<u32>]) -> TokenStream {
     let model = ctx.model;
     let arena = &model.arena;
-    let fused_set: HashSet<u32> = fused.iter().flatten().copied().collect();
-    let mut all: Vec<ExprId> = roots.to_vec();
-    all.extend(model.loops.iter().flat_map(|l| l.equations.iter().map(|e| e.rhs)));
-    all.extend(fused.iter().flatten().map(|&k| arena.sum_info(k).body));
-    let sums = sum_defs_except(ctx, model, &all, &fused_set);
+    let sums = sum_defs_of(ctx, model, &crate::fusion::sums_before_loops(model, fused));
     let mut em = Emitter::new(arena, ctx);
     let mut loops = Vec::new();
     for (lr, sums) in st.loops.iter().zip(fused) {

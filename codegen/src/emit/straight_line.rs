@@ -60,35 +60,25 @@ pub(super) fn preamble<'a, 'm>(
 /// with the parts their bodies share (an element's global position) computed once, and every
 /// accumulator adding the same values in the same order as alone.
 pub(super) fn sum_defs(ctx: &Ctx, model: &FlatModel, roots: &[ExprId]) -> TokenStream {
-    sum_defs_except(ctx, model, roots, &HashSet::new())
+    sum_defs_of(ctx, model, &model.arena.sums_needed(roots))
 }
 
-/// [`sum_defs`] without the sums in `except` (computed elsewhere: accumulated in a loop).
-pub(super) fn sum_defs_except(
-    ctx: &Ctx,
-    model: &FlatModel,
-    roots: &[ExprId],
-    except: &HashSet<u32>,
-) -> TokenStream {
+/// [`sum_defs`] of the sums `needed`, in evaluation order (the rhs leaves out those its loops
+/// accumulate: [`crate::fusion::sums_before_loops`]). A group of one sum is `let sumK: f64`, a
+/// larger one a tuple of them.
+pub(super) fn sum_defs_of(ctx: &Ctx, model: &FlatModel, needed: &[u32]) -> TokenStream {
     let arena = &model.arena;
-    let needed: Vec<u32> = arena.sums_needed(roots).into_iter().filter(|k| !except.contains(k)).collect();
     let mut out = Vec::new();
-    for group in sum_groups(arena, &needed) {
+    for group in sum_groups(arena, needed) {
         let bodies: Vec<ExprId> = group.iter().map(|&k| arena.sum_info(k).body).collect();
         let size = arena.sum_info(group[0]).size;
-        let accs: Vec<_> = (0..group.len()).map(|j| format_ident!("acc{}", j)).collect();
+        let accs: Vec<_> = match group.len() {
+            1 => vec![format_ident!("acc")],
+            n => (0..n).map(|j| format_ident!("acc{}", j)).collect(),
+        };
         let names: Vec<_> = group.iter().map(|&k| format_ident!("sum{}", k as usize)).collect();
         let docs: Vec<String> =
             group.iter().map(|&k| format!("@@{}", crate::show::var_name(model, Var::Sum(k)))).collect();
-        if let [body] = bodies[..] {
-            let lp = elem_loop(ctx, arena, size, &[body], &|em: &Emitter| {
-                let v = em.expr(body);
-                quote!(acc += #v;)
-            });
-            let (name, doc) = (&names[0], &docs[0]);
-            out.push(quote!(#[doc = #doc] let #name: f64 = { let mut acc = 0.0f64; #lp acc };));
-            continue;
-        }
         let lp = elem_loop(ctx, arena, size, &bodies, &|em: &Emitter| {
             let adds = bodies.iter().zip(&accs).map(|(&b, acc)| {
                 let v = em.expr(b);
@@ -96,10 +86,16 @@ pub(super) fn sum_defs_except(
             });
             quote!(#(#adds)*)
         });
-        let tys = names.iter().map(|_| quote!(f64));
+        let (pattern, ty, value) = match (&names[..], &accs[..]) {
+            ([name], [acc]) => (quote!(#name), quote!(f64), quote!(#acc)),
+            _ => {
+                let tys = names.iter().map(|_| quote!(f64));
+                (quote!((#(#names),*)), quote!((#(#tys),*)), quote!((#(#accs),*)))
+            }
+        };
         out.push(quote! {
             #(#[doc = #docs])*
-            let (#(#names),*): (#(#tys),*) = { #(let mut #accs = 0.0f64;)* #lp (#(#accs),*) };
+            let #pattern: #ty = { #(let mut #accs = 0.0f64;)* #lp #value };
         });
     }
     quote!(#(#out)*)

@@ -264,6 +264,7 @@ pub(crate) fn build<M: Module>(
         }
     }
     let body_nodes = body_nodes(arena, &order, &variant, roots, &carried);
+    // Only the loop body branches: the carried values' first element above was lowered whole.
     l.lazy = lazy_arms(arena, &body_nodes, roots, &carried);
     let ptr = l.module.target_config().pointer_type();
     let dsts: Vec<Value> =
@@ -653,8 +654,8 @@ impl<M: Module> Lower<'_, '_, M> {
         self.memo = c.memo;
     }
 
-    /// One element's evaluation at the running `i_var`: the varying nodes, the roots stored (or
-    /// added to `acc_var`), the carried values passed on, and `i_var` advanced.
+    /// One element's evaluation at the running `i_var`: the varying nodes, the first `n_store` roots
+    /// stored and the rest added to `acc_vars`, the carried values passed on, and `i_var` advanced.
     #[allow(clippy::too_many_arguments)]
     fn element_body(
         &mut self,

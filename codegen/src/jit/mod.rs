@@ -15,7 +15,7 @@ mod kernel;
 mod symbols;
 
 use std::cell::RefCell;
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 
 use cranelift_codegen::ir::{types, AbiParam, UserFuncName};
 use cranelift_codegen::settings::{self, Configurable};
@@ -379,15 +379,7 @@ impl Jitted {
         let (module, ks) = c.finish()?;
         let arena = &model.arena;
         let all = |roots: Vec<ExprId>| arena.sums_needed(&roots);
-        let fused: HashSet<u32> = fused_rhs.iter().flatten().copied().collect();
-        let mut sums_rhs = all(model
-            .equations
-            .iter()
-            .chain(model.loops.iter().flat_map(|l| l.equations.iter()))
-            .map(|e| e.rhs)
-            .chain(fused.iter().map(|&k| arena.sum_info(k).body))
-            .collect());
-        sums_rhs.retain(|k| !fused.contains(k));
+        let sums_rhs = crate::fusion::sums_before_loops(&model, &fused_rhs);
         let sums_jac = all(structure
             .scalar_rows
             .iter()
