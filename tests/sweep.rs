@@ -171,6 +171,28 @@ fn bad_sweeps_are_refused_before_any_run() {
             GRID.replace("\"drive.J_s\" =", "\"drive.J_s & drive.fc.J_i\" ="),
             "`drive.fc.J_i` is in another key too; name it in one place",
         ),
+        (
+            GRID.to_string() + "[replicates]\nscale = \"drive.fc.J_i\"\ncount = 1\nstep = 1e-9\n",
+            "[replicates] count = 1: an ensemble needs at least 2 runs per case",
+        ),
+        (
+            GRID.to_string() + "[replicates]\nscale = \"drive.fc.J_i\"\ncount = 3\nstep = 0.0\n",
+            "[replicates] step = 0: give a relative change, nonzero",
+        ),
+        (
+            GRID.to_string() + "[replicates]\nscale = \"drive.fc.J_i\"\ncount = 3\nstep = -0.5\n",
+            "[replicates] step = -0.5: give a relative change",
+        ),
+        (
+            GRID.replace("\"drive.J_s\" =", "\"drive.J_s & drive.motor.J\" =")
+                + "[replicates]\nscale = \"drive.motor.J\"\ncount = 2\nstep = 1e-9\n",
+            "scale = \"drive.motor.J\": it is one of several parameters joined in one [values] key",
+        ),
+        (
+            GRID.to_string() + "[replicates]\nscale = \"drive.nope\"\ncount = 2\nstep = 1e-9\n",
+            "`NAME*=FACTOR` scales a parameter, and `drive.nope` is not one",
+        ),
+        (GRID.to_string() + "[replicates]\nscale = \"drive.fc.J_i\"\ncount = 2\n", "missing field `step`"),
     ] {
         let sweep = write_sweep(dir.path(), &body);
         let out = dir.path().join("bad");
@@ -331,5 +353,114 @@ fn bad_shards_are_refused() {
         ]);
         assert!(err.contains(expect), "expected `{expect}` in:\n{err}");
         assert!(!out.exists());
+    }
+}
+
+/// `[replicates]`: each case run `count` times with one parameter times 1 + j step. Run j of a
+/// case equals `afc run` with the parameter set to its value (7 kg m2, the model's impeller
+/// inertia, times 1 + j step: the value computed here, not by the scaling), and `cases.csv` holds
+/// each case's mean, sample standard deviation and range over its runs, computed here from
+/// sweep.csv by the textbook formulas.
+#[test]
+fn replicates_run_each_case_a_hair_apart_and_cases_csv_gives_their_mean_and_spread() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = GRID
+        .replace("mode = \"grid\"", "mode = \"each\"")
+        .replace("\"drive.fc.J_i\" = [2.0, 4.0]\n", "")
+        .replace("t_end = 8.0", "t_end = 2.0")
+        + "[replicates]\nscale = \"drive.fc.J_i\"\ncount = 3\nstep = 0.25\n";
+    let (out, rows) = sweep_rows(dir.path(), &body);
+    assert_eq!(rows[0][..3], ["run", "replicate", "drive.J_s"]);
+    assert_eq!(rows.len(), 1 + 2 * 3, "two cases of three runs");
+    let replicates: Vec<&str> = rows[1..].iter().map(|r| r[1].as_str()).collect();
+    assert_eq!(replicates, ["0", "1", "2", "0", "1", "2"]);
+    // Run 006: J_s = 300, J_i = 7 * (1 + 2 * 0.25) = 10.5.
+    let single = dir.path().join("single");
+    small_step_run(&single, &["drive.J_s=300", "drive.fc.J_i=10.5"]);
+    let sweep_run = std::fs::read_to_string(out.join("runs/006/signals.csv")).unwrap();
+    assert_eq!(sweep_run, std::fs::read_to_string(single.join("signals.csv")).unwrap());
+    // The runs of a case differ (the scaling took effect).
+    let t_e_max: Vec<f64> = rows[1..].iter().map(|r| r[3].parse().unwrap()).collect();
+    assert!(t_e_max[0] != t_e_max[1] && t_e_max[1] != t_e_max[2], "{t_e_max:?}");
+
+    let cases = read_csv(&out.join("cases.csv"));
+    assert_eq!(cases[0][..3], ["drive.J_s", "runs", "T_e max mean [N*m]"]);
+    assert_eq!(cases[0][3..6], ["T_e max sd [N*m]", "T_e max min [N*m]", "T_e max max [N*m]"]);
+    assert_eq!(cases.len(), 3, "a header and two cases");
+    for (case, runs) in [(&cases[1], &t_e_max[0..3]), (&cases[2], &t_e_max[3..6])] {
+        assert_eq!(case[1], "3");
+        let mean = (runs[0] + runs[1] + runs[2]) / 3.0;
+        let sd = (runs.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / 2.0).sqrt();
+        let at = |k: usize| case[k].parse::<f64>().unwrap();
+        assert!((at(2) - mean).abs() <= 1e-12 * mean.abs(), "mean {} vs {mean}", at(2));
+        assert!((at(3) - sd).abs() <= 1e-9 * sd, "sd {} vs {sd}", at(3));
+        assert_eq!(at(4), runs.iter().copied().fold(f64::INFINITY, f64::min));
+        assert_eq!(at(5), runs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    }
+    assert_eq!(cases[1][0], "100.0");
+}
+
+/// A one-at-a-time sweep whose values include the scenario's own (Table 7.3's nominal values)
+/// repeats the nominal run under each key: the repeat is not run again; its row is the first's,
+/// with `same_as` in summary.json, and it equals the run made alone.
+#[test]
+fn a_run_that_is_the_same_as_an_earlier_one_is_made_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = GRID
+        .replace("mode = \"grid\"", "mode = \"each\"")
+        .replace("[2.0, 4.0]", "[7.0, 4.0]") // 7 kg m2: the model's impeller inertia
+        .replace("[100.0, 300.0]", "[182.0, 300.0]") // 182 kg m2: the model's sprocket inertia
+        .replace("t_end = 8.0", "t_end = 2.0");
+    let (out, rows) = sweep_rows(dir.path(), &body);
+    assert_eq!(rows.len(), 5);
+    // Run 001 is drive.J_s = 182 (the nominal run), run 003 drive.fc.J_i = 7: the same run.
+    assert_eq!((rows[1][1].as_str(), rows[3][2].as_str()), ("182.0", "7.0"));
+    assert_eq!(rows[1][3..rows[1].len() - 1], rows[3][3..rows[3].len() - 1]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs"], 4);
+    assert_eq!(summary["runs_made"], 3);
+    assert_eq!(summary["table"][2]["same_as"], "001");
+    assert!(summary["table"][0]["same_as"].is_null());
+    assert!(!out.join("runs/003").exists());
+    let nominal = dir.path().join("nominal");
+    small_step_run(&nominal, &[]);
+    assert_eq!(
+        std::fs::read_to_string(out.join("runs/001/signals.csv")).unwrap(),
+        std::fs::read_to_string(nominal.join("signals.csv")).unwrap()
+    );
+}
+
+/// `--set NAME*=FACTOR` scales the value the scenario and the other sets give the parameter, in
+/// whichever order they are written; bad scalings are refused with the argument and the reason.
+#[test]
+fn a_set_scales_a_parameter_and_bad_scalings_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let scaled = dir.path().join("scaled");
+    small_step_run(&scaled, &["drive.fc.J_i*=1.5", "drive.J_s=300"]);
+    let set = dir.path().join("set");
+    small_step_run(&set, &["drive.J_s=300", "drive.fc.J_i=10.5"]);
+    let signals = |p: &Path| std::fs::read_to_string(p.join("signals.csv")).unwrap();
+    assert_eq!(signals(&scaled), signals(&set), "7 kg m2 times 1.5 is 10.5");
+    let after_set = dir.path().join("after_set");
+    small_step_run(&after_set, &["drive.fc.J_i*=1.5", "drive.fc.J_i=5", "drive.J_s=300"]);
+    let five = dir.path().join("five");
+    small_step_run(&five, &["drive.fc.J_i=7.5", "drive.J_s=300"]);
+    assert_eq!(signals(&after_set), signals(&five), "the scaling applies to the set value, 5 x 1.5");
+    for (sets, expected) in [
+        (vec!["drive.fc.nope*=2"], "`NAME*=FACTOR` scales a parameter, and `drive.fc.nope` is not one"),
+        (vec!["drive.fc.J_i*=abc"], "the factor `abc` is not a finite number"),
+        (vec!["drive.fc.J_i*=inf"], "the factor `inf` is not a finite number"),
+        (vec!["drive.fc.J_i*=2", "drive.fc.J_i*=3"], "is already scaled by --set `drive.fc.J_i*=2`"),
+    ] {
+        let mut cmd = afc();
+        cmd.args(["run", "fc_bench_small_step", "--t-end", "0.1"]);
+        for s in &sets {
+            cmd.args(["--set", s]);
+        }
+        let o = cmd.arg("--out").arg(dir.path().join("bad")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(expected), "{sets:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
     }
 }

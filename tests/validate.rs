@@ -312,3 +312,81 @@ fn a_row_takes_its_reference_from_the_mean_of_an_ensemble() {
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("an ensemble needs two runs or more"), "{}", text(&o.stderr));
 }
+
+/// `replicates`: a row's run repeated a hair apart, its value the mean over the runs. The
+/// independent result: the three runs made one at a time with `afc run --set` at eta_gb 0.95,
+/// 0.95 x 0.99 and 0.95 x 0.98 (the gearbox efficiency, which moves the mean motor torque), their
+/// `T_e_mean` read from summary.json and averaged here. The row passes against that mean to 1e-9
+/// and fails against the first run alone. The reference run is repeated the same way (the row
+/// against itself: a difference of 0). Repeats on an analysis row, with a reference sweep, or with
+/// one run are refused, naming `replicates`.
+#[test]
+fn a_row_with_replicates_takes_the_mean_of_its_runs() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let mut means = Vec::new();
+    for (k, eta) in [0.95, 0.95 * (1.0 + 1.0 * -0.01), 0.95 * (1.0 + 2.0 * -0.01)].iter().enumerate() {
+        let out = dir.path().join(format!("run{k}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_afc"))
+            .args(["run", "fc_bench_startup", "--set", &format!("drive.gb.eta_gb={eta:?}"), "--out"])
+            .arg(&out)
+            .output()
+            .expect("afc runs");
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary"))
+                .expect("JSON");
+        means.push(s["metrics"]["T_e_mean"]["value"].as_f64().expect("T_e_mean"));
+    }
+    assert!(means[0] != means[1] && means[1] != means[2], "{means:?}");
+    let mean = means.iter().sum::<f64>() / 3.0;
+    let row = |extra: &str| {
+        format!(
+            "[[row]]\nid = \"repeats\"\ncheck = \"c\"\nagainst = \"a\"\nscenario = \"fc_bench_startup\"\nmetric = \"T_e_mean\"\nunit = \"N*m\"\n\
+             replicates = {{ scale = \"drive.gb.eta_gb\", count = 3, step = -0.01 }}\n{extra}\n"
+        )
+    };
+    let out = dir.path().join("v.md");
+    let pass = row(&format!("reference = {mean:?}\nabs = {:?}", 1e-9 * mean.abs()));
+    let o = afc_validate(&["--rows", &rows_file(dir.path(), &pass)], &out);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let md = std::fs::read_to_string(&out).expect("report");
+    let line = md.lines().find(|l| l.starts_with("| `repeats` |")).expect("row");
+    assert!(line.contains("| pass |"), "{line}");
+    assert!(
+        line.contains(
+            "`afc run fc_bench_startup` and 2 more with `--set drive.gb.eta_gb*=1+j*-0.01`, j = 1..2 (the mean of 3)"
+        ),
+        "{line}"
+    );
+    let first_only = row(&format!("reference = {:?}\nabs = {:?}", means[0], 1e-9 * mean.abs()));
+    let o = afc_validate(&["--rows", &rows_file(dir.path(), &first_only)], &out);
+    assert!(!o.status.success(), "the mean of three runs is not the first run's value");
+    let itself = row("reference_set = []\nabs = 0.0");
+    let o = afc_validate(&["--rows", &rows_file(dir.path(), &itself)], &out);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+
+    std::fs::write(
+        dir.path().join("ens.toml"),
+        "scenario = \"fc_bench_startup\"\nmetrics = [\"T_e\"]\n[values]\n\"drive.gb.eta_gb\" = [0.95, 0.9]\n",
+    )
+    .expect("write sweep");
+    for (body, wanted) in [
+        (
+            row("reference_sweep = \"ens.toml\"\nrel = 1e-3"),
+            "a reference sweep has its own",
+        ),
+        (
+            row("reference = 1.0\nrel = 1e-3").replace("count = 3", "count = 1"),
+            "count = 1: an ensemble needs at least 2 runs per case",
+        ),
+        (
+            "[[row]]\nid = \"repeats\"\ncheck = \"c\"\nagainst = \"a\"\nanalysis = \"modes\"\nquantity = \"fundamental\"\nunit = \"Hz\"\nreference = 1.0\nrel = 0.1\nreplicates = { scale = \"c\", count = 2, step = 1e-9 }\n".to_string(),
+            "repeats belong to a scenario row",
+        ),
+    ] {
+        let o = afc_validate(&["--rows", &rows_file(dir.path(), &body)], &out);
+        assert!(!o.status.success(), "{body}");
+        let err = text(&o.stderr);
+        assert!(err.contains("replicates") && err.contains(wanted), "{body}: {err}");
+    }
+}

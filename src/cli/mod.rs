@@ -154,7 +154,7 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`,
-        /// array elements as `x[3]=VALUE`.
+        /// array elements as `x[3]=VALUE`; `NAME*=FACTOR` scales a parameter's value.
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
         /// Override the end time, in seconds.
@@ -230,7 +230,8 @@ enum Command {
         /// The end time of every run, in s (default: the scenario's).
         #[arg(long = "end", value_name = "T", allow_hyphen_values = true)]
         end: Option<f64>,
-        /// Override a parameter, input or initial state in every run: `NAME=VALUE`.
+        /// Override a parameter, input or initial state in every run: `NAME=VALUE`
+        /// (`NAME*=FACTOR` scales a parameter).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
         /// Runs at once, at least 1 (default: every core). Parallel runs slow each other: use
@@ -248,7 +249,8 @@ enum Command {
         /// End time in seconds.
         #[arg(long = "t-end", value_name = "T")]
         t_end: f64,
-        /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`.
+        /// Override a parameter, hold an input constant or set a state's initial value: `NAME=VALUE`
+        /// (`NAME*=FACTOR` scales a parameter).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
         /// An input schedule: `NAME=t0:v0,t1:v1,...` (piecewise linear; equal times make a step) or

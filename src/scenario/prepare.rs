@@ -162,7 +162,18 @@ fn merge_overrides(
     let states = sys.state_names();
     let state_bases: Vec<&str> = states.iter().map(|s| s.split('[').next().unwrap_or(s)).collect();
     let mut seen: BTreeMap<String, &String> = BTreeMap::new();
+    let mut scales: Vec<Scale> = Vec::new();
     for text in &ov.sets {
+        if let Some(scale) = parse_scale(text, &params)? {
+            if let Some(earlier) = scales.iter().find(|s| s.key == scale.key) {
+                return Err(ScenarioError::Invalid(format!(
+                    "--set `{text}`: `{}` is already scaled by --set `{}`; scale it once",
+                    scale.key, earlier.text
+                )));
+            }
+            scales.push(scale);
+            continue;
+        }
         let a = parse_assignment(text, "`J=40` or `x[3]=0.1`")?;
         if let Some(earlier) = seen.insert(a.key.clone(), text) {
             return Err(ScenarioError::Invalid(format!(
@@ -207,7 +218,53 @@ fn merge_overrides(
             }
         }
     }
+    // A scaling applies to the value the scenario and the plain sets give, whatever their order.
+    for scale in scales {
+        let base = file.params.get(&scale.key).copied().or_else(|| sys.get_param(&scale.name, scale.index));
+        let Some(base) = base else {
+            return Err(ScenarioError::Invalid(format!(
+                "--set `{}`: `{}` has no value to scale (`{}` does not report it); set it with `{}=VALUE`",
+                scale.text,
+                scale.key,
+                sys.name(),
+                scale.key
+            )));
+        };
+        from_cli.insert(scale.key.clone(), scale.text.clone());
+        file.params.insert(scale.key, base * scale.factor);
+    }
     Ok(from_cli)
+}
+
+/// A `--set NAME*=FACTOR`: the parameter `NAME` (or its element `NAME[K]`) times `FACTOR`.
+struct Scale {
+    text: String,
+    key: String,
+    name: String,
+    index: Option<usize>,
+    factor: f64,
+}
+
+/// Reads `NAME*=FACTOR`, a parameter scaled by a factor (an ensemble's runs a hair apart, `chain.c*=1.000000001`,
+/// or a change relative to whatever the scenario sets); `None` for any other form. `params` are the
+/// system's parameter names (empty when it does not list them).
+fn parse_scale(text: &str, params: &[String]) -> Result<Option<Scale>, ScenarioError> {
+    let Some((lhs, rhs)) = text.split_once("*=") else {
+        return Ok(None);
+    };
+    let factor = rhs.trim().parse::<f64>().ok().filter(|f| f.is_finite()).ok_or_else(|| {
+        ScenarioError::Invalid(format!("--set `{text}`: the factor `{}` is not a finite number", rhs.trim()))
+    })?;
+    let (name, index) = parse_key(lhs).map_err(|e| {
+        ScenarioError::from(system::SystemError::Key { text: text.to_string(), source: Box::new(e) })
+    })?;
+    if !params.is_empty() && !params.contains(&name) {
+        return Err(ScenarioError::Invalid(format!(
+            "--set `{text}`: `NAME*=FACTOR` scales a parameter, and `{name}` is not one; its parameters are: {}",
+            list_names(params)
+        )));
+    }
+    Ok(Some(Scale { text: text.to_string(), key: lhs.trim().to_string(), name, index, factor }))
 }
 
 /// Opens the system of a parsed scenario, applies the overrides and checks every name and value.

@@ -60,6 +60,50 @@ pub struct SweepFile {
     /// Runs at once, at least 1; absent, every core. See [`worker_count`] for the cap.
     #[serde(default)]
     pub jobs: Option<usize>,
+    /// Each case (a combination of `values`) run several times a hair apart: an ensemble per case.
+    #[serde(default)]
+    pub replicates: Option<Replicates>,
+}
+
+/// `[replicates]`: every case run `count` times, run `j` (from 0) with the parameter `scale`
+/// multiplied by `1 + j step`, so that run 0 is the case itself. For a result whose single run
+/// scatters by more than the effect studied (the CST jam's peak moves by per cents when the chain
+/// damping moves by 1e-9 of itself: docs/scenarios.md, "The CST jam's path dependence"), the mean
+/// over a case's runs is its value and their spread says how far that mean can be trusted.
+#[derive(Clone, Debug, Deserialize, PartialEq, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Replicates {
+    /// The parameter moved a hair, as `set` names it: `chain.c`.
+    pub scale: String,
+    /// Runs per case, at least 2.
+    pub count: usize,
+    /// The relative change from one run to the next.
+    pub step: f64,
+}
+
+/// Checks `[replicates]` alone: at least two runs, a small nonzero step, one parameter's name.
+pub fn check_replicates(rep: &Replicates) -> Result<(), String> {
+    if rep.count < 2 {
+        return Err(format!("count = {}: an ensemble needs at least 2 runs per case", rep.count));
+    }
+    if !(rep.step.is_finite() && rep.step != 0.0 && (rep.step * (rep.count - 1) as f64).abs() < 1.0) {
+        return Err(format!(
+            "step = {}: give a relative change, nonzero and small enough that 1 + (count - 1) step stays positive, like 1e-9",
+            rep.step
+        ));
+    }
+    let scale = rep.scale.trim();
+    if scale.is_empty() || scale.contains(['=', '*', '&']) {
+        return Err(format!("scale = \"{}\": name one parameter, like \"chain.c\"", rep.scale));
+    }
+    Ok(())
+}
+
+impl Replicates {
+    /// The `--set` of run `j` of a case: `NAME*=FACTOR`, none for run 0.
+    pub fn set_of(&self, j: usize) -> Option<String> {
+        (j > 0).then(|| format!("{}*={}", self.scale, format_value(1.0 + j as f64 * self.step)))
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
@@ -74,21 +118,37 @@ pub enum Mode {
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSpec {
     pub values: Vec<(String, f64)>,
+    /// Which of its case's `[replicates]` runs this is (0: the case itself, and every run of a
+    /// sweep without replicates).
+    pub replicate: usize,
 }
 
-/// The runs a sweep file asks for, in a deterministic order (the last key varies fastest).
+/// The runs a sweep file asks for, in a deterministic order (the last key varies fastest; a
+/// case's replicates follow each other).
 pub fn runs_of(file: &SweepFile) -> Vec<RunSpec> {
+    let cases = cases_of(file);
+    match &file.replicates {
+        None => cases,
+        Some(rep) => cases
+            .iter()
+            .flat_map(|c| (0..rep.count).map(move |j| RunSpec { values: c.values.clone(), replicate: j }))
+            .collect(),
+    }
+}
+
+/// The combinations of `values` a sweep file asks for, each once.
+fn cases_of(file: &SweepFile) -> Vec<RunSpec> {
     let keys: Vec<(&String, &Vec<f64>)> = file.values.iter().collect();
     match file.mode {
         Mode::Grid => {
-            let mut out = vec![RunSpec { values: Vec::new() }];
+            let mut out = vec![RunSpec { values: Vec::new(), replicate: 0 }];
             for (name, vals) in &keys {
                 let mut next = Vec::with_capacity(out.len() * vals.len());
                 for r in &out {
                     for v in vals.iter() {
                         let mut values = r.values.clone();
                         values.push(((*name).clone(), *v));
-                        next.push(RunSpec { values });
+                        next.push(RunSpec { values, replicate: 0 });
                     }
                 }
                 out = next;
@@ -98,7 +158,7 @@ pub fn runs_of(file: &SweepFile) -> Vec<RunSpec> {
         Mode::Each => keys
             .iter()
             .flat_map(|(name, vals)| {
-                vals.iter().map(move |v| RunSpec { values: vec![((*name).clone(), *v)] })
+                vals.iter().map(move |v| RunSpec { values: vec![((*name).clone(), *v)], replicate: 0 })
             })
             .collect(),
     }
@@ -204,6 +264,17 @@ pub fn check_file(file: SweepFile, origin: &str) -> Result<SweepFile, SweepError
             )));
         }
     }
+    if let Some(rep) = &file.replicates {
+        let at = format!("{origin}: [replicates]");
+        check_replicates(rep).map_err(|why| SweepError::Invalid(format!("{at} {why}")))?;
+        let scale = rep.scale.trim();
+        if file.values.keys().any(|k| key_names(k).count() > 1 && key_names(k).any(|n| n == scale)) {
+            return Err(SweepError::Invalid(format!(
+                "{at} scale = \"{scale}\": it is one of several parameters joined in one [values] key; \
+                 scale a parameter that is swept alone or not at all"
+            )));
+        }
+    }
     let runs = run_count(&file);
     if runs > MAX_RUNS {
         let how = match file.mode {
@@ -226,10 +297,11 @@ pub const MAX_RUNS: usize = 100_000;
 /// The number of runs [`runs_of`] gives, without building them; `usize::MAX` if it overflows.
 pub fn run_count(file: &SweepFile) -> usize {
     let lens = file.values.values().map(Vec::len);
-    match file.mode {
+    let cases = match file.mode {
         Mode::Grid => lens.fold(1usize, |n, k| n.saturating_mul(k)),
         Mode::Each => lens.fold(0usize, |n, k| n.saturating_add(k)),
-    }
+    };
+    cases.saturating_mul(file.replicates.as_ref().map_or(1, |r| r.count))
 }
 
 /// The scenario file a sweep names: a `.toml` path relative to the sweep file's folder
@@ -252,7 +324,8 @@ pub fn key_names(key: &str) -> impl Iterator<Item = &str> {
     key.split('&').map(str::trim)
 }
 
-/// The overrides of one run: the sweep's fixed `set`, then the run's values.
+/// The overrides of one run: the sweep's fixed `set`, then the run's values, then its replicate's
+/// scaling (of the value the others give).
 pub fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
     Overrides {
         sets: file
@@ -264,6 +337,7 @@ pub fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
                     .iter()
                     .flat_map(|(key, v)| key_names(key).map(move |n| format!("{n}={}", format_value(*v)))),
             )
+            .chain(file.replicates.as_ref().and_then(|rep| rep.set_of(r.replicate)))
             .collect(),
         t_end: file.t_end,
         method: file.method.clone(),
@@ -272,12 +346,15 @@ pub fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
 
 /// Checks every run before any starts: each is prepared (names and values checked against the
 /// scenario's system), and the metrics must be recorded signals. Nothing is written or run.
+/// Returns, per run, the earlier run it is the same as (see [`fingerprint`]), if any.
 pub fn check_runs(
     file: &SweepFile,
     origin: &str,
     scenario_path: &Path,
     specs: &[RunSpec],
-) -> Result<(), SweepError> {
+) -> Result<Vec<Option<usize>>, SweepError> {
+    let mut prints: Vec<String> = Vec::with_capacity(specs.len());
+    let mut same_as = Vec::with_capacity(specs.len());
     for (k, r) in specs.iter().enumerate() {
         let (sf, source) = scenario::load(scenario_path)?;
         let prepared =
@@ -303,8 +380,33 @@ pub fn check_runs(
                 }
             }
         }
+        let print = fingerprint(&prepared);
+        same_as.push(prints.iter().position(|p| *p == print));
+        prints.push(print);
     }
-    Ok(())
+    Ok(same_as)
+}
+
+/// What makes two prepared runs the same run: the scenario as run with its `[params]` left out,
+/// the value every parameter has in the prepared system (a `--set` of a parameter to the value it
+/// has anyway changes nothing) and the initial state, to the bit. A one-at-a-time sweep whose
+/// values include the scenario's own repeats the nominal run under every key; it is run once.
+fn fingerprint(prepared: &scenario::Prepared) -> String {
+    let mut effective = prepared.effective.clone();
+    let indexed: Vec<String> = effective.params.keys().filter(|k| k.contains('[')).cloned().collect();
+    effective.params.clear();
+    let sys = &prepared.system;
+    let mut values: Vec<String> = sys
+        .params()
+        .iter()
+        .map(|p| format!("{}={:?}", p.name, sys.get_param(&p.name, None).map(f64::to_bits)))
+        .collect();
+    for key in indexed {
+        let value = crate::system::parse_key(&key).ok().and_then(|(n, i)| sys.get_param(&n, i));
+        values.push(format!("{key}={:?}", value.map(f64::to_bits)));
+    }
+    let x0: Vec<u64> = prepared.x0.iter().map(|v| v.to_bits()).collect();
+    format!("{effective:?}\n{values:?}\n{x0:?}\n{:?}", prepared.groups)
 }
 
 /// A finished sweep.
@@ -331,6 +433,8 @@ pub struct Plan {
     /// The sweep's name (`name`, else the file stem).
     pub name: String,
     pub specs: Vec<RunSpec>,
+    /// Per run, the earlier run it is the same as: it is not run again, its row repeats that run's.
+    pub same_as: Vec<Option<usize>>,
 }
 
 impl Plan {
@@ -359,8 +463,8 @@ impl Plan {
         let scenario_path = scenario_path(&file, origin, base_dir)?;
         let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
         let specs = runs_of(&file);
-        check_runs(&file, origin, &scenario_path, &specs)?;
-        Ok(Plan { file, origin: origin.to_string(), scenario_path, name, specs })
+        let same_as = check_runs(&file, origin, &scenario_path, &specs)?;
+        Ok(Plan { file, origin: origin.to_string(), scenario_path, name, specs, same_as })
     }
 
     /// Runs run `k` (0-based) of the sweep into the result folder `run_dir`; returns its summary
@@ -424,6 +528,7 @@ impl Plan {
             "method": self.file.method,
             "values": self.file.values,
             "metrics": self.file.metrics,
+            "replicates": self.file.replicates,
         }))
     }
 }
@@ -545,11 +650,14 @@ pub fn run_plan(
     let pool = thread_pool(jobs)?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
-    let total = selected.len();
+    // A run that is the same as an earlier one of this shard takes that run's result.
+    let original = |k: usize| plan.same_as.get(k).copied().flatten().filter(|o| selected.contains(o));
+    let distinct: Vec<usize> = selected.iter().copied().filter(|&k| original(k).is_none()).collect();
+    let total = distinct.len();
     let mut rows: Vec<(usize, RunSpec, serde_json::Value)> = Vec::new();
     output::write_atomically(&out_dir, |dir| {
         let outcomes: Vec<Result<serde_json::Value, SweepError>> = pool.install(|| {
-            selected
+            distinct
                 .par_iter()
                 .map(|&k| {
                     let run_dir = dir.join("runs").join(format!("{:03}", k + 1));
@@ -565,11 +673,27 @@ pub fn run_plan(
                 })
                 .collect()
         });
-        for (&k, o) in selected.iter().zip(outcomes) {
-            rows.push((k, specs[k].clone(), o?));
+        let mut results: BTreeMap<usize, serde_json::Value> = BTreeMap::new();
+        for (&k, o) in distinct.iter().zip(outcomes) {
+            results.insert(k, o?);
+        }
+        for &k in &selected {
+            let s = match original(k) {
+                Some(o) => {
+                    let mut s = results[&o].clone();
+                    s["wall_time_s"] = json!(0.0);
+                    s["same_as"] = json!(format!("{:03}", o + 1));
+                    s
+                }
+                None => results[&k].clone(),
+            };
+            rows.push((k, specs[k].clone(), s));
         }
         let csv = table(file, &rows);
         output::write_file(dir, "sweep.csv", &csv)?;
+        if file.replicates.is_some() {
+            output::write_file(dir, "cases.csv", &cases_table(&csv, file.values.len()))?;
+        }
         for (name, figure) in metric_plots(file, &rows)? {
             figure.write(dir, &format!("plots/{name}"))?;
         }
@@ -583,15 +707,19 @@ pub fn run_plan(
             "set": file.set,
             "t_end": file.t_end,
             "method": file.method,
+            "replicates": file.replicates,
             "jobs": jobs,
             "jobs_capped_from": jobs_capped_from,
             "runs": rows.len(),
+            "runs_made": total,
             "wall_time_s": wall,
             "run_wall_time_sum_s": run_sum,
             "parallel_speedup": if wall > 0.0 { run_sum / wall } else { 0.0 },
             "table": rows.iter().map(|(k, r, s)| json!({
                 "run": format!("{:03}", k + 1),
                 "values": r.values.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+                "replicate": r.replicate,
+                "same_as": s["same_as"],
                 "wall_time_s": s["wall_time_s"],
                 "metrics": file.metrics.iter().map(|m| (m.clone(), metric_entry(s, m).clone())).collect::<serde_json::Map<_, _>>(),
             })).collect::<Vec<_>>(),
@@ -735,6 +863,7 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<MergeReport, SweepE
                 "method",
                 "values",
                 "metrics",
+                "replicates",
             ];
             let what: Vec<&str> = keys.iter().copied().filter(|k| of(s, k) != of(first, k)).collect();
             Some(format!("its sweep differs from that of {} in: {}", first.dir.display(), what.join(", ")))
@@ -818,6 +947,10 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<MergeReport, SweepE
             }
         }
         output::write_file(dir, "sweep.csv", &csv)?;
+        if !first.summary["replicates"].is_null() {
+            let n_keys = first.summary["shard"]["of"]["values"].as_object().map_or(0, |v| v.len());
+            output::write_file(dir, "cases.csv", &cases_table(&csv, n_keys))?;
+        }
         output::write_file(dir, "summary.json", &(serde_json::to_string_pretty(&summary)? + "\n"))?;
         Ok::<(), SweepError>(())
     })?;
@@ -873,7 +1006,11 @@ pub fn worker_count(
 }
 
 fn describe_run(r: &RunSpec) -> String {
-    r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))).collect::<Vec<_>>().join(", ")
+    let mut d: Vec<String> = r.values.iter().map(|(n, v)| format!("{n}={}", format_value(*v))).collect();
+    if r.replicate > 0 {
+        d.push(format!("replicate {}", r.replicate));
+    }
+    d.join(", ")
 }
 
 /// A sweep metric's entry in a run's summary: the scenario's `[[metric]]` of that name, else the
@@ -973,6 +1110,9 @@ fn metric_plots(
 /// `sweep.csv`: one row per run, each numbered by its place `k` (0-based) in the whole sweep.
 fn table(file: &SweepFile, rows: &[(usize, RunSpec, serde_json::Value)]) -> String {
     let mut header: Vec<String> = vec!["run".into()];
+    if file.replicates.is_some() {
+        header.push("replicate".into());
+    }
     header.extend(file.values.keys().cloned());
     for m in &file.metrics {
         if is_scenario_metric(rows, m) {
@@ -995,6 +1135,9 @@ fn table(file: &SweepFile, rows: &[(usize, RunSpec, serde_json::Value)]) -> Stri
     let mut out = header.iter().map(|h| output::format::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
     for (k, r, s) in rows {
         let mut f: Vec<String> = vec![format!("{:03}", k + 1)];
+        if file.replicates.is_some() {
+            f.push(r.replicate.to_string());
+        }
         for key in file.values.keys() {
             // A key the mode does not vary in this run (mode = "each") is at the scenario's value: empty.
             f.push(
@@ -1016,4 +1159,79 @@ fn table(file: &SweepFile, rows: &[(usize, RunSpec, serde_json::Value)]) -> Stri
         out.push('\n');
     }
     out
+}
+
+/// `cases.csv` of a sweep with `[replicates]`, from its `sweep.csv` text (`run`, `replicate`, the
+/// `n_keys` swept values, the metric columns, the wall time): one row per case (its values), its
+/// number of runs, and per metric column its mean, standard deviation (over n - 1), smallest and
+/// largest over the case's runs. An empty or non-finite entry is left out of its column's numbers,
+/// and `runs` counts the runs of the case, whether or not each gave every column.
+pub fn cases_table(sweep_csv: &str, n_keys: usize) -> String {
+    let mut lines = sweep_csv.lines();
+    let header = output::csv::split_csv(lines.next().unwrap_or_default());
+    let first_metric = 2 + n_keys;
+    let last = header.len().saturating_sub(1); // the wall time
+    let columns: Vec<&String> = header.get(first_metric..last).unwrap_or_default().iter().collect();
+    let mut cases: Vec<(Vec<String>, Vec<Vec<f64>>, usize)> = Vec::new();
+    for line in lines {
+        let f = output::csv::split_csv(line);
+        if f.len() != header.len() {
+            continue;
+        }
+        let key = f[2..first_metric].to_vec();
+        let at = match cases.iter().position(|(k, _, _)| *k == key) {
+            Some(at) => at,
+            None => {
+                cases.push((key, vec![Vec::new(); columns.len()], 0));
+                cases.len() - 1
+            }
+        };
+        let case = &mut cases[at];
+        case.2 += 1;
+        for (c, text) in f[first_metric..last].iter().enumerate() {
+            if let Some(v) = text.parse::<f64>().ok().filter(|v| v.is_finite()) {
+                case.1[c].push(v);
+            }
+        }
+    }
+    let mut head: Vec<String> = header[2..first_metric].to_vec();
+    head.push("runs".into());
+    for c in &columns {
+        let (name, unit) = match c.rsplit_once(" [") {
+            Some((n, u)) => (n.to_string(), format!(" [{u}")),
+            None => (c.to_string(), String::new()),
+        };
+        for what in ["mean", "sd", "min", "max"] {
+            head.push(format!("{name} {what}{unit}"));
+        }
+    }
+    let mut out = head.iter().map(|h| output::format::csv_field(h)).collect::<Vec<_>>().join(",") + "\n";
+    for (key, values, runs) in &cases {
+        let mut f: Vec<String> = key.clone();
+        f.push(runs.to_string());
+        for vs in values {
+            match mean_sd(vs) {
+                Some((mean, sd)) => {
+                    let lo = vs.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = vs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    f.extend([mean, sd, lo, hi].map(format_value));
+                }
+                None => f.extend(std::iter::repeat_n(String::new(), 4)),
+            }
+        }
+        out.push_str(&f.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// The mean and the sample standard deviation (over n - 1; 0 for one value) of `vs`, none if empty.
+pub fn mean_sd(vs: &[f64]) -> Option<(f64, f64)> {
+    if vs.is_empty() {
+        return None;
+    }
+    let n = vs.len() as f64;
+    let mean = vs.iter().sum::<f64>() / n;
+    let ss: f64 = vs.iter().map(|v| (v - mean).powi(2)).sum();
+    Some((mean, if vs.len() > 1 { (ss / (n - 1.0)).sqrt() } else { 0.0 }))
 }

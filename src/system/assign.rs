@@ -29,6 +29,9 @@ pub fn assigned_key(text: &str) -> &str {
 pub fn parse_assignment(text: &str, example: &'static str) -> Result<Assignment, SystemError> {
     let (lhs, rhs) =
         text.split_once('=').ok_or_else(|| SystemError::NoEquals { text: text.to_string(), example })?;
+    if lhs.trim_end().ends_with('*') {
+        return Err(SystemError::ScaleNotTaken { text: text.to_string() });
+    }
     let value: f64 = rhs
         .trim()
         .parse()

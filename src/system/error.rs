@@ -37,4 +37,7 @@ pub enum SystemError {
     NotANumber { text: String, value: String },
     #[error("--set `{text}`: {source}")]
     Key { text: String, source: Box<SystemError> },
+    /// `NAME*=FACTOR` given to a command that sets values only (the scenario commands scale).
+    #[error("--set `{text}`: this command takes NAME=VALUE; `NAME*=FACTOR` (a parameter scaled) is for the commands that run scenarios and model files (`afc run`, `simulate`, `sweep`, `timestep`)")]
+    ScaleNotTaken { text: String },
 }

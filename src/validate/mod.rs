@@ -147,12 +147,16 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
             }
         };
         match &r.source {
-            Source::Scenario { run, .. } => add(run.key(), Job::Run(run.clone())),
+            Source::Scenario { .. } => {
+                for run in r.value_runs() {
+                    add(run.key(), Job::Run(run));
+                }
+            }
             Source::Analysis { analysis, .. } => add(r.job_key(), Job::Analysis(analysis.clone())),
             Source::Test { .. } => continue,
         }
-        for run in r.reference.runs() {
-            add(run.key(), Job::Run(run.clone()));
+        for run in r.reference_runs() {
+            add(run.key(), Job::Run(run));
         }
     }
     let scratch = tempfile::Builder::new()
@@ -175,20 +179,22 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
                 return RowResult { row, afc: None, reference: None, status: Status::Test };
             }
             let reference_runs: Vec<&Result<Values, String>> =
-                row.reference.runs().iter().map(|run| &outputs[&run.key()]).collect();
-            let failed = reference_runs.iter().find_map(|r| r.as_ref().err());
-            match (&outputs[&row.job_key()], failed) {
-                (Err(e), _) => {
+                row.reference_runs().iter().map(|run| &outputs[&run.key()]).collect();
+            let value_runs: Vec<&Result<Values, String>> = match &row.source {
+                Source::Scenario { .. } => row.value_runs().iter().map(|run| &outputs[&run.key()]).collect(),
+                _ => vec![&outputs[&row.job_key()]],
+            };
+            let failed = value_runs.iter().find_map(|r| r.as_ref().err());
+            let reference_failed = reference_runs.iter().find_map(|r| r.as_ref().err());
+            match (failed, reference_failed) {
+                (Some(e), _) => {
                     RowResult { row, afc: None, reference: None, status: Status::Error(e.clone()) }
                 }
-                (Ok(_), Some(e)) => {
+                (None, Some(e)) => {
                     let e = format!("the reference run failed: {e}");
                     RowResult { row, afc: None, reference: None, status: Status::Error(e) }
                 }
-                (Ok(values), None) => {
-                    let runs: Vec<&Values> = reference_runs.iter().filter_map(|r| r.as_ref().ok()).collect();
-                    judge(row, values, &runs)
-                }
+                (None, None) => judge(row, &successes(&value_runs), &successes(&reference_runs)),
             }
         })
         .collect();
@@ -211,19 +217,27 @@ pub fn run(opts: &Options) -> Result<Report, ValidateError> {
     Ok(report)
 }
 
-/// A row's value and reference from its job's values (and its reference runs': one, or an
-/// ensemble's), against its tolerance.
-fn judge(row: Row, values: &Values, reference_runs: &[&Values]) -> RowResult {
+/// The values of the jobs that succeeded.
+fn successes<'a>(runs: &[&'a Result<Values, String>]) -> Vec<&'a Values> {
+    runs.iter().filter_map(|r| r.as_ref().ok()).collect()
+}
+
+/// A row's value (the mean over its runs' values: one, or a run and its repeats) and reference
+/// (from its reference runs': one, or an ensemble's), against its tolerance.
+fn judge(row: Row, value_runs: &[&Values], reference_runs: &[&Values]) -> RowResult {
     let err = |row: Row, e: String| RowResult { row, afc: None, reference: None, status: Status::Error(e) };
-    let named = |name: &str, what: &str| -> Result<(f64, String), String> {
+    let Some(values) = value_runs.first() else {
+        return err(row, "the row has no run".into());
+    };
+    let named = |values: &Values, name: &str, what: &str| -> Result<(f64, String), String> {
         values.named.get(name).cloned().ok_or_else(|| {
             let known: Vec<&str> = values.named.keys().map(String::as_str).collect();
             format!("the {what} `{name}` is not among {}", known.join(", "))
         })
     };
-    let afc = match &row.source {
-        Source::Scenario { take: Take::Metric(m), .. } => named(m, "metric"),
-        Source::Analysis { quantity, .. } => named(quantity, "quantity"),
+    let value_of = |values: &Values| match &row.source {
+        Source::Scenario { take: Take::Metric(m), .. } => named(values, m, "metric"),
+        Source::Analysis { quantity, .. } => named(values, quantity, "quantity"),
         Source::Scenario { take: Take::Summary(p), .. } => values
             .summary
             .as_ref()
@@ -233,17 +247,22 @@ fn judge(row: Row, values: &Values, reference_runs: &[&Values]) -> RowResult {
             .ok_or_else(|| format!("summary.json has no number at `{p}`")),
         Source::Test { .. } => Err("a test row has no value".into()),
     };
-    let (afc, unit) = match afc {
-        Ok((v, u)) => (v - row.origin, u),
-        Err(e) => return err(row, e),
-    };
+    let mut total = 0.0;
+    let mut unit = String::new();
+    for v in value_runs {
+        match value_of(v) {
+            Ok((v, u)) => (total, unit) = (total + v, u),
+            Err(e) => return err(row, e),
+        }
+    }
+    let afc = total / value_runs.len() as f64 - row.origin;
     if unit != row.unit {
         let why = format!("afc's value is in `{unit}`, the row's unit is `{}`", row.unit);
         return err(row, why);
     }
     let reference = match &row.reference {
         Reference::Value(v) => *v,
-        Reference::Metric { name, factor } => match named(name, "reference metric") {
+        Reference::Metric { name, factor } => match named(values, name, "reference metric") {
             Ok((v, _)) => v * factor,
             Err(e) => return err(row, e),
         },
@@ -545,12 +564,13 @@ pub fn markdown(report: &Report, date: &str) -> String {
 /// The command column: the row's command, what of its result the row reads, and the reference
 /// run's command when the reference is another run.
 fn command_cell(row: &Row) -> String {
+    let repeats = row.replicates_text();
     let mut c = match row.reads() {
-        reads if reads.is_empty() => format!("`{}`", row.command()),
-        reads => format!("`{}` ({reads})", row.command()),
+        reads if reads.is_empty() => format!("`{}`{repeats}", row.command()),
+        reads => format!("`{}`{repeats} ({reads})", row.command()),
     };
     if let Reference::Run { run, metric, .. } = &row.reference {
-        c.push_str(&format!("; reference: `{}` (metric `{metric}`)", run.command()));
+        c.push_str(&format!("; reference: `{}`{repeats} (metric `{metric}`)", run.command()));
     }
     if let Reference::Ensemble { sweep, runs, metric, .. } = &row.reference {
         c.push_str(&format!(

@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use super::ValidateError;
 use crate::scenario::Overrides;
+use crate::sweep::Replicates;
 
 /// One `[[row]]` as written.
 #[derive(Debug, Deserialize)]
@@ -47,6 +48,7 @@ struct RawRow {
     file: Option<String>,
     test: Option<String>,
     filter: Option<String>,
+    replicates: Option<Replicates>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -227,6 +229,10 @@ pub struct Row {
     pub origin: f64,
     pub tolerance: Tolerance,
     pub source: Source,
+    /// The row's run and its reference run each repeated a hair apart, as a sweep's
+    /// `[replicates]`: afc's value and the reference are means over their runs (the CST jam's
+    /// Table 7.3, whose single runs scatter by more than the effects).
+    pub replicates: Option<Replicates>,
 }
 
 impl Row {
@@ -259,6 +265,35 @@ impl Row {
         }
     }
 
+    /// The runs afc's value is the mean of: the row's run and, with `replicates`, its repeats.
+    pub fn value_runs(&self) -> Vec<RunJob> {
+        match &self.source {
+            Source::Scenario { run, .. } => replicated(run, self.replicates.as_ref()),
+            Source::Analysis { .. } | Source::Test { .. } => Vec::new(),
+        }
+    }
+
+    /// The runs the reference is the mean of ([`Reference::runs`], each with its repeats).
+    pub fn reference_runs(&self) -> Vec<RunJob> {
+        self.reference.runs().iter().flat_map(|run| replicated(run, self.replicates.as_ref())).collect()
+    }
+
+    /// The repeats a command of the row stands for, as Markdown: "` and 5 more with `--set
+    /// chain.c*=1+j*1e-9`, j = 1..5 (the mean of 6)`", empty without `replicates`.
+    pub fn replicates_text(&self) -> String {
+        match &self.replicates {
+            Some(rep) => format!(
+                " and {} more with `--set {}*=1+j*{}`, j = 1..{} (the mean of {})",
+                rep.count - 1,
+                rep.scale,
+                rep.step,
+                rep.count - 1,
+                rep.count
+            ),
+            None => String::new(),
+        }
+    }
+
     /// What of the command's result the row reads, as Markdown: "metric `P_total_mean`".
     pub fn reads(&self) -> String {
         let mut r = match &self.source {
@@ -272,6 +307,20 @@ impl Row {
         }
         r
     }
+}
+
+/// `run` and, with `replicates`, its repeats: run `j` with the sweep's `--set NAME*=FACTOR` of `j`.
+fn replicated(run: &RunJob, replicates: Option<&Replicates>) -> Vec<RunJob> {
+    let Some(rep) = replicates else {
+        return vec![run.clone()];
+    };
+    (0..rep.count)
+        .map(|j| {
+            let mut r = run.clone();
+            r.overrides.sets.extend(rep.set_of(j));
+            r
+        })
+        .collect()
 }
 
 /// `path` (under `dir`, the rows file's folder) as a path from the workspace, `dir`'s parent, for the
@@ -457,6 +506,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             ("unit", r.unit.is_some()),
             ("origin", r.origin.is_some()),
             ("full", r.full),
+            ("replicates", r.replicates.is_some()),
         ] {
             if given {
                 return Err(err(
@@ -480,6 +530,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             origin: 0.0,
             tolerance: Tolerance::Test,
             source: Source::Test { name: test, filter: r.filter },
+            replicates: None,
         });
     }
     if r.filter.is_some() {
@@ -699,6 +750,22 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
         }
         Source::Analysis { analysis, quantity }
     };
+    if let Some(rep) = &r.replicates {
+        let why = if !matches!(source, Source::Scenario { .. }) {
+            Some("repeats belong to a scenario row".to_string())
+        } else if !matches!(reference, Reference::Value(_) | Reference::Run { .. }) {
+            Some("repeats go with a `reference` value or a reference run (`reference_set`, ...); a reference sweep has its own".to_string())
+        } else {
+            crate::sweep::check_replicates(rep).err()
+        };
+        if let Some(why) = why {
+            return Err(err(
+                "replicates",
+                format!("{{ scale = {}, count = {}, step = {} }}", quoted(&rep.scale), rep.count, rep.step),
+                &why,
+            ));
+        }
+    }
     Ok(Row {
         id: r.id,
         check: r.check,
@@ -710,5 +777,6 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
         origin: r.origin.unwrap_or(0.0),
         tolerance,
         source,
+        replicates: r.replicates,
     })
 }
