@@ -346,7 +346,7 @@ pub fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
 
 /// Checks every run before any starts: each is prepared (names and values checked against the
 /// scenario's system), and the metrics must be recorded signals. Nothing is written or run.
-/// Returns, per run, the earlier run it is the same as (see [`fingerprint`]), if any.
+/// Returns, per run, the earlier run it is the same as (see `fingerprint`), if any.
 pub fn check_runs(
     file: &SweepFile,
     origin: &str,
