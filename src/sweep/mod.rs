@@ -353,7 +353,7 @@ pub fn check_runs(
     scenario_path: &Path,
     specs: &[RunSpec],
 ) -> Result<Vec<Option<usize>>, SweepError> {
-    let mut prints: Vec<String> = Vec::with_capacity(specs.len());
+    let mut first_with: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     let mut same_as = Vec::with_capacity(specs.len());
     for (k, r) in specs.iter().enumerate() {
         let (sf, source) = scenario::load(scenario_path)?;
@@ -380,9 +380,13 @@ pub fn check_runs(
                 }
             }
         }
-        let print = fingerprint(&prepared);
-        same_as.push(prints.iter().position(|p| *p == print));
-        prints.push(print);
+        match first_with.entry(fingerprint(&prepared)) {
+            std::collections::hash_map::Entry::Occupied(first) => same_as.push(Some(*first.get())),
+            std::collections::hash_map::Entry::Vacant(slot) => {
+                slot.insert(k);
+                same_as.push(None);
+            }
+        }
     }
     Ok(same_as)
 }
@@ -651,7 +655,11 @@ pub fn run_plan(
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     // A run that is the same as an earlier one of this shard takes that run's result.
-    let original = |k: usize| plan.same_as.get(k).copied().flatten().filter(|o| selected.contains(o));
+    let mut in_shard = vec![false; specs.len()];
+    for &k in &selected {
+        in_shard[k] = true;
+    }
+    let original = |k: usize| plan.same_as.get(k).copied().flatten().filter(|&o| in_shard[o]);
     let distinct: Vec<usize> = selected.iter().copied().filter(|&k| original(k).is_none()).collect();
     let total = distinct.len();
     let mut rows: Vec<(usize, RunSpec, serde_json::Value)> = Vec::new();
@@ -1061,12 +1069,7 @@ fn metric_plots(
             }
             let mut points: Vec<ValueStats> = at
                 .values()
-                .map(|(x, vs)| {
-                    let mean = vs.iter().sum::<f64>() / vs.len() as f64;
-                    let lo = vs.iter().copied().fold(f64::INFINITY, f64::min);
-                    let hi = vs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                    (*x, mean, lo, hi)
-                })
+                .filter_map(|(x, vs)| Stats::of(vs).map(|st| (*x, st.mean, st.min, st.max)))
                 .collect();
             if points.is_empty() {
                 continue;
@@ -1170,8 +1173,12 @@ pub fn cases_table(sweep_csv: &str, n_keys: usize) -> String {
     let mut lines = sweep_csv.lines();
     let header = output::csv::split_csv(lines.next().unwrap_or_default());
     let first_metric = 2 + n_keys;
-    let last = header.len().saturating_sub(1); // the wall time
-    let columns: Vec<&String> = header.get(first_metric..last).unwrap_or_default().iter().collect();
+    if header.len() <= first_metric {
+        // Not a table of `n_keys` values and metrics: no case to summarise.
+        return String::new();
+    }
+    let last = header.len() - 1; // the wall time
+    let columns: Vec<&String> = header[first_metric..last].iter().collect();
     let mut cases: Vec<(Vec<String>, Vec<Vec<f64>>, usize)> = Vec::new();
     for line in lines {
         let f = output::csv::split_csv(line);
@@ -1210,12 +1217,8 @@ pub fn cases_table(sweep_csv: &str, n_keys: usize) -> String {
         let mut f: Vec<String> = key.clone();
         f.push(runs.to_string());
         for vs in values {
-            match mean_sd(vs) {
-                Some((mean, sd)) => {
-                    let lo = vs.iter().copied().fold(f64::INFINITY, f64::min);
-                    let hi = vs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                    f.extend([mean, sd, lo, hi].map(format_value));
-                }
+            match Stats::of(vs) {
+                Some(st) => f.extend([st.mean, st.sd, st.min, st.max].map(format_value)),
                 None => f.extend(std::iter::repeat_n(String::new(), 4)),
             }
         }
@@ -1225,13 +1228,29 @@ pub fn cases_table(sweep_csv: &str, n_keys: usize) -> String {
     out
 }
 
-/// The mean and the sample standard deviation (over n - 1; 0 for one value) of `vs`, none if empty.
-pub fn mean_sd(vs: &[f64]) -> Option<(f64, f64)> {
-    if vs.is_empty() {
-        return None;
+/// The mean, sample standard deviation (over n - 1; 0 for one value), smallest and largest of some
+/// runs' values: a sweep's plots and `cases.csv`.
+pub struct Stats {
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Stats {
+    /// The statistics of `vs`, none if it is empty.
+    pub fn of(vs: &[f64]) -> Option<Stats> {
+        if vs.is_empty() {
+            return None;
+        }
+        let n = vs.len() as f64;
+        let mean = vs.iter().sum::<f64>() / n;
+        let ss: f64 = vs.iter().map(|v| (v - mean).powi(2)).sum();
+        Some(Stats {
+            mean,
+            sd: if vs.len() > 1 { (ss / (n - 1.0)).sqrt() } else { 0.0 },
+            min: vs.iter().copied().fold(f64::INFINITY, f64::min),
+            max: vs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
     }
-    let n = vs.len() as f64;
-    let mean = vs.iter().sum::<f64>() / n;
-    let ss: f64 = vs.iter().map(|v| (v - mean).powi(2)).sum();
-    Some((mean, if vs.len() > 1 { (ss / (n - 1.0)).sqrt() } else { 0.0 }))
 }
