@@ -977,7 +977,7 @@ pub fn apply_func1(f: Func, x: f64) -> f64 {
         Func::Atan2 => f64::NAN,
         Func::Sinh => x.sinh(),
         Func::Cosh => x.cosh(),
-        Func::Tanh => x.tanh(),
+        Func::Tanh => afc_runtime::tanh(x),
         Func::Exp => x.exp(),
         Func::Ln => x.ln(),
         Func::Log10 => x.log10(),

@@ -99,6 +99,21 @@ pub fn floor(x: f64) -> f64 {
     }
 }
 
+/// `tanh(x)`, exactly `f64::tanh` for every `x`, with the saturated range answered inline: from
+/// |x| = 22 on, 1 - tanh|x| < 2e-19 lies below half an ulp of 1, so the correctly rounded result is
+/// +-1, which is what glibc (its own cut is 22 too), musl and every faithful libm return. The
+/// chain's Coulomb friction is `tanh(v/v_eps)` with v_eps = 1 mm/s: every element moving faster
+/// than 22 mm/s is saturated, and the call into libm (a fifth of a conveyor run, measured with
+/// `perf` on afc_fc_jam) is then skipped. NaN is not caught by the comparison and goes to libm.
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    if x.abs() >= 22.0 {
+        1.0f64.copysign(x)
+    } else {
+        x.tanh()
+    }
+}
+
 /// The sign of `x`: -1, 0 or 1 (0 at zero, unlike `f64::signum`, and 0 for NaN).
 #[inline(always)]
 pub fn sign(x: f64) -> f64 {
@@ -113,7 +128,7 @@ pub fn sign(x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::floor;
+    use super::{floor, tanh};
 
     /// Against `f64::floor` (the reference it must equal bit for bit, sign of zero included): the
     /// special values, the integers and half-integers around zero and around 2^52 and 2^53, and a
@@ -164,6 +179,30 @@ mod tests {
             assert!(
                 want.to_bits() == got.to_bits() || (want.is_nan() && got.is_nan()),
                 "floor({x:e}) = {got:e}, f64::floor gives {want:e}"
+            );
+        }
+    }
+
+    /// Against `f64::tanh` bit for bit: the special values, both sides of the cut at 22 and a
+    /// dense sweep through [-30, 30], where the saturated and the computed ranges meet.
+    #[test]
+    fn tanh_is_f64_tanh_to_the_bit() {
+        let mut xs = vec![0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, f64::MAX, f64::MIN, 5e-324];
+        for cut in [22.0f64, 19.0, 20.0, 21.0] {
+            for d in 0..64u64 {
+                for v in [f64::from_bits(cut.to_bits() + d), f64::from_bits(cut.to_bits() - d)] {
+                    xs.extend([v, -v]);
+                }
+            }
+        }
+        for k in -300_000..=300_000 {
+            xs.push(k as f64 * 1e-4);
+        }
+        for x in xs {
+            let (want, got) = (x.tanh(), tanh(x));
+            assert!(
+                want.to_bits() == got.to_bits() || (want.is_nan() && got.is_nan()),
+                "tanh({x:e}) = {got:e}, f64::tanh gives {want:e}"
             );
         }
     }

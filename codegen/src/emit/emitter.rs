@@ -295,7 +295,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
                     }
                     Func::Sinh => quote!(#x.sinh()),
                     Func::Cosh => quote!(#x.cosh()),
-                    Func::Tanh => quote!(#x.tanh()),
+                    Func::Tanh => quote!(::afc_runtime::tanh(#x)),
                     Func::Exp => quote!(#x.exp()),
                     Func::Ln => quote!(#x.ln()),
                     Func::Log10 => quote!(#x.log10()),

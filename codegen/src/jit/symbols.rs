@@ -1,6 +1,6 @@
 //! The Rust functions that JIT-compiled kernels call by symbol, with the C calling convention.
 //!
-//! Each one is the function the interpreter and the generated code use (`f64::sin`,
+//! Each one is the function the interpreter and the generated code use (`f64::sin`, `afc_runtime::tanh`,
 //! [`crate::expr::pow_f64`], [`TableData::eval`]), so the three evaluators agree to the last bit
 //! on them. The functions that have machine instructions (`sqrt`, `abs`, `floor`, `min`, `max`,
 //! `sign`) are not here: the kernels compute them inline, with the same results.
@@ -29,7 +29,7 @@ unary! {
     afc_jit_atan => f64::atan;
     afc_jit_sinh => f64::sinh;
     afc_jit_cosh => f64::cosh;
-    afc_jit_tanh => f64::tanh;
+    afc_jit_tanh => afc_runtime::tanh;
     afc_jit_exp => f64::exp;
     afc_jit_ln => f64::ln;
     afc_jit_log10 => f64::log10;
