@@ -36,6 +36,7 @@ fn run(n: usize, l_afc: f64) -> Measured {
         sets: vec![format!("chain.n={n}"), format!("chain.L_afc={l_afc}"), "fill=1".to_string()],
         t_end: Some(T_END),
         method: None,
+        step: None,
     };
     let mut p = prepare(file, source, overrides).expect("the scenario is valid");
     let (wall, outcome) = common::integrate_timed(&mut p);

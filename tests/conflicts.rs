@@ -99,6 +99,40 @@ fn an_integrator_key_the_scenario_s_method_ignores() {
     scenario("method = \"adaptive\"\nrtol = 1e-6\nmax_step = 0.1");
     let out = afc(d, &["run", "s.toml", "--method", "rk4", "--out", "r"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // `afc run --step` is for the fixed-step methods, the file's or the one `--method` gives.
+    let e = failure(d, &["run", "s.toml", "--step", "1e-3", "--out", "o"]);
+    assert!(
+        e.contains("--step 0.001: the adaptive method does not use --step (it applies to rk4 and verlet)"),
+        "{e}"
+    );
+    let e = failure(d, &["run", "s.toml", "--method", "rk4", "--step=-1e-3", "--out", "o"]);
+    assert!(e.contains("--step -0.001: a step is a positive number of seconds"), "{e}");
+}
+
+/// `afc run --step` replaces the file's step, and with `--method` it is the new method's step: the
+/// run takes exactly the steps it asks for (1 s at 1e-2 s: 100), which summary.json records.
+#[test]
+fn run_step_replaces_the_file_s_step() {
+    let dir = setup();
+    let d = dir.path();
+    std::fs::write(d.join("s.toml"), "system = \"decay.model\"\nt_end = 1.0\n[integrator]\nstep = 1e-3\n")
+        .unwrap();
+    let summary = |args: &[&str], out: &str| -> serde_json::Value {
+        let o = afc(d, &[&["run", "s.toml", "--out", out][..], args].concat());
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str(&std::fs::read_to_string(d.join(out).join("summary.json")).unwrap()).unwrap()
+    };
+    let s = summary(&[], "r0");
+    assert_eq!(s["fixed_step"], 1e-3, "{}", s["fixed_step"]);
+    let s = summary(&["--step", "1e-2"], "r1");
+    assert_eq!(s["fixed_step"], 1e-2, "{}", s["fixed_step"]);
+    assert_eq!(s["steps"], 100, "{}", s["steps"]);
+    let s = summary(&["--method", "verlet", "--step", "2e-2"], "r2");
+    assert_eq!(
+        (s["integrator"]["method"].as_str(), s["fixed_step"].as_f64()),
+        (Some("verlet"), Some(2e-2)),
+        "{s}"
+    );
 }
 
 #[test]

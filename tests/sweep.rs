@@ -119,6 +119,43 @@ fn each_mode_varies_one_parameter_at_a_time() {
     assert_eq!((rows[3][1].as_str(), rows[3][2].as_str()), ("", "2.0"));
 }
 
+/// A sweep's `step` is `afc run --step` for every run: with `method = "rk4"` the runs take that
+/// step (summary.json's `fixed_step`, and 2 s at 2e-4 s are 10 000 steps), and a run equals the
+/// same `afc run` to the last digit.
+#[test]
+fn a_sweep_step_is_the_step_of_every_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = GRID
+        .replace("method = \"adaptive\"", "method = \"rk4\"\nstep = 2e-4")
+        .replace("t_end = 8.0", "t_end = 2.0")
+        .replace("\"drive.J_s\" = [100.0, 300.0]\n", "");
+    let (out, rows) = sweep_rows(dir.path(), &body);
+    assert_eq!(rows.len(), 3, "two runs and a header");
+    let run: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("runs").join(&rows[2][0]).join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        (run["fixed_step"].as_f64(), run["steps"].as_u64()),
+        (Some(2e-4), Some(10_000)),
+        "{}",
+        run["fixed_step"]
+    );
+    let single = dir.path().join("single");
+    let o = afc()
+        .args(["run", "fc_bench_small_step", "--t-end", "2", "--method", "rk4", "--step", "2e-4"])
+        .arg("--set")
+        .arg(format!("drive.fc.J_i={}", rows[2][1]))
+        .arg("--out")
+        .arg(&single)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(rows[2][2].parse::<f64>().unwrap(), s["signals"]["T_e"]["max"].as_f64().unwrap());
+}
+
 /// A key of two parameters joined by `&` sets both to each value: its run equals `afc run` with
 /// both `--set`s, and differs from the run with the first alone (Table 7.3's turbine inertia is
 /// two parameters of the conveyor, one per drive).

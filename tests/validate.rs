@@ -134,6 +134,8 @@ fn a_bad_rows_file_is_an_error_with_key_value_and_reason() {
         ("analysis = \"modes\"\nquantity = \"fundamental\"\nrel = 0.1", "a row has exactly one of `abs`, `rel` or `reported = true`"),
         ("analysis = \"modes\"\ncolour = 1", "unknown field `colour`"),
         ("analysis = \"motor-fit\"\nquantity = \"rated_current_error\"", "row `r`: file = (missing): `motor-fit` needs its data file"),
+        ("scenario = \"fc_bench_startup\"\nmetric = \"T_e_mean\"\nstep = -1e-5", "row `r`: step = -0.00001: a step is a positive number of seconds"),
+        ("analysis = \"motor-curve\"\nquantity = \"largest_relative_difference\"\nstep = 1e-5", "row `r`: step = (given): belongs to a scenario row"),
     ] {
         let rows = rows_file(dir.path(), &row(extra));
         let out = dir.path().join("v.md");
@@ -253,6 +255,52 @@ rel = 6e-3
         assert!(!o.status.success(), "{extra}");
         assert!(text(&o.stderr).contains(wanted), "{extra}: {}", text(&o.stderr));
     }
+}
+
+/// A row's `step` is `afc run --step` for its run and for a reference run of the same method: the
+/// run of 0.5 s at 2e-5 s takes exactly 25 000 RK4 steps (summary.json's `steps`, against the
+/// count by hand), and the report's command names the step for both runs.
+#[test]
+fn a_row_s_step_is_the_step_of_its_runs() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rows = rows_file(
+        dir.path(),
+        r#"
+[[row]]
+id = "steps"
+check = "RK4 steps over 0.5 s at 2e-5 s"
+against = "0.5/2e-5 by hand"
+scenario = "fc_bench_startup"
+t_end = 0.5
+method = "rk4"
+step = 2e-5
+summary = "/steps"
+reference = 25000.0
+unit = "1"
+abs = 0.0
+
+[[row]]
+id = "same-step"
+check = "the no-load torque's largest value against the same run as a reference run"
+against = "the nominal run at the same step"
+scenario = "fc_bench_startup"
+t_end = 0.5
+method = "rk4"
+step = 2e-5
+metric = "T_e_max"
+reference_set = []
+unit = "pu"
+abs = 0.0
+"#,
+    );
+    let out = dir.path().join("v.md");
+    let o = afc_validate(&["--rows", &rows], &out);
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let md = std::fs::read_to_string(&out).expect("report");
+    let line = md.lines().find(|l| l.starts_with("| `steps` |")).expect("row");
+    assert!(line.contains("| pass |") && line.contains("--method rk4 --step 0.00002"), "{line}");
+    let line = md.lines().find(|l| l.starts_with("| `same-step` |")).expect("row");
+    assert!(line.contains("| pass |") && line.matches("--method rk4 --step 0.00002").count() == 2, "{line}");
 }
 
 /// A reference that is the mean of a metric over the runs of a sweep file: the no-load motor torque

@@ -148,7 +148,7 @@ enum Command {
         #[arg(required_unless_present = "list")]
         scenario: Option<String>,
         /// List the built-in scenarios with their descriptions.
-        #[arg(long, conflicts_with_all = ["scenario", "out", "set", "t_end", "method"])]
+        #[arg(long, conflicts_with_all = ["scenario", "out", "set", "t_end", "method", "step"])]
         list: bool,
         /// The result folder (default `results/<scenario name>`).
         #[arg(long, value_name = "DIR")]
@@ -164,6 +164,10 @@ enum Command {
         /// given in the file for another method is not carried over.
         #[arg(long, value_name = "rk4|verlet|adaptive|rodas")]
         method: Option<String>,
+        /// Override the fixed step of rk4 or verlet, in seconds (Verlet's largest: it takes the
+        /// smaller of this and half its stability bound).
+        #[arg(long, value_name = "H")]
+        step: Option<f64>,
     },
     /// Run a sensitivity sweep: one scenario with parameters changed, the runs in parallel.
     Sweep {
@@ -353,11 +357,11 @@ pub fn main() -> ExitCode {
                 .map(|e| report::describe_fmu(&e))
                 .map_err(CliError::from)
         }
-        Command::Run { scenario, list, out, set, t_end, method } => {
+        Command::Run { scenario, list, out, set, t_end, method, step } => {
             if list {
                 Ok(report::list_scenarios())
             } else {
-                let overrides = crate::scenario::Overrides { sets: set, t_end, method };
+                let overrides = crate::scenario::Overrides { sets: set, t_end, method, step };
                 let name = scenario.unwrap_or_default();
                 crate::run::run_scenario(&name, overrides, out.as_deref(), ProgressMode::Auto)
                     .map(|r| finished(&r))

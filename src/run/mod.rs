@@ -840,7 +840,8 @@ pub fn simulate(args: &SimulateArgs, mode: ProgressMode) -> Result<Report, RunEr
         stem,
         text: String::new(),
     };
-    let overrides = crate::scenario::Overrides { sets: args.sets.clone(), t_end: None, method: None };
+    let overrides =
+        crate::scenario::Overrides { sets: args.sets.clone(), t_end: None, method: None, step: None };
     let mut prepared = crate::scenario::prepare(file, source, overrides)?;
     // The result's scenario.toml is the scenario this command amounts to, overrides merged.
     prepared.source.text = scenario_text(

@@ -37,6 +37,12 @@ pub enum ScenarioError {
     NotAPoint { point: usize, text: String },
     #[error("the method `{0}` is not known; the methods are `rk4`, `verlet`, `adaptive` and `rodas`")]
     UnknownMethod(String),
+    /// `--step` (or a sweep's or validation row's `step`) for a method without a fixed step.
+    #[error("--step {step}: the {method} method does not use --step (it applies to rk4 and verlet); remove it or choose another --method")]
+    StepNotTaken { step: f64, method: &'static str },
+    /// A step that is not a positive finite number of seconds.
+    #[error("--step {0}: a step is a positive number of seconds, like 3.1e-5")]
+    BadStep(f64),
     /// An error of the system at a place in the scenario (`at`, e.g. the file and key).
     #[error("{at}: {source}")]
     SystemAt { at: String, source: SystemError },

@@ -340,11 +340,14 @@ pub struct Overrides {
     pub sets: Vec<String>,
     pub t_end: Option<f64>,
     pub method: Option<String>,
+    /// The fixed step of RK4 or Verlet (Verlet's largest: it takes the smaller of this and half its
+    /// stability bound), in seconds, replacing the file's.
+    pub step: Option<f64>,
 }
 
 impl Overrides {
     pub fn is_empty(&self) -> bool {
-        self.sets.is_empty() && self.t_end.is_none() && self.method.is_none()
+        self.sets.is_empty() && self.t_end.is_none() && self.method.is_none() && self.step.is_none()
     }
 
     /// The overrides as command-line arguments, for the record.
@@ -358,6 +361,9 @@ impl Overrides {
         }
         if let Some(m) = &self.method {
             v.push(format!("--method {m}"));
+        }
+        if let Some(h) = self.step {
+            v.push(format!("--step {h}"));
         }
         v
     }

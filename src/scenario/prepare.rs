@@ -157,6 +157,16 @@ fn merge_overrides(
         }
         file.integrator.method = Some(method);
     }
+    if let Some(h) = ov.step {
+        let method = file.integrator.method.unwrap_or_default();
+        if !method.is_fixed_step() {
+            return Err(ScenarioError::StepNotTaken { step: h, method: method.name() });
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return Err(ScenarioError::BadStep(h));
+        }
+        file.integrator.step = Some(h);
+    }
     let params: Vec<String> = sys.params().into_iter().map(|p| p.name).collect();
     let inputs = sys.input_names();
     let states = sys.state_names();

@@ -57,6 +57,9 @@ pub struct SweepFile {
     pub t_end: Option<f64>,
     #[serde(default)]
     pub method: Option<String>,
+    /// The fixed step of rk4 or verlet for every run, as `afc run --step`.
+    #[serde(default)]
+    pub step: Option<f64>,
     /// Runs at once, at least 1; absent, every core. See [`worker_count`] for the cap.
     #[serde(default)]
     pub jobs: Option<usize>,
@@ -341,6 +344,7 @@ pub fn overrides_of(file: &SweepFile, r: &RunSpec) -> Overrides {
             .collect(),
         t_end: file.t_end,
         method: file.method.clone(),
+        step: file.step,
     }
 }
 

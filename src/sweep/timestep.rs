@@ -363,7 +363,7 @@ fn plan(opts: &Options) -> Result<Plan, SweepError> {
     if !settings.iter().any(|(s, _)| s.same(&reference)) {
         settings.push((reference, false));
     }
-    let overrides = Overrides { sets: opts.sets.clone(), t_end: opts.t_end, method: None };
+    let overrides = Overrides { sets: opts.sets.clone(), t_end: opts.t_end, method: None, step: None };
     let mut plan = Plan {
         file,
         source,

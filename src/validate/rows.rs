@@ -41,6 +41,9 @@ struct RawRow {
     summary: Option<String>,
     t_end: Option<f64>,
     method: Option<String>,
+    /// The fixed step of rk4 or verlet, as `afc run --step`; the reference run takes it too unless it
+    /// names another method.
+    step: Option<f64>,
     #[serde(default)]
     set: Vec<String>,
     analysis: Option<String>,
@@ -102,7 +105,7 @@ impl RunJob {
     /// The key that rows (and references) sharing this run have in common.
     pub fn key(&self) -> String {
         let o = &self.overrides;
-        format!("run {} {:?} {:?} {:?}", self.scenario, o.t_end, o.method, o.sets)
+        format!("run {} {:?} {:?} {:?} {:?}", self.scenario, o.t_end, o.method, o.step, o.sets)
     }
 
     /// The command that makes this run.
@@ -113,6 +116,9 @@ impl RunJob {
         }
         if let Some(m) = &self.overrides.method {
             c.push_str(&format!(" --method {m}"));
+        }
+        if let Some(h) = self.overrides.step {
+            c.push_str(&format!(" --step {h}"));
         }
         for s in &self.overrides.sets {
             c.push_str(&format!(" --set {s}"));
@@ -488,6 +494,12 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
     finite("reference_factor", r.reference_factor)?;
     finite("origin", r.origin)?;
     finite("t_end", r.t_end)?;
+    finite("step", r.step)?;
+    if let Some(h) = r.step {
+        if h <= 0.0 {
+            return Err(err("step", format!("{h}"), "a step is a positive number of seconds"));
+        }
+    }
     if let Some(t) = r.t_end {
         if t <= 0.0 {
             return Err(err("t_end", format!("{t}"), "the end time must be positive"));
@@ -614,6 +626,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
                 sets: r.reference_set.clone().unwrap_or_default(),
                 t_end: r.t_end,
                 method: r.reference_method.clone().or_else(|| r.method.clone()),
+                step: if r.reference_method.is_some() { None } else { r.step },
             };
             Reference::Run { run: RunJob { scenario: name, path, overrides }, metric, factor: r.reference_factor.unwrap_or(1.0) }
         }
@@ -686,7 +699,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
                 return Err(err(key, "(given)".into(), "belongs to an analysis row"));
             }
         }
-        let overrides = Overrides { sets: r.set, t_end: r.t_end, method: r.method };
+        let overrides = Overrides { sets: r.set, t_end: r.t_end, method: r.method, step: r.step };
         Source::Scenario { run: RunJob { scenario, path, overrides }, take }
     } else {
         let name = r.analysis.unwrap_or_default();
@@ -695,6 +708,7 @@ fn check(r: RawRow, origin: &str, dir: &Path) -> Result<Row, ValidateError> {
             ("summary", r.summary.is_some()),
             ("t_end", r.t_end.is_some()),
             ("method", r.method.is_some()),
+            ("step", r.step.is_some()),
             ("set", !r.set.is_empty()),
         ] {
             if given {
