@@ -162,18 +162,59 @@ fn element(
     (force, mass, r_near + blk * u.r_blk - r_out)
 }
 
+/// The state's parts (X_sh, x, v, m_load) and the derivative's (dx, dv, dm_load), with dX_sh set.
+struct Parts<'a> {
+    n: usize,
+    x_sh: f64,
+    xs: &'a [f64],
+    vs: &'a [f64],
+    ms: &'a [f64],
+    dxs: &'a mut [f64],
+    dvs: &'a mut [f64],
+    dms: &'a mut [f64],
+}
+
+impl<'a> Parts<'a> {
+    fn of(p: &cs::Params, x: &'a [f64], dx: &'a mut [f64], u: &Inputs) -> Self {
+        assert_eq!(p.snake, 0.0, "the hand-written loops leave the snaking force out");
+        let n = p.n as usize;
+        let (xs, rest) = x[1..].split_at(n);
+        let (vs, ms) = rest.split_at(n);
+        dx[0] = u.v_sh;
+        let (dxs, rest) = dx[1..].split_at_mut(n);
+        let (dvs, dms) = rest.split_at_mut(n);
+        Parts { n, x_sh: x[0], xs, vs, ms, dxs, dvs, dms }
+    }
+}
+
+/// The passes that take the call and the carried value out of the element loop: every link's
+/// tension and every element's friction `tanh`, into the scratch `tensions` and `tanhs`.
+fn call_and_carry_passes<'t>(
+    p: &cs::Params,
+    s: &Shared,
+    xs: &[f64],
+    vs: &[f64],
+    tensions: &'t mut [f64],
+    tanhs: &'t mut [f64],
+) -> (&'t mut [f64], &'t mut [f64]) {
+    let n = s.n;
+    let (tensions, tanhs) = (&mut tensions[..n], &mut tanhs[..n]);
+    for i in 0..n - 1 {
+        let e = xs[i + 1] - xs[i];
+        tensions[i] = if e >= 0.0 { p.k * e + p.c * (vs[i + 1] - vs[i]) } else { 0.0 };
+    }
+    tensions[n - 1] = tension(p, s, xs, vs, n - 1);
+    for (t, &v) in tanhs.iter_mut().zip(vs) {
+        *t = afc_runtime::tanh(v / p.v_eps);
+    }
+    (tensions, tanhs)
+}
+
 /// The straightforward loop: one tension per link, carried to the next element; `tanh` as given.
 fn hand_rhs(x: &[f64], u: &[f64], p: &cs::Params, dx: &mut [f64], tanh: fn(f64) -> f64) {
-    assert_eq!(p.snake, 0.0, "the hand-written loops leave the snaking force out");
     let u = Inputs::of(u);
     let s = Shared::of(p, &u);
-    let n = s.n;
-    let x_sh = x[0];
-    let (xs, rest) = x[1..].split_at(n);
-    let (vs, ms) = rest.split_at(n);
-    dx[0] = u.v_sh;
-    let (dxs, rest) = dx[1..].split_at_mut(n);
-    let (dvs, dms) = rest.split_at_mut(n);
+    let Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms } = Parts::of(p, x, dx, &u);
     let mut t_prev = tension(p, &s, xs, vs, n - 1);
     for i in 0..n {
         let t = tension(p, &s, xs, vs, i);
@@ -195,25 +236,10 @@ fn hand_rhs_split(
     tensions: &mut [f64],
     tanhs: &mut [f64],
 ) {
-    assert_eq!(p.snake, 0.0, "the hand-written loops leave the snaking force out");
     let u = Inputs::of(u);
     let s = Shared::of(p, &u);
-    let n = s.n;
-    let x_sh = x[0];
-    let (xs, rest) = x[1..].split_at(n);
-    let (vs, ms) = rest.split_at(n);
-    dx[0] = u.v_sh;
-    let (dxs, rest) = dx[1..].split_at_mut(n);
-    let (dvs, dms) = rest.split_at_mut(n);
-    let (tensions, tanhs) = (&mut tensions[..n], &mut tanhs[..n]);
-    for i in 0..n - 1 {
-        let e = xs[i + 1] - xs[i];
-        tensions[i] = if e >= 0.0 { p.k * e + p.c * (vs[i + 1] - vs[i]) } else { 0.0 };
-    }
-    tensions[n - 1] = tension(p, &s, xs, vs, n - 1);
-    for (t, &v) in tanhs.iter_mut().zip(vs) {
-        *t = afc_runtime::tanh(v / p.v_eps);
-    }
+    let Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms } = Parts::of(p, x, dx, &u);
+    let (tensions, tanhs) = call_and_carry_passes(p, &s, xs, vs, tensions, tanhs);
     for i in 0..n {
         let (force, mass, rate) = element(p, &s, &u, x_sh, i, xs[i], vs[i], ms[i], tanhs[i]);
         let t_prev = if i == 0 { tensions[n - 1] } else { tensions[i - 1] };
@@ -235,30 +261,13 @@ fn hand_rhs_branch_free(
     tensions: &mut [f64],
     tanhs: &mut [f64],
 ) {
-    assert_eq!(p.snake, 0.0, "the hand-written loops leave the snaking force out");
     let u = Inputs::of(u);
     let s = Shared::of(p, &u);
-    let n = s.n;
-    let x_sh = x[0];
-    let (xs, rest) = x[1..].split_at(n);
-    let (vs, ms) = rest.split_at(n);
-    dx[0] = u.v_sh;
-    let (dxs, rest) = dx[1..].split_at_mut(n);
-    let (dvs, dms) = rest.split_at_mut(n);
-    let (tensions, tanhs) = (&mut tensions[..n], &mut tanhs[..n]);
+    let Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms } = Parts::of(p, x, dx, &u);
+    let (tensions, tanhs) = call_and_carry_passes(p, &s, xs, vs, tensions, tanhs);
     let (xs, vs, ms, dxs, dvs, dms) =
         (&xs[..n], &vs[..n], &ms[..n], &mut dxs[..n], &mut dvs[..n], &mut dms[..n]);
     let (jam, blk, f_ext) = (&p.jam[..n], &p.blk[..n], &p.F_ext[..n]);
-    for i in 0..n - 1 {
-        let e = xs[i + 1] - xs[i];
-        let t = p.k * e + p.c * (vs[i + 1] - vs[i]);
-        tensions[i] = if e >= 0.0 { t } else { 0.0 };
-    }
-    tensions[n - 1] = tension(p, &s, xs, vs, n - 1);
-    let inv_v_eps = 1.0 / p.v_eps;
-    for (t, &v) in tanhs.iter_mut().zip(vs) {
-        *t = afc_runtime::tanh(v * inv_v_eps);
-    }
     let (l_afc, l_w, l_chain) = (p.L_afc, s.l_w, s.l_chain);
     let inv_l_chain = 1.0 / l_chain;
     let inv_l_eng = 1.0 / p.L_eng;

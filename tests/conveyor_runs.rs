@@ -141,12 +141,16 @@ fn the_unloaded_chain_s_drive_force_is_the_friction_of_its_races() {
 /// the start), whose load-sharing controllers keep switching (267 events to 14 s): measured 2e-5
 /// from 6 s (3.7e-4 from 8 s, where 11 passages do not yet average the controllers' oscillation
 /// out; hence the window from 6 s), within the bound above. Velocity Verlet with its stiff-state
-/// update (the scenario's RK4 at 1e-5 s would take minutes): the balance is a property of the
-/// steady state, not of the transient the method's accuracy is about.
+/// update at its largest step, half its stability bound (`--step 1e-4`; the scenario's 3.1e-5 s
+/// would take twice as long): the balance is a property of the steady state, not of the transient
+/// the method's accuracy is about.
 #[test]
 fn the_unloaded_chain_s_drive_force_is_the_friction_of_its_races_with_cst_drives() {
-    let residual =
-        unloaded_residual(&run("afc_cst_startup", &["--set", "w_ref=5.2", "--method", "verlet"], 14.0));
+    let residual = unloaded_residual(&run(
+        "afc_cst_startup",
+        &["--set", "w_ref=5.2", "--method", "verlet", "--step", "1e-4"],
+        14.0,
+    ));
     assert!(residual.abs() < 3e-4, "tooth forces against the races' friction: {residual:e}");
 }
 
