@@ -43,12 +43,16 @@ def toml_value(v):
     return "[" + ", ".join(toml_value(x) for x in v) + "]"
 
 
+def is_tables(v):
+    return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+
+
 def toml_text(d):
-    out = [f"{k} = {toml_value(v)}" for k, v in d.items() if not isinstance(v, dict)]
+    out = [f"{k} = {toml_value(v)}" for k, v in d.items() if not isinstance(v, dict) and not is_tables(v)]
     for k, v in d.items():
-        if isinstance(v, dict):
-            out.append(f"\n[{k}]")
-            out += [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in v.items()]
+        for table in [v] if isinstance(v, dict) else v if is_tables(v) else []:
+            out.append(f"\n[[{k}]]" if is_tables(v) else f"\n[{k}]")
+            out += [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in table.items()]
     return "\n".join(out) + "\n"
 
 
@@ -66,7 +70,7 @@ def integrator(method):
 
 def base_scenario():
     sc = tomllib.loads(JAM.read_text())
-    return {k: v for k, v in sc.items() if k in ("name", "system", "t_end", "params", "inputs", "record", "integrator")}
+    return {k: v for k, v in sc.items() if k in ("name", "system", "t_end", "params", "group", "inputs", "record", "integrator")}
 
 
 def state_names():
@@ -102,7 +106,10 @@ def store_state(t0, method):
     state = {h: last[k] for k, h in enumerate(head) if h in set(names)}
     summary = json.loads((out / "summary.json").read_text())
     path = OUT / f"cst_state_{t0:g}.json"
-    path.write_text(json.dumps({"t0": t0, "method": method, "wall_s": summary["wall_time_s"], "state": state}))
+    # The element groups (the jam's elements, found by position from the start of the whole run): the
+    # window starts elsewhere along the chain, so it sets the groups' elements by number instead.
+    path.write_text(json.dumps({"t0": t0, "method": method, "wall_s": summary["wall_time_s"], "state": state,
+                                "groups": summary.get("groups", [])}))
     print(f"state at {t0:g} s by {method}: {path} ({summary['wall_time_s']:.1f} s of wall)")
 
 
@@ -130,6 +137,9 @@ def window(t0, t1, methods, rerun=True):
         sc["name"] = f"afc_cst_jam_window_{method.replace(':', '_')}"
         sc["t_end"] = round(t1 - t0, 12)
         sc["initial"] = stored["state"]
+        sc.pop("group", None)
+        for g in stored.get("groups", []):
+            sc["params"].update({f"{g['param']}[{e}]": 1.0 for e in g["elements"]})
         sc["inputs"] = {k: shifted(v, t0) for k, v in sc["inputs"].items()}
         sc["record"] = {"interval": 1e-3, "outputs": MEANS + ["T_max", "tripped"]}
         sc["integrator"] = integrator(method)
