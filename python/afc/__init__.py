@@ -1,6 +1,6 @@
 """afc from Python: runs, models and sweeps of the armoured face conveyor simulator.
 
-- ``afc.run(scenario, set=None, t_end=None, method=None, out=None)`` runs a scenario (a built-in
+- ``afc.run(scenario, set=None, t_end=None, method=None, step=None, out=None)`` runs a scenario (a built-in
   name or a scenario file) and returns a :class:`Result` with the signals as a pandas DataFrame
   indexed by time;
 - ``afc.Model(path_or_name)`` is a model with its right-hand side and its sparse Jacobian, ready for
@@ -100,22 +100,24 @@ def run(
     set: Sets = None,
     t_end: Optional[float] = None,
     method: Optional[str] = None,
+    step: Optional[float] = None,
     out: Union[None, str, os.PathLike] = None,
 ) -> Result:
     """Runs a scenario, as ``afc run``.
 
     ``scenario`` is a built-in name (``afc run --list``) or a scenario file; ``set`` overrides
     parameters, inputs held constant or initial states (a dict, or ``NAME=VALUE`` strings);
-    ``t_end`` (s) and ``method`` (rk4, verlet, adaptive, rodas) override the scenario's. With
+    ``t_end`` (s), ``method`` (rk4, verlet, adaptive, rodas) and ``step`` (s, the fixed step of rk4
+    or verlet) override the scenario's. With
     ``out`` the result folder is written there and kept; without, it is read and removed.
     """
     sets = _sets(set)
     if out is not None:
-        folder = _native.run(os.fspath(scenario), sets, t_end, method, os.fspath(out))
+        folder = _native.run(os.fspath(scenario), sets, t_end, method, step, os.fspath(out))
         return Result(Path(folder), keep=True)
     tmp = tempfile.mkdtemp(prefix="afc-run-")
     try:
-        folder = _native.run(os.fspath(scenario), sets, t_end, method, os.path.join(tmp, "run"))
+        folder = _native.run(os.fspath(scenario), sets, t_end, method, step, os.path.join(tmp, "run"))
         return Result(Path(folder), keep=False)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -28,17 +28,18 @@ fn install() {
 /// Runs a scenario (a built-in name or a scenario file) into the result folder `out`; returns the
 /// folder's path.
 #[pyfunction]
-#[pyo3(signature = (scenario, sets, t_end, method, out))]
+#[pyo3(signature = (scenario, sets, t_end, method, step, out))]
 fn run(
     py: Python<'_>,
     scenario: String,
     sets: Vec<String>,
     t_end: Option<f64>,
     method: Option<String>,
+    step: Option<f64>,
     out: PathBuf,
 ) -> PyResult<String> {
     py.detach(|| {
-        let overrides = Overrides { sets, t_end, method };
+        let overrides = Overrides { sets, t_end, method, step };
         afc::run::run_scenario(&scenario, overrides, Some(&out), ProgressMode::Hidden)
             .map(|r| r.out_dir.display().to_string())
             .map_err(afc_error)

@@ -97,6 +97,14 @@ def test_a_run_kept_in_a_folder_and_read_back(tmp_path):
     assert r.summary["integrator"]["method"] == "rk4"
 
 
+def test_a_run_takes_a_fixed_step(tmp_path):
+    # 0.2 s at 1e-4 s: exactly 2000 RK4 steps, as `afc run --step 1e-4` takes them.
+    r = afc.run("fc_bench_small_step", t_end=0.2, method="rk4", step=1e-4)
+    assert (r.summary["fixed_step"], r.summary["steps"]) == (1e-4, 2000)
+    with pytest.raises(afc.AfcError, match="the adaptive method does not use --step"):
+        afc.run("fc_bench_small_step", t_end=0.1, method="adaptive", step=1e-4)
+
+
 def test_a_run_with_profiles_gives_them_as_frames(tmp_path):
     # The jam scenario with its tension profile taken from the start, for a short run.
     scenario = tmp_path / "jam_profile.toml"
