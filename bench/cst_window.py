@@ -137,9 +137,9 @@ def window(t0, t1, methods, rerun=True):
         sc["name"] = f"afc_cst_jam_window_{method.replace(':', '_')}"
         sc["t_end"] = round(t1 - t0, 12)
         sc["initial"] = stored["state"]
-        sc.pop("group", None)
+        value = {g["param"]: g.get("value", 1.0) for g in sc.pop("group", [])}
         for g in stored.get("groups", []):
-            sc["params"].update({f"{g['param']}[{e}]": 1.0 for e in g["elements"]})
+            sc["params"].update({f"{g['param']}[{e}]": value.get(g["param"], 1.0) for e in g["elements"]})
         sc["inputs"] = {k: shifted(v, t0) for k, v in sc["inputs"].items()}
         sc["record"] = {"interval": 1e-3, "outputs": MEANS + ["T_max", "tripped"]}
         sc["integrator"] = integrator(method)

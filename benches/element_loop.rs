@@ -187,27 +187,40 @@ impl<'a> Parts<'a> {
     }
 }
 
-/// The passes that take the call and the carried value out of the element loop: every link's
-/// tension and every element's friction `tanh`, into the scratch `tensions` and `tanhs`.
-fn call_and_carry_passes<'t>(
-    p: &cs::Params,
-    s: &Shared,
-    xs: &[f64],
-    vs: &[f64],
-    tensions: &'t mut [f64],
-    tanhs: &'t mut [f64],
-) -> (&'t mut [f64], &'t mut [f64]) {
-    let n = s.n;
-    let (tensions, tanhs) = (&mut tensions[..n], &mut tanhs[..n]);
-    for i in 0..n - 1 {
-        let e = xs[i + 1] - xs[i];
-        tensions[i] = if e >= 0.0 { p.k * e + p.c * (vs[i + 1] - vs[i]) } else { 0.0 };
+/// The split loops' scratch: one tension per link and one friction `tanh` per element.
+struct Scratch {
+    tensions: Vec<f64>,
+    tanhs: Vec<f64>,
+}
+
+/// What a split loop's main pass reads: the inputs, the shared values, the state's parts, and the
+/// passes that take the call and the carried value out of the element loop done (every link's
+/// tension and every element's friction `tanh`, into the scratch).
+struct Split<'a> {
+    u: Inputs,
+    s: Shared,
+    parts: Parts<'a>,
+    tensions: &'a [f64],
+    tanhs: &'a [f64],
+}
+
+impl<'a> Split<'a> {
+    fn of(x: &'a [f64], u: &[f64], p: &cs::Params, dx: &'a mut [f64], scratch: &'a mut Scratch) -> Self {
+        let u = Inputs::of(u);
+        let s = Shared::of(p, &u);
+        let parts = Parts::of(p, x, dx, &u);
+        let (n, xs, vs) = (s.n, parts.xs, parts.vs);
+        let (tensions, tanhs) = (&mut scratch.tensions[..n], &mut scratch.tanhs[..n]);
+        for i in 0..n - 1 {
+            let e = xs[i + 1] - xs[i];
+            tensions[i] = if e >= 0.0 { p.k * e + p.c * (vs[i + 1] - vs[i]) } else { 0.0 };
+        }
+        tensions[n - 1] = tension(p, &s, xs, vs, n - 1);
+        for (t, &v) in tanhs.iter_mut().zip(vs) {
+            *t = afc_runtime::tanh(v / p.v_eps);
+        }
+        Split { u, s, parts, tensions, tanhs }
     }
-    tensions[n - 1] = tension(p, s, xs, vs, n - 1);
-    for (t, &v) in tanhs.iter_mut().zip(vs) {
-        *t = afc_runtime::tanh(v / p.v_eps);
-    }
-    (tensions, tanhs)
 }
 
 /// The straightforward loop: one tension per link, carried to the next element; `tanh` as given.
@@ -227,19 +240,10 @@ fn hand_rhs(x: &[f64], u: &[f64], p: &cs::Params, dx: &mut [f64], tanh: fn(f64) 
 }
 
 /// The loop in three passes: the tensions, the friction's tanh, then the elements without a call or
-/// a value carried from one element to the next. `tensions` and `tanhs` are scratch of n each.
-fn hand_rhs_split(
-    x: &[f64],
-    u: &[f64],
-    p: &cs::Params,
-    dx: &mut [f64],
-    tensions: &mut [f64],
-    tanhs: &mut [f64],
-) {
-    let u = Inputs::of(u);
-    let s = Shared::of(p, &u);
-    let Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms } = Parts::of(p, x, dx, &u);
-    let (tensions, tanhs) = call_and_carry_passes(p, &s, xs, vs, tensions, tanhs);
+/// a value carried from one element to the next.
+fn hand_rhs_split(x: &[f64], u: &[f64], p: &cs::Params, dx: &mut [f64], scratch: &mut Scratch) {
+    let Split { u, s, parts: Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms }, tensions, tanhs } =
+        Split::of(x, u, p, dx, scratch);
     for i in 0..n {
         let (force, mass, rate) = element(p, &s, &u, x_sh, i, xs[i], vs[i], ms[i], tanhs[i]);
         let t_prev = if i == 0 { tensions[n - 1] } else { tensions[i - 1] };
@@ -253,18 +257,9 @@ fn hand_rhs_split(
 /// division by a per-run constant a product with its inverse. Not the generated code's arithmetic
 /// (the inverses round differently), so it is checked to 1e-9 only: the machine's floor for these
 /// equations in this form.
-fn hand_rhs_branch_free(
-    x: &[f64],
-    u: &[f64],
-    p: &cs::Params,
-    dx: &mut [f64],
-    tensions: &mut [f64],
-    tanhs: &mut [f64],
-) {
-    let u = Inputs::of(u);
-    let s = Shared::of(p, &u);
-    let Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms } = Parts::of(p, x, dx, &u);
-    let (tensions, tanhs) = call_and_carry_passes(p, &s, xs, vs, tensions, tanhs);
+fn hand_rhs_branch_free(x: &[f64], u: &[f64], p: &cs::Params, dx: &mut [f64], scratch: &mut Scratch) {
+    let Split { u, s, parts: Parts { n, x_sh, xs, vs, ms, dxs, dvs, dms }, tensions, tanhs } =
+        Split::of(x, u, p, dx, scratch);
     let (xs, vs, ms, dxs, dvs, dms) =
         (&xs[..n], &vs[..n], &ms[..n], &mut dxs[..n], &mut dvs[..n], &mut dms[..n]);
     let (jam, blk, f_ext) = (&p.jam[..n], &p.blk[..n], &p.F_ext[..n]);
@@ -357,94 +352,53 @@ fn main() {
     let n_states = cs::n_states(&p);
     // CSR: row pointers and column indices, one value per column index.
     let (_, cols) = cs::jacobian_pattern(&p);
-    let mut tensions = vec![0.0; n];
-    let mut tanhs = vec![0.0; n];
+    let scratch = || Scratch { tensions: vec![0.0; n], tanhs: vec![0.0; n] };
+    let (mut split_scratch, mut branch_free_scratch) = (scratch(), scratch());
+    // Each right-hand side as the bench calls it, the generated one first (the ratios' baseline).
+    type Rhs<'a> = Box<dyn FnMut(&[f64], &[f64], &mut [f64]) + 'a>;
+    let mut variants: Vec<(&str, Rhs)> = vec![
+        ("generated rhs", Box::new(|x, u, dx| cs::rhs(0.0, x, u, &p, dx))),
+        ("hand, libm tanh", Box::new(|x, u, dx| hand_rhs(x, u, &p, dx, f64::tanh))),
+        ("hand, runtime tanh", Box::new(|x, u, dx| hand_rhs(x, u, &p, dx, afc_runtime::tanh))),
+        ("hand, split", Box::new(|x, u, dx| hand_rhs_split(x, u, &p, dx, &mut split_scratch))),
+        (
+            "hand, branch-free",
+            Box::new(|x, u, dx| hand_rhs_branch_free(x, u, &p, dx, &mut branch_free_scratch)),
+        ),
+    ];
     println!("chain_sprocket, n = {n} elements, {n_states} states, {} Jacobian entries", cols.len());
     println!("median of 41 interleaved rounds; ns per element (ratio to the generated rhs)");
     for (label, v_run) in [("at rest", 0.0), ("running at 1.65 m/s", 1.65)] {
         let (x, u) = state(&p, v_run);
         let mut dx_gen = vec![0.0; n_states];
-        let mut dx_hand = vec![0.0; n_states];
+        let mut dx = vec![0.0; n_states];
         cs::rhs(0.0, &x, &u, &p, &mut dx_gen);
-        for (name, f) in [("libm", f64::tanh as fn(f64) -> f64), ("runtime", afc_runtime::tanh)] {
-            hand_rhs(&x, &u, &p, &mut dx_hand, f);
-            let d = max_rel_diff(&dx_hand, &dx_gen);
-            assert!(d < 1e-9, "the hand-written loop ({name} tanh) computes something else: {d:e}");
+        for (name, rhs) in variants.iter_mut().skip(1) {
+            rhs(&x, &u, &mut dx);
+            let d = max_rel_diff(&dx, &dx_gen);
+            assert!(d < 1e-9, "the loop `{name}` computes something else than the generated rhs: {d:e}");
         }
-        hand_rhs_split(&x, &u, &p, &mut dx_hand, &mut tensions, &mut tanhs);
-        let d = max_rel_diff(&dx_hand, &dx_gen);
-        assert!(d < 1e-9, "the split hand-written loop computes something else: {d:e}");
-        hand_rhs_branch_free(&x, &u, &p, &mut dx_hand, &mut tensions, &mut tanhs);
-        let d = max_rel_diff(&dx_hand, &dx_gen);
-        assert!(d < 1e-9, "the branch-free hand-written loop computes something else: {d:e}");
         let mut jac = vec![0.0; cols.len()];
         let reps = 400;
-        let mut times: [Vec<Duration>; 6] = Default::default();
+        let mut times: Vec<Vec<Duration>> = vec![Vec::new(); variants.len() + 1];
         for _ in 0..41 {
-            let s = Instant::now();
-            for _ in 0..reps {
-                cs::rhs(0.0, black_box(&x), black_box(&u), black_box(&p), black_box(&mut dx_gen));
+            for (k, (_, rhs)) in variants.iter_mut().enumerate() {
+                let s = Instant::now();
+                for _ in 0..reps {
+                    rhs(black_box(&x), black_box(&u), black_box(&mut dx));
+                }
+                times[k].push(s.elapsed() / reps);
             }
-            times[0].push(s.elapsed() / reps);
-            let s = Instant::now();
-            for _ in 0..reps {
-                hand_rhs(black_box(&x), black_box(&u), black_box(&p), black_box(&mut dx_hand), f64::tanh);
-            }
-            times[1].push(s.elapsed() / reps);
-            let s = Instant::now();
-            for _ in 0..reps {
-                hand_rhs(
-                    black_box(&x),
-                    black_box(&u),
-                    black_box(&p),
-                    black_box(&mut dx_hand),
-                    afc_runtime::tanh,
-                );
-            }
-            times[2].push(s.elapsed() / reps);
-            let s = Instant::now();
-            for _ in 0..reps {
-                hand_rhs_split(
-                    black_box(&x),
-                    black_box(&u),
-                    black_box(&p),
-                    black_box(&mut dx_hand),
-                    &mut tensions,
-                    &mut tanhs,
-                );
-            }
-            times[3].push(s.elapsed() / reps);
             let s = Instant::now();
             for _ in 0..reps / 4 {
                 cs::jacobian(0.0, black_box(&x), black_box(&u), black_box(&p), black_box(&mut jac));
             }
-            times[4].push(s.elapsed() / (reps / 4));
-            let s = Instant::now();
-            for _ in 0..reps {
-                hand_rhs_branch_free(
-                    black_box(&x),
-                    black_box(&u),
-                    black_box(&p),
-                    black_box(&mut dx_hand),
-                    &mut tensions,
-                    &mut tanhs,
-                );
-            }
-            times[5].push(s.elapsed() / reps);
+            times[variants.len()].push(s.elapsed() / (reps / 4));
         }
         let med: Vec<f64> = times.into_iter().map(|t| median(t).as_secs_f64() * 1e9 / n as f64).collect();
         println!("{label}:");
-        for (k, name) in [
-            "generated rhs",
-            "hand, libm tanh",
-            "hand, runtime tanh",
-            "hand, split",
-            "generated Jacobian",
-            "hand, branch-free",
-        ]
-        .iter()
-        .enumerate()
-        {
+        let names = variants.iter().map(|(name, _)| *name).chain(["generated Jacobian"]);
+        for (k, name) in names.enumerate() {
             println!("  {name:<20} {:>7.2} ns per element ({:.2})", med[k], med[k] / med[0]);
         }
     }

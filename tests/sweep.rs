@@ -28,6 +28,11 @@ jobs = 2
 "drive.J_s" = [100.0, 300.0]
 "#;
 
+/// The `summary.json` of the result folder `folder`.
+fn summary(folder: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(folder.join("summary.json")).unwrap()).unwrap()
+}
+
 fn read_csv(p: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(p).unwrap().lines().map(|l| l.split(',').map(str::to_string).collect()).collect()
 }
@@ -53,10 +58,9 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
     // The grid order: the last key (sorted) varies fastest.
     let combos: Vec<(&str, &str)> = rows[1..].iter().map(|r| (r[1].as_str(), r[2].as_str())).collect();
     assert_eq!(combos, [("100.0", "2.0"), ("100.0", "4.0"), ("300.0", "2.0"), ("300.0", "4.0")]);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["runs"], 4);
-    assert_eq!(summary["jobs"], 2);
+    let sweep_summary = summary(&out);
+    assert_eq!(sweep_summary["runs"], 4);
+    assert_eq!(sweep_summary["jobs"], 2);
     // Runs 2 and 3 again, alone: every metric equals the sweep's row to the last digit.
     for row in [&rows[2], &rows[3]] {
         let single = dir.path().join(format!("single_{}", row[0]));
@@ -71,8 +75,7 @@ fn a_grid_sweep_equals_its_runs_made_one_at_a_time() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+        let s: serde_json::Value = summary(&single);
         let t_e_max = s["signals"]["T_e"]["max"].as_f64().unwrap();
         let w_s_final = s["signals"]["w_s"]["final"].as_f64().unwrap();
         assert_eq!(row[3].parse::<f64>().unwrap(), t_e_max, "run {}: T_e max", row[0]);
@@ -96,8 +99,13 @@ fn sweep_rows(dir: &Path, body: &str) -> (std::path::PathBuf, Vec<Vec<String>>) 
 
 /// `afc run fc_bench_small_step` to 2 s, adaptive, with `--set`s, into `out`.
 fn small_step_run(out: &Path, sets: &[&str]) {
+    small_step_run_with(out, &["--method", "adaptive"], sets);
+}
+
+/// `afc run fc_bench_small_step` to 2 s with the integrator flags `integrator` and `--set`s, into `out`.
+fn small_step_run_with(out: &Path, integrator: &[&str], sets: &[&str]) {
     let mut cmd = afc();
-    cmd.args(["run", "fc_bench_small_step", "--t-end", "2", "--method", "adaptive"]);
+    cmd.args(["run", "fc_bench_small_step", "--t-end", "2"]).args(integrator);
     for s in sets {
         cmd.args(["--set", s]);
     }
@@ -131,10 +139,7 @@ fn a_sweep_step_is_the_step_of_every_run() {
         .replace("\"drive.J_s\" = [100.0, 300.0]\n", "");
     let (out, rows) = sweep_rows(dir.path(), &body);
     assert_eq!(rows.len(), 3, "two runs and a header");
-    let run: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("runs").join(&rows[2][0]).join("summary.json")).unwrap(),
-    )
-    .unwrap();
+    let run = summary(&out.join("runs").join(&rows[2][0]));
     assert_eq!(
         (run["fixed_step"].as_f64(), run["steps"].as_u64()),
         (Some(2e-4), Some(10_000)),
@@ -142,17 +147,12 @@ fn a_sweep_step_is_the_step_of_every_run() {
         run["fixed_step"]
     );
     let single = dir.path().join("single");
-    let o = afc()
-        .args(["run", "fc_bench_small_step", "--t-end", "2", "--method", "rk4", "--step", "2e-4"])
-        .arg("--set")
-        .arg(format!("drive.fc.J_i={}", rows[2][1]))
-        .arg("--out")
-        .arg(&single)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+    small_step_run_with(
+        &single,
+        &["--method", "rk4", "--step", "2e-4"],
+        &[&format!("drive.fc.J_i={}", rows[2][1])],
+    );
+    let s = summary(&single);
     assert_eq!(rows[2][2].parse::<f64>().unwrap(), s["signals"]["T_e"]["max"].as_f64().unwrap());
 }
 
@@ -171,8 +171,7 @@ fn a_key_of_several_parameters_sets_each_of_them() {
     assert_eq!(rows[0][1], "drive.motor.J & drive.fc.J_i");
     let single = dir.path().join("single");
     small_step_run(&single, &["drive.motor.J=30", "drive.fc.J_i=30"]);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value = summary(&single);
     // summary.json's number read back by serde_json may be an ulp off the table's.
     let t_e_max = s["signals"]["T_e"]["max"].as_f64().unwrap();
     assert!((rows[1][2].parse::<f64>().unwrap() / t_e_max - 1.0).abs() < 1e-15);
@@ -330,12 +329,11 @@ fn three_shards_merged_equal_the_sweep_run_whole() {
         let run = |d: &Path| std::fs::read_to_string(d.join(format!("runs/{k:03}/signals.csv"))).unwrap();
         assert_eq!(run(&merged), run(&whole), "run {k:03}: signals.csv");
     }
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(merged.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["runs"], 4);
-    assert_eq!(summary["table"].as_array().unwrap().len(), 4);
-    assert_eq!(summary["table"][3]["run"], "004");
-    assert!(summary.get("shard").is_none());
+    let sweep_summary = summary(&merged);
+    assert_eq!(sweep_summary["runs"], 4);
+    assert_eq!(sweep_summary["table"].as_array().unwrap().len(), 4);
+    assert_eq!(sweep_summary["table"][3]["run"], "004");
+    assert!(sweep_summary.get("shard").is_none());
 
     // A shard missing, a shard twice, a shard of another split or another sweep, a folder that is
     // no shard: each refused with what is wrong, and nothing written.
@@ -453,12 +451,11 @@ fn a_run_that_is_the_same_as_an_earlier_one_is_made_once() {
     // Run 001 is drive.J_s = 182 (the nominal run), run 003 drive.fc.J_i = 7: the same run.
     assert_eq!((rows[1][1].as_str(), rows[3][2].as_str()), ("182.0", "7.0"));
     assert_eq!(rows[1][3..rows[1].len() - 1], rows[3][3..rows[3].len() - 1]);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["runs"], 4);
-    assert_eq!(summary["runs_made"], 3);
-    assert_eq!(summary["table"][2]["same_as"], "001");
-    assert!(summary["table"][0]["same_as"].is_null());
+    let sweep_summary = summary(&out);
+    assert_eq!(sweep_summary["runs"], 4);
+    assert_eq!(sweep_summary["runs_made"], 3);
+    assert_eq!(sweep_summary["table"][2]["same_as"], "001");
+    assert!(sweep_summary["table"][0]["same_as"].is_null());
     assert!(!out.join("runs/003").exists());
     let nominal = dir.path().join("nominal");
     small_step_run(&nominal, &[]);

@@ -103,8 +103,9 @@ pub fn floor(x: f64) -> f64 {
 /// |x| = 22 on, 1 - tanh|x| < 2e-19 lies below half an ulp of 1, so the correctly rounded result is
 /// +-1, which is what glibc (its own cut is 22 too), musl and every faithful libm return. The
 /// chain's Coulomb friction is `tanh(v/v_eps)` with v_eps = 1 mm/s: every element moving faster
-/// than 22 mm/s is saturated, and the call into libm (a fifth of a conveyor run, measured with
-/// `perf` on afc_fc_jam) is then skipped. NaN is not caught by the comparison and goes to libm.
+/// than 22 mm/s is saturated and skips the call into libm. (libm's tanh was a fifth of the first
+/// 6 s of afc_fc_jam under `perf`, mostly while the chain stands, where the call remains: the whole
+/// jam ran 1-5 % faster.) NaN is not caught by the comparison and goes to libm.
 #[inline(always)]
 pub fn tanh(x: f64) -> f64 {
     if x.abs() >= 22.0 {

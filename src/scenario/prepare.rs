@@ -157,6 +157,7 @@ fn merge_overrides(
         }
         file.integrator.method = Some(method);
     }
+    // `integrator_settings` checks the file's step the same way; these name the flag instead.
     if let Some(h) = ov.step {
         let method = file.integrator.method.unwrap_or_default();
         if !method.is_fixed_step() {
