@@ -195,6 +195,12 @@ def check_conveyor(case):
     cas = peer_casadi.Conveyor(n, jam)
     peers = [("SciPy (numpy)", lambda s, fill, M_jam: C.conveyor_rhs_np(p, s, fill, M_jam)),
              ("CasADi (SX)", lambda s, fill, M_jam: cas.rhs(fill, M_jam, s))]
+    try:
+        import numba_conveyor
+        nb = numba_conveyor.Rhs(p)
+        peers.append(("SciPy (numba)", lambda s, fill, M_jam: nb(s, fill, M_jam)))
+    except ImportError:
+        print("  numba is not installed: SciPy's compiled rhs is not checked")
     if available("diffsol"):
         import peer_diffsol
         dm = peer_diffsol.conveyor_model(n, jam)
@@ -295,7 +301,11 @@ def toml_text(d):
     for k, v in d.items():
         if isinstance(v, dict):
             out.append(f"\n[{k}]")
-            out += [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in v.items()]
+            out += [f"{json.dumps(kk)} = {toml_value(vv)}" for kk, vv in v.items() if not isinstance(vv, dict)]
+            for kk, vv in v.items():         # a table inside a table: [integrator.nominal]
+                if isinstance(vv, dict):
+                    out.append(f"\n[{k}.{kk}]")
+                    out += [f"{json.dumps(x)} = {toml_value(y)}" for x, y in vv.items()]
         elif isinstance(v, list) and v and isinstance(v[0], dict):
             for item in v:
                 out.append(f"\n[[{k}]]")
@@ -320,6 +330,11 @@ def jam_afc_run(jam, tag, integrator):
                 metrics=jam_afc_metrics(jam, out), command=f"{C.AFC} run {path} --out {out}")
 
 
+# The scenario keys a prefix or window copy keeps: what the run is, not what it reports (plots,
+# profiles, arrays and metrics name signals and times of the whole run).
+RUN_KEYS = ("name", "description", "system", "t_end", "params", "group", "inputs", "initial", "record", "integrator")
+
+
 def jam_prefix_state(jam, step=1e-5):
     """afc RK4 at `step` from 0 to t_from (the jam window's start), every state recorded at the end:
     bench/out/jam_state_T.npy in afc's state order."""
@@ -330,7 +345,7 @@ def jam_prefix_state(jam, step=1e-5):
         return np.load(path), json.loads(path.with_suffix(".json").read_text())
     sc = tomllib.loads(jam.path.read_text())
     names = C.conveyor_state_names(jam.n)
-    sc = {k: v for k, v in sc.items() if k not in ("plot", "profile", "psd", "per_unit")}
+    sc = {k: v for k, v in sc.items() if k in RUN_KEYS}
     sc["name"], sc["t_end"] = "afc_fc_jam_prefix", jam.t_from
     sc["record"] = {"interval": jam.t_from / 10, "outputs": ["T_max"], "states": names}
     sc["integrator"] = {"method": "rk4", "step": step}
@@ -355,14 +370,18 @@ def jam_prefix_state(jam, step=1e-5):
     return state, info
 
 
-def jam_window_scenario(jam, state, integrator, tag, outputs=None, t_end=None):
+def jam_window_scenario(jam, state, integrator, tag, outputs=None, t_end=None, system=None):
     """The jam window [t_from, t_end] as a scenario of its own: time shifted by -t_from, the stored
-    state as [initial], the schedules shifted; `t_end` (absolute) shortens it."""
+    state as [initial], the schedules shifted; `t_end` (absolute) shortens it; `system` replaces the
+    scenario's (a model file's path: afc loads it through its JIT)."""
     import jam as J
     import tomllib
     sc = tomllib.loads(jam.path.read_text())
     names = C.conveyor_state_names(jam.n)
-    sc = {k: v for k, v in sc.items() if k not in ("plot", "profile", "psd", "per_unit")}
+    # The jam's elements by number: a [[group]] would find them by position again, from the stored
+    # state, a chain's travel further on.
+    sc = {k: v for k, v in sc.items() if k in RUN_KEYS and k != "group"}
+    sc["params"] = {**sc.get("params", {}), **{f"chain.jam[{j}]": 1 for j in jam.jam}}
     t0 = jam.t_from
     sc["name"], sc["t_end"] = f"afc_fc_jam_window_{tag}", round((t_end or jam.t_end) - t0, 12)
     sc["initial"] = dict(zip(names, map(float, state)))
@@ -371,6 +390,8 @@ def jam_window_scenario(jam, state, integrator, tag, outputs=None, t_end=None):
                     "M_jam": [[0.0, 0.0], [round(jam.t_jam - t0, 12), 0.0], [round(jam.t_jam - t0, 12), jam.M_jam]]}
     sc["record"] = {"interval": jam.record_interval, "outputs": outputs or J.OUTPUTS}
     sc["integrator"] = integrator
+    if system:
+        sc["system"] = system
     sc["profile"] = [{"name": "T_link", "value": "chain.T_link", "position": "chain.X_link",
                       "length": jam.params().L_chain, "bins": 528, "from": 0.0}]
     path = C.OUT / f"jam_window_{tag}.toml"
@@ -378,13 +399,15 @@ def jam_window_scenario(jam, state, integrator, tag, outputs=None, t_end=None):
     return path
 
 
-def jam_window_run(jam, state, integrator, tag, t_end=None):
-    path = jam_window_scenario(jam, state, integrator, tag, t_end=t_end)
+def jam_window_run(jam, state, integrator, tag, t_end=None, system=None):
+    path = jam_window_scenario(jam, state, integrator, tag, t_end=t_end, system=system)
     out = C.OUT / f"afc_jam_window_{tag}"
+    t_start = time.perf_counter()
     _, rss = run_measured([C.AFC, "run", str(path), "--out", str(out)], cwd=C.MAIN)
+    process = time.perf_counter() - t_start
     s = json.loads((out / "summary.json").read_text())
     return dict(wall=s["wall_time_s"], nfev=s["rhs_evals"], njev=s.get("jacobian_evals"), rss_mb=rss,
-                steps=s.get("steps"), rejected=s.get("rejected_steps"),
+                steps=s.get("steps"), rejected=s.get("rejected_steps"), process=process,
                 metrics=jam_afc_metrics(jam, out, t_shift=jam.t_from), command=f"{C.AFC} run {path} --out {out}")
 
 
@@ -462,7 +485,7 @@ def ensemble_table(stored, keys):
                   f"  sd {sd / scale:.5f}{rel}" + ("  MN" if scale != 1.0 else ""))
 
 
-def reference_jam(steps=(2e-6, 1e-6)):
+def reference_jam(steps=(2e-6, 1e-6), until=None):
     """The jam reference: afc RK4 at 1e-5 s (the scenario's own step) from 0 to t_from = t_jam - 0.5 s,
     then RK4 at steps[-1] over the window [t_from, t_end] from that state, checked against steps[0];
     metrics over the window. bench/reference/jam.json is written after the fine run (self_check
@@ -470,6 +493,7 @@ def reference_jam(steps=(2e-6, 1e-6)):
     import jam as J
     jam = J.Jam()
     state, prefix = jam_prefix_state(jam)
+    jam.t_end = until or jam.t_end
     fine, coarse = steps[-1], steps[0]
     runs = {}
 
@@ -620,6 +644,7 @@ if __name__ == "__main__":
     ap.add_argument("--t1", default=None, help="jam: shorter horizons for peers, e.g. scipy=20.5,casadi=21")
     ap.add_argument("--table", action="store_true", help="jam: print the stored rows (bench/out/table_jam_*.json) against the reference")
     ap.add_argument("--ref-steps", default="2e-6,1e-6", help="jam reference: RK4 steps over the window, the last one is the reference")
+    ap.add_argument("--ref-until", type=float, default=None, help="jam reference: end of the window (default the scenario's t_end)")
     ap.add_argument("--ensemble", type=int, default=None, help="jam: members of the perturbed-start ensemble per method (see README.md)")
     ap.add_argument("--methods", default="rk4:1e-5,adaptive:1e-5,adaptive:1e-4,rodas:1e-3", help="jam ensemble: METHOD:STEP_OR_TOL,...")
     ap.add_argument("--until", type=float, default=21.5, help="jam ensemble: end of the window runs, in s")
@@ -630,6 +655,6 @@ if __name__ == "__main__":
     elif a.table:
         jam_table_all()
     elif a.reference:
-        reference_jam(tuple(float(v) for v in a.ref_steps.split(","))) if a.scenario == "jam" else reference(a.scenario)
+        reference_jam(tuple(float(v) for v in a.ref_steps.split(",")), a.ref_until) if a.scenario == "jam" else reference(a.scenario)
     else:
         bench(a.scenario, [float(v) for v in rtols.split(",")], a.only, a.t0, a.t1)

@@ -24,6 +24,17 @@ def step_schedule(points):
     raise SystemExit(f"the schedule {points} has no step")
 
 
+def group_elements(path):
+    """The elements of the scenario's chain.jam [[group]] as afc finds them (by position at the
+    start): summary.json "groups" of a run of the first 1 ms."""
+    import json
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        C.afc("run", str(path), "--t-end", "0.001", "--out", f"{tmp}/run")
+        summary = json.loads((C.Path(tmp) / "run" / "summary.json").read_text())
+    return [e for g in summary.get("groups", []) if g["param"] == "chain.jam" for e in g["elements"]]
+
+
 class Jam:
     """The jam scenario's settings, from the scenario file."""
 
@@ -34,6 +45,11 @@ class Jam:
         params = sc.get("params", {})
         self.n = int(params.get("chain.n", 1730))
         self.jam = sorted(int(k[len("chain.jam["):-1]) for k, v in params.items() if k.startswith("chain.jam[") and v)
+        groups = sc.get("group", [])
+        if any(g.get("param") != "chain.jam" for g in groups):
+            raise SystemExit(f"{self.path}: the peers model a [[group]] of chain.jam only")
+        if groups:
+            self.jam = sorted(set(self.jam) | set(group_elements(self.path)))
         others = {k: v for k, v in params.items() if k != "chain.n" and not k.startswith("chain.jam[")}
         if others:
             raise SystemExit(f"{self.path}: the peers do not model the parameter overrides {sorted(others)}")
@@ -89,6 +105,28 @@ PEAKS = ["T_e_MG", "T_e_TG"]
 # T_s*ln(sum(exp(T/T_s))) is above the true maximum by up to T_s*ln(n) (and overflowed above 6 MN
 # before 2026-12-13); the peers take max(T[i]) of their samples. T_max itself is the basis of the
 # conditioned metric "max T_max 10ms" (metrics).
+
+
+# Each state's nominal size, for the scaled tolerances of the work-precision runs (wp.py): the size
+# of an error that matters. A chain position's: 4e-4 m of elongation is 1.04 MN of link tension
+# (k = 2.6e9 N/m), so a tolerance of 1e-3 allows 1 kN; the positions themselves grow with the
+# chain's travel (21 m at 20 s), so a relative tolerance on them allows millimetres. The sprocket
+# angles enter the tooth gaps as PCD/2 * theta with k_t = 4e9 N/m: 1.2e-3 rad is 0.39 mm, 1.6 MN. The
+# speeds: the chain's 1.65 m/s, the motors' and turbines' 157 rad/s. The fluxes are per unit (1);
+# the phases and the motor and turbine angles enter through sin/cos or not at all (1 rad).
+# m_load and X_sh stay 0 and 100 m in this scenario (no coal, no shearer travel): 1.
+NOMINAL = {"chain.x": 4e-4, "chain.v": 1.0, "chain.m_load": 1.0, "chain.X_sh": 1.0,
+           "theta_MG": 1.2e-3, "theta_TG": 1.2e-3,
+           **{f"{d}.{s}": v for d in ("mg", "tg") for s, v in (
+               ("motor.theta_m", 1.0), ("motor.w_m", 157.0), ("motor.em.theta_v", 1.0), ("motor.em.psi_qs", 1.0),
+               ("motor.em.psi_ds", 1.0), ("motor.em.psi_qr", 1.0), ("motor.em.psi_dr", 1.0), ("fc.theta_t", 1.0),
+               ("fc.w_t", 157.0))}}
+
+
+def nominal_vector(n):
+    """NOMINAL in afc's state order (common.conveyor_state_names)."""
+    names = C.conveyor_state_names(n)
+    return np.array([NOMINAL.get(nm, NOMINAL.get(nm.split("[")[0])) for nm in names], float)
 
 
 def peer_args(argv):
@@ -151,7 +189,7 @@ def metrics(jam, t, outs):
     if "T_max" in outs:
         # The peak of the 10 ms centred moving average of the largest link tension (the smooth
         # maximum T_max, the same functional of the state for every tool): the sampled peak itself
-        # is ill-conditioned (README.md, "Conditioning"); the average keeps the stall's slow peak
+        # is ill-conditioned (README.md, "Conditioning: how far a metric is defined"); the average keeps the stall's slow peak
         # and filters the kilohertz ringing of the element chain and single-sample impact spikes.
         y = outs["T_max"][keep]
         w = max(1, int(round(AVERAGE_WINDOW / jam.record_interval)))

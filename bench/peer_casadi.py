@@ -95,25 +95,42 @@ def run(model, case, rtol, atol):
 CHUNK = 500
 
 
-def build_jam(jam, rtol, atol, jit=False):
-    """The chunk integrator: time inside a chunk t = t_start + tau, tau in (0, CHUNK*interval]."""
+def build_jam(jam, rtol, atol, jit=False, method="bdf", scaled=False):
+    """The chunk integrator: time inside a chunk t = t_start + tau, tau in (0, CHUNK*interval].
+    method "bdf": Newton iterations with the exact SX Jacobian and CSparse's LU ("bdf2": at most order 2,
+    the A-stable orders); "adams": CVODES' Adams-Moulton with functional (fixed-point) iterations, no
+    Jacobian. scaled: the integrator's
+    states are y = x / nominal (jam.NOMINAL), so that its one atol is absolute in each state's scale."""
+    import jam as J
     n = jam.n
     p = jam.params()
     perm = solver_order(n)
-    s_int, tau = ca.SX.sym("s", 21 + 3 * n), ca.SX.sym("tau")
+    nominal = J.nominal_vector(n)[perm] if scaled else np.ones(21 + 3 * n)
+    y_int, tau = ca.SX.sym("s", 21 + 3 * n), ca.SX.sym("tau")
+    s_int = y_int * ca.DM(nominal) if scaled else y_int
     s = s_int[list(np.argsort(perm))]      # afc's order from the solver's
     par = ca.SX.sym("par", 4)             # t_start, fill = f0 + f1*t, M_jam
     t = par[0] + tau
     fill = par[1] + par[2] * t
     sc, dx, dv, dm = C.conveyor_rhs(CasChainOps, p, s, fill, par[3])
     ode = ca.vertcat(*sc, dx, dv, dm)[list(perm)]
+    if scaled:
+        ode = ode / ca.DM(nominal)
     dt = jam.record_interval
     grid = [dt * k for k in range(1, CHUNK + 1)]
-    opts = dict(reltol=rtol, abstol=atol, max_num_steps=10**8, linear_solver="csparse")
+    opts = dict(reltol=rtol, abstol=atol, max_num_steps=10**8)
+    if method in ("bdf", "bdf2"):
+        opts.update(linear_solver="csparse")
+        if method == "bdf2":         # orders 1 and 2 only: A-stable, for the chain's lightly damped modes
+            opts.update(max_order=2)
+    elif method == "adams":
+        opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+    else:
+        raise SystemExit(f"--method={method}: bdf, bdf2 (orders 1-2) or adams")
     if jit:
         opts.update(jit=True, compiler="shell", jit_options=dict(flags=["-O1"], verbose=False))
-    F = ca.integrator("F", "cvodes", dict(x=s_int, t=tau, p=par, ode=ode), 0.0, grid, opts)
-    F.perm = perm
+    F = ca.integrator("F", "cvodes", dict(x=y_int, t=tau, p=par, ode=ode), 0.0, grid, opts)
+    F.perm, F.nominal = perm, nominal
     return F, p
 
 
@@ -142,7 +159,7 @@ def run_jam(jam, F, p, t0=0.0):
             raise SystemExit(f"a breakpoint at {seg[1]} s falls inside the chunk from {t} s")
         M_jam = jam.M_jam_at(t + 0.5 * CHUNK * dt)
         X = np.empty((len(y), CHUNK))
-        X[F.perm] = np.array(F(x0=y[F.perm], p=[t, seg[2], seg[3], M_jam])["xf"])
+        X[F.perm] = np.array(F(x0=y[F.perm] / F.nominal, p=[t, seg[2], seg[3], M_jam])["xf"]) * F.nominal[:, None]
         ts = t + dt * np.arange(1, CHUNK + 1)
         col.add(ts, X)
         st = F.stats()
@@ -154,16 +171,22 @@ def run_jam(jam, F, p, t0=0.0):
 
 
 def jam_main():
+    """`python peer_casadi.py jam RTOL ATOL [T0 [T1]] [--method=bdf|adams] [--scaled]`; with --scaled
+    the tolerance is absolute in each state's scale: atol = ATOL on the scaled states, rtol = 1e-14."""
     import jam as J
+    import peer_scipy
     rtol, atol, t0, t1 = J.peer_args(sys.argv)
+    method, scaled = peer_scipy.option("method", "bdf"), bool(peer_scipy.option("scaled"))
+    if scaled:
+        rtol = 1e-14
     jam = J.Jam()
     jam.t_end = t1 or jam.t_end
     t_a = time.perf_counter()
-    F, p = build_jam(jam, rtol, atol)
+    F, p = build_jam(jam, rtol, atol, method=method, scaled=scaled)
     t_b = time.perf_counter()
     metrics, stats = run_jam(jam, F, p, t0)
     t_c = time.perf_counter()
-    print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, t1=jam.t_end, metrics=metrics, **stats)))
+    print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, t1=jam.t_end, metrics=metrics, method=method, **stats)))
 
 
 if __name__ == "__main__":

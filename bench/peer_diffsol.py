@@ -72,7 +72,15 @@ def jam_main():
     if len(fill) == 1:
         fill.append((fill[0][0] + 1.0, fill[0][1]))
     code = conveyor_ds.generate(jam.n, jam.jam, fill_points=fill, t_jam=jam.t_jam - t0, M_jam=jam.M_jam, y0=y0)
-    ode = ds.Ode(code, matrix_type=ds.faer_sparse, ode_solver=ds.bdf)
+    method, linear = peer_scipy.option("method", "bdf"), peer_scipy.option("linear", "default")
+    solvers = {"bdf": ds.bdf, "tsit45": ds.tsit45, "tr_bdf2": ds.tr_bdf2, "esdirk34": ds.esdirk34}
+    if method not in solvers or linear not in ("default", "klu", "lu"):
+        raise SystemExit(f"--method={method} --linear={linear}: methods {', '.join(solvers)}, linear solvers default, klu, lu")
+    if peer_scipy.option("scaled"):
+        raise SystemExit("pydiffsol 0.6.2 takes one atol, and conveyor_ds.py writes the states unscaled: no --scaled")
+    ode = ds.Ode(code, matrix_type=ds.faer_sparse, ode_solver=solvers[method])
+    if linear != "default":
+        ode.linear_solver = getattr(ds, linear)
     ode.rtol, ode.atol = rtol, atol
     t_b = time.perf_counter()
     ts = jam.samples(t0)
@@ -84,6 +92,7 @@ def jam_main():
     if not range_ok:
         raise SystemExit("the unwrapped element positions left [-L_chain, 2*L_chain): the DiffSL mod is not valid")
     print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, metrics=J.metrics(jam, ts, outs), nfev=None, njev=None,
+                          method=method, linear=linear,
                           t1=jam.t_end, a_range=[float(Y[5].min()), float(Y[6].max())])))
 
 

@@ -214,11 +214,37 @@ def load_state(jam, t0):
     return np.load(path)
 
 
-def run_jam(jam, rtol, atol, t0=0.0):
-    """BDF with the analytic Jacobian from t0 (0, or a stored state) to t_end, restarted at the
-    input breakpoints; returns the metrics and the counters."""
+def option(name, default=None):
+    """`--name=value` from the command line (`--name` alone: True)."""
+    for a in sys.argv:
+        if a == f"--{name}":
+            return True
+        if a.startswith(f"--{name}="):
+            return a.split("=", 1)[1]
+    return default
+
+
+METHODS = ("BDF", "RK45", "DOP853", "LSODA")
+
+
+def compiled_rhs(jam):
+    """numba's right-hand side, compiled (numba compiles on the first call; cached on disk after)."""
+    import numba_conveyor
+    p = jam.params()
+    f = numba_conveyor.Rhs(p)
+    f(p.x0(), 0.0, 0.0)
+    f.nfev = 0
+    return f
+
+
+def run_jam(jam, rtol, atol, t0=0.0, method="BDF", compiled=None):
+    """One of SciPy's solvers (`method`, stepped directly) from t0 (0, or a stored state) to t_end,
+    restarted at the input breakpoints; BDF and LSODA with the analytic sparse Jacobian (LSODA
+    densifies it); the rhs numpy's or numba's (`compiled`). Returns the metrics and the counters."""
+    import scipy.integrate as si
     import jam as J
     m = Conveyor(jam)
+    rhs = m.rhs if compiled is None else (lambda t, s, fill, M_jam: compiled(s, fill, M_jam))
     y = m.p.x0() if t0 == 0.0 else load_state(jam, t0)
     col = J.Collector(jam)
     t_samples = jam.samples(t0)
@@ -226,15 +252,19 @@ def run_jam(jam, rtol, atol, t0=0.0):
     njev = nlu = nsteps = 0
     for a, b, f0, f1 in jam.fill_segments(t0, jam.t_end):
         M_jam = jam.M_jam_at(0.5 * (a + b))
-        fun = lambda t, s: m.rhs(t, s, f0 + f1 * t, M_jam)
-        jac = lambda t, s: m.jac(s, f0 + f1 * t, M_jam)
-        solver = BDF(fun, a, y, b, rtol=rtol, atol=atol, jac=jac)
+        fun = lambda t, s: rhs(t, s, f0 + f1 * t, M_jam)
+        kw = {}
+        if method == "BDF":
+            kw["jac"] = lambda t, s: m.jac(s, f0 + f1 * t, M_jam)
+        elif method == "LSODA":
+            kw["jac"] = lambda t, s: m.jac(s, f0 + f1 * t, M_jam).toarray()
+        solver = getattr(si, method)(fun, a, y, b, rtol=rtol, atol=atol, **kw)
         pending = list(t_samples[(t_samples > a + 1e-12) & (t_samples <= b + 1e-12)])
         buf_t, buf_y = [], []
         while solver.status == "running":
             msg = solver.step()
             if solver.status == "failed":
-                raise SystemExit(f"BDF failed at t = {solver.t}: {msg}")
+                raise SystemExit(f"{method} failed at t = {solver.t}: {msg}")
             nsteps += 1
             k = 0
             while k < len(pending) and pending[k] <= solver.t + 1e-12:
@@ -247,26 +277,38 @@ def run_jam(jam, rtol, atol, t0=0.0):
                     col.add(np.concatenate(buf_t), np.hstack(buf_y))
                     buf_t, buf_y = [], []
             if "--progress" in sys.argv:
-                print(f"t = {solver.t:.4f} h = {solver.h_abs:.2e}", file=sys.stderr, flush=True)
+                print(f"t = {solver.t:.4f} h = {solver.t - solver.t_old:.2e}", file=sys.stderr, flush=True)
         if buf_t:
             col.add(np.concatenate(buf_t), np.hstack(buf_y))
-        njev, nlu = njev + solver.njev, nlu + solver.nlu
+        njev, nlu = njev + int(getattr(solver, "njev", 0)), nlu + int(getattr(solver, "nlu", 0))
         y = solver.y
-    return col.metrics(), dict(nfev=m.nfev, njev=njev, nlu=nlu, steps=nsteps)
+    nfev = int(m.nfev if compiled is None else compiled.nfev)
+    return col.metrics(), dict(nfev=nfev, njev=njev, nlu=nlu, steps=nsteps)
 
 
 def jam_main():
-    """`python peer_scipy.py jam RTOL ATOL [T0]`: one timed run of the jam, one JSON line."""
+    """`python peer_scipy.py jam RTOL ATOL [T0 [T1]] [--method=BDF|RK45|DOP853|LSODA] [--rhs=numpy|numba]
+    [--scaled]`: one timed run of the jam, one JSON line. --scaled: atol times each state's nominal
+    size (jam.NOMINAL) and rtol at SciPy's floor, 100 machine epsilons (the test then absolute in
+    each state's scale); the rhs numba's unless --rhs=numpy."""
     import json
     import jam as J
     rtol, atol, t0, t1 = J.peer_args(sys.argv)
-    t_a = time.perf_counter()
+    method = option("method", "BDF")
+    if method not in METHODS:
+        raise SystemExit(f"--method={method}: one of {', '.join(METHODS)}")
+    use_numba = option("rhs", "numba") == "numba"
     jam = J.Jam()
     jam.t_end = t1 or jam.t_end
+    t_a = time.perf_counter()
+    compiled = compiled_rhs(jam) if use_numba else None
+    if option("scaled"):
+        atol, rtol = atol * J.nominal_vector(jam.n), 100 * np.finfo(float).eps
     t_b = time.perf_counter()
-    metrics, stats = run_jam(jam, rtol, atol, t0)
+    metrics, stats = run_jam(jam, rtol, atol, t0, method, compiled)
     t_c = time.perf_counter()
-    print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, t1=jam.t_end, metrics=metrics, **stats)))
+    print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, t1=jam.t_end, metrics=metrics, method=method,
+                          rhs="numba" if use_numba else "numpy", **stats)))
 
 
 if __name__ == "__main__":

@@ -43,7 +43,13 @@ fn main() {
     println!("fc_bench_startup, 30 s simulated");
     println!("  RK4 at 1e-5 s:           {t_rk4:>8.3} s wall, {n_rk4:>9} rhs evaluations, peak T_e {peak_rk4:.3} N m");
     for rtol in [1e-5, 1e-6, 1e-7] {
-        let method = Method::Adaptive(Adaptive { rtol, atol: 1e-9, max_step: 0.05, initial_step: None });
+        let method = Method::Adaptive(Adaptive {
+            rtol,
+            atol: 1e-9,
+            max_step: 0.05,
+            initial_step: None,
+            nominal: Vec::new(),
+        });
         let (t, peak, n) = run(method);
         println!(
             "  adaptive rtol {rtol:.0e}:     {t:>8.3} s wall, {n:>9} rhs evaluations, peak T_e {peak:.3} N m; {:.1}x faster, peak differs by {:.2e}",

@@ -200,7 +200,7 @@ impl System for Logged {
 fn adaptive_steps(max_step: f64, initial_step: Option<f64>) -> (f64, f64, u64) {
     let mut sys = Logged { times: std::sync::Mutex::new(Vec::new()) };
     let s = Settings::new(
-        Method::Adaptive(Adaptive { rtol: 1e-3, atol: 1e-6, max_step, initial_step }),
+        Method::Adaptive(Adaptive { rtol: 1e-3, atol: 1e-6, max_step, initial_step, nominal: Vec::new() }),
         1.0,
         0.5,
     );
@@ -519,7 +519,8 @@ fn bad_settings_are_errors_not_panics() {
         rk4(0.0, 1.0, 0.1),
         rk4(1e-3, -1.0, 0.1),
         rk4(1e-3, 1.0, 0.0),
-        adaptive(0.0, 1e-6, 1.0, 0.1),
+        adaptive(-1e-6, 1e-6, 1.0, 0.1),
+        adaptive(0.0, 0.0, 1.0, 0.1),
         adaptive(1e-6, -1.0, 1.0, 0.1),
     ];
     for s in bad {

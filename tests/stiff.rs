@@ -185,7 +185,13 @@ fn fixed_step_orders(l: Lin, x0: [f64; 2], hs: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let mut errs = Vec::new();
     for &h in hs {
         let mut sys = lin_system(x0);
-        let m = Method::Rodas(Adaptive { rtol: 1e6, atol: 1e6, max_step: h, initial_step: Some(h) });
+        let m = Method::Rodas(Adaptive {
+            rtol: 1e6,
+            atol: 1e6,
+            max_step: h,
+            initial_step: Some(h),
+            nominal: Vec::new(),
+        });
         let (out, _) = run(&mut sys, &Settings::new(m, 1.0, 1.0));
         assert_eq!(out.stats.rejected, 0);
         assert_eq!(out.stats.steps, (1.0 / h).round() as u64);

@@ -62,6 +62,12 @@ fn integrator_json(p: &Prepared) -> serde_json::Value {
             "initial_step": a.initial_step,
         }),
     };
+    // The nominal magnitudes as the scenario gave them (a few keys), not one per state.
+    if let (Method::Adaptive(_) | Method::Rodas(_), false) =
+        (&s.method, p.effective.integrator.nominal.is_empty())
+    {
+        v["nominal"] = json!(p.effective.integrator.nominal);
+    }
     v["event_tol"] = json!(s.event_tol);
     v["record_interval"] = json!(s.record_interval);
     v

@@ -261,6 +261,11 @@ pub struct IntegratorFile {
     /// Precision of located event times in seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub event_tol: Option<f64>,
+    /// `[integrator.nominal]`: the nominal magnitude of a state (`"mg.motor.w_m" = 157`) or of
+    /// every element of a state array (`"chain.x" = 4e-4`); the absolute tolerance of those states
+    /// is `atol` times it (adaptive and rodas).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub nominal: BTreeMap<String, f64>,
 }
 
 /// The `[record]` table.

@@ -153,6 +153,7 @@ fn merge_overrides(
             if method.is_fixed_step() {
                 let ig = &mut file.integrator;
                 (ig.rtol, ig.atol, ig.max_step, ig.initial_step) = (None, None, None, None);
+                ig.nominal.clear();
             }
         }
         file.integrator.method = Some(method);
@@ -313,7 +314,7 @@ pub fn prepare(file: ScenarioFile, source: Source, overrides: Overrides) -> Resu
         // The groups' parameters may enter the initial state.
         x0 = initial_state(&*sys, &file, &origin)?;
     }
-    let settings = integrator_settings(&file, &origin)?;
+    let settings = integrator_settings(&file, &origin, &sys.state_names())?;
     let signals = recorded_signals(&*sys, &file, &origin)?;
     let recorded: Vec<String> = signals.iter().map(|s| s.name.clone()).collect();
     let plots = plot_panels(&file, &origin, &signals, &recorded)?;
@@ -458,8 +459,54 @@ fn initial_state(sys: &dyn System, file: &ScenarioFile, origin: &str) -> Result<
     Ok(x0)
 }
 
+/// Each state's nominal magnitude from `[integrator.nominal]` (1 where it names none), or empty when
+/// the table is. A key is a state's name or the name of a state array, which gives all its
+/// elements; a state named by both takes its own entry.
+fn nominal_of_states(
+    table: &BTreeMap<String, f64>,
+    state_names: &[String],
+    origin: &str,
+) -> Result<Vec<f64>, ScenarioError> {
+    if table.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut nominal = vec![1.0; state_names.len()];
+    let mut own = vec![false; state_names.len()];
+    for (key, &value) in table {
+        let what = format!("{origin}: [integrator.nominal] \"{key}\" = {value}");
+        if !(value.is_finite() && value > 0.0) {
+            return Err(ScenarioError::Invalid(format!(
+                "{what}: a nominal magnitude must be a positive number"
+            )));
+        }
+        let array = format!("{key}[");
+        let mut found = false;
+        for (k, name) in state_names.iter().enumerate() {
+            if name == key {
+                (nominal[k], own[k], found) = (value, true, true);
+            } else if name.starts_with(&array) {
+                if !own[k] {
+                    nominal[k] = value;
+                }
+                found = true;
+            }
+        }
+        if !found {
+            return Err(ScenarioError::Invalid(format!(
+                "{what}: no state or state array of that name; the states are: {}",
+                list_names(state_names)
+            )));
+        }
+    }
+    Ok(nominal)
+}
+
 /// The integrator and recording settings of `[integrator]` and `[record]`, checked.
-fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, ScenarioError> {
+fn integrator_settings(
+    file: &ScenarioFile,
+    origin: &str,
+    state_names: &[String],
+) -> Result<Settings, ScenarioError> {
     let ig = &file.integrator;
     for (key, v) in [
         ("step", ig.step),
@@ -472,9 +519,9 @@ fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, Sc
         }
     }
     if let Some(r) = ig.rtol {
-        if !(r.is_finite() && r > 0.0) {
+        if !(r.is_finite() && r >= 0.0) {
             return Err(ScenarioError::Invalid(format!(
-                "{origin}: [integrator] rtol = {r}: must be a positive number"
+                "{origin}: [integrator] rtol = {r}: must be zero or a positive number"
             )));
         }
     }
@@ -501,6 +548,12 @@ fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, Sc
                 )));
             }
         }
+        if let Some(key) = ig.nominal.keys().next() {
+            return Err(ScenarioError::Invalid(format!(
+                "{origin}: [integrator.nominal] \"{key}\": method = \"{}\" takes a fixed step, so nominal magnitudes have no effect (they scale atol of adaptive and rodas); remove the table or change the method",
+                name.name()
+            )));
+        }
     } else if let Some(v) = ig.step {
         return Err(ScenarioError::Invalid(format!(
             "{origin}: [integrator] step = {v}: method = \"{}\" chooses its own steps, so step has no effect (it applies to rk4 and verlet); remove it, or bound the steps with max_step or initial_step",
@@ -517,6 +570,7 @@ fn integrator_settings(file: &ScenarioFile, origin: &str) -> Result<Settings, Sc
                 atol: ig.atol.unwrap_or(d.atol),
                 max_step: ig.max_step.unwrap_or(d.max_step),
                 initial_step: ig.initial_step,
+                nominal: nominal_of_states(&ig.nominal, state_names, origin)?,
             };
             if ig.method == Some(MethodName::Rodas) {
                 Method::Rodas(a)

@@ -314,13 +314,13 @@ impl Core<'_, '_, '_, '_> {
 /// The error test's norm [`err_norm`] of the local error estimate `v` for a step from `a` to `b`,
 /// with the state whose weighted error is the largest counted in `leads` (nothing is counted when
 /// `leads` is empty).
-pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
+pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: &[f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
     let mut sum = 0.0;
     let (mut lead, mut largest) = (0, -1.0);
-    for (i, (e, (a, b))) in v.iter().zip(a.iter().zip(b)).enumerate() {
+    for (i, ((e, atol), (a, b))) in v.iter().zip(atol).zip(a.iter().zip(b)).enumerate() {
         let sc = atol + rtol * a.abs().max(b.abs());
         let r = if sc > 0.0 {
             e / sc
@@ -342,8 +342,8 @@ pub(crate) fn err_test(leads: &mut [u64], v: &[f64], a: &[f64], b: &[f64], rtol:
     (sum / v.len() as f64).sqrt()
 }
 
-/// The root-mean-square norm of `v` scaled by `atol + rtol * max(|a|, |b|)`.
-pub(crate) fn err_norm(v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: f64) -> f64 {
+/// The root-mean-square norm of `v` scaled by `atol[i] + rtol * max(|a|, |b|)`.
+pub(crate) fn err_norm(v: &[f64], a: &[f64], b: &[f64], rtol: f64, atol: &[f64]) -> f64 {
     err_test(&mut [], v, a, b, rtol, atol)
 }
 

@@ -83,6 +83,10 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let (rtol, atol) = (opts.rtol, opts.atol);
+    if !opts.nominal.is_empty() && opts.nominal.len() != n {
+        return Err(SolveError::NominalCount { given: opts.nominal.len(), states: n });
+    }
+    let atol_of = opts.atol_of_states(n);
     let tol_t = 1e-12 * t_start.abs().max(t_end.abs()).max(1.0);
     let max_step = opts.max_step.min(t_end - t_start);
     // Step-size control (Hairer and Wanner, DOPRI5): a PI controller with beta = 0.04.
@@ -124,8 +128,8 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             // Hairer's starting step: from the sizes of the state, its derivative and an estimate
             // of the second derivative.
             let zero = vec![0.0; n];
-            let d0 = err_norm(&x, &x, &zero, rtol, atol);
-            let d1 = err_norm(&k1, &x, &zero, rtol, atol);
+            let d0 = err_norm(&x, &x, &zero, rtol, &atol_of);
+            let d1 = err_norm(&k1, &x, &zero, rtol, &atol_of);
             let mut h0 = if d0 <= 1e-5 || d1 <= 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
             h0 = h0.min(max_step);
             for i in 0..n {
@@ -135,7 +139,7 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             for i in 0..n {
                 err[i] = k2[i] - k1[i];
             }
-            let d2 = err_norm(&err, &x, &zero, rtol, atol) / h0;
+            let d2 = err_norm(&err, &x, &zero, rtol, &atol_of) / h0;
             let dd = d1.max(d2);
             let h1 = if dd <= 1e-15 { (h0 * 1e-3).max(1e-6) } else { (0.01 / dd).powf(0.2) };
             (100.0 * h0).min(h1)
@@ -185,7 +189,7 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         for i in 0..n {
             err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
         }
-        let e = err_test(&mut core.leads, &err, &x, &y1, rtol, atol);
+        let e = err_test(&mut core.leads, &err, &x, &y1, rtol, &atol_of);
         if !e.is_finite() || y1.iter().any(|v| !v.is_finite()) {
             // The first stage whose derivative is not finite names the state it came from; the
             // later stages and the result may have it in states that only read it.

@@ -29,8 +29,14 @@ pub enum SolveError {
     StartNotFinite(f64),
     #[error("the end time must be after the start time {t_start} s, not {t_end}")]
     EndNotAfterStart { t_start: f64, t_end: f64 },
-    #[error("rtol must be a positive number, not {0}")]
+    #[error("rtol must be zero or a positive number, not {0}")]
     Rtol(f64),
+    #[error("rtol and atol are both zero, which leaves a state that is zero without an error weight; give atol a positive value")]
+    BothTolerancesZero,
+    #[error("the nominal magnitude of state {index} is {value}; it must be a positive number")]
+    Nominal { index: usize, value: f64 },
+    #[error("the settings give nominal magnitudes for {given} states, but the system has {states}")]
+    NominalCount { given: usize, states: usize },
     #[error("atol must be zero or a positive number, not {0}")]
     Atol(f64),
     #[error("max_steps must be at least 1")]

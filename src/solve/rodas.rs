@@ -150,6 +150,10 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let (rtol, atol) = (opts.rtol, opts.atol);
+    if !opts.nominal.is_empty() && opts.nominal.len() != n {
+        return Err(SolveError::NominalCount { given: opts.nominal.len(), states: n });
+    }
+    let atol_of = opts.atol_of_states(n);
     let tol_t = 1e-12 * t_start.abs().max(t_end.abs()).max(1.0);
     let max_step = opts.max_step.min(t_end - t_start);
 
@@ -184,8 +188,8 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
             // [1e-10, 1e-3] of the time span: the error test corrects it within a few steps.
             core.f(t, Side::Right, &x, &mut f0);
             let zero = vec![0.0; n];
-            let d0 = err_norm(&x, &x, &zero, rtol, atol);
-            let d1 = err_norm(&f0, &x, &zero, rtol, atol);
+            let d0 = err_norm(&x, &x, &zero, rtol, &atol_of);
+            let d1 = err_norm(&f0, &x, &zero, rtol, &atol_of);
             let h0 = if d0 <= 1e-5 || d1 <= 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
             let span = t_end - t_start;
             h0.clamp(1e-10 * span, 1e-3 * span)
@@ -346,7 +350,7 @@ pub(crate) fn rodas(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
         for i in 0..n {
             yn[i] += k6[i];
         }
-        let err = err_test(&mut core.leads, &k6, &x, &yn, rtol, atol);
+        let err = err_test(&mut core.leads, &k6, &x, &yn, rtol, &atol_of);
         if !err.is_finite() || yn.iter().any(|v| !v.is_finite()) {
             match bad {
                 Some((k, v)) => core.non_finite = Some((k, v, t)),

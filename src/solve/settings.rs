@@ -51,11 +51,28 @@ pub struct Adaptive {
     pub max_step: f64,
     /// The first step, in seconds; `None` estimates it from the initial derivatives.
     pub initial_step: Option<f64>,
+    /// Each state's nominal magnitude, in the system's state order, or empty for 1 everywhere:
+    /// the error test weighs state `i` by `atol * nominal[i] + rtol * |x[i]|`, as Modelica tools
+    /// use a variable's `nominal` attribute. States of very different sizes (a chain position whose
+    /// error of a micrometre is a kilonewton of link tension, a motor speed of 150 rad/s) then share
+    /// one tolerance.
+    pub nominal: Vec<f64>,
 }
 
 impl Default for Adaptive {
     fn default() -> Self {
-        Adaptive { rtol: 1e-6, atol: 1e-8, max_step: f64::INFINITY, initial_step: None }
+        Adaptive { rtol: 1e-6, atol: 1e-8, max_step: f64::INFINITY, initial_step: None, nominal: Vec::new() }
+    }
+}
+
+impl Adaptive {
+    /// The absolute tolerance of each of `n` states: `atol` times its nominal magnitude.
+    pub(crate) fn atol_of_states(&self, n: usize) -> Vec<f64> {
+        if self.nominal.is_empty() {
+            vec![self.atol; n]
+        } else {
+            self.nominal.iter().map(|s| self.atol * s).collect()
+        }
     }
 }
 
@@ -148,11 +165,20 @@ impl Settings {
             Method::Rk4 { step } => positive("the RK4 step", *step)?,
             Method::Verlet { step } => positive("the Verlet step", *step)?,
             Method::Adaptive(a) | Method::Rodas(a) => {
-                if !(a.rtol.is_finite() && a.rtol > 0.0) {
+                if !(a.rtol.is_finite() && a.rtol >= 0.0) {
                     return Err(SolveError::Rtol(a.rtol));
                 }
                 if !(a.atol.is_finite() && a.atol >= 0.0) {
                     return Err(SolveError::Atol(a.atol));
+                }
+                // With both zero a state that is zero has no error weight at all.
+                if a.rtol == 0.0 && a.atol == 0.0 {
+                    return Err(SolveError::BothTolerancesZero);
+                }
+                if let Some((k, &v)) =
+                    a.nominal.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v > 0.0))
+                {
+                    return Err(SolveError::Nominal { index: k, value: v });
                 }
                 if a.max_step.is_nan() || a.max_step <= 0.0 {
                     return Err(SolveError::MaxStep(a.max_step));

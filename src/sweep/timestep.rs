@@ -261,6 +261,7 @@ impl Plan {
         if s.method.is_fixed_step() {
             (ig.step, ig.rtol, ig.atol, ig.max_step, ig.initial_step) =
                 (Some(s.value), None, None, None, None);
+            ig.nominal.clear();
         } else {
             ig.step = None;
             ig.rtol = Some(s.value);
