@@ -154,9 +154,17 @@ def rows():
             row.update(wall=float(np.median(walls)), walls=walls, build=ok[0].get("build"),
                        nfev=ok[0].get("nfev"), njev=ok[0].get("njev"), steps=ok[0].get("steps"),
                        rss_mb=max(r.get("rss_mb") or 0 for r in ok), metrics=ok[0]["metrics"],
-                       errors=errors(ok[0]["metrics"], ref), command=ok[0].get("command"))
+                       errors=errors(ok[0]["metrics"], ref), command=portable(ok[0].get("command")))
         rs.append(row)
     return rs, ref
+
+
+def portable(command):
+    """A command as a reader reruns it: `afc` for the binary that ran (AFC_BIN)."""
+    if not command:
+        return command
+    first, _, rest = command.partition(" ")
+    return f"afc {rest}" if first.endswith("/afc") or "afc-" in first.rsplit("/", 1)[-1] else command
 
 
 def fmt(v, spec):
