@@ -7,6 +7,7 @@ starts just before the jam (t_jam - WINDOW_LEAD): the start-up has its own scena
 and the reference of the jam is RK4 at 1e-6 s over that window (bench.py reference_jam).
 """
 import math
+import sys
 import tomllib
 
 import numpy as np
@@ -138,6 +139,16 @@ def peer_args(argv):
     return rtol, atol, t0, t1
 
 
+def option(name, default=None):
+    """A peer's `--name=value` flag (`--name` alone: True)."""
+    for a in sys.argv:
+        if a == f"--{name}":
+            return True
+        if a.startswith(f"--{name}="):
+            return a.split("=", 1)[1]
+    return default
+
+
 def outputs_from_states(p, S):
     """afc's outputs T_max (smooth maximum), T_e_MG, T_e_TG, w_s_MG, v_mean from a (21 + 3n, m) array of states."""
     n = p.n
@@ -189,8 +200,9 @@ def metrics(jam, t, outs):
     if "T_max" in outs:
         # The peak of the 10 ms centred moving average of the largest link tension (the smooth
         # maximum T_max, the same functional of the state for every tool): the sampled peak itself
-        # is ill-conditioned (README.md, "Conditioning: how far a metric is defined"); the average keeps the stall's slow peak
-        # and filters the kilohertz ringing of the element chain and single-sample impact spikes.
+        # is ill-conditioned (bench/README.md, "Conditioning: how far a metric is defined"); the
+        # average keeps the stall's slow peak and filters the kilohertz ringing of the element chain
+        # and single-sample impact spikes.
         y = outs["T_max"][keep]
         w = max(1, int(round(AVERAGE_WINDOW / jam.record_interval)))
         if len(y) >= w:

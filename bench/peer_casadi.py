@@ -99,8 +99,8 @@ def build_jam(jam, rtol, atol, jit=False, method="bdf", scaled=False):
     """The chunk integrator: time inside a chunk t = t_start + tau, tau in (0, CHUNK*interval].
     method "bdf": Newton iterations with the exact SX Jacobian and CSparse's LU ("bdf2": at most order 2,
     the A-stable orders); "adams": CVODES' Adams-Moulton with functional (fixed-point) iterations, no
-    Jacobian. scaled: the integrator's
-    states are y = x / nominal (jam.NOMINAL), so that its one atol is absolute in each state's scale."""
+    Jacobian. scaled: the integrator's states are y = x / nominal (jam.NOMINAL), so that its one atol
+    is absolute in each state's scale."""
     import jam as J
     n = jam.n
     p = jam.params()
@@ -171,12 +171,11 @@ def run_jam(jam, F, p, t0=0.0):
 
 
 def jam_main():
-    """`python peer_casadi.py jam RTOL ATOL [T0 [T1]] [--method=bdf|adams] [--scaled]`; with --scaled
+    """`python peer_casadi.py jam RTOL ATOL [T0 [T1]] [--method=bdf|bdf2|adams] [--scaled]`; with --scaled
     the tolerance is absolute in each state's scale: atol = ATOL on the scaled states, rtol = 1e-14."""
     import jam as J
-    import peer_scipy
     rtol, atol, t0, t1 = J.peer_args(sys.argv)
-    method, scaled = peer_scipy.option("method", "bdf"), bool(peer_scipy.option("scaled"))
+    method, scaled = J.option("method", "bdf"), bool(J.option("scaled"))
     if scaled:
         rtol = 1e-14
     jam = J.Jam()

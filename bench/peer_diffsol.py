@@ -72,11 +72,11 @@ def jam_main():
     if len(fill) == 1:
         fill.append((fill[0][0] + 1.0, fill[0][1]))
     code = conveyor_ds.generate(jam.n, jam.jam, fill_points=fill, t_jam=jam.t_jam - t0, M_jam=jam.M_jam, y0=y0)
-    method, linear = peer_scipy.option("method", "bdf"), peer_scipy.option("linear", "default")
+    method, linear = J.option("method", "bdf"), J.option("linear", "default")
     solvers = {"bdf": ds.bdf, "tsit45": ds.tsit45, "tr_bdf2": ds.tr_bdf2, "esdirk34": ds.esdirk34}
     if method not in solvers or linear not in ("default", "klu", "lu"):
         raise SystemExit(f"--method={method} --linear={linear}: methods {', '.join(solvers)}, linear solvers default, klu, lu")
-    if peer_scipy.option("scaled"):
+    if J.option("scaled"):
         raise SystemExit("pydiffsol 0.6.2 takes one atol, and conveyor_ds.py writes the states unscaled: no --scaled")
     ode = ds.Ode(code, matrix_type=ds.faer_sparse, ode_solver=solvers[method])
     if linear != "default":

@@ -16,7 +16,7 @@ import sys
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp, BDF
+from scipy.integrate import solve_ivp
 from scipy.sparse import csr_matrix, coo_matrix
 
 import common as C
@@ -214,16 +214,6 @@ def load_state(jam, t0):
     return np.load(path)
 
 
-def option(name, default=None):
-    """`--name=value` from the command line (`--name` alone: True)."""
-    for a in sys.argv:
-        if a == f"--{name}":
-            return True
-        if a.startswith(f"--{name}="):
-            return a.split("=", 1)[1]
-    return default
-
-
 METHODS = ("BDF", "RK45", "DOP853", "LSODA")
 
 
@@ -294,15 +284,15 @@ def jam_main():
     import json
     import jam as J
     rtol, atol, t0, t1 = J.peer_args(sys.argv)
-    method = option("method", "BDF")
+    method = J.option("method", "BDF")
     if method not in METHODS:
         raise SystemExit(f"--method={method}: one of {', '.join(METHODS)}")
-    use_numba = option("rhs", "numba") == "numba"
+    use_numba = J.option("rhs", "numba") == "numba"
     jam = J.Jam()
     jam.t_end = t1 or jam.t_end
     t_a = time.perf_counter()
     compiled = compiled_rhs(jam) if use_numba else None
-    if option("scaled"):
+    if J.option("scaled"):
         atol, rtol = atol * J.nominal_vector(jam.n), 100 * np.finfo(float).eps
     t_b = time.perf_counter()
     metrics, stats = run_jam(jam, rtol, atol, t0, method, compiled)

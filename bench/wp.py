@@ -22,6 +22,7 @@ The span is [T0, T1] = [19.5, 21] s: the jam at 20 s, the peak link tension (20.
 (20.90 s). Runs: bench/out/wp/*.json (one file per configuration, a list of repeats).
 """
 import argparse
+import functools
 import json
 import re
 import subprocess
@@ -38,6 +39,9 @@ SHOWN = C.BENCH / "wp"             # the plots and the table of the runs, as ben
 METRICS = [("max T_link", "peak link tension"), ("max T_max 10ms", "its 10 ms average"),
            ("max T_e_MG", "MG stall torque"), ("max T_e_TG", "TG stall torque"),
            ("t_cross v_mean<0.1", "stall time"), ("t_max T_link", "time of the peak tension")]
+
+
+AFC_TOOLS = ("afc:", "afc-jit:")       # the configurations that run afc itself, not a peer
 
 
 def key_of(config):
@@ -99,7 +103,7 @@ def run(configs, repeat):
     jam = J.Jam()
     state = np.load(C.OUT / f"jam_state_{T0:g}.npy")
     WP.mkdir(parents=True, exist_ok=True)
-    if any(not c.startswith(("afc:", "afc-jit:")) for c in configs):
+    if any(not c.startswith(AFC_TOOLS) for c in configs):
         import bench as B
         B.check_conveyor("jam")           # no peer is timed before its rhs agrees with afc's
     for config in configs:
@@ -108,7 +112,7 @@ def run(configs, repeat):
         while len(runs) < repeat:
             print(f"  {config} run {len(runs) + 1} of {repeat} ...", flush=True)
             try:
-                r = run_afc(jam, state, config) if config.startswith(("afc:", "afc-jit:")) else run_peer(config)
+                r = run_afc(jam, state, config) if config.startswith(AFC_TOOLS) else run_peer(config)
             except SystemExit as e:        # a configuration that fails is a row that says why
                 r = dict(failed=str(e)[-2000:])
             runs.append(dict(r, config=config))
@@ -119,14 +123,37 @@ def run(configs, repeat):
             print(f"    wall {r['wall']:.2f} s  {r['metrics']}", flush=True)
 
 
+@functools.lru_cache(maxsize=None)
 def reference():
-    import bench as B
-    import jam as J
-    jam = J.Jam()
+    """The reference's metrics over [T0, T1] and bench/reference/jam.json itself (read once)."""
     ref = json.loads((C.BENCH / "reference" / "jam.json").read_text())
     if ref["window"] == [T0, T1]:
         return ref["metrics"], ref
-    return B.jam_ref_metrics(jam, T1), ref
+    import bench as B
+    import jam as J
+    return B.jam_ref_metrics(J.Jam(), T1), ref
+
+
+@functools.lru_cache(maxsize=None)
+def ensembles():
+    """The perturbed-start ensembles over [T0, T1] with two members or more (bench.py --ensemble N
+    --until T1), read once."""
+    path = C.OUT / "ensemble_jam.json"
+    if not path.exists():
+        return ()
+    return tuple(e for e in json.loads(path.read_text()).values()
+                 if abs(e["t0"] - T0) <= 1e-9 and abs(e["t1"] - T1) <= 1e-9 and len(e["runs"]) > 1)
+
+
+def members(e, k):
+    """Metric k of an ensemble's members."""
+    return np.array([m["metrics"][k] for m in e["runs"] if k in m["metrics"]])
+
+
+def spread(v, k):
+    """The sample standard deviation of metric k's values v: in seconds for a time, relative for a value."""
+    sd = v.std(ddof=1)
+    return sd if k.startswith("t_") else sd / abs(v.mean())
 
 
 def errors(m, ref):
@@ -171,6 +198,11 @@ def fmt(v, spec):
     return "n/a" if v is None else format(v, spec)
 
 
+def err_text(k, e):
+    """An error of metric k as the tables print it: in ms for a time, relative for a value."""
+    return f"{e * 1e3:.2f}" if k.startswith("t_") else f"{e:.1e}"
+
+
 def table():
     rs, ref = rows()
     print(f"Work against precision over [{T0:g}, {T1:g}] s from the stored state; errors against "
@@ -185,7 +217,7 @@ def table():
         e = r["errors"]
         body.append([r["config"], str(r["repeats"]), f"{r['wall']:.2f}", "/".join(f"{w:.2f}" for w in r["walls"]),
                      fmt(r["build"], ".1f"), fmt(r["nfev"], "d"), fmt(r["njev"], "d"), fmt(r["steps"], "d"), f"{r['rss_mb']:.0f}"]
-                    + [(f"{e[k] * 1e3:.2f}" if k.startswith("t_") else f"{e[k]:.1e}") if k in e else "n/a" for k, _ in METRICS])
+                    + [err_text(k, e[k]) if k in e else "n/a" for k, _ in METRICS])
     widths = [max(len(b[i]) for b in body + [head]) for i in range(len(head))]
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)))
     for b in body:
@@ -223,24 +255,21 @@ def markdown():
             print(f"| {tool} | {method} | {setting} | 0 | {r['failed'].strip().splitlines()[-1]} |" + " |" * (len(names) + 3))
             continue
         e = r["errors"]
-        cells = [(f"{e[k] * 1e3:.2f}" if k.startswith("t_") else f"{e[k]:.1e}") if k in e else "n/a" for k, _ in names]
+        cells = [err_text(k, e[k]) if k in e else "n/a" for k, _ in names]
         walls = f"{r['wall']:.2f}"
         print(f"| {tool} | {method} | {setting} | {r['repeats']} | {walls} | {fmt(r['build'], '.1f')} | {fmt(r['nfev'], 'd')} | "
               f"{r['rss_mb']:.0f} | " + " | ".join(cells) + " |")
-    path = C.OUT / "ensemble_jam.json"
-    if not path.exists():
+    if not ensembles():
         return
     print("\n| method | members | mean wall s | T_link MN: mean (range), sd | T 10ms MN: mean, sd | T_e_MG N m: mean, sd | T_e_TG N m: mean, sd | stall s: mean, sd ms |")
     print("| --- | ---: | ---: | --- | --- | --- | --- | --- |")
-    for e in json.loads(path.read_text()).values():
-        if abs(e["t0"] - T0) > 1e-9 or abs(e["t1"] - T1) > 1e-9:
-            continue
-        v = lambda k: np.array([m["metrics"][k] for m in e["runs"] if k in m["metrics"]])
+    for e in ensembles():
+        v = lambda k: members(e, k)
         T, T10, mg, tg, st = v("max T_link") / 1e6, v("max T_max 10ms") / 1e6, v("max T_e_MG"), v("max T_e_TG"), v("t_cross v_mean<0.1")
-        rel = lambda a: f"{a.std(ddof=1) / a.mean():.2%}"
+        rel = lambda k: f"{spread(v(k), k):.2%}"
         name = {"verlet:1": "Verlet, the default step (6.2e-5 s)"}.get(e["method"], e["method"].replace(":", " "))
-        print(f"| {name} | {len(e['runs'])} | {np.mean([r['wall'] for r in e['runs']]):.1f} | {T.mean():.4f} ({T.min():.4f}-{T.max():.4f}), {rel(T)} | "
-              f"{T10.mean():.4f}, {rel(T10)} | {mg.mean():.1f}, {mg.std(ddof=1):.2f} | {tg.mean():.1f}, {tg.std(ddof=1):.2f} | "
+        print(f"| {name} | {len(e['runs'])} | {np.mean([r['wall'] for r in e['runs']]):.1f} | {T.mean():.4f} ({T.min():.4f}-{T.max():.4f}), {rel('max T_link')} | "
+              f"{T10.mean():.4f}, {rel('max T_max 10ms')} | {mg.mean():.1f}, {mg.std(ddof=1):.2f} | {tg.mean():.1f}, {tg.std(ddof=1):.2f} | "
               f"{st.mean():.4f}, {st.std(ddof=1) * 1e3:.2f} |")
 
 
@@ -254,15 +283,10 @@ def floor_levels(ref, k):
         e = errors(check, ref).get(k)
         if e:
             out.append((e, "reference self-check (RK4 2e-6 s)", "--"))
-    path = C.OUT / "ensemble_jam.json"
-    if path.exists():
-        for e in json.loads(path.read_text()).values():
-            if abs(e["t0"] - T0) > 1e-9 or abs(e["t1"] - T1) > 1e-9 or len(e["runs"]) < 2 or e["method"] != "rk4:1e-5":
-                continue
-            v = np.array([m["metrics"][k] for m in e["runs"] if k in m["metrics"]])
-            if len(v) > 1:
-                sd = v.std(ddof=1) if k.startswith("t_") else v.std(ddof=1) / abs(v.mean())
-                out.append((sd, f"sd of {len(v)} RK4 1e-5 s starts perturbed by {e['eps']:g}", ":"))
+    for e in ensembles():
+        v = members(e, k)
+        if e["method"] == "rk4:1e-5" and len(v) > 1:
+            out.append((spread(v, k), f"sd of {len(v)} RK4 1e-5 s starts perturbed by {e['eps']:g}", ":"))
     return out
 
 
@@ -274,21 +298,15 @@ def floors(ref):
     if check.get("metrics"):
         e = errors(check["metrics"], ref)
         print(f"\nreference self-check, RK4 {check['step']:g} s against the reference: "
-              + ", ".join(f"{k} {v * 1e3:.2f} ms" if k.startswith("t_") else f"{k} {v:.1e}" for k, v in e.items()))
-    path = C.OUT / "ensemble_jam.json"
-    if not path.exists():
-        return
-    for key, e in json.loads(path.read_text()).items():
-        if abs(e["t0"] - T0) > 1e-9 or abs(e["t1"] - T1) > 1e-9 or len(e["runs"]) < 2:
-            continue
+              + ", ".join(f"{k} {err_text(k, v)}" + (" ms" if k.startswith("t_") else "") for k, v in e.items()))
+    for e in ensembles():
         parts = []
         for k, _ in METRICS:
-            v = np.array([m["metrics"][k] for m in e["runs"] if k in m["metrics"]])
+            v = members(e, k)
             if len(v) > 1:
-                sd = v.std(ddof=1)
-                mean_err = abs(v.mean() - ref[k]) if k.startswith("t_") else abs(v.mean() - ref[k]) / abs(ref[k])
-                parts.append(f"{k} sd {sd * 1e3:.2f} ms, mean off {mean_err * 1e3:.2f} ms" if k.startswith("t_")
-                             else f"{k} sd {sd / abs(v.mean()):.1e}, mean off {mean_err:.1e}")
+                unit = " ms" if k.startswith("t_") else ""
+                mean_err = errors({k: v.mean()}, ref)[k]
+                parts.append(f"{k} sd {err_text(k, spread(v, k))}{unit}, mean off {err_text(k, mean_err)}{unit}")
         print(f"ensemble {e['method']} ({len(e['runs'])} starts perturbed by {e['eps']:g}): " + "; ".join(parts))
 
 
@@ -313,7 +331,7 @@ def plot():
             pts.sort(key=lambda p: p["wall"])
             if not pts:
                 continue
-            err = [max(p["errors"][k], 1e-7 if not k.startswith("t_") else 1e-7) for p in pts]
+            err = [max(p["errors"][k], 1e-7) for p in pts]     # an exact match drawn at the log axis' floor
             style = "-o" if label.startswith("afc") else "--s"
             ax.loglog([p["wall"] for p in pts], err, style, label=label, markersize=4)
         for level, text, style in floor_levels(ref, k):
@@ -324,10 +342,9 @@ def plot():
         ax.set_title(f"{title} ({k}) against afc RK4 1e-6 s")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-        SHOWN.mkdir(exist_ok=True)
         path = SHOWN / f"wp_{key_of(k)}.svg"
         fig.tight_layout()
-        fig.savefig(path)
+        fig.savefig(path, metadata={"Date": None})         # no time stamp: the same runs, the same file
         plt.close(fig)
         print(f"  {path.relative_to(C.MAIN)}")
 

@@ -1,8 +1,8 @@
 //! Per-state nominal magnitudes (`[integrator.nominal]`): the error test weighs state `i` by
 //! `atol * nominal[i] + rtol * |x[i]|`. Checked against the scale invariance of a linear problem
 //! (a state that is a million times smaller, with a nominal a million times smaller, takes the
-//! same steps and has the same relative error) and against the analytic decay `exp(-t)`; then the
-//! scenario table's keys and its errors.
+//! same steps and has the same relative error) and against the analytic decays `exp(-3t)` and
+//! `exp(-t)`; then the scenario table's keys and its errors.
 
 use std::path::Path;
 
@@ -14,9 +14,9 @@ use afc::solve::Inputs;
 use afc::solve::{integrate, Adaptive, Method, Settings};
 use afc::system::{self, System};
 
-/// Two independent decays of one rate, `a` a million times smaller than `b`.
+/// Two independent decays, `a` three times as fast as `b` and a million times smaller.
 const TWO_DECAYS: &str = r#"
-model two_decays "two decays of one rate, of very different sizes" {
+model two_decays "two decays of very different sizes" {
     param a0: m = 1e-6 "the small state's start"
     param r: 1/s = 1 "rate"
     state a: m = a0 "small"

@@ -54,20 +54,22 @@ fn integrator_json(p: &Prepared) -> serde_json::Value {
     let finite = |v: f64| if v.is_finite() { json!(v) } else { serde_json::Value::Null };
     let mut v = match &s.method {
         Method::Rk4 { step } | Method::Verlet { step } => json!({ "method": s.method.name(), "step": step }),
-        Method::Adaptive(a) | Method::Rodas(a) => json!({
-            "method": s.method.name(),
-            "rtol": a.rtol,
-            "atol": a.atol,
-            "max_step": finite(a.max_step),
-            "initial_step": a.initial_step,
-        }),
+        Method::Adaptive(a) | Method::Rodas(a) => {
+            let mut v = json!({
+                "method": s.method.name(),
+                "rtol": a.rtol,
+                "atol": a.atol,
+                "max_step": finite(a.max_step),
+                "initial_step": a.initial_step,
+            });
+            // The nominal magnitudes as the scenario gave them (a few keys), not one per state.
+            let nominal = &p.effective.integrator.nominal;
+            if !nominal.is_empty() {
+                v["nominal"] = json!(nominal);
+            }
+            v
+        }
     };
-    // The nominal magnitudes as the scenario gave them (a few keys), not one per state.
-    if let (Method::Adaptive(_) | Method::Rodas(_), false) =
-        (&s.method, p.effective.integrator.nominal.is_empty())
-    {
-        v["nominal"] = json!(p.effective.integrator.nominal);
-    }
     v["event_tol"] = json!(s.event_tol);
     v["record_interval"] = json!(s.record_interval);
     v

@@ -83,10 +83,7 @@ pub(crate) fn dopri(core: &mut Core, x0: &[f64], opts: &Adaptive) -> Result<Vec<
     let n = x0.len();
     let (t_start, t_end) = (core.t_start, core.t_end);
     let (rtol, atol) = (opts.rtol, opts.atol);
-    if !opts.nominal.is_empty() && opts.nominal.len() != n {
-        return Err(SolveError::NominalCount { given: opts.nominal.len(), states: n });
-    }
-    let atol_of = opts.atol_of_states(n);
+    let atol_of = opts.atol_of_states(n)?;
     let tol_t = 1e-12 * t_start.abs().max(t_end.abs()).max(1.0);
     let max_step = opts.max_step.min(t_end - t_start);
     // Step-size control (Hairer and Wanner, DOPRI5): a PI controller with beta = 0.04.

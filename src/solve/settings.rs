@@ -66,12 +66,13 @@ impl Default for Adaptive {
 }
 
 impl Adaptive {
-    /// The absolute tolerance of each of `n` states: `atol` times its nominal magnitude.
-    pub(crate) fn atol_of_states(&self, n: usize) -> Vec<f64> {
-        if self.nominal.is_empty() {
-            vec![self.atol; n]
-        } else {
-            self.nominal.iter().map(|s| self.atol * s).collect()
+    /// The absolute tolerance of each of `n` states: `atol` times its nominal magnitude; an error
+    /// when the nominal magnitudes are not one per state.
+    pub(crate) fn atol_of_states(&self, n: usize) -> Result<Vec<f64>, SolveError> {
+        match self.nominal.len() {
+            0 => Ok(vec![self.atol; n]),
+            len if len == n => Ok(self.nominal.iter().map(|s| self.atol * s).collect()),
+            given => Err(SolveError::NominalCount { given, states: n }),
         }
     }
 }
