@@ -192,9 +192,17 @@ def check_conveyor(case):
         ref = C.afc_eval(sc["model"], sets)
         assert ref["states"] == names, "afc's state order changed"
         cases.append((s, fill, M_jam, np.asarray(ref["rhs"])))
+    # A peer whose states are scaled holds s / nominal, which rounds s: it is compared with the numpy
+    # rhs (checked against afc's above it) at the state it holds, nominal * (s / nominal), since the
+    # rounding alone moves the chain's accelerations by ~1e-8 (a tension is x[i+1] - x[i] of tens of m).
+    represented = {}
     cas = peer_casadi.Conveyor(n, jam)
+    cas_c = peer_casadi.compiled_rhs(cas.f)
+    cas_map = peer_casadi.MappedConveyor(n, jam, jit=True).f
     peers = [("SciPy (numpy)", lambda s, fill, M_jam: C.conveyor_rhs_np(p, s, fill, M_jam)),
-             ("CasADi (SX)", lambda s, fill, M_jam: cas.rhs(fill, M_jam, s))]
+             ("CasADi (SX)", lambda s, fill, M_jam: cas.rhs(fill, M_jam, s)),
+             ("CasADi (C)", lambda s, fill, M_jam: np.array(cas_c(s, fill, M_jam)).ravel()),
+             ("CasADi (mapped, C)", lambda s, fill, M_jam: np.array(cas_map(s, fill, M_jam)).ravel())]
     try:
         import numba_conveyor
         nb = numba_conveyor.Rhs(p)
@@ -205,12 +213,20 @@ def check_conveyor(case):
         import peer_diffsol
         dm = peer_diffsol.conveyor_model(n, jam)
         peers.append(("diffsol (DiffSL)", lambda s, fill, M_jam: dm.rhs_at(s, fill, M_jam)))
+        dae = peer_diffsol.conveyor_model(n, jam, dae=True, scaled=True)
+        peers.append(("diffsol (DAE, scaled)", lambda s, fill, M_jam: dae.rhs_at(s, fill, M_jam)))
+        represented[peers[-1][0]] = dae.represented
     for name, rhs in peers:
-        worst = 0.0
-        for s, fill, M_jam, r in cases:
+        worst, where = 0.0, ""
+        for k, (s, fill, M_jam, r) in enumerate(cases):
             mine = np.asarray(rhs(s, fill, M_jam))
-            worst = max(worst, float(np.max(np.abs(mine - r) / np.maximum(np.abs(r), 1e-6 * np.max(np.abs(r))))))
-        print(f"  {name:22s} {len(cases)} states: max rel. rhs error {worst:.1e}  {'ok' if worst <= 1e-9 else 'MISMATCH'}")
+            if name in represented:
+                r = C.conveyor_rhs_np(p, represented[name](s), fill, M_jam)
+            rel = np.abs(mine - r) / np.maximum(np.abs(r), 1e-6 * np.max(np.abs(r)))
+            if rel.max() > worst:
+                worst, where = float(rel.max()), f"der({names[int(rel.argmax())]}) at state {k + 1}"
+        against = " against numpy at its rounded state" if name in represented else ""
+        print(f"  {name:22s} {len(cases)} states: max rel. rhs error {worst:.1e} ({where}){against}  {'ok' if worst <= 1e-9 else 'MISMATCH'}")
         if worst > 1e-9:
             raise SystemExit(f"{name}: conveyor right-hand side differs from afc's")
 

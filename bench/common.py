@@ -294,6 +294,7 @@ class ChainParams:
         self.jam[[j - 1 for j in jam]] = 1.0                # 1-based element numbers, as afc's chain.jam[i]
         self.blk, self.F_ext = np.zeros(n), np.zeros(n)
         self.fb = (np.mod(np.arange(n), self.n_fb) == 0).astype(float)
+        self.closure = np.where(self.i0 == n - 1, n * self.delta, 0.0)   # the loop's last link closes over n*delta
         self.mg, self.tg = DriveParams(sp_share=0.5), DriveParams(sp_share=1.0)
 
     def x0(self):
@@ -317,7 +318,7 @@ def engagement_ramp(ops, p, X):
 
 def chain_forces(ops, p, x, v, m_load, X_sh, theta_MG, w_MG, theta_TG, w_TG, v_sh, M_jam, r_blk):
     n, i0 = p.n, p.i0
-    e = ops.next(x) - x + np.where(i0 == n - 1, n * p.delta, 0.0)
+    e = ops.next(x) - x + p.closure
     T = ops.where(e >= 0, p.k * e + p.c * (ops.next(v) - v), 0.0)
     a = i0 * p.l + x
     X = a - p.L_chain * ops.floor(a / p.L_chain)

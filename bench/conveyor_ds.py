@@ -26,18 +26,50 @@ How the afc model's constructs are written in DiffSL (0.12):
 - tanh(v/v_eps): DiffSL's tanh gives NaN for arguments above about 355 (it overflows inside), so the
   argument is clamped to [-20, 20]; beyond 20, tanh is 1 in double precision anyway.
 DiffSL names cannot hold underscores, so names are contracted. States in afc's order.
+
+Two forms for the implicit methods (generate's `dae` and `scaled`):
+- dae: the drives' sums of the n tooth forces make the two shaft rows of the Jacobian depend on every
+  chain state, and a row that touches every column forces diffsol's Jacobian colouring to one colour
+  per chain column (3460 Jacobian-vector products a Jacobian). With dae the sums are 2n algebraic
+  states, the prefix sums S[i] = S[i-1] + F[i] (0 = S[i] - S[i-1] - F[i], a zero row of the mass
+  matrix), and the shafts read S[n]: every row then has a few entries, so a few colours do. Index 1
+  (each S[i] appears in its own equation with coefficient 1), consistent at y0 (tooth_forces).
+- scaled: every state in units of its nominal size (jam.NOMINAL; SUM_NOMINAL for the sums), the
+  physical quantity as nominal * state and each derivative divided by it, so that pydiffsol's one
+  atol is absolute in each state's scale (afc's [integrator.nominal] with rtol = 0).
 """
 import math
 
+import numpy as np
+
 import common as C
+import jam as J
+
+SUM_NOMINAL = 1e5        # N: the prefix sums' scale (a wrap's tooth forces add up to some 100 kN)
+
+
+def tooth_forces(p, y):
+    """The tooth forces F_MG[i], F_TG[i] at the state y (afc's order): the arrays common.chain_forces
+    sums, taken from its two calls of ops.sum."""
+    taken = []
+
+    class Taking(C.NumpyChainOps):
+        sum = staticmethod(lambda a: taken.append(np.asarray(a, float)) or np.sum(a))
+
+    n = p.n
+    C.chain_forces(Taking, p, y[21:21 + n], y[21 + n:21 + 2 * n], y[21 + 2 * n:], y[2], y[0], y[11] / p.mg.N, y[1], y[20] / p.tg.N,
+                   0.0, 0.0, 0.0)
+    return taken[0], taken[1]
 
 
 def vec(values):
     return "{ " + ", ".join(repr(float(v)) for v in values) + " }"
 
 
-def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=None):
-    """The DiffSL text; y0: the initial state (default: the model's, the chain at rest)."""
+def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=None, dae=False, scaled=False):
+    """The DiffSL text; y0: the initial state (default: the model's, the chain at rest). dae: the two
+    tooth-force sums as algebraic prefix sums (2n more states, see the module text); scaled: every
+    state in units of its nominal size (jam.NOMINAL, SUM_NOMINAL for the sums), y = x / nominal."""
     p = C.ChainParams(n=n, jam=jam)
     y0 = p.x0() if y0 is None else y0
     mg, tg = p.mg, p.tg
@@ -66,22 +98,62 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
         w(f"{k_} {{ {v_!r} }}")
     for k_, v_ in zip(("da", "db", "dc", "dd"), C.TD_D):
         w(f"{k_} {{ {v_!r} }}")
-    # States.
+    # States: (DiffSL name, afc index range or None for an algebraic block, nominal size, derivative).
     drive = ["thm", "wm", "thv", "psqs", "psds", "psqr", "psdr", "tht", "wt"]
     o = 21
-    w(f"xzero_i {vec(y0[o:o + n])}")
-    w(f"vzero_i {vec(y0[o + n:o + 2 * n])}")
-    w(f"mzero_i {vec(y0[o + 2 * n:])}")
+    nom = J.nominal_vector(n) if scaled else np.ones(o + 3 * n)
+    states = [("thmg", 0, "wmg"), ("thtg", 1, "wtg"), ("xsh", 2, "0.0")]
+    for k_, (pre, mt, tl) in enumerate((("a", "mtmg", "tloada"), ("b", "mttg", "tloadb"))):   # a = mg, b = tg
+        d = [f"wm{pre}", f"(te{pre} - tfc{pre}) / mm", repr(2 * math.pi * 50.0),
+             f"wb * (cos(thv{pre}) - rsta * iqs{pre})", f"wb * (-sin(thv{pre}) - rsta * ids{pre})",
+             f"wb * (wr{pre} / wb * psdr{pre} - rrot * iqr{pre})", f"wb * (-wr{pre} / wb * psqr{pre} - rrot * idr{pre})",
+             f"wt{pre}", f"(tfc{pre} - {tl} / gbn - be * wt{pre}) / {mt}"]
+        states += [(f"{s}{pre}", 3 + 9 * k_ + j, d[j]) for j, s in enumerate(drive)]
+    states += [("x", slice(o, o + n), "v_i"), ("v", slice(o + n, o + 2 * n), "dv_i"), ("ml", slice(o + 2 * n, o + 3 * n), "dm_i")]
+    # The DAE form's prefix sums S[i] = S[i-1] + F[i] of the tooth forces (S[0] = F[0]), consistent at y0.
+    F_MG, F_TG = tooth_forces(p, y0)
+    sums = [("smgp", np.cumsum(F_MG), "smgp_i - smgpprev_i - fmg_i", SUM_NOMINAL),
+            ("stgp", np.cumsum(F_TG), "stgp_i - stgpprev_i - ftg_i", SUM_NOMINAL)] if dae else []
+    u = (lambda name: name + "u") if scaled else (lambda name: name)       # the state's own name
+    for name, ix, _ in states:          # DiffSL's u_i takes a tensor's name, not a list, for a block
+        if isinstance(ix, slice):
+            w(f"{name}zero_i {vec(y0[ix] / nom[ix])}")
+    for name, init, _, s_nom in sums:
+        w(f"{name}zero_i {vec(init / (s_nom if scaled else 1.0))}")
     w("u_i {")
-    w(f"  thmg = {float(y0[0])!r},")
-    w(f"  thtg = {float(y0[1])!r},")
-    w(f"  xsh = {float(y0[2])!r},")
-    for k_, (pre, d) in enumerate([(pre, d) for pre in ("a", "b") for d in drive]):   # a = mg, b = tg
-        w(f"  {d}{pre} = {float(y0[3 + k_])!r},")
-    w(f"  ({o}:{o + n}): x = xzero_i,")
-    w(f"  ({o + n}:{o + 2 * n}): v = vzero_i,")
-    w(f"  ({o + 2 * n}:{o + 3 * n}): ml = mzero_i,")
+    for name, ix, _ in states:
+        if isinstance(ix, slice):
+            w(f"  ({ix.start}:{ix.stop}): {u(name)} = {name}zero_i,")
+        else:
+            w(f"  {u(name)} = {float(y0[ix] / nom[ix])!r},")
+    for k_, (name, *_rest) in enumerate(sums):
+        a = o + 3 * n + k_ * n
+        w(f"  ({a}:{a + n}): {u(name)} = {name}zero_i,")
     w("}")
+    if dae:
+        w("dudt_i {")
+        for name, ix, _ in states:
+            w(f"  ({ix.start}:{ix.stop}): d{name}dt = 0.0," if isinstance(ix, slice) else f"  d{name}dt = 0.0,")
+        for k_, (name, *_rest) in enumerate(sums):
+            a = o + 3 * n + k_ * n
+            w(f"  ({a}:{a + n}): d{name}dt = 0.0,")
+        w("}")
+        w("M_i {")
+        for name, ix, _ in states:
+            w(f"  d{name}dt_i," if isinstance(ix, slice) else f"  d{name}dt,")
+        w(f"  ({o + 3 * n}:{o + 5 * n}): 0.0,")
+        w("}")
+        # S[i-1] in row i; the explicit zero on the last diagonal gives the matrix its n x n shape.
+        w("open_ij { " + ", ".join(f"({i}, {i - 1}): 1.0" for i in range(1, n)) + f", ({n - 1}, {n - 1}): 0.0 }}")
+        w(f"lastrow_ij {{ (0, {n - 1}): 1.0 }}")
+    if scaled:                          # the physical quantities from the scaled states
+        for name, ix, _ in states:
+            if isinstance(ix, slice):
+                w(f"{name}_i {{ {float(nom[ix][0])!r} * {u(name)}_i }}")
+            else:
+                w(f"{name} {{ {float(nom[ix])!r} * {u(name)} }}")
+        for name, _, _, s_nom in sums:
+            w(f"{name}_i {{ {s_nom!r} * {u(name)}_i }}")
     # Inputs as functions of t.
     if inputs:
         w("fill { fillin }")
@@ -132,8 +204,14 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
     w("ff_i { (top_i + bot_i) * (muc * m + mul_i * madd_i) * g * cosa * th_i }")
     w("dv_i { (tt_i - tp_i + fmg_i + ftg_i + fg_i - ff_i) / mass_i }")
     w("dm_i { -onmg_i * max(v_i, 0.0) * ml_i / ld }")
-    w("smgv_i { ones_ij * fmg_j }")
-    w("stgv_i { ones_ij * ftg_j }")
+    if dae:                 # a contraction in its own tensor: DiffSL sums a whole expression over j
+        w("smgpprev_i { open_ij * smgp_j }")
+        w("stgpprev_i { open_ij * stgp_j }")
+        w("smgv_i { lastrow_ij * smgp_j }")
+        w("stgv_i { lastrow_ij * stgp_j }")
+    else:
+        w("smgv_i { ones_ij * fmg_j }")
+        w("stgv_i { ones_ij * ftg_j }")
     w("smg { smgv_i }")
     w("stg { stgv_i }")
     w("tloada { pcdh * smg / etasp / 2.0 }")
@@ -167,23 +245,11 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
         w(f"{P('td')} {{ {P('tdb')} + heaviside(-{s_}) * (da * {s_} - {P('tdb')}) }}")
         w(f"{P('tfc')} {{ fill * {P('td')} * ({P('wm')} / wd) * ({P('wm')} / wd) }}")
     w(f"out_i {{ tmax, tea, teb, wta / gbn, vmean, aa_i[0], aa_i[{n - 1}] }}")
+    scale = (lambda ix: nom[ix][0] if isinstance(ix, slice) else nom[ix]) if scaled else (lambda ix: 1.0)
     w("F_i {")
-    w("  wmg,")
-    w("  wtg,")
-    w("  0.0,")
-    for pre, mt, tl in (("a", "mtmg", "tloada"), ("b", "mttg", "tloadb")):
-        P = lambda s: s + pre
-        w(f"  {P('wm')},")
-        w(f"  ({P('te')} - {P('tfc')}) / mm,")
-        w(f"  {2 * math.pi * 50.0!r},")
-        w(f"  wb * (cos({P('thv')}) - rsta * {P('iqs')}),")
-        w(f"  wb * (-sin({P('thv')}) - rsta * {P('ids')}),")
-        w(f"  wb * ({P('wr')} / wb * {P('psdr')} - rrot * {P('iqr')}),")
-        w(f"  wb * (-{P('wr')} / wb * {P('psqr')} - rrot * {P('idr')}),")
-        w(f"  {P('wt')},")
-        w(f"  ({P('tfc')} - {tl} / gbn - be * {P('wt')}) / {mt},")
-    w("  v_i,")
-    w("  dv_i,")
-    w("  dm_i,")
+    for name, ix, deriv in states:
+        w(f"  {deriv}," if scale(ix) == 1.0 else f"  ({deriv}) / {float(scale(ix))!r},")
+    for name, _, residual, s_nom in sums:
+        w(f"  {residual}," if not scaled else f"  ({residual}) / {s_nom!r},")
     w("}")
     return "\n".join(L) + "\n"

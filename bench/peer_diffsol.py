@@ -40,22 +40,48 @@ def run(model, case, rtol, atol):
 # ---------------------------------------------------------------------------------------------
 # The jam.
 class ConveyorCheck:
-    """The DiffSL conveyor with fill and M_jam as inputs, for the equivalence check."""
+    """The DiffSL conveyor with fill and M_jam as inputs, for the equivalence check; in the DAE form
+    the prefix sums are set consistent with the state (conveyor_ds.tooth_forces), the check reads the
+    differential rows (in physical units where scaled) and requires the algebraic residuals to vanish."""
 
-    def __init__(self, n, jam):
+    def __init__(self, n, jam, dae=False, scaled=False):
         import conveyor_ds
-        self.ode = ds.Ode(conveyor_ds.generate(n, jam, inputs=True), matrix_type=ds.faer_sparse, ode_solver=ds.bdf)
+        import jam as J
+        self.p, self.dae, self.scaled = C.ChainParams(n=n, jam=jam), dae, scaled
+        self.nominal = J.nominal_vector(n) if scaled else np.ones(21 + 3 * n)
+        self.ode = ds.Ode(conveyor_ds.generate(n, jam, inputs=True, dae=dae, scaled=scaled),
+                          matrix_type=ds.faer_sparse, ode_solver=ds.bdf)
+
+    def represented(self, s):
+        """The state the model holds for s: nominal * (s / nominal), rounded where scaled."""
+        return (np.asarray(s, float) / self.nominal) * self.nominal
 
     def rhs_at(self, s, fill, M_jam):
-        return np.asarray(self.ode.rhs(np.array([fill, M_jam]), 0.0, np.asarray(s, float)))
+        import conveyor_ds
+        s = np.asarray(s, float)
+        u = s / self.nominal
+        if self.dae:
+            F_MG, F_TG = conveyor_ds.tooth_forces(self.p, s)
+            sums = np.concatenate([np.cumsum(F_MG), np.cumsum(F_TG)])
+            u = np.concatenate([u, sums / (conveyor_ds.SUM_NOMINAL if self.scaled else 1.0)])
+        r = np.asarray(self.ode.rhs(np.array([fill, M_jam]), 0.0, u))
+        m = len(s)
+        if self.dae:
+            F_scale = (conveyor_ds.SUM_NOMINAL if self.scaled else 1.0) * max(1.0, np.abs(u[m:]).max())
+            if np.abs(r[m:]).max() > 1e-12 * F_scale:
+                raise SystemExit(f"the DAE form's prefix sums are not consistent: residual {np.abs(r[m:]).max():.3g}")
+        return r[:m] * self.nominal
 
 
-def conveyor_model(n, jam):
-    return ConveyorCheck(n, jam)
+def conveyor_model(n, jam, dae=False, scaled=False):
+    return ConveyorCheck(n, jam, dae=dae, scaled=scaled)
 
 
 def jam_main():
-    """`python peer_diffsol.py jam RTOL ATOL [T0]`."""
+    """`python peer_diffsol.py jam RTOL ATOL [T0 [T1]] [--method=bdf|tsit45|tr_bdf2|esdirk34]
+    [--linear=default|klu|lu] [--form=ode|dae] [--scaled]`: --form=dae writes the tooth-force sums as
+    algebraic prefix sums (no dense Jacobian rows, conveyor_ds.py); --scaled the states in units of their
+    nominal sizes with atol = ATOL and rtol = 1e-14."""
     import conveyor_ds
     import jam as J
     import peer_scipy
@@ -71,13 +97,19 @@ def jam_main():
         fill = [(0.0, jam.fill(t0))] + [(t, v) for t, v in fill if t > 0.0]
     if len(fill) == 1:
         fill.append((fill[0][0] + 1.0, fill[0][1]))
-    code = conveyor_ds.generate(jam.n, jam.jam, fill_points=fill, t_jam=jam.t_jam - t0, M_jam=jam.M_jam, y0=y0)
-    method, linear = J.option("method", "bdf"), J.option("linear", "default")
+    method, linear, form = J.option("method", "bdf"), J.option("linear", "default"), J.option("form", "ode")
+    if form not in ("ode", "dae"):
+        raise SystemExit(f"--form={form}: ode or dae")
+    code = conveyor_ds.generate(jam.n, jam.jam, fill_points=fill, t_jam=jam.t_jam - t0, M_jam=jam.M_jam, y0=y0,
+                                dae=form == "dae", scaled=bool(J.option("scaled")))
     solvers = {"bdf": ds.bdf, "tsit45": ds.tsit45, "tr_bdf2": ds.tr_bdf2, "esdirk34": ds.esdirk34}
     if method not in solvers or linear not in ("default", "klu", "lu"):
         raise SystemExit(f"--method={method} --linear={linear}: methods {', '.join(solvers)}, linear solvers default, klu, lu")
-    if J.option("scaled"):
-        raise SystemExit("pydiffsol 0.6.2 takes one atol, and conveyor_ds.py writes the states unscaled: no --scaled")
+    dae, scaled = form == "dae", bool(J.option("scaled"))
+    if dae and method == "tsit45":
+        raise SystemExit("--form=dae has a singular mass matrix: an implicit method (bdf, tr_bdf2, esdirk34), not tsit45")
+    if scaled:
+        rtol = 1e-14        # as CasADi's scaled rows: atol alone, in each state's scale
     ode = ds.Ode(code, matrix_type=ds.faer_sparse, ode_solver=solvers[method])
     if linear != "default":
         ode.linear_solver = getattr(ds, linear)
@@ -92,7 +124,7 @@ def jam_main():
     if not range_ok:
         raise SystemExit("the unwrapped element positions left [-L_chain, 2*L_chain): the DiffSL mod is not valid")
     print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, metrics=J.metrics(jam, ts, outs), nfev=None, njev=None,
-                          method=method, linear=linear,
+                          method=method, linear=linear, form=form, scaled=scaled, rtol=rtol, atol=atol,
                           t1=jam.t_end, a_range=[float(Y[5].min()), float(Y[6].max())])))
 
 

@@ -7,16 +7,19 @@ metric against the one reference; a table and plots of wall time against error.
     wp.py markdown                        the same, and the ensembles, as bench/README.md's tables
     wp.py plot                            bench/wp/wp_METRIC.svg, one per metric, and bench/wp/rows.json
 
-TOOL:METHOD is one of afc:verlet, afc:rk4 (VALUE the step in s; afc:verlet:default is its largest
-step, half the stability bound), afc:adaptive, afc:rodas, scipy:RK45, scipy:DOP853, scipy:LSODA,
-scipy:BDF, casadi:bdf, casadi:adams, diffsol:bdf, diffsol:tsit45 (VALUE the tolerance); afc-jit is
-afc with the model file through its JIT, scipy-numpy SciPy with the numpy rhs instead of numba's.
+TOOL:METHOD is one of afc:verlet, afc:rk4, casadi:rk (VALUE the step in s; afc:verlet:default is its
+largest step, half the stability bound), afc:adaptive, afc:rodas, scipy:RK45, scipy:DOP853,
+scipy:LSODA, scipy:BDF, casadi:bdf, casadi:bdf2, casadi:adams, diffsol:bdf, diffsol:tsit45,
+diffsol:tr_bdf2, diffsol:esdirk34 (VALUE the tolerance); afc-jit is afc with the model file through
+its JIT, scipy-numpy SciPy with the numpy rhs instead of numba's, casadi-c CasADi with the rhs as
+generated C (peer_casadi.compiled_rhs) instead of its SX virtual machine, casadi-map with a
+per-element function mapped over the elements as C (peer_casadi.MappedConveyor), diffsol-dae diffsol with
+the tooth-force sums as algebraic prefix sums (conveyor_ds.py), which its implicit methods need.
 Without `:scaled` the tolerance is one number, rtol = atol = VALUE; with it, every state has its
 nominal size (jam.NOMINAL) and the test is absolute in that scale: afc `rtol = 0`, `atol = VALUE`
 and [integrator.nominal]; SciPy a vector atol = VALUE * nominal with rtol at its floor (100 eps);
-CasADi the states scaled by their nominal sizes (y = x / nominal) with atol = VALUE and
-rtol = 1e-14 (its cvodes takes one atol); diffsol has no scaled form (pydiffsol takes one atol and
-conveyor_ds.py writes the states unscaled).
+CasADi and diffsol the states scaled by their nominal sizes (y = x / nominal) with atol = VALUE and
+rtol = 1e-14 (their solvers take one atol).
 
 The span is [T0, T1] = [19.5, 21] s: the jam at 20 s, the peak link tension (20.75 s), the stall
 (20.90 s). Runs: bench/out/wp/*.json (one file per configuration, a list of repeats).
@@ -42,6 +45,12 @@ METRICS = [("max T_link", "peak link tension"), ("max T_max 10ms", "its 10 ms av
 
 
 AFC_TOOLS = ("afc:", "afc-jit:")       # the configurations that run afc itself, not a peer
+# A peer's variants: the peer's script and the flag that makes the variant.
+PEER_VARIANTS = {"scipy-numpy": ("scipy", "--rhs=numpy"),      # the numpy rhs: the interpreter in every call
+                 "casadi-c": ("casadi", "--rhs=c"),            # the rhs as generated C, compiled
+                 "casadi-map": ("casadi", "--rhs=map"),        # a per-element function mapped, as C
+                 "diffsol-dae": ("diffsol", "--form=dae")}     # the tooth-force sums as algebraic prefix sums
+FIXED_STEP = ("rk4", "verlet", "rk")   # methods whose VALUE is the step
 
 
 def key_of(config):
@@ -84,11 +93,10 @@ def run_afc(jam, state, config):
 def run_peer(config):
     import bench as B
     tool, method, value, scaled = parse(config)
-    # scipy-numpy: SciPy with the numpy right-hand side (the interpreter's overhead in every call).
-    peer = "scipy" if tool == "scipy-numpy" else tool
+    peer, flag = PEER_VARIANTS.get(tool, (tool, None))
     args = [sys.executable, f"peer_{peer}.py", "jam", value, value, T0, T1, f"--method={method}"]
-    if tool == "scipy-numpy":
-        args.append("--rhs=numpy")
+    if flag:
+        args.append(flag)
     if scaled:
         args.append("--scaled")
     out, rss = B.run_measured(args)
@@ -230,10 +238,13 @@ def table():
 def label(r):
     """A row's tool, method and setting as the README's tables name them."""
     tool = {"afc": "afc", "afc-jit": "afc (JIT)", "scipy": "SciPy (numba rhs)", "scipy-numpy": "SciPy (numpy rhs)",
-            "casadi": "CasADi CVODES", "diffsol": "diffsol"}[r["tool"]]
+            "casadi": "CasADi (SX VM)", "casadi-c": "CasADi (C rhs)", "casadi-map": "CasADi (mapped C rhs)", "diffsol": "diffsol",
+            "diffsol-dae": "diffsol (DAE sums)"}[r["tool"]]
     method = {"verlet": "Verlet", "rk4": "RK4", "adaptive": "DOPRI5", "rodas": "RODAS", "bdf": "BDF", "bdf2": "BDF, orders 1-2", "adams": "Adams",
-              "tsit45": "Tsit5(4)"}.get(r["method"], r["method"])
-    if r["method"] in ("verlet", "rk4"):
+              "tsit45": "Tsit5(4)", "rk": "RK4 (rk plugin)", "tr_bdf2": "TR-BDF2", "esdirk34": "ESDIRK3(4)"}.get(r["method"], r["method"])
+    if r["tool"].startswith("casadi") and r["method"] != "rk":
+        method = "CVODES " + method
+    if r["method"] in FIXED_STEP:
         setting = "h = 6.2e-5 s (the default)" if r["value"] == "default" else f"h = {r['value']} s"
     else:
         setting = f"tol {r['value']}, " + ("scaled" if r["scaled"] else "rtol = atol")
@@ -247,7 +258,7 @@ def markdown():
              ("t_cross v_mean<0.1", "stall ms")]
     print("| tool | method | setting | runs | wall s | build s | rhs evals | RSS MB | " + " | ".join(n for _, n in names) + " |")
     print("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | " + " | ".join("---:" for _ in names) + " |")
-    order = ["afc", "afc-jit", "scipy", "scipy-numpy", "casadi", "diffsol"]
+    order = ["afc", "afc-jit", "scipy", "scipy-numpy", "casadi", "casadi-c", "casadi-map", "diffsol", "diffsol-dae"]
     rs.sort(key=lambda r: (order.index(r["tool"]), r["method"], r["scaled"], -float(r["value"]) if r["value"] != "default" else -1.0))
     for r in rs:
         tool, method, setting = label(r)
