@@ -64,7 +64,9 @@ def scenario_copy(case, tag, integrator):
     """A copy of the afc scenario with its [integrator] table replaced."""
     src = (C.MAIN / "scenarios" / f"{C.SCENARIOS[case]['afc']}.toml").read_text()
     block = "[integrator]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in integrator.items()) + "\n"
-    text, n = re.subn(r"\[integrator\][^\[]*", block, src, count=1)
+    # The table's header at the start of a line (a description may name "[integrator]" in its text),
+    # and its lines up to the next table.
+    text, n = re.subn(r"(?m)^\[integrator\][^\n]*\n(?:(?!\[).*\n?)*", block, src, count=1)
     if n != 1:
         raise SystemExit("scenario has no [integrator] table")
     C.OUT.mkdir(exist_ok=True)

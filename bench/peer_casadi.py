@@ -102,7 +102,9 @@ class MappedConveyor:
         # jit: the function compiled to C by CasADi itself (cc -O2, every process: about a second);
         # unlike an `external` of the same C it keeps its sparsity, without which CasADi's integrators
         # take the Jacobian as dense and spend 1.5 minutes building.
-        opts = dict(jit=True, compiler="shell", jit_options=dict(flags=["-O2"], verbose=False)) if jit else {}
+        C.OUT.mkdir(exist_ok=True)      # the shell compiler's files there, not in the working directory
+        opts = dict(jit=True, compiler="shell",
+                    jit_options=dict(flags=["-O2"], verbose=False, directory=f"{C.OUT}/")) if jit else {}
         self.f = ca.Function("conveyor_mapped", [s, fill, M_jam], [self.ode], opts)
 
 

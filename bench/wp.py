@@ -220,7 +220,7 @@ def table():
     body, failed = [], []
     for r in rs:
         if "failed" in r:
-            failed.append(f"{r['config']}: " + r["failed"].strip().splitlines()[-1])
+            failed.append(f"{r['config']}: " + why_failed(r))
             continue
         e = r["errors"]
         body.append([r["config"], str(r["repeats"]), f"{r['wall']:.2f}", "/".join(f"{w:.2f}" for w in r["walls"]),
@@ -233,6 +233,14 @@ def table():
     for f in failed:
         print(f"failed: {f}")
     floors(ref)
+
+
+def why_failed(r):
+    """A failed run's reason: the last line of its message that is not the process's exit record
+    (bench.run_measured's {"rc": ...}); a peer's solver times count from the span's start T0."""
+    lines = [x for x in r["failed"].strip().splitlines() if x.strip() and not x.startswith('{"rc"')]
+    why = lines[-1] if lines else r["failed"].strip()
+    return re.sub(r"at time = ([0-9.eE+-]+)", lambda m: f"at {float(m.group(1)):.3f} s into the span", why)
 
 
 def label(r):
@@ -263,7 +271,7 @@ def markdown():
     for r in rs:
         tool, method, setting = label(r)
         if "failed" in r:
-            print(f"| {tool} | {method} | {setting} | 0 | {r['failed'].strip().splitlines()[-1]} |" + " |" * (len(names) + 3))
+            print(f"| {tool} | {method} | {setting} | 0 | {why_failed(r)} |" + " |" * (len(names) + 3))
             continue
         e = r["errors"]
         cells = [err_text(k, e[k]) if k in e else "n/a" for k, _ in names]
@@ -278,7 +286,8 @@ def markdown():
         v = lambda k: members(e, k)
         T, T10, mg, tg, st = v("max T_link") / 1e6, v("max T_max 10ms") / 1e6, v("max T_e_MG"), v("max T_e_TG"), v("t_cross v_mean<0.1")
         rel = lambda k: f"{spread(v(k), k):.2%}"
-        name = {"verlet:1": "Verlet, the default step (6.2e-5 s)"}.get(e["method"], e["method"].replace(":", " "))
+        name = {"verlet:1": "Verlet, the default step (6.2e-5 s)",
+                "rk4:1e-6": "rk4 1e-6 (the reference's method; member 0 is the reference)"}.get(e["method"], e["method"].replace(":", " "))
         print(f"| {name} | {len(e['runs'])} | {np.mean([r['wall'] for r in e['runs']]):.1f} | {T.mean():.4f} ({T.min():.4f}-{T.max():.4f}), {rel('max T_link')} | "
               f"{T10.mean():.4f}, {rel('max T_max 10ms')} | {mg.mean():.1f}, {mg.std(ddof=1):.2f} | {tg.mean():.1f}, {tg.std(ddof=1):.2f} | "
               f"{st.mean():.4f}, {st.std(ddof=1) * 1e3:.2f} |")
@@ -294,10 +303,13 @@ def floor_levels(ref, k):
         e = errors(check, ref).get(k)
         if e:
             out.append((e, "reference self-check (RK4 2e-6 s)", "--"))
-    for e in ensembles():
+    # The reference method's own ensemble where it was run, else RK4 at 1e-5 s's.
+    shown = {e["method"]: e for e in ensembles()}
+    e = shown.get("rk4:1e-6") or shown.get("rk4:1e-5")
+    if e is not None and len(members(e, k)) > 1:
         v = members(e, k)
-        if e["method"] == "rk4:1e-5" and len(v) > 1:
-            out.append((spread(v, k), f"sd of {len(v)} RK4 1e-5 s starts perturbed by {e['eps']:g}", ":"))
+        step = e["method"].split(":")[1]
+        out.append((spread(v, k), f"sd of {len(v)} RK4 {step} s starts perturbed by {e['eps']:g}", ":"))
     return out
 
 
