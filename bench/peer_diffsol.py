@@ -77,9 +77,29 @@ def conveyor_model(n, jam, dae=False, scaled=False):
     return ConveyorCheck(n, jam, dae=dae, scaled=scaled)
 
 
+def tune(ode):
+    """`--h0=S` (the first step), `--jac-every=N` (renew both Jacobians at least every N steps, and
+    whenever Newton's convergence rate exceeds 0), `--newton-iters=N`: the options pydiffsol exposes.
+    Returns what was set."""
+    import jam as J
+    set_ = {}
+    if J.option("h0"):
+        ode.h0 = set_["h0"] = float(J.option("h0"))
+    if J.option("jac-every"):
+        k = int(J.option("jac-every"))
+        o = ode.options
+        o.update_jacobian_after_steps = o.update_rhs_jacobian_after_steps = k
+        o.threshold_to_update_jacobian = o.threshold_to_update_rhs_jacobian = 0.0
+        set_["jac_every"] = k
+    if J.option("newton-iters"):
+        o = ode.options
+        o.max_nonlinear_solver_iterations = set_["newton_iters"] = int(J.option("newton-iters"))
+    return set_
+
+
 def jam_main():
     """`python peer_diffsol.py jam RTOL ATOL [T0 [T1]] [--method=bdf|tsit45|tr_bdf2|esdirk34]
-    [--linear=default|klu|lu] [--form=ode|dae] [--scaled]`: --form=dae writes the tooth-force sums as
+    [--linear=default|klu|lu] [--form=ode|dae] [--scaled] [--h0=S] [--jac-every=N] [--newton-iters=N]`: --form=dae writes the tooth-force sums as
     algebraic prefix sums (no dense Jacobian rows, conveyor_ds.py); --scaled the states in units of their
     nominal sizes with atol = ATOL and rtol = 1e-14."""
     import conveyor_ds
@@ -114,6 +134,9 @@ def jam_main():
     if linear != "default":
         ode.linear_solver = getattr(ds, linear)
     ode.rtol, ode.atol = rtol, atol
+    # The solver's tuning (pydiffsol's defaults: h0 = 1 s, the Jacobians renewed after 20 and 50 steps
+    # or when Newton converges slower than 0.3 and 0.2, 10 Newton iterations).
+    tuning = tune(ode)
     t_b = time.perf_counter()
     ts = jam.samples(t0)
     sol = ode.solve_dense(np.array([]), ts - t0)
@@ -124,7 +147,7 @@ def jam_main():
     if not range_ok:
         raise SystemExit("the unwrapped element positions left [-L_chain, 2*L_chain): the DiffSL mod is not valid")
     print(json.dumps(dict(build=t_b - t_a, wall=t_c - t_b, t0=t0, metrics=J.metrics(jam, ts, outs), nfev=None, njev=None,
-                          method=method, linear=linear, form=form, scaled=scaled, rtol=rtol, atol=atol,
+                          method=method, linear=linear, form=form, scaled=scaled, rtol=rtol, atol=atol, tuning=tuning,
                           t1=jam.t_end, a_range=[float(Y[5].min()), float(Y[6].max())])))
 
 
