@@ -62,6 +62,25 @@ def tooth_forces(p, y):
     return taken[0], taken[1]
 
 
+def model_scale(n, dae=False, scaled=False):
+    """Each model state's unit, in the model's order (afc's states, then in the DAE form the two
+    prefix sums): its nominal size where scaled, else 1."""
+    nominal = J.nominal_vector(n) if scaled else np.ones(21 + 3 * n)
+    if not dae:
+        return nominal
+    return np.concatenate([nominal, np.full(2 * n, SUM_NOMINAL if scaled else 1.0)])
+
+
+def model_state(p, s, dae=False, scaled=False):
+    """The model's state for afc's state s: s, in the DAE form with the prefix sums consistent with
+    it appended, each in its unit (model_scale)."""
+    u = np.asarray(s, float)
+    if dae:
+        F_MG, F_TG = tooth_forces(p, u)
+        u = np.concatenate([u, np.cumsum(F_MG), np.cumsum(F_TG)])
+    return u / model_scale(p.n, dae, scaled)
+
+
 def vec(values):
     return "{ " + ", ".join(repr(float(v)) for v in values) + " }"
 
@@ -98,10 +117,10 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
         w(f"{k_} {{ {v_!r} }}")
     for k_, v_ in zip(("da", "db", "dc", "dd"), C.TD_D):
         w(f"{k_} {{ {v_!r} }}")
-    # States: (DiffSL name, afc index range or None for an algebraic block, nominal size, derivative).
+    # States: (DiffSL name, index or index range in the model's state, derivative); the DAE form's
+    # prefix sums S[i] = S[i-1] + F[i] of the tooth forces (S[0] = F[0]) after afc's states.
     drive = ["thm", "wm", "thv", "psqs", "psds", "psqr", "psdr", "tht", "wt"]
     o = 21
-    nom = J.nominal_vector(n) if scaled else np.ones(o + 3 * n)
     states = [("thmg", 0, "wmg"), ("thtg", 1, "wtg"), ("xsh", 2, "0.0")]
     for k_, (pre, mt, tl) in enumerate((("a", "mtmg", "tloada"), ("b", "mttg", "tloadb"))):   # a = mg, b = tg
         d = [f"wm{pre}", f"(te{pre} - tfc{pre}) / mm", repr(2 * math.pi * 50.0),
@@ -110,38 +129,31 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
              f"wt{pre}", f"(tfc{pre} - {tl} / gbn - be * wt{pre}) / {mt}"]
         states += [(f"{s}{pre}", 3 + 9 * k_ + j, d[j]) for j, s in enumerate(drive)]
     states += [("x", slice(o, o + n), "v_i"), ("v", slice(o + n, o + 2 * n), "dv_i"), ("ml", slice(o + 2 * n, o + 3 * n), "dm_i")]
-    # The DAE form's prefix sums S[i] = S[i-1] + F[i] of the tooth forces (S[0] = F[0]), consistent at y0.
-    F_MG, F_TG = tooth_forces(p, y0)
-    sums = [("smgp", np.cumsum(F_MG), "smgp_i - smgpprev_i - fmg_i", SUM_NOMINAL),
-            ("stgp", np.cumsum(F_TG), "stgp_i - stgpprev_i - ftg_i", SUM_NOMINAL)] if dae else []
+    if dae:
+        states += [("smgp", slice(o + 3 * n, o + 4 * n), "smgp_i - smgpprev_i - fmg_i"),
+                   ("stgp", slice(o + 4 * n, o + 5 * n), "stgp_i - stgpprev_i - ftg_i")]
+    u0, unit = model_state(p, y0, dae, scaled), model_scale(n, dae, scaled)
+    scale = lambda ix: float(unit[ix.start] if isinstance(ix, slice) else unit[ix])   # one unit per block
     u = (lambda name: name + "u") if scaled else (lambda name: name)       # the state's own name
     for name, ix, _ in states:          # DiffSL's u_i takes a tensor's name, not a list, for a block
         if isinstance(ix, slice):
-            w(f"{name}zero_i {vec(y0[ix] / nom[ix])}")
-    for name, init, _, s_nom in sums:
-        w(f"{name}zero_i {vec(init / (s_nom if scaled else 1.0))}")
+            w(f"{name}zero_i {vec(u0[ix])}")
     w("u_i {")
     for name, ix, _ in states:
         if isinstance(ix, slice):
             w(f"  ({ix.start}:{ix.stop}): {u(name)} = {name}zero_i,")
         else:
-            w(f"  {u(name)} = {float(y0[ix] / nom[ix])!r},")
-    for k_, (name, *_rest) in enumerate(sums):
-        a = o + 3 * n + k_ * n
-        w(f"  ({a}:{a + n}): {u(name)} = {name}zero_i,")
+            w(f"  {u(name)} = {float(u0[ix])!r},")
     w("}")
     if dae:
         w("dudt_i {")
         for name, ix, _ in states:
             w(f"  ({ix.start}:{ix.stop}): d{name}dt = 0.0," if isinstance(ix, slice) else f"  d{name}dt = 0.0,")
-        for k_, (name, *_rest) in enumerate(sums):
-            a = o + 3 * n + k_ * n
-            w(f"  ({a}:{a + n}): d{name}dt = 0.0,")
         w("}")
         w("M_i {")
-        for name, ix, _ in states:
+        for name, ix, _ in states[:-2]:
             w(f"  d{name}dt_i," if isinstance(ix, slice) else f"  d{name}dt,")
-        w(f"  ({o + 3 * n}:{o + 5 * n}): 0.0,")
+        w(f"  ({o + 3 * n}:{o + 5 * n}): 0.0,")       # the prefix sums' rows: algebraic
         w("}")
         # S[i-1] in row i; the explicit zero on the last diagonal gives the matrix its n x n shape.
         w("open_ij { " + ", ".join(f"({i}, {i - 1}): 1.0" for i in range(1, n)) + f", ({n - 1}, {n - 1}): 0.0 }}")
@@ -149,11 +161,9 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
     if scaled:                          # the physical quantities from the scaled states
         for name, ix, _ in states:
             if isinstance(ix, slice):
-                w(f"{name}_i {{ {float(nom[ix][0])!r} * {u(name)}_i }}")
+                w(f"{name}_i {{ {scale(ix)!r} * {u(name)}_i }}")
             else:
-                w(f"{name} {{ {float(nom[ix])!r} * {u(name)} }}")
-        for name, _, _, s_nom in sums:
-            w(f"{name}_i {{ {s_nom!r} * {u(name)}_i }}")
+                w(f"{name} {{ {scale(ix)!r} * {u(name)} }}")
     # Inputs as functions of t.
     if inputs:
         w("fill { fillin }")
@@ -245,11 +255,8 @@ def generate(n, jam, fill_points=None, t_jam=None, M_jam=None, inputs=False, y0=
         w(f"{P('td')} {{ {P('tdb')} + heaviside(-{s_}) * (da * {s_} - {P('tdb')}) }}")
         w(f"{P('tfc')} {{ fill * {P('td')} * ({P('wm')} / wd) * ({P('wm')} / wd) }}")
     w(f"out_i {{ tmax, tea, teb, wta / gbn, vmean, aa_i[0], aa_i[{n - 1}] }}")
-    scale = (lambda ix: nom[ix][0] if isinstance(ix, slice) else nom[ix]) if scaled else (lambda ix: 1.0)
     w("F_i {")
     for name, ix, deriv in states:
-        w(f"  {deriv}," if scale(ix) == 1.0 else f"  ({deriv}) / {float(scale(ix))!r},")
-    for name, _, residual, s_nom in sums:
-        w(f"  {residual}," if not scaled else f"  ({residual}) / {s_nom!r},")
+        w(f"  {deriv}," if scale(ix) == 1.0 else f"  ({deriv}) / {scale(ix)!r},")
     w("}")
     return "\n".join(L) + "\n"

@@ -39,6 +39,12 @@ class CasChainOps(CasOps):
     sum, floor = ca.sum1, ca.floor
 
 
+def conveyor_ode(p, s, fill, M_jam):
+    """der(s) of the coupled conveyor as one SX vector, afc's order."""
+    sc, dx, dv, dm = C.conveyor_rhs(CasChainOps, p, s, fill, M_jam)
+    return ca.vertcat(*sc, dx, dv, dm)
+
+
 class Conveyor:
     """The coupled conveyor as one SX expression built from whole-array operations (no loop over
     the elements), so that its size stays proportional to n."""
@@ -46,8 +52,7 @@ class Conveyor:
     def __init__(self, n, jam):
         self.p = C.ChainParams(n=n, jam=jam)
         self.s, self.fill, self.M_jam = ca.SX.sym("s", 21 + 3 * n), ca.SX.sym("fill"), ca.SX.sym("M_jam")
-        sc, dx, dv, dm = C.conveyor_rhs(CasChainOps, self.p, self.s, self.fill, self.M_jam)
-        self.ode = ca.vertcat(*sc, dx, dv, dm)
+        self.ode = conveyor_ode(self.p, self.s, self.fill, self.M_jam)
         self.f = ca.Function("f", [self.s, self.fill, self.M_jam], [self.ode])
 
     def rhs(self, fill, M_jam, s):
@@ -166,27 +171,17 @@ def build_jam(jam, rtol, atol, method="bdf", scaled=False, rhs="sx"):
     p = jam.params()
     perm = solver_order(n)
     nominal = J.nominal_vector(n)[perm] if scaled else np.ones(21 + 3 * n)
-    y_int, tau = ca.SX.sym("s", 21 + 3 * n), ca.SX.sym("tau")
-    s_int = y_int * ca.DM(nominal) if scaled else y_int
-    s = s_int[list(np.argsort(perm))]      # afc's order from the solver's
-    par = ca.SX.sym("par", 4)             # t_start, fill = f0 + f1*t, M_jam
-    t = par[0] + tau
-    fill = par[1] + par[2] * t
-    sc, dx, dv, dm = C.conveyor_rhs(CasChainOps, p, s, fill, par[3])
-    ode = ca.vertcat(*sc, dx, dv, dm)[list(perm)]
-    if scaled:
-        ode = ode / ca.DM(nominal)
     dt = jam.record_interval
     grid = [dt * k for k in range(1, CHUNK + 1)]
+    if rhs == "map":            # the per-element function mapped, as C; the solver's order and scale in MX
+        y_int, tau, par, ode = solver_ode(ca.MX, MappedConveyor(n, jam.jam, jit=True).f, n, perm, nominal, scaled)
+    else:
+        y_int, tau, par, ode = solver_ode(ca.SX, lambda s, fill, M_jam: conveyor_ode(p, s, fill, M_jam),
+                                          n, perm, nominal, scaled)
     if rhs == "c":              # the rhs as compiled C: the integrator sees a call of the external function
         f = compiled_rhs(ca.Function("conveyor_rhs", [y_int, tau, par], [ode]))
         y_int, tau, par = ca.MX.sym("s", 21 + 3 * n), ca.MX.sym("tau"), ca.MX.sym("par", 4)
         ode = f(y_int, tau, par)
-    elif rhs == "map":          # the per-element function mapped, as C; the solver's order and scale in MX
-        f = MappedConveyor(n, jam.jam, jit=True).f
-        y_int, tau, par = ca.MX.sym("s", 21 + 3 * n), ca.MX.sym("tau"), ca.MX.sym("par", 4)
-        s = (y_int * ca.DM(nominal))[list(np.argsort(perm))]
-        ode = f(s, par[1] + par[2] * (par[0] + tau), par[3])[list(perm)] / ca.DM(nominal)
     if method == "rk":          # CasADi's fixed-step RK4: `atol` is the step, a whole number per sample
         per_sample = round(dt / atol)
         if per_sample < 1 or abs(per_sample * atol - dt) > 1e-9 * dt:
@@ -207,6 +202,16 @@ def build_jam(jam, rtol, atol, method="bdf", scaled=False, rhs="sx"):
     F = ca.integrator("F", "cvodes", dict(x=y_int, t=tau, p=par, ode=ode), 0.0, grid, opts)
     F.perm, F.nominal = perm, nominal
     return F, p
+
+
+def solver_ode(sym, rhs_of, n, perm, nominal, scaled):
+    """The integrator's symbols (SX or MX): its states y in the solver's order (y = x / nominal where
+    scaled), the time tau in the chunk, the parameters par = (t_start, f0, f1, M_jam) with
+    fill = f0 + f1*t, and der(y) from rhs_of(s, fill, M_jam), which takes and gives afc's order."""
+    y, tau, par = sym.sym("s", 21 + 3 * n), sym.sym("tau"), sym.sym("par", 4)
+    s = (y * ca.DM(nominal) if scaled else y)[list(np.argsort(perm))]
+    ode = rhs_of(s, par[1] + par[2] * (par[0] + tau), par[3])[list(perm)]
+    return y, tau, par, (ode / ca.DM(nominal) if scaled else ode)
 
 
 CFLAGS = ["-O1"]

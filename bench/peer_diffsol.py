@@ -41,36 +41,30 @@ def run(model, case, rtol, atol):
 # The jam.
 class ConveyorCheck:
     """The DiffSL conveyor with fill and M_jam as inputs, for the equivalence check; in the DAE form
-    the prefix sums are set consistent with the state (conveyor_ds.tooth_forces), the check reads the
+    the prefix sums are set consistent with the state (conveyor_ds.model_state), the check reads the
     differential rows (in physical units where scaled) and requires the algebraic residuals to vanish."""
 
     def __init__(self, n, jam, dae=False, scaled=False):
         import conveyor_ds
-        import jam as J
         self.p, self.dae, self.scaled = C.ChainParams(n=n, jam=jam), dae, scaled
-        self.nominal = J.nominal_vector(n) if scaled else np.ones(21 + 3 * n)
+        self.unit = conveyor_ds.model_scale(n, dae, scaled)
         self.ode = ds.Ode(conveyor_ds.generate(n, jam, inputs=True, dae=dae, scaled=scaled),
                           matrix_type=ds.faer_sparse, ode_solver=ds.bdf)
 
     def represented(self, s):
-        """The state the model holds for s: nominal * (s / nominal), rounded where scaled."""
-        return (np.asarray(s, float) / self.nominal) * self.nominal
+        """The state the model holds for s: unit * (s / unit), rounded where scaled."""
+        unit = self.unit[:len(s)]
+        return (np.asarray(s, float) / unit) * unit
 
     def rhs_at(self, s, fill, M_jam):
         import conveyor_ds
-        s = np.asarray(s, float)
-        u = s / self.nominal
-        if self.dae:
-            F_MG, F_TG = conveyor_ds.tooth_forces(self.p, s)
-            sums = np.concatenate([np.cumsum(F_MG), np.cumsum(F_TG)])
-            u = np.concatenate([u, sums / (conveyor_ds.SUM_NOMINAL if self.scaled else 1.0)])
+        u = conveyor_ds.model_state(self.p, s, self.dae, self.scaled)
         r = np.asarray(self.ode.rhs(np.array([fill, M_jam]), 0.0, u))
         m = len(s)
         if self.dae:
-            F_scale = (conveyor_ds.SUM_NOMINAL if self.scaled else 1.0) * max(1.0, np.abs(u[m:]).max())
-            if np.abs(r[m:]).max() > 1e-12 * F_scale:
+            if np.abs(r[m:]).max() > 1e-12 * self.unit[m] * max(1.0, np.abs(u[m:]).max()):
                 raise SystemExit(f"the DAE form's prefix sums are not consistent: residual {np.abs(r[m:]).max():.3g}")
-        return r[:m] * self.nominal
+        return r[:m] * self.unit[:m]
 
 
 def conveyor_model(n, jam, dae=False, scaled=False):
@@ -120,12 +114,12 @@ def jam_main():
     method, linear, form = J.option("method", "bdf"), J.option("linear", "default"), J.option("form", "ode")
     if form not in ("ode", "dae"):
         raise SystemExit(f"--form={form}: ode or dae")
+    dae, scaled = form == "dae", bool(J.option("scaled"))
     code = conveyor_ds.generate(jam.n, jam.jam, fill_points=fill, t_jam=jam.t_jam - t0, M_jam=jam.M_jam, y0=y0,
-                                dae=form == "dae", scaled=bool(J.option("scaled")))
+                                dae=dae, scaled=scaled)
     solvers = {"bdf": ds.bdf, "tsit45": ds.tsit45, "tr_bdf2": ds.tr_bdf2, "esdirk34": ds.esdirk34}
     if method not in solvers or linear not in ("default", "klu", "lu"):
         raise SystemExit(f"--method={method} --linear={linear}: methods {', '.join(solvers)}, linear solvers default, klu, lu")
-    dae, scaled = form == "dae", bool(J.option("scaled"))
     if dae and method == "tsit45":
         raise SystemExit("--form=dae has a singular mass matrix: an implicit method (bdf, tr_bdf2, esdirk34), not tsit45")
     if scaled:

@@ -106,21 +106,31 @@ def run_peer(config):
     return res
 
 
+def run_one(jam, state, config):
+    """One run of a configuration, afc's or a peer's."""
+    return run_afc(jam, state, config) if config.startswith(AFC_TOOLS) else run_peer(config)
+
+
+def check_peers(configs):
+    """No peer is timed before its rhs agrees with afc's (bench.check_conveyor)."""
+    if any(not c.startswith(AFC_TOOLS) for c in configs):
+        import bench as B
+        B.check_conveyor("jam")
+
+
 def run(configs, repeat):
     import jam as J
     jam = J.Jam()
     state = np.load(C.OUT / f"jam_state_{T0:g}.npy")
     WP.mkdir(parents=True, exist_ok=True)
-    if any(not c.startswith(AFC_TOOLS) for c in configs):
-        import bench as B
-        B.check_conveyor("jam")           # no peer is timed before its rhs agrees with afc's
+    check_peers(configs)
     for config in configs:
         path = WP / f"{key_of(config)}.json"
         runs = json.loads(path.read_text()) if path.exists() else []
         while len(runs) < repeat:
             print(f"  {config} run {len(runs) + 1} of {repeat} ...", flush=True)
             try:
-                r = run_afc(jam, state, config) if config.startswith(AFC_TOOLS) else run_peer(config)
+                r = run_one(jam, state, config)
             except SystemExit as e:        # a configuration that fails is a row that says why
                 r = dict(failed=str(e)[-2000:])
             runs.append(dict(r, config=config))

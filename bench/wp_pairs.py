@@ -4,7 +4,8 @@ stored rows of different days are not a baseline for each other).
 
     wp_pairs.py afc:rk4:1e-4=casadi-map:rk:1e-4 afc:adaptive:1e-5:scaled=diffsol:tsit45:1e-5:scaled ...
 
-prints per pair the walls and the median ratio."""
+prints per pair the walls and the median ratio; the peers' rhs is checked against afc's first, as
+for wp.py run."""
 import sys
 
 import numpy as np
@@ -13,17 +14,15 @@ import common as C
 import wp as W
 
 
-def wall(jam, state, config):
-    return (W.run_afc(jam, state, config) if config.startswith(W.AFC_TOOLS) else W.run_peer(config))["wall"]
-
-
 def main(pairs, repeat=3):
     import jam as J
     jam = J.Jam()
     state = np.load(C.OUT / f"jam_state_{W.T0:g}.npy")
+    W.check_peers([c for pair in pairs for c in pair.split("=")])
+    wall = lambda config: W.run_one(jam, state, config)["wall"]
     for pair in pairs:
         base, other = pair.split("=")
-        walls = [(wall(jam, state, base), wall(jam, state, other)) for _ in range(repeat)]
+        walls = [(wall(base), wall(other)) for _ in range(repeat)]
         a, b = np.median([w[0] for w in walls]), np.median([w[1] for w in walls])
         print(f"{base}: {', '.join(f'{w[0]:.2f}' for w in walls)} s; {other}: {', '.join(f'{w[1]:.2f}' for w in walls)} s; "
               f"medians {a:.2f} and {b:.2f} s, ratio {b / a:.2f}", flush=True)
