@@ -1,7 +1,13 @@
 //! The cost per chain element of the generated right-hand side of `chain_sprocket` (n = 1730) and of
-//! its Jacobian, side by side with hand-written loops of the same equations, at two states: the chain
-//! at rest (every element's friction `tanh(v/v_eps)` in its computed range) and the chain running at
-//! 1.65 m/s (every element's friction saturated). Run with `cargo bench --bench element_loop`.
+//! its Jacobian, side by side with the same rhs in the plain form and hand-written loops of the same
+//! equations, at two states: the chain at rest (every element's friction `tanh(v/v_eps)` in its
+//! computed range) and the chain running at 1.65 m/s (every element's friction saturated). Run with
+//! `cargo bench --bench element_loop`.
+//!
+//! `generated rhs` is the product's vector form (the loop in blocks of passes, AVX2 where the
+//! processor has it: `codegen::emit::Options::vector_rhs`); `generated, plain` is the same model
+//! emitted one row per iteration for the x86-64 baseline, as every rhs was before the vector form
+//! (built as `generated::fixtures::chain_sprocket_plain`), checked to give the same bits.
 //!
 //! The hand-written loops, each checked against the generated rhs first:
 //! - `hand, libm tanh`: the equations as one would write them in Rust, one tension per link carried
@@ -20,6 +26,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use generated::chain_sprocket as cs;
+use generated::fixtures::chain_sprocket_plain as plain;
 
 fn median(mut v: Vec<Duration>) -> Duration {
     v.sort();
@@ -354,10 +361,12 @@ fn main() {
     let (_, cols) = cs::jacobian_pattern(&p);
     let scratch = || Scratch { tensions: vec![0.0; n], tanhs: vec![0.0; n] };
     let (mut split_scratch, mut branch_free_scratch) = (scratch(), scratch());
+    let plain_params = plain::Params::default();
     // Each right-hand side as the bench calls it, the generated one first (the ratios' baseline).
     type Rhs<'a> = Box<dyn FnMut(&[f64], &[f64], &mut [f64]) + 'a>;
     let mut variants: Vec<(&str, Rhs)> = vec![
         ("generated rhs", Box::new(|x, u, dx| cs::rhs(0.0, x, u, &p, dx))),
+        ("generated, plain", Box::new(|x, u, dx| plain::rhs(0.0, x, u, &plain_params, dx))),
         ("hand, libm tanh", Box::new(|x, u, dx| hand_rhs(x, u, &p, dx, f64::tanh))),
         ("hand, runtime tanh", Box::new(|x, u, dx| hand_rhs(x, u, &p, dx, afc_runtime::tanh))),
         ("hand, split", Box::new(|x, u, dx| hand_rhs_split(x, u, &p, dx, &mut split_scratch))),
@@ -375,6 +384,10 @@ fn main() {
         cs::rhs(0.0, &x, &u, &p, &mut dx_gen);
         for (name, rhs) in variants.iter_mut().skip(1) {
             rhs(&x, &u, &mut dx);
+            if *name == "generated, plain" {
+                let same = dx.iter().zip(&dx_gen).all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "the plain form computes other bits than the vector form");
+            }
             let d = max_rel_diff(&dx, &dx_gen);
             assert!(d < 1e-9, "the loop `{name}` computes something else than the generated rhs: {d:e}");
         }

@@ -76,3 +76,8 @@ pub fn compile_str(path: &str, text: &str, dir: &Path) -> Result<Compiled, Strin
 pub fn emit(compiled: &Compiled) -> Result<String, String> {
     emit::emit_module(&compiled.model, &compiled.structure)
 }
+
+/// Like [`emit`], with the choices of [`emit::Options`].
+pub fn emit_with(compiled: &Compiled, options: emit::Options) -> Result<String, String> {
+    emit::emit_module_with(&compiled.model, &compiled.structure, options)
+}

@@ -17,6 +17,9 @@ pub(super) enum Row {
     None,
     /// Interior rows: `i + k` needs no wrap.
     Interior,
+    /// Interior rows of a block (`i = i0 + j`): `i + k` needs no wrap, and an array is read through
+    /// the block's window of it at `j` (`loops::Form::Blocked`).
+    Block,
     /// Peeled row `i = j` at the start of the array.
     Start(i64),
     /// Peeled row `i = n - 1 - j` at the end.
@@ -66,6 +69,8 @@ pub(super) struct Ctx<'m> {
     /// Array state -> local holding its offset.
     pub(super) offset_locals: BTreeMap<u32, Ident>,
     scalar_offsets: Vec<usize>,
+    /// Whether the rhs is emitted for vectors (`super::Options::vector_rhs`).
+    pub(super) vector_rhs: bool,
 }
 
 impl<'m> Ctx<'m> {
@@ -88,7 +93,7 @@ impl<'m> Ctx<'m> {
                 .insert(i, format_ident!("off_{}", rust_ident(&s.name).to_string().trim_start_matches("r#")));
         }
         let scalar_offsets: Vec<usize> = (0..model.states.len()).collect();
-        Ctx { model, size_locals, offset_locals, scalar_offsets }
+        Ctx { model, size_locals, offset_locals, scalar_offsets, vector_rhs: true }
     }
 
     /// The 0-based element index `idx` of an array of size parameter `size`, at row `row`.
@@ -101,7 +106,7 @@ impl<'m> Ctx<'m> {
             }
             Index::End(o) => usize_tokens(1, o - 1, &n),
             Index::Loop(k) => match row {
-                Row::Interior => {
+                Row::Interior | Row::Block => {
                     let lit = proc_macro2::Literal::usize_unsuffixed(k.unsigned_abs() as usize);
                     if k == 0 {
                         quote!(i)
@@ -123,6 +128,15 @@ impl<'m> Ctx<'m> {
         }
     }
 
+    /// The local slice of an array state's or array parameter's elements (`xs_x`, `pa_jam`).
+    pub(super) fn slice_of(&self, v: Var) -> Ident {
+        match v {
+            Var::ParamElem(p, _) => slice_ident("pa", &self.model.params[p as usize].name),
+            Var::StateElem(s, _) => slice_ident("xs", &self.model.states[s as usize].name),
+            _ => format_ident!("not_an_array"),
+        }
+    }
+
     /// The tokens that read variable `v` at row `row`, in a loop of size parameter `loop_size`.
     pub(super) fn var(&self, v: Var, row: Row, loop_size: u32) -> TokenStream {
         match v {
@@ -130,6 +144,12 @@ impl<'m> Ctx<'m> {
             Var::Param(p) => {
                 let f = rust_ident(&self.model.params[p as usize].name);
                 quote!(p.#f)
+            }
+            Var::ParamElem(_, Index::Loop(k)) | Var::StateElem(_, Index::Loop(k))
+                if matches!(row, Row::Block) =>
+            {
+                let w = super::loops::window_ident(&self.slice_of(v), k);
+                quote!(#w[j])
             }
             Var::ParamElem(p, idx) => {
                 let info = &self.model.params[p as usize];

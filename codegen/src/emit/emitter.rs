@@ -219,7 +219,7 @@ impl<'a, 'm> Emitter<'a, 'm> {
     /// so a comparison of it with the loop size or a constant may be decided at build time: this is
     /// what removes the loop-closure test `i == n` from the interior of a cyclic loop.
     fn interior_cmp(&self, op: CmpOp, a: ExprId, b: ExprId) -> Option<bool> {
-        if !matches!(self.row, Row::Interior) {
+        if !matches!(self.row, Row::Interior | Row::Block) {
             return None;
         }
         let (k, other, op) = match (self.arena.node(a), self.arena.node(b)) {

@@ -11,7 +11,7 @@ use super::context::{affine, Ctx, Row};
 use super::doc_attr;
 use super::emitter::Emitter;
 use super::layout::Reads;
-use super::loops::{elem_loop, loop_tokens};
+use super::loops::{elem_loop, loop_tokens, Form};
 use super::straight_line::preamble;
 use crate::expr::{ExprId, Index};
 use crate::ir::FlatModel;
@@ -135,7 +135,7 @@ fn values_body(ctx: &Ctx, st: &Structure) -> TokenStream {
                 }
                 quote!(#(#lets)* #(#assigns)*)
             };
-            loop_tokens(ctx, &mut em, lr, &roots, body, model, false)
+            loop_tokens(ctx, &mut em, lr, &roots, body, model, Form::Plain)
         })
         .collect();
     quote!(#pre #(#assigns)* #(#bases)* let _ = #acc; #(#loops)*)

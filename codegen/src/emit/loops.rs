@@ -1,15 +1,16 @@
 //! Loops over array elements: which nodes vary with the loop index, what is hoisted before a loop,
-//! the peeled boundary rows where a cyclic offset wraps, and the values carried from one row to the
-//! next.
+//! the peeled boundary rows where a cyclic offset wraps, and the interior rows, either one per
+//! iteration with the values carried from one row to the next ([`Form::Plain`]) or in blocks of
+//! passes that a compiler vectorises ([`Form::Blocked`]).
 
 use std::collections::HashSet;
 
-use proc_macro2::TokenStream;
+use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
 use super::context::{Ctx, Row};
 use super::emitter::{is_leaf, Emitter};
-use crate::expr::{Arena, ExprId, Index, Node, Var};
+use crate::expr::{Arena, ExprId, Func, Index, Node, Var};
 use crate::ir::FlatModel;
 
 /// Whether a node reads anything relative to the loop index.
@@ -142,7 +143,39 @@ pub(super) fn elem_loop(
     }
 }
 
-/// A loop: hoisted invariants, the peeled start rows, the interior loop, the peeled end rows.
+/// How a loop's interior rows are emitted.
+pub(super) enum Form<'s> {
+    /// One row per iteration, values the next row needs again carried in a local (the Jacobian).
+    Plain,
+    /// In blocks of [`BLOCK_ROWS`] rows, each block in passes that a compiler vectorises (the rhs):
+    /// the library calls (`tanh`, `exp`, ...) first, into a buffer; then the rows, without a call,
+    /// a carried value or a bounds check, storing into the windows of `stores` (the derivative
+    /// slices) and the rows' terms of the sums `sums` into buffers; then those terms added to the
+    /// sums in row order. Every value is computed by the same operations in the same order as in
+    /// the plain form, so the two agree to the bit.
+    Blocked { stores: &'s [Ident], sums: &'s [Ident] },
+}
+
+/// Rows per block of the blocked form: enough for a vector loop to run at full width, few enough
+/// that a block's buffers stay in the first-level cache (8 bytes a row per call and per sum).
+const BLOCK_ROWS: usize = 64;
+
+/// The local holding the rows `i + k` of the block of the slice `slice` (`xs_x_p1` for `x[i+1]`).
+pub(super) fn window_ident(slice: &Ident, k: i32) -> Ident {
+    match k {
+        0 => format_ident!("{}_0", slice),
+        k if k > 0 => format_ident!("{}_p{}", slice, k as u32),
+        k => format_ident!("{}_m{}", slice, k.unsigned_abs()),
+    }
+}
+
+/// The buffer of a sum's terms in a block.
+pub(super) fn sum_rows_ident(sum: &Ident) -> Ident {
+    format_ident!("rows_{}", sum)
+}
+
+/// A loop: hoisted invariants, the peeled start rows, the interior rows (in the given [`Form`]), the
+/// peeled end rows.
 pub(super) fn loop_tokens(
     ctx: &Ctx,
     em: &mut Emitter,
@@ -150,7 +183,7 @@ pub(super) fn loop_tokens(
     roots: &[ExprId],
     body: impl Fn(&mut Emitter) -> TokenStream,
     model: &FlatModel,
-    carry: bool,
+    form: Form,
 ) -> TokenStream {
     let arena = &model.arena;
     em.loop_size = lr.size;
@@ -187,9 +220,56 @@ pub(super) fn loop_tokens(
         copies.push((row, quote!({ let i = #i; let _ = i; #b })));
     }
     em.bound = outer.clone();
-    em.row = Row::Interior;
-    // Values that the next row needs again (T[i] here is T[i-1] there) are carried in a local.
-    let pairs = if carry && lr.cyclic { carried_pairs(arena, roots, &variant) } else { Vec::new() };
+    let rows = Interior { arena, roots, variant: &variant, lo: quote!(#lo), end: quote!(#n - #hi) };
+    let interior = match form {
+        Form::Plain => {
+            em.row = Row::Interior;
+            plain_interior(em, &rows, lr.cyclic, body)
+        }
+        Form::Blocked { stores, sums } => {
+            em.row = Row::Block;
+            blocked_interior(ctx, em, &rows, body, stores, sums)
+        }
+    };
+    em.force.clear();
+    em.groups.clear();
+    em.bound = outer;
+    em.row = Row::None;
+    let starts = copies.iter().filter(|(r, _)| matches!(r, Row::Start(_))).map(|(_, t)| t);
+    let ends = copies.iter().filter(|(r, _)| matches!(r, Row::End(_))).map(|(_, t)| t);
+    let doc =
+        format!("@@Loop over 1..{} ({}).", model.params[lr.size as usize].name, model.loops[lr.lp].origin);
+    quote! {
+        #[doc = #doc]
+        {
+            #(#hoisted)*
+            #(#starts)*
+            #interior
+            #(#ends)*
+        }
+    }
+}
+
+/// A loop's interior rows `lo..end` and what their bodies compute (`roots`, of which `variant`
+/// vary with the row).
+struct Interior<'r> {
+    arena: &'r Arena,
+    roots: &'r [ExprId],
+    variant: &'r HashSet<ExprId>,
+    lo: TokenStream,
+    end: TokenStream,
+}
+
+/// The plain interior: `for i in lo..end`, the values that the next row needs again (T[i] here is
+/// T[i-1] there) carried in a local when the loop is cyclic.
+fn plain_interior(
+    em: &mut Emitter,
+    rows: &Interior,
+    cyclic: bool,
+    body: impl Fn(&mut Emitter) -> TokenStream,
+) -> TokenStream {
+    let Interior { arena, roots, variant, lo, end } = rows;
+    let pairs = if cyclic { carried_pairs(arena, roots, variant) } else { Vec::new() };
     let mut carry_init = Vec::new();
     let mut carry_names = Vec::new();
     for (k, (prev, _)) in pairs.iter().enumerate() {
@@ -212,24 +292,126 @@ pub(super) fn loop_tokens(
             quote!(#name = #v;)
         })
         .collect();
-    let interior = quote!(#interior_body #(#updates)*);
-    em.force.clear();
-    em.groups.clear();
-    em.bound = outer;
-    em.row = Row::None;
-    let starts = copies.iter().filter(|(r, _)| matches!(r, Row::Start(_))).map(|(_, t)| t);
-    let ends = copies.iter().filter(|(r, _)| matches!(r, Row::End(_))).map(|(_, t)| t);
-    let doc =
-        format!("@@Loop over 1..{} ({}).", model.params[lr.size as usize].name, model.loops[lr.lp].origin);
     quote! {
-        #[doc = #doc]
-        {
-            #(#hoisted)*
-            #(#starts)*
-            #(#carry_init)*
-            for i in #lo..(#n - #hi) { #interior }
-            #(#ends)*
+        #(#carry_init)*
+        for i in #lo..(#end) { #interior_body #(#updates)* }
+    }
+}
+
+/// The blocked interior ([`Form::Blocked`]) over the rows `lo..end`. Its passes over a block:
+/// the calls into `call{k}` (a call's operand may read another call's local), the rows, the sums.
+/// Every loop-relative read goes through a window of the block's rows, so that the row pass indexes
+/// slices of length `len` by `j < len` and needs no bounds check.
+fn blocked_interior(
+    ctx: &Ctx,
+    em: &mut Emitter,
+    rows: &Interior,
+    body: impl Fn(&mut Emitter) -> TokenStream,
+    stores: &[Ident],
+    sums: &[Ident],
+) -> TokenStream {
+    let Interior { arena, roots, variant, lo, end } = rows;
+    let order = arena.topo_order(roots);
+    // The scalars the rows read (parameters, inputs, scalar states) as locals: read inside the loop,
+    // `if c { p.mu_coal } else { p.mu_cb }` would become a load from a selected address, which a
+    // vector loop can only do as a gather.
+    let mut scalars = Vec::new();
+    for &e in &order {
+        if let Node::Var(Var::Param(_) | Var::Input(_) | Var::State(_) | Var::Discrete(_)) = arena.node(e) {
+            if !em.bound.contains_key(&e) {
+                let name = format_ident!("s{}", scalars.len());
+                let value = em.expr(e);
+                scalars.push(quote!(let #name = #value;));
+                em.bound.insert(e, name);
+            }
         }
+    }
+    let calls: Vec<ExprId> =
+        order.iter().copied().filter(|e| variant.contains(e) && is_call(arena, *e)).collect();
+    let mut windows = Vec::new();
+    let mut seen = HashSet::new();
+    for &e in &order {
+        let (slice, k) = match arena.node(e) {
+            Node::Var(v @ (Var::StateElem(_, Index::Loop(k)) | Var::ParamElem(_, Index::Loop(k)))) => {
+                (ctx.slice_of(*v), *k)
+            }
+            _ => continue,
+        };
+        if seen.insert((slice.to_string(), k)) {
+            let w = window_ident(&slice, k);
+            let at = proc_macro2::Literal::usize_unsuffixed(k.unsigned_abs() as usize);
+            let first = match k {
+                0 => quote!(i0),
+                k if k > 0 => quote!(i0 + #at),
+                _ => quote!(i0 - #at),
+            };
+            windows.push(quote!(let #w = &#slice[#first..#first + len];));
+        }
+    }
+    for s in stores {
+        let w = window_ident(s, 0);
+        windows.push(quote!(let #w = &mut #s[i0..i0 + len];));
+    }
+    // The call pass: each call bound to a local, which later calls read.
+    let mut call_stores = Vec::new();
+    let mut buffers = Vec::new();
+    let mut call_windows = Vec::new();
+    let mut call_reads = Vec::new();
+    for (k, &c) in calls.iter().enumerate() {
+        let (buf, local) = (format_ident!("call{}", k), format_ident!("tc{}", k));
+        let w = window_ident(&buf, 0);
+        let value = em.expr(c);
+        call_stores.push(quote!(let #local = #value; #w[j] = #local;));
+        em.bound.insert(c, local.clone());
+        buffers.push(quote!(let mut #buf = [0.0f64; BLOCK_ROWS];));
+        call_windows.push(quote!(let #w = &mut #buf[..len];));
+        call_reads.push(quote!(let #local = #w[j];));
+    }
+    let row_body = body(em);
+    let mut sum_adds = Vec::new();
+    for s in sums {
+        let terms = sum_rows_ident(s);
+        let w = window_ident(&terms, 0);
+        buffers.push(quote!(let mut #terms = [0.0f64; BLOCK_ROWS];));
+        call_windows.push(quote!(let #w = &mut #terms[..len];));
+        sum_adds.push(quote!(#s += #w[j];));
+    }
+    let block_rows = proc_macro2::Literal::usize_unsuffixed(BLOCK_ROWS);
+    let call_pass = if calls.is_empty() {
+        quote!()
+    } else {
+        quote!(for j in 0..len { let i = i0 + j; let _ = i; #(#call_stores)* })
+    };
+    let sum_pass = if sums.is_empty() { quote!() } else { quote!(for j in 0..len { #(#sum_adds)* }) };
+    quote! {
+        const BLOCK_ROWS: usize = #block_rows;
+        #(#scalars)*
+        #(#buffers)*
+        let end = #end;
+        let mut i0 = #lo;
+        while i0 < end {
+            let len = BLOCK_ROWS.min(end - i0);
+            #(#windows)*
+            #(#call_windows)*
+            #call_pass
+            for j in 0..len { let i = i0 + j; let _ = i; #(#call_reads)* #row_body }
+            #sum_pass
+            i0 += len;
+        }
+    }
+}
+
+/// Whether a node is emitted as a library call, which keeps a loop from being vectorised: the
+/// transcendental functions, a table, and a power other than the ones [`Emitter`] writes as a root,
+/// a reciprocal or a square.
+fn is_call(arena: &Arena, e: ExprId) -> bool {
+    match arena.node(e) {
+        Node::Func(f, _) => {
+            !matches!(f, Func::Sqrt | Func::Abs | Func::Sign | Func::Min | Func::Max | Func::Floor)
+        }
+        Node::Table(..) => true,
+        Node::Pow(_, ex) => !arena.as_const(*ex).is_some_and(|k| [0.5, -0.5, 1.0, -1.0, 2.0].contains(&k)),
+        _ => false,
     }
 }
 

@@ -5,7 +5,9 @@
 //! `initial_state`. Shared subexpressions are bound to locals once (common subexpression
 //! elimination over the hash-consed DAG), loop-invariant ones are hoisted out of the loops, and an
 //! indexed equation becomes one loop over the interior rows plus a fixed number of peeled boundary
-//! rows where a cyclic stencil wraps round: the code's size does not depend on the array sizes.
+//! rows where a cyclic stencil wraps round: the code's size does not depend on the array sizes. The
+//! rhs's interior rows run in blocks of vectorisable passes, with a copy of `rhs` for AVX2
+//! ([`Options::vector_rhs`]).
 //! The output is parsed back with syn and formatted with prettyplease; it is deterministic, and every
 //! generated function names the model file and line it came from.
 //!
@@ -65,9 +67,30 @@ pub fn rust_ident(name: &str) -> Ident {
     }
 }
 
+/// Choices in how a model is emitted; [`Options::default`] is what the build uses.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// The rhs's loops in blocks of vectorisable passes (`loops::Form::Blocked`), and the rhs
+    /// compiled for AVX2 too, taken where the processor has it. Without: one row per iteration, as
+    /// the Jacobian's loops are, for the x86-64 baseline only. The same values to the bit; the plain
+    /// form is kept for `benches/element_loop.rs` to measure the vector form against.
+    pub vector_rhs: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { vector_rhs: true }
+    }
+}
+
 /// The generated module of one model, as formatted Rust source.
 pub fn emit_module(model: &FlatModel, st: &Structure) -> Result<String, String> {
-    let tokens = module_tokens(model, st);
+    emit_module_with(model, st, Options::default())
+}
+
+/// Like [`emit_module`], with the choices of `options`.
+pub fn emit_module_with(model: &FlatModel, st: &Structure, options: Options) -> Result<String, String> {
+    let tokens = module_tokens_with(model, st, options);
     let text = tokens.to_string();
     let file: syn::File = syn::parse_str(&text).map_err(|e| {
         let at = e.span().start();
@@ -90,7 +113,13 @@ fn doc_attr(text: &str) -> TokenStream {
 
 /// The tokens of the generated module of one model: its sections in order.
 pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
-    let ctx = context::Ctx::new(model);
+    module_tokens_with(model, st, Options::default())
+}
+
+/// Like [`module_tokens`], with the choices of `options`.
+pub fn module_tokens_with(model: &FlatModel, st: &Structure, options: Options) -> TokenStream {
+    let mut ctx = context::Ctx::new(model);
+    ctx.vector_rhs = options.vector_rhs;
     let reads = layout::Reads::new(&ctx);
     let mod_name = rust_ident(&model.name);
     let mdoc = doc_attr(&format!(" {} (generated from {}).", model.doc, model.origin));

@@ -8,9 +8,10 @@ use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
 use super::context::Ctx;
+use super::context::Row;
 use super::emitter::Emitter;
 use super::layout::Reads;
-use super::loops::loop_tokens;
+use super::loops::{loop_tokens, sum_rows_ident, window_ident, Form};
 use super::straight_line::{preamble, sum_defs_of};
 use super::{doc_attr, slice_ident};
 use crate::expr::{ExprId, Var};
@@ -26,9 +27,34 @@ pub(super) fn rhs(ctx: &Ctx, st: &Structure, reads: &Reads) -> TokenStream {
     ));
     let reads = &reads.reads;
     let body = body(ctx, st);
+    if !ctx.vector_rhs {
+        return quote! {
+            #doc
+            pub fn rhs(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
+                #reads
+                #body
+            }
+        };
+    }
     quote! {
         #doc
         pub fn rhs(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
+            #[cfg(target_arch = "x86_64")]
+            if ::std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2, the one feature `rhs_avx2` is compiled for.
+                return unsafe { rhs_avx2(t, x, u, p, dx) };
+            }
+            rhs_body(t, x, u, p, dx)
+        }
+        /// `rhs` compiled for AVX2: four rows of a block at a time. AVX2 adds vector width, not other
+        /// arithmetic (Rust does not fuse a product and a sum into one FMA), so both agree to the bit.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn rhs_avx2(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
+            rhs_body(t, x, u, p, dx)
+        }
+        #[inline(always)]
+        fn rhs_body(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
             #reads
             #body
         }
@@ -122,25 +148,35 @@ fn equation_loop(
     let arena = &model.arena;
     let mut roots: Vec<ExprId> = lp.equations.iter().map(|e| e.rhs).collect();
     roots.extend(sums.iter().map(|&k| arena.sum_info(k).body));
+    let stores: Vec<_> =
+        lp.equations.iter().map(|eq| slice_ident("ds", &model.states[eq.state as usize].name)).collect();
+    let sum_names: Vec<_> = sums.iter().map(|&k| format_ident!("sum{}", k as usize)).collect();
+    // In a block the row writes its window of each derivative and its sums' terms at `j`.
     let body = |em: &mut Emitter| -> TokenStream {
+        let block = matches!(em.row, Row::Block);
         let lets = em.bind_shared(&roots, &|_| true, &HashSet::new());
-        let assigns: Vec<TokenStream> = lp
-            .equations
-            .iter()
-            .map(|eq| {
-                let v = em.expr(eq.rhs);
-                let d = slice_ident("ds", &model.states[eq.state as usize].name);
+        let assigns = lp.equations.iter().zip(&stores).map(|(eq, d)| {
+            let v = em.expr(eq.rhs);
+            if block {
+                let w = window_ident(d, 0);
+                quote!(#w[j] = #v;)
+            } else {
                 quote!(#d[i] = #v;)
-            })
-            .collect();
-        let adds = sums.iter().map(|&k| {
-            let name = format_ident!("sum{}", k as usize);
+            }
+        });
+        let adds = sums.iter().zip(&sum_names).map(|(&k, name)| {
             let v = em.expr(arena.sum_info(k).body);
-            quote!(#name += #v;)
+            if block {
+                let w = window_ident(&sum_rows_ident(name), 0);
+                quote!(#w[j] = #v;)
+            } else {
+                quote!(#name += #v;)
+            }
         });
         quote!(#(#lets)* #(#assigns)* #(#adds)*)
     };
-    loop_tokens(ctx, em, lr, &roots, body, model, true)
+    let form = if ctx.vector_rhs { Form::Blocked { stores: &stores, sums: &sum_names } } else { Form::Plain };
+    loop_tokens(ctx, em, lr, &roots, body, model, form)
 }
 
 /// The arrays' derivatives are written through one slice each, split off after the scalars.
