@@ -77,7 +77,7 @@ pub fn emit(compiled: &Compiled) -> Result<String, String> {
     emit::emit_module(&compiled.model, &compiled.structure)
 }
 
-/// Like [`emit`], with the choices of [`emit::Options`].
+/// Like [`emit()`], with the choices of [`emit::Options`].
 pub fn emit_with(compiled: &Compiled, options: emit::Options) -> Result<String, String> {
     emit::emit_module_with(&compiled.model, &compiled.structure, options)
 }
