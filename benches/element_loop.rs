@@ -5,7 +5,7 @@
 //! `cargo bench --bench element_loop`.
 //!
 //! `generated rhs` is the product's vector form (the loop in blocks of passes, AVX2 where the
-//! processor has it: `codegen::emit::Options::vector_rhs`); `generated, plain` is the same model
+//! processor has it: `codegen::emit::Options::vector_loops`); `generated, plain` is the same model
 //! emitted one row per iteration for the x86-64 baseline, as every rhs was before the vector form
 //! (built as `generated::fixtures::chain_sprocket_plain`), checked to give the same bits.
 //!

@@ -69,8 +69,8 @@ pub(super) struct Ctx<'m> {
     /// Array state -> local holding its offset.
     pub(super) offset_locals: BTreeMap<u32, Ident>,
     scalar_offsets: Vec<usize>,
-    /// Whether the rhs is emitted for vectors (`super::Options::vector_rhs`).
-    pub(super) vector_rhs: bool,
+    /// Whether the rhs is emitted for vectors (`super::Options::vector_loops`).
+    pub(super) vector_loops: bool,
 }
 
 impl<'m> Ctx<'m> {
@@ -93,7 +93,7 @@ impl<'m> Ctx<'m> {
                 .insert(i, format_ident!("off_{}", rust_ident(&s.name).to_string().trim_start_matches("r#")));
         }
         let scalar_offsets: Vec<usize> = (0..model.states.len()).collect();
-        Ctx { model, size_locals, offset_locals, scalar_offsets, vector_rhs: true }
+        Ctx { model, size_locals, offset_locals, scalar_offsets, vector_loops: true }
     }
 
     /// The 0-based element index `idx` of an array of size parameter `size`, at row `row`.

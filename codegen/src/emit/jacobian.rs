@@ -78,10 +78,17 @@ fn values_body(ctx: &Ctx, st: &Structure) -> TokenStream {
                 Col::Range(a) => {
                     let size = model.states[a as usize].size.unwrap_or(0);
                     let d = *d;
-                    let lp = elem_loop(ctx, arena, size, &[d], &|em: &Emitter| {
-                        let v = em.expr(d);
-                        quote!(values[#pos + i] = #v;)
-                    });
+                    let lp = elem_loop(
+                        ctx,
+                        arena,
+                        size,
+                        &[d],
+                        &|em: &Emitter| {
+                            let v = em.expr(d);
+                            quote!(values[#pos + i] = #v;)
+                        },
+                        &[],
+                    );
                     let c = format!(
                         "@@d der({}) / d {}[i]",
                         model.states[r.state as usize].name, model.states[a as usize].name

@@ -84,6 +84,11 @@ fn peeled(kmin: i32, kmax: i32) -> Vec<Row> {
 /// parts bound per element, and the elements where a cyclic offset wraps peeled off as in
 /// [`loop_tokens`]. No allocation: only locals and the slices of the arrays.
 ///
+/// With accumulators `sums` (the loop of a group of sums), the interior rows take the blocked form
+/// ([`Form::Blocked`]) where the model is emitted for vectors: `stmt` at a [`Row::Block`] row
+/// stores each term into the sum's buffer window (`rows_acc_0[j]`), which the block adds up in
+/// row order after it.
+///
 /// Offsets wrap whether or not the sum was written `cyclic`: a sum that is not reads offsets only
 /// through lets defined in a cyclic loop, where the wrap is what the let means.
 pub(super) fn elem_loop(
@@ -92,6 +97,7 @@ pub(super) fn elem_loop(
     size: u32,
     roots: &[ExprId],
     stmt: &dyn Fn(&Emitter) -> TokenStream,
+    sums: &[Ident],
 ) -> TokenStream {
     let mut acc = (0, 0);
     for &r in roots {
@@ -130,11 +136,27 @@ pub(super) fn elem_loop(
         }
     }
     em.bound = outer;
+    let lo = proc_macro2::Literal::usize_unsuffixed((-kmin) as usize);
+    let hi = proc_macro2::Literal::usize_unsuffixed(kmax as usize);
+    if ctx.vector_loops && !sums.is_empty() {
+        em.row = Row::Block;
+        let rows = Interior { arena, roots, variant: &variant, lo: quote!(#lo), end: quote!(#n - #hi) };
+        let body = |em: &mut Emitter| {
+            let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
+            let st = stmt(em);
+            quote!(#(#lets)* #st)
+        };
+        let interior = blocked_interior(ctx, &mut em, &rows, body, &[], sums);
+        return quote! {
+            #(#hoisted)*
+            #(#starts)*
+            { #interior }
+            #(#ends)*
+        };
+    }
     em.row = Row::Interior;
     let lets = em.bind_shared(roots, &|_| true, &HashSet::new());
     let st = stmt(&em);
-    let lo = proc_macro2::Literal::usize_unsuffixed((-kmin) as usize);
-    let hi = proc_macro2::Literal::usize_unsuffixed(kmax as usize);
     quote! {
         #(#hoisted)*
         #(#starts)*

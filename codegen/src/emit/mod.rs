@@ -7,7 +7,7 @@
 //! indexed equation becomes one loop over the interior rows plus a fixed number of peeled boundary
 //! rows where a cyclic stencil wraps round: the code's size does not depend on the array sizes. The
 //! rhs's interior rows run in blocks of vectorisable passes, with a copy of `rhs` for AVX2
-//! ([`Options::vector_rhs`]).
+//! ([`Options::vector_loops`]).
 //! The output is parsed back with syn and formatted with prettyplease; it is deterministic, and every
 //! generated function names the model file and line it came from.
 //!
@@ -70,16 +70,17 @@ pub fn rust_ident(name: &str) -> Ident {
 /// Choices in how a model is emitted; [`Options::default`] is what the build uses.
 #[derive(Clone, Copy, Debug)]
 pub struct Options {
-    /// The rhs's loops in blocks of vectorisable passes (`loops::Form::Blocked`), and the rhs
-    /// compiled for AVX2 too, taken where the processor has it. Without: one row per iteration, as
-    /// the Jacobian's loops are, for the x86-64 baseline only. The same values to the bit; the plain
-    /// form is kept for `benches/element_loop.rs` to measure the vector form against.
-    pub vector_rhs: bool,
+    /// The loops of the rhs and of the sums in blocks of vectorisable passes
+    /// (`loops::Form::Blocked`), and `rhs` and `outputs` compiled for AVX2 too, taken where the
+    /// processor has it. Without: one row per iteration, as the Jacobian's equation loops are, for
+    /// the x86-64 baseline only. The same values to the bit; the plain form is kept for
+    /// `benches/element_loop.rs` to measure the vector form against.
+    pub vector_loops: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { vector_rhs: true }
+        Options { vector_loops: true }
     }
 }
 
@@ -106,6 +107,51 @@ pub fn emit_module_with(model: &FlatModel, st: &Structure, options: Options) -> 
     Ok(prettyplease::unparse(&file).replace("///@@", "// "))
 }
 
+/// The public function `name(t, x, u, p, out)` (rhs, outputs) running `body`. Where the model is
+/// emitted for vectors ([`Options::vector_loops`]) the body is compiled twice, for the x86-64
+/// baseline and for AVX2, and the function runs the AVX2 copy where the processor has it: wider
+/// vectors for the blocked loops, the same operations (Rust does not fuse a product and a sum into
+/// one FMA), so both copies agree to the bit.
+fn multiversioned(
+    ctx: &context::Ctx,
+    doc: TokenStream,
+    name: &str,
+    out: &str,
+    body: TokenStream,
+) -> TokenStream {
+    let f = format_ident!("{}", name);
+    let out = format_ident!("{}", out);
+    if !ctx.vector_loops {
+        return quote! {
+            #doc
+            pub fn #f(t: f64, x: &[f64], u: &[f64], p: &Params, #out: &mut [f64]) { #body }
+        };
+    }
+    let avx2 = format_ident!("{}_avx2", name);
+    let inner = format_ident!("{}_body", name);
+    let avx2_doc = format!(" `{name}` compiled for AVX2.");
+    let safety = format!("@@SAFETY: the processor has AVX2, the one feature `{name}_avx2` is compiled for.");
+    quote! {
+        #doc
+        pub fn #f(t: f64, x: &[f64], u: &[f64], p: &Params, #out: &mut [f64]) {
+            #[cfg(target_arch = "x86_64")]
+            if ::std::is_x86_feature_detected!("avx2") {
+                #[doc = #safety]
+                return unsafe { #avx2(t, x, u, p, #out) };
+            }
+            #inner(t, x, u, p, #out)
+        }
+        #[doc = #avx2_doc]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn #avx2(t: f64, x: &[f64], u: &[f64], p: &Params, #out: &mut [f64]) {
+            #inner(t, x, u, p, #out)
+        }
+        #[inline(always)]
+        fn #inner(t: f64, x: &[f64], u: &[f64], p: &Params, #out: &mut [f64]) { #body }
+    }
+}
+
 /// A doc attribute; one whose text starts with `@@` becomes a plain comment (see [`emit_module`]).
 fn doc_attr(text: &str) -> TokenStream {
     quote!(#[doc = #text])
@@ -119,7 +165,7 @@ pub fn module_tokens(model: &FlatModel, st: &Structure) -> TokenStream {
 /// Like [`module_tokens`], with the choices of `options`.
 pub fn module_tokens_with(model: &FlatModel, st: &Structure, options: Options) -> TokenStream {
     let mut ctx = context::Ctx::new(model);
-    ctx.vector_rhs = options.vector_rhs;
+    ctx.vector_loops = options.vector_loops;
     let reads = layout::Reads::new(&ctx);
     let mod_name = rust_ident(&model.name);
     let mdoc = doc_attr(&format!(" {} (generated from {}).", model.doc, model.origin));

@@ -8,8 +8,8 @@ use super::context::Ctx;
 use super::emitter::Emitter;
 use super::layout::Reads;
 use super::loops::elem_loop;
-use super::rust_ident;
 use super::straight_line::{preamble, slot_assigns, sum_defs};
+use super::{multiversioned, rust_ident};
 use crate::expr::ExprId;
 
 /// The functions `outputs`, `output_bases`, `array_output_len` and `array_output`.
@@ -45,12 +45,15 @@ pub(super) fn outputs(ctx: &Ctx, reads: &Reads) -> TokenStream {
             quote!(#lit => p.#f as usize,)
         })
         .collect();
+    let outputs = multiversioned(
+        ctx,
+        quote!(#[doc = " The outputs at a state."]),
+        "outputs",
+        "y",
+        quote!(#reads #outputs_body),
+    );
     quote! {
-        /// The outputs at a state.
-        pub fn outputs(t: f64, x: &[f64], u: &[f64], p: &Params, y: &mut [f64]) {
-            #reads
-            #outputs_body
-        }
+        #outputs
 
         /// The per-unit base of each output at these parameters (`base EXPR` in the model file),
         /// NaN for an output without one.
@@ -92,10 +95,17 @@ fn array_output_arms(ctx: &Ctx) -> Vec<TokenStream> {
             let expr = o.expr;
             let sums = sum_defs(ctx, model, &[expr]);
             let n = &ctx.size_locals[&o.size];
-            let lp = elem_loop(ctx, &model.arena, o.size, &[expr], &|em: &Emitter| {
-                let v = em.expr(expr);
-                quote!(y[i] = #v;)
-            });
+            let lp = elem_loop(
+                ctx,
+                &model.arena,
+                o.size,
+                &[expr],
+                &|em: &Emitter| {
+                    let v = em.expr(expr);
+                    quote!(y[i] = #v;)
+                },
+                &[],
+            );
             let lit = proc_macro2::Literal::usize_unsuffixed(k);
             let c = format!("@@{}[i] ({})", o.name, o.origin);
             quote! {

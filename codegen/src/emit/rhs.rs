@@ -13,7 +13,7 @@ use super::emitter::Emitter;
 use super::layout::Reads;
 use super::loops::{loop_tokens, sum_rows_ident, window_ident, Form};
 use super::straight_line::{preamble, sum_defs_of};
-use super::{doc_attr, slice_ident};
+use super::{doc_attr, multiversioned, slice_ident};
 use crate::expr::{ExprId, Var};
 use crate::ir::FlatModel;
 use crate::sparsity::Structure;
@@ -27,38 +27,7 @@ pub(super) fn rhs(ctx: &Ctx, st: &Structure, reads: &Reads) -> TokenStream {
     ));
     let reads = &reads.reads;
     let body = body(ctx, st);
-    if !ctx.vector_rhs {
-        return quote! {
-            #doc
-            pub fn rhs(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
-                #reads
-                #body
-            }
-        };
-    }
-    quote! {
-        #doc
-        pub fn rhs(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
-            #[cfg(target_arch = "x86_64")]
-            if ::std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor has AVX2, the one feature `rhs_avx2` is compiled for.
-                return unsafe { rhs_avx2(t, x, u, p, dx) };
-            }
-            rhs_body(t, x, u, p, dx)
-        }
-        /// `rhs` compiled for AVX2: four rows of a block at a time. AVX2 adds vector width, not other
-        /// arithmetic (Rust does not fuse a product and a sum into one FMA), so both agree to the bit.
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn rhs_avx2(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
-            rhs_body(t, x, u, p, dx)
-        }
-        #[inline(always)]
-        fn rhs_body(t: f64, x: &[f64], u: &[f64], p: &Params, dx: &mut [f64]) {
-            #reads
-            #body
-        }
-    }
+    multiversioned(ctx, doc, "rhs", "dx", quote!(#reads #body))
 }
 
 /// The body of `rhs` after the reads. A sum that only the scalar derivatives read, over a loop's
@@ -175,7 +144,8 @@ fn equation_loop(
         });
         quote!(#(#lets)* #(#assigns)* #(#adds)*)
     };
-    let form = if ctx.vector_rhs { Form::Blocked { stores: &stores, sums: &sum_names } } else { Form::Plain };
+    let form =
+        if ctx.vector_loops { Form::Blocked { stores: &stores, sums: &sum_names } } else { Form::Plain };
     loop_tokens(ctx, em, lr, &roots, body, model, form)
 }
 

@@ -6,9 +6,9 @@ use std::collections::HashSet;
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
-use super::context::Ctx;
+use super::context::{Ctx, Row};
 use super::emitter::Emitter;
-use super::loops::elem_loop;
+use super::loops::{elem_loop, sum_rows_ident, window_ident};
 use crate::expr::{ExprId, Var};
 use crate::ir::FlatModel;
 
@@ -79,13 +79,19 @@ pub(super) fn sum_defs_of(ctx: &Ctx, model: &FlatModel, needed: &[u32]) -> Token
         let names: Vec<_> = group.iter().map(|&k| format_ident!("sum{}", k as usize)).collect();
         let docs: Vec<String> =
             group.iter().map(|&k| format!("@@{}", crate::show::var_name(model, Var::Sum(k)))).collect();
-        let lp = elem_loop(ctx, arena, size, &bodies, &|em: &Emitter| {
+        let stmt = |em: &Emitter| {
             let adds = bodies.iter().zip(&accs).map(|(&b, acc)| {
                 let v = em.expr(b);
-                quote!(#acc += #v;)
+                if matches!(em.row, Row::Block) {
+                    let w = window_ident(&sum_rows_ident(acc), 0);
+                    quote!(#w[j] = #v;)
+                } else {
+                    quote!(#acc += #v;)
+                }
             });
             quote!(#(#adds)*)
-        });
+        };
+        let lp = elem_loop(ctx, arena, size, &bodies, &stmt, &accs);
         let (pattern, ty, value) = match (&names[..], &accs[..]) {
             ([name], [acc]) => (quote!(#name), quote!(f64), quote!(#acc)),
             _ => {

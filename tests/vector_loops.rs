@@ -1,5 +1,6 @@
-//! The rhs in its vector form (the loops in blocks of passes, compiled for AVX2 where the processor
-//! has it: `codegen::emit::Options::vector_rhs`) gives the same bits as the plain form, one row per
+//! The rhs and the outputs in their vector form (the loops of the equations and of the sums in
+//! blocks of passes, compiled for AVX2 where the processor has it:
+//! `codegen::emit::Options::vector_loops`) give the same bits as the plain form, one row per
 //! iteration, that the model files were validated with. The plain forms of `chain_sprocket` and of
 //! the fixture `sum_demo` (a sum accumulated in its loop) are built beside the product's as
 //! `generated::fixtures::*_plain`.
@@ -69,7 +70,7 @@ fn first_difference(a: &[f64], b: &[f64]) -> Option<(usize, f64, f64)> {
 }
 
 #[test]
-fn the_chain_s_vector_rhs_gives_the_plain_form_s_bits() {
+fn the_chain_s_vector_rhs_and_outputs_give_the_plain_form_s_bits() {
     // 1730 is the thesis' chain; 3 has one interior row, 66 one full block of 64, 67 a block and a row.
     for n in [3, 40, 66, 67, 1730] {
         let (pv, pp) = params(n);
@@ -83,13 +84,24 @@ fn the_chain_s_vector_rhs_gives_the_plain_form_s_bits() {
             if let Some((k, a, b)) = first_difference(&dv, &dp) {
                 panic!("n = {n}, v = {v_run}, shift {shift}: dx[{k}] is {a:e} in the vector form, {b:e} in the plain one");
             }
+            // The outputs: the sprocket torques, the smooth maximum's two log-sum-exp passes, the
+            // kinetic energy and the loads, each a sum accumulated in a block's rows.
+            let (mut yv, mut yp) = (vec![0.0; vector::N_OUTPUTS], vec![0.0; plain::N_OUTPUTS]);
+            vector::outputs(0.0, &x, &u, &pv, &mut yv);
+            plain::outputs(0.0, &x, &u, &pp, &mut yp);
+            assert!(yv.iter().all(|y| y.is_finite()), "n = {n}, v = {v_run}: an output is not finite");
+            if let Some((k, a, b)) = first_difference(&yv, &yp) {
+                let name = vector::OUTPUTS[k].name;
+                panic!("n = {n}, v = {v_run}, shift {shift}: output {name} is {a:e} in the vector form, {b:e} in the plain one");
+            }
         }
     }
 }
 
 #[test]
-fn a_sum_accumulated_in_a_vector_loop_gives_the_plain_form_s_bits() {
-    for n in [2, 8, 64, 65, 66, 200] {
+fn sums_accumulated_in_vector_loops_give_the_plain_form_s_bits() {
+    // sum_demo reads element 3 in an output, so n >= 3; 66 has 64 interior rows, one full block.
+    for n in [3, 8, 64, 65, 66, 200] {
         let mut pv = sum_vector::Params::default();
         let mut pp = sum_plain::Params::default();
         for (name, value) in [("n", n as f64), ("L_chain", 0.1 * n as f64)] {
@@ -113,6 +125,12 @@ fn a_sum_accumulated_in_a_vector_loop_gives_the_plain_form_s_bits() {
         assert!(dv[1] != 0.0, "n = {n}: the sprocket's acceleration, which reads the sum, is zero");
         if let Some((k, a, b)) = first_difference(&dv, &dp) {
             panic!("n = {n}: dx[{k}] is {a:e} in the vector form, {b:e} in the plain one");
+        }
+        let (mut yv, mut yp) = (vec![0.0; sum_vector::N_OUTPUTS], vec![0.0; sum_plain::N_OUTPUTS]);
+        sum_vector::outputs(0.0, &x, &u, &pv, &mut yv);
+        sum_plain::outputs(0.0, &x, &u, &pp, &mut yp);
+        if let Some((k, a, b)) = first_difference(&yv, &yp) {
+            panic!("n = {n}: output {k} is {a:e} in the vector form, {b:e} in the plain one");
         }
     }
 }
