@@ -134,3 +134,47 @@ fn sums_accumulated_in_vector_loops_give_the_plain_form_s_bits() {
         }
     }
 }
+
+#[test]
+fn the_whole_conveyor_s_vector_rhs_and_outputs_give_the_plain_form_s_bits() {
+    use generated::afc_fluid_coupling as conveyor;
+    use generated::fixtures::afc_fluid_coupling_plain as conveyor_plain;
+    // The fluid coupling conveyor at its defaults: the sprocket sums fused into the chain's loop, the
+    // drives reading them, the outputs' sums. The state moved off its initial values a little (every
+    // state, so the drives' too), then with the chain running.
+    let (pv, pp) = (conveyor::Params::default(), conveyor_plain::Params::default());
+    let mut x = vec![0.0; conveyor::n_states(&pv)];
+    conveyor::initial_state(&pv, &mut x);
+    for (k, xk) in x.iter_mut().enumerate() {
+        *xk += 1e-6 * ((k as f64) * 0.61).sin();
+    }
+    let u = conveyor::INPUT_DEFAULTS.to_vec();
+    let n = pv.chain__n as usize;
+    let v0 = conveyor::STATES
+        .iter()
+        .take_while(|s| s.name != "chain.v")
+        .map(|s| if s.size.is_some() { n } else { 1 })
+        .sum::<usize>();
+    let mut running = x.clone();
+    for v in &mut running[v0..v0 + n] {
+        *v += 1.65;
+    }
+    for (label, x) in [("moved", &x), ("running", &running)] {
+        let (mut dv, mut dp) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+        conveyor::rhs(0.0, x, &u, &pv, &mut dv);
+        conveyor_plain::rhs(0.0, x, &u, &pp, &mut dp);
+        assert!(dv.iter().all(|d| d.is_finite()), "{label}: a derivative is not finite");
+        if let Some((k, a, b)) = first_difference(&dv, &dp) {
+            panic!("{label}: dx[{k}] is {a:e} in the vector form, {b:e} in the plain one");
+        }
+        let (mut yv, mut yp) = (vec![0.0; conveyor::N_OUTPUTS], vec![0.0; conveyor_plain::N_OUTPUTS]);
+        conveyor::outputs(0.0, x, &u, &pv, &mut yv);
+        conveyor_plain::outputs(0.0, x, &u, &pp, &mut yp);
+        if let Some((k, a, b)) = first_difference(&yv, &yp) {
+            panic!(
+                "{label}: output {} is {a:e} in the vector form, {b:e} in the plain one",
+                conveyor::OUTPUTS[k].name
+            );
+        }
+    }
+}
