@@ -377,7 +377,7 @@ fn blocked_interior(
     // The call pass: each call bound to a local, which later calls read.
     let mut call_stores = Vec::new();
     let mut buffers = Vec::new();
-    let mut call_windows = Vec::new();
+    let mut buffer_windows = Vec::new();
     let mut call_reads = Vec::new();
     for (k, &c) in calls.iter().enumerate() {
         let (buf, local) = (format_ident!("call{}", k), format_ident!("tc{}", k));
@@ -386,7 +386,7 @@ fn blocked_interior(
         call_stores.push(quote!(let #local = #value; #w[j] = #local;));
         em.bound.insert(c, local.clone());
         buffers.push(quote!(let mut #buf = [0.0f64; BLOCK_ROWS];));
-        call_windows.push(quote!(let #w = &mut #buf[..len];));
+        buffer_windows.push(quote!(let #w = &mut #buf[..len];));
         call_reads.push(quote!(let #local = #w[j];));
     }
     let row_body = body(em);
@@ -395,7 +395,7 @@ fn blocked_interior(
         let terms = sum_rows_ident(s);
         let w = window_ident(&terms, 0);
         buffers.push(quote!(let mut #terms = [0.0f64; BLOCK_ROWS];));
-        call_windows.push(quote!(let #w = &mut #terms[..len];));
+        buffer_windows.push(quote!(let #w = &mut #terms[..len];));
         sum_adds.push(quote!(#s += #w[j];));
     }
     let block_rows = proc_macro2::Literal::usize_unsuffixed(BLOCK_ROWS);
@@ -414,7 +414,7 @@ fn blocked_interior(
         while i0 < end {
             let len = BLOCK_ROWS.min(end - i0);
             #(#windows)*
-            #(#call_windows)*
+            #(#buffer_windows)*
             #call_pass
             for j in 0..len { let i = i0 + j; let _ = i; #(#call_reads)* #row_body }
             #sum_pass
