@@ -28,12 +28,8 @@ fn forms() {
     let n_elements = pv.chain__n as usize;
     let mut rest = vec![0.0; vector::n_states(&pv)];
     vector::initial_state(&pv, &mut rest);
-    // The chain's speeds follow its positions in the state (STATES, in order).
-    let offset = |name: &str| -> usize {
-        let size = |s: &afc_runtime::meta::StateMeta| if s.size.is_some() { n_elements } else { 1 };
-        vector::STATES.iter().take_while(|s| s.name != name).map(size).sum()
-    };
-    let v0 = offset("chain.v");
+    let k = vector::STATES.iter().position(|s| s.name == "chain.v").expect("the chain's speeds");
+    let v0 = vector::layout(&pv).0[k];
     let mut running = rest.clone();
     for (k, v) in running[v0..v0 + n_elements].iter_mut().enumerate() {
         *v = 1.65 + 1e-4 * ((k as f64) * 0.37).sin();

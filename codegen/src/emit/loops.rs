@@ -85,9 +85,8 @@ fn peeled(kmin: i32, kmax: i32) -> Vec<Row> {
 /// [`loop_tokens`]. No allocation: only locals and the slices of the arrays.
 ///
 /// With accumulators `sums` (the loop of a group of sums), the interior rows take the blocked form
-/// ([`Form::Blocked`]) where the model is emitted for vectors: `stmt` at a [`Row::Block`] row
-/// stores each term into the sum's buffer window (`rows_acc_0[j]`), which the block adds up in
-/// row order after it.
+/// ([`Form::Blocked`]) where the model is emitted for vectors: `stmt` writes each term with
+/// [`sum_term`], which at a [`Row::Block`] row stores it into the block's buffer of terms.
 ///
 /// Offsets wrap whether or not the sum was written `cyclic`: a sum that is not reads offsets only
 /// through lets defined in a cyclic loop, where the wrap is what the let means.
@@ -192,8 +191,19 @@ pub(super) fn window_ident(slice: &Ident, k: i32) -> Ident {
 }
 
 /// The buffer of a sum's terms in a block.
-pub(super) fn sum_rows_ident(sum: &Ident) -> Ident {
+fn sum_rows_ident(sum: &Ident) -> Ident {
     format_ident!("rows_{}", sum)
+}
+
+/// A row's term `v` of the sum accumulated in `sum`: added to it, or at a [`Row::Block`] row stored
+/// into the block's buffer of terms, which the block adds in row order after its rows.
+pub(super) fn sum_term(em: &Emitter, sum: &Ident, v: TokenStream) -> TokenStream {
+    if matches!(em.row, Row::Block) {
+        let w = window_ident(&sum_rows_ident(sum), 0);
+        quote!(#w[j] = #v;)
+    } else {
+        quote!(#sum += #v;)
+    }
 }
 
 /// A loop: hoisted invariants, the peeled start rows, the interior rows (in the given [`Form`]), the

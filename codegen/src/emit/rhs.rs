@@ -11,7 +11,7 @@ use super::context::Ctx;
 use super::context::Row;
 use super::emitter::Emitter;
 use super::layout::Reads;
-use super::loops::{loop_tokens, sum_rows_ident, window_ident, Form};
+use super::loops::{loop_tokens, sum_term, window_ident, Form};
 use super::straight_line::{preamble, sum_defs_of};
 use super::{doc_attr, multiversioned, slice_ident};
 use crate::expr::{ExprId, Var};
@@ -133,15 +133,8 @@ fn equation_loop(
                 quote!(#d[i] = #v;)
             }
         });
-        let adds = sums.iter().zip(&sum_names).map(|(&k, name)| {
-            let v = em.expr(arena.sum_info(k).body);
-            if block {
-                let w = window_ident(&sum_rows_ident(name), 0);
-                quote!(#w[j] = #v;)
-            } else {
-                quote!(#name += #v;)
-            }
-        });
+        let adds =
+            sums.iter().zip(&sum_names).map(|(&k, name)| sum_term(em, name, em.expr(arena.sum_info(k).body)));
         quote!(#(#lets)* #(#assigns)* #(#adds)*)
     };
     let form =

@@ -6,9 +6,9 @@ use std::collections::HashSet;
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
 
-use super::context::{Ctx, Row};
+use super::context::Ctx;
 use super::emitter::Emitter;
-use super::loops::{elem_loop, sum_rows_ident, window_ident};
+use super::loops::{elem_loop, sum_term};
 use crate::expr::{ExprId, Var};
 use crate::ir::FlatModel;
 
@@ -80,15 +80,7 @@ pub(super) fn sum_defs_of(ctx: &Ctx, model: &FlatModel, needed: &[u32]) -> Token
         let docs: Vec<String> =
             group.iter().map(|&k| format!("@@{}", crate::show::var_name(model, Var::Sum(k)))).collect();
         let stmt = |em: &Emitter| {
-            let adds = bodies.iter().zip(&accs).map(|(&b, acc)| {
-                let v = em.expr(b);
-                if matches!(em.row, Row::Block) {
-                    let w = window_ident(&sum_rows_ident(acc), 0);
-                    quote!(#w[j] = #v;)
-                } else {
-                    quote!(#acc += #v;)
-                }
-            });
+            let adds = bodies.iter().zip(&accs).map(|(&b, acc)| sum_term(em, acc, em.expr(b)));
             quote!(#(#adds)*)
         };
         let lp = elem_loop(ctx, arena, size, &bodies, &stmt, &accs);
