@@ -4,6 +4,7 @@ against afc's, then the timed runs, each in a process of its own, and one compar
     bench.py [--reference] [--scenario startup] [--rtols 1e-5,1e-7,1e-9]
 """
 import argparse
+import functools
 import json
 import re
 import subprocess
@@ -253,7 +254,7 @@ def reference(case):
     print(f"  reference written: bench/reference/{case}.json (rk4 2e-6 vs 1e-6: rel {rel:.1e}, time {dt:.1e} s)")
 
 
-def bench(case, rtols, peers_only=None, t0_peers=None, t1_peers=None):
+def bench(case, rtols, peers_only=None, t0_peers=None, t1_peers=None, repeat=3):
     if case == "jam":
         check_conveyor(case)
         return bench_jam(rtols, peers_only, t0_peers, t1_peers)
@@ -267,7 +268,6 @@ def bench(case, rtols, peers_only=None, t0_peers=None, t1_peers=None):
             print(f"{PEERS[p][0]}: not installed, skipped")
     check_peers(case, peers)
 
-    rows = []
     methods = afc_methods()
     print(f"\nafc run methods: {methods}", flush=True)
     runs = [("afc", "RK4", "h = 1e-5 s", {"method": "rk4", "step": 1e-5})]
@@ -276,24 +276,38 @@ def bench(case, rtols, peers_only=None, t0_peers=None, t1_peers=None):
     runs += [("afc", "adaptive DOPRI5(4)", f"rtol = atol = {r:g}", {"method": "adaptive", "rtol": r, "atol": r}) for r in rtols]
     stiff = [m for m in methods if m not in ("rk4", "adaptive", "verlet")]
     runs += [("afc", f"stiff ({m})", f"rtol = atol = {r:g}", {"method": m, "rtol": r, "atol": r}) for m in stiff for r in rtols]
-    for tool, method, settings, integ in runs:
+
+    def afc_once(tool, method, settings, integ):
         print(f"  running afc {method} {settings}", flush=True)
-        r = afc_run(case, re.sub(r"\W+", "_", f"{integ['method']}_{settings}"), integ)
-        rows.append(dict(tool=tool, method=method, settings=settings, **r))
+        return dict(tool=tool, method=method, settings=settings,
+                    **afc_run(case, re.sub(r"\W+", "_", f"{integ['method']}_{settings}"), integ))
+
+    def peer_once(peer, r):
+        print(f"  running {peer} rtol = atol = {r:g}", flush=True)
+        out, rss = run_measured([sys.executable, f"peer_{peer}.py", case, r, r])
+        res = json.loads(out.strip().splitlines()[-1])
+        return dict(tool=PEERS[peer][0], method=PEERS[peer][1], settings=f"rtol = atol = {r:g}", rss_mb=rss, **res)
+
+    # Every configuration once per round, `repeat` rounds: a configuration's runs are spread over the
+    # whole command, so that the machine's drift over minutes reaches every row alike; each row is
+    # its first run with the median wall of all (the runs' counters and metrics are equal).
+    todo = [functools.partial(afc_once, *run) for run in runs]
+    todo += [functools.partial(peer_once, peer, r) for peer in peers for r in rtols]
+    rounds = [[once() for once in todo] for _ in range(repeat)]
+    rows = []
+    for each in zip(*rounds):
+        walls = sorted(r["wall"] for r in each)
+        rows.append(dict(each[0], walls=walls, wall=float(np.median(walls)), walls_text="/".join(f"{w:.3f}" for w in walls)))
     if not stiff:
         rows.append(dict(tool="afc", method="stiff", settings="", skip="not available in this build (afc run --help)"))
-    for peer in peers:
-        for r in rtols:
-            print(f"  running {peer} rtol = atol = {r:g}", flush=True)
-            out, rss = run_measured([sys.executable, f"peer_{peer}.py", case, r, r])
-            res = json.loads(out.strip().splitlines()[-1])
-            rows.append(dict(tool=PEERS[peer][0], method=PEERS[peer][1], settings=f"rtol = atol = {r:g}", rss_mb=rss, **res))
     for r in rows:
         if "metrics" in r:
             r["rel_err"], r["t_err"] = C.error_vs_ref(r["metrics"], ref)
     C.print_table(rows, f"Scenario {case} ({C.SCENARIOS[case]['afc']}); error against bench/reference/{case}.json "
                         f"(rel err: largest relative error of {', '.join(k for k in ref if not k.startswith('t_'))}; "
-                        f"t err: largest error of {', '.join(k for k in ref if k.startswith('t_'))})")
+                        f"t err: largest error of {', '.join(k for k in ref if k.startswith('t_'))}); "
+                        f"wall s: the median of {repeat} runs",
+                  extra=[("walls s", "walls_text")])
     C.OUT.mkdir(exist_ok=True)
     (C.OUT / f"table_{case}.json").write_text(json.dumps(rows, indent=1, default=str))
     print(f"\n(rows with all metrics: bench/out/table_{case}.json)")
@@ -665,6 +679,7 @@ if __name__ == "__main__":
     ap.add_argument("--ref-until", type=float, default=None, help="jam reference: end of the window (default the scenario's t_end)")
     ap.add_argument("--ensemble", type=int, default=None, help="jam: members of the perturbed-start ensemble per method (see README.md)")
     ap.add_argument("--methods", default="rk4:1e-5,adaptive:1e-5,adaptive:1e-4,rodas:1e-3", help="jam ensemble: METHOD:STEP_OR_TOL,...")
+    ap.add_argument("--repeat", type=int, default=3, help="startup: runs of each row, spread over rounds; the table gives the median wall")
     ap.add_argument("--until", type=float, default=21.5, help="jam ensemble: end of the window runs, in s")
     a = ap.parse_args()
     rtols = a.rtols or ("1e-5,1e-7" if a.scenario == "jam" else "1e-5,1e-7,1e-9")
@@ -675,4 +690,4 @@ if __name__ == "__main__":
     elif a.reference:
         reference_jam(tuple(float(v) for v in a.ref_steps.split(",")), a.ref_until) if a.scenario == "jam" else reference(a.scenario)
     else:
-        bench(a.scenario, [float(v) for v in rtols.split(",")], a.only, a.t0, a.t1)
+        bench(a.scenario, [float(v) for v in rtols.split(",")], a.only, a.t0, a.t1, a.repeat)
