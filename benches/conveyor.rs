@@ -13,7 +13,7 @@
 
 use std::hint::black_box;
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use afc::scenario::{load, prepare, Overrides};
 use afc::solve::Method;
@@ -21,6 +21,7 @@ use generated::afc_fluid_coupling as vector;
 use generated::fixtures::afc_fluid_coupling_plain as plain;
 
 mod common;
+mod timing;
 
 /// The vector and the plain rhs at the model's defaults, at rest and running; ns per chain element.
 fn forms() {
@@ -42,24 +43,16 @@ fn forms() {
         plain::rhs(0.0, x, &u, &pp, &mut dp);
         assert!(dv.iter().zip(&dp).all(|(a, b)| a.to_bits() == b.to_bits()), "the forms differ");
         let reps = 300;
-        let (mut tv, mut tp): (Vec<Duration>, Vec<Duration>) = (Vec::new(), Vec::new());
-        for _ in 0..21 {
-            let s = Instant::now();
-            for _ in 0..reps {
-                vector::rhs(0.0, black_box(x), black_box(&u), &pv, black_box(&mut dv));
-            }
-            tv.push(s.elapsed() / reps);
-            let s = Instant::now();
-            for _ in 0..reps {
-                plain::rhs(0.0, black_box(x), black_box(&u), &pp, black_box(&mut dp));
-            }
-            tp.push(s.elapsed() / reps);
-        }
-        let per_element = |mut t: Vec<Duration>| {
-            t.sort();
-            t[t.len() / 2].as_secs_f64() * 1e9 / n_elements as f64
-        };
-        let (a, b) = (per_element(tv), per_element(tp));
+        let t = timing::interleaved_medians(21, 2, |k| match k {
+            0 => timing::per_call(reps, || {
+                vector::rhs(0.0, black_box(x), black_box(&u), &pv, black_box(&mut dv))
+            }),
+            _ => timing::per_call(reps, || {
+                plain::rhs(0.0, black_box(x), black_box(&u), &pp, black_box(&mut dp))
+            }),
+        });
+        let per_element = |t: Duration| t.as_secs_f64() * 1e9 / n_elements as f64;
+        let (a, b) = (per_element(t[0]), per_element(t[1]));
         println!("  {label:<26} vector {a:6.2} ns, plain {b:6.2} ns (plain / vector {:.2})", b / a);
     }
 }

@@ -23,15 +23,11 @@
 //! alike; quote the ratios.
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use generated::chain_sprocket as cs;
 use generated::fixtures::chain_sprocket_plain as plain;
 
-fn median(mut v: Vec<Duration>) -> Duration {
-    v.sort();
-    v[v.len() / 2]
-}
+mod timing;
 
 /// The model's inputs, in its order: theta_MG, w_MG, theta_TG, w_TG, v_sh, M_jam, r_blk, F_jam.
 struct Inputs {
@@ -393,22 +389,16 @@ fn main() {
         }
         let mut jac = vec![0.0; cols.len()];
         let reps = 400;
-        let mut times: Vec<Vec<Duration>> = vec![Vec::new(); variants.len() + 1];
-        for _ in 0..41 {
-            for (k, (_, rhs)) in variants.iter_mut().enumerate() {
-                let s = Instant::now();
-                for _ in 0..reps {
-                    rhs(black_box(&x), black_box(&u), black_box(&mut dx));
-                }
-                times[k].push(s.elapsed() / reps);
+        let n_variants = variants.len();
+        let times = timing::interleaved_medians(41, n_variants + 1, |k| match variants.get_mut(k) {
+            Some((_, rhs)) => {
+                timing::per_call(reps, || rhs(black_box(&x), black_box(&u), black_box(&mut dx)))
             }
-            let s = Instant::now();
-            for _ in 0..reps / 4 {
-                cs::jacobian(0.0, black_box(&x), black_box(&u), black_box(&p), black_box(&mut jac));
-            }
-            times[variants.len()].push(s.elapsed() / (reps / 4));
-        }
-        let med: Vec<f64> = times.into_iter().map(|t| median(t).as_secs_f64() * 1e9 / n as f64).collect();
+            None => timing::per_call(reps / 4, || {
+                cs::jacobian(0.0, black_box(&x), black_box(&u), black_box(&p), black_box(&mut jac))
+            }),
+        });
+        let med: Vec<f64> = times.into_iter().map(|t| t.as_secs_f64() * 1e9 / n as f64).collect();
         println!("{label}:");
         let names = variants.iter().map(|(name, _)| *name).chain(["generated Jacobian"]);
         for (k, name) in names.enumerate() {
